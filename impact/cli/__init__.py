@@ -1,0 +1,1 @@
+"""The ``impact`` command line (typer)."""

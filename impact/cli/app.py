@@ -1,0 +1,85 @@
+"""The ``impact`` application: subcommands and error handling.
+
+Errors raised as :class:`impact.errors.ImpactError` become one line on stderr
+and exit code 2; anything unexpected becomes a one-line internal error (exit
+1) unless ``IMPACT_DEBUG=1`` asks for the traceback.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from typing import Annotated
+
+import typer
+
+from impact import __version__
+from impact.cli import identify as identify_cli
+from impact.cli import plan as plan_cli
+from impact.cli import simulate as simulate_cli
+from impact.cli import tables as tables_cli
+from impact.cli.common import err_console
+from impact.errors import ImpactError
+
+app = typer.Typer(
+    name="impact",
+    help=(
+        "Robot-safe impacts with soft contacts (Dehio & Kheddar, ICRA 2021).\n\n"
+        "Pipeline: [bold]identify[/] learns a material's stiffness k (N/m) and damping d (N s/m) "
+        "from penetration logs; [bold]plan[/] maps the robot's joint limits to the contact direction "
+        "and finds the largest pre-impact velocity (m/s) that keeps them; [bold]tables[/] "
+        "precomputes that velocity over a grid of poses and materials for a 1 kHz runtime; "
+        "[bold]simulate[/] writes realistic logs and checks impacts in closed loop.\n\n"
+        "All quantities are SI: m, s, kg, N, N m, rad. The contact normal n points into the material "
+        "(default 0,0,-1: straight down)."
+    ),
+    no_args_is_help=True,
+    rich_markup_mode="rich",
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"impact {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", help="Print the version and exit.", callback=_version, is_eager=True)
+    ] = False,
+) -> None:
+    """Robot-safe impacts with soft contacts."""
+
+
+identify_cli.register(app)
+plan_cli.register(app)
+app.add_typer(tables_cli.app, name="tables")
+app.add_typer(simulate_cli.app, name="simulate")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point."""
+    try:
+        app(args=argv, prog_name="impact")
+    except ImpactError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        err_console.print("[bold red]interrupted[/]: no output was written")
+        sys.exit(130)
+    except Exception as exc:  # noqa: BLE001 - the last line of defence, no traceback for users
+        if os.environ.get("IMPACT_DEBUG"):
+            raise
+        err_console.print(
+            f"[bold red]internal error:[/] {type(exc).__name__}: {exc}\n"
+            "This is a bug in impact; run again with IMPACT_DEBUG=1 for the traceback and report it.",
+            highlight=False,
+        )
+        sys.exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,82 @@
+"""Pieces shared by the CLI commands: robot options, output, parsing."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.console import Console
+
+from impact.errors import InputError
+
+# Human-readable output and progress bars go to stderr, so that --json stdout stays clean.
+err_console = Console(stderr=True)
+out_console = Console()
+
+
+def parse_vector(text: str, size: int | None, what: str) -> np.ndarray:
+    """A comma-separated list of numbers, e.g. ``0.5,0,0.3``."""
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise InputError(f"{what}: {text!r} is not a comma-separated list of numbers") from None
+    if size is not None and len(values) != size:
+        raise InputError(f"{what}: expected {size} comma-separated numbers, got {len(values)} in {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(f"{what}: {text!r} holds a value that is not finite")
+    return np.array(values)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def print_json(obj: Any) -> None:
+    """One JSON object on standard output (NaN and infinity become null)."""
+    sys.stdout.write(json.dumps(_jsonable(obj), indent=2) + "\n")
+    sys.stdout.flush()
+
+
+# -- robot options shared by plan, tables, identify, simulate ---------------
+UrdfOption = Annotated[
+    Path | None,
+    typer.Option("--urdf", help="URDF of another arm (default: the Panda of example-robot-data).", show_default=False),
+]
+ToolFrameOption = Annotated[
+    str, typer.Option("--tool-frame", help="Frame of the model that touches the material; its z axis is the approach axis.")
+]
+LimitsOption = Annotated[
+    str,
+    typer.Option("--limits", help="Hardware limits: 'panda', 'fr3', or a TOML limits file (see docs/limits.md)."),
+]
+PayloadOption = Annotated[
+    float, typer.Option("--payload-mass", help="Extra mass fixed at the tool frame, kg.", min=0.0)
+]
+
+
+def build_robot(urdf: Path | None, tool_frame: str, limits: str, payload_mass: float = 0.0):
+    """A RobotModel from the shared CLI options."""
+    from impact.robot import Payload, RobotModel, load_limits, preset_limits
+
+    lim = load_limits(limits) if Path(limits).suffix == ".toml" else preset_limits(limits)
+    payload = Payload(payload_mass) if payload_mass > 0 else None
+    return RobotModel(urdf=urdf, tool_frame=tool_frame, limits=lim, payload=payload)

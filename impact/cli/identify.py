@@ -1,0 +1,8 @@
+"""`impact identify` command (see issue for its scope)."""
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add the `identify` command to the application."""

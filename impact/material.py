@@ -1,0 +1,150 @@
+"""Material files: the Kelvin-Voigt parameters of one contact pair (TOML).
+
+Layout (written by ``impact identify``, read by ``impact plan`` and tables)::
+
+    [material]
+    name = "foam_cube"
+    stiffness = 1000.0          # k, N/m
+    damping = 20.0              # d, N s/m
+    max_penetration = 0.05      # z_max, m
+
+    [fit]                       # optional: statistics of the identification
+    stiffness_ci95 = [990.0, 1010.0]
+    damping_ci95 = [19.5, 20.5]
+    ...
+
+    [provenance]                # optional: inputs, topics, package version
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from impact.atomic import write_text_atomic
+from impact.errors import InputError
+
+
+@dataclass(frozen=True)
+class Material:
+    """Kelvin-Voigt contact: ``f = k z + d zd`` for ``0 <= z <= max_penetration``."""
+
+    name: str
+    stiffness: float  # k, N/m
+    damping: float  # d, N s/m
+    max_penetration: float  # z_max, m
+    stiffness_ci95: tuple[float, float] | None = None  # N/m
+    damping_ci95: tuple[float, float] | None = None  # N s/m
+
+    def __post_init__(self) -> None:
+        check_physical(self.stiffness, self.damping, self.max_penetration, self.name)
+
+    def with_parameters(self, stiffness: float, damping: float) -> "Material":
+        """The same material with other stiffness and damping (no intervals)."""
+        return Material(self.name, stiffness, damping, self.max_penetration)
+
+
+def check_physical(stiffness: float, damping: float, max_penetration: float, name: str = "material") -> None:
+    """Raise InputError unless ``k > 0``, ``d >= 0``, ``z_max >= 0``, all finite."""
+    values = {"stiffness": stiffness, "damping": damping, "max_penetration": max_penetration}
+    for key, value in values.items():
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{name}: {key} = {value!r} is not a finite number")
+    if stiffness <= 0:
+        raise InputError(f"{name}: stiffness must be positive (N/m), got {stiffness}")
+    if damping < 0:
+        raise InputError(f"{name}: damping must be zero or positive (N s/m), got {damping}")
+    if max_penetration < 0:
+        raise InputError(f"{name}: max_penetration must be zero or positive (m), got {max_penetration}")
+
+
+def _interval(fit: dict[str, Any], key: str, path: Path) -> tuple[float, float] | None:
+    value = fit.get(key)
+    if value is None:
+        return None
+    if not isinstance(value, list) or len(value) != 2 or not all(isinstance(v, (int, float)) for v in value):
+        raise InputError(f"material file {path}: [fit] {key} must be a list of two numbers")
+    low, high = float(value[0]), float(value[1])
+    if low > high:
+        raise InputError(f"material file {path}: [fit] {key} has its bounds swapped")
+    return low, high
+
+
+def read_material(path: Path | str) -> Material:
+    """Read a material file; InputError naming what is missing or wrong."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"material file {path} not found") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"material file {path} is not a valid TOML file: {exc}") from None
+    table = data.get("material")
+    if not isinstance(table, dict):
+        raise InputError(f"material file {path} has no [material] table; write one with `impact identify -o`")
+    missing = [k for k in ("stiffness", "damping", "max_penetration") if k not in table]
+    if missing:
+        raise InputError(f"material file {path}: [material] lacks {', '.join(missing)}")
+    fit = data.get("fit", {}) if isinstance(data.get("fit", {}), dict) else {}
+    try:
+        return Material(
+            name=str(table.get("name", path.stem)),
+            stiffness=table["stiffness"],
+            damping=table["damping"],
+            max_penetration=table["max_penetration"],
+            stiffness_ci95=_interval(fit, "stiffness_ci95", path),
+            damping_ci95=_interval(fit, "damping_ci95", path),
+        )
+    except InputError as exc:
+        raise InputError(f"material file {path}: {exc}") from None
+
+
+@dataclass
+class MaterialDocument:
+    """A material with the optional ``[fit]`` and ``[provenance]`` tables, as written to disk."""
+
+    material: Material
+    fit: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        m = self.material
+        doc: dict[str, Any] = {
+            "material": {
+                "name": m.name,
+                "stiffness": m.stiffness,
+                "damping": m.damping,
+                "max_penetration": m.max_penetration,
+            }
+        }
+        fit = dict(self.fit)
+        if m.stiffness_ci95 is not None:
+            fit.setdefault("stiffness_ci95", list(m.stiffness_ci95))
+        if m.damping_ci95 is not None:
+            fit.setdefault("damping_ci95", list(m.damping_ci95))
+        if fit:
+            doc["fit"] = fit
+        if self.provenance:
+            doc["provenance"] = self.provenance
+        return doc
+
+    def to_toml(self) -> str:
+        header = "# impact material file: Kelvin-Voigt f = k z + d zd; SI units (N/m, N s/m, m)\n"
+        return header + tomli_w.dumps(_drop_none(self.to_dict()))
+
+
+def _drop_none(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _drop_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_drop_none(v) for v in value]
+    return value
+
+
+def write_material(path: Path | str, document: MaterialDocument, force: bool = False) -> None:
+    """Write a material file atomically."""
+    write_text_atomic(path, document.to_toml(), force)

@@ -1,0 +1,81 @@
+"""Inverse kinematics: tool at a position, approach axis (tool z) along ``n``.
+
+Five task coordinates (3 position, 2 for the axis direction) on a 7-joint arm
+leave two degrees of redundancy, resolved toward a reference posture ``q_ref``
+in the Jacobian's null space. Damped least squares; iterates stay inside the
+joint position limits (with a small margin); a few deterministic restarts.
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from impact.errors import UnreachableError
+
+if TYPE_CHECKING:
+    from impact.robot.model import RobotModel
+
+
+def _task(model: "RobotModel", q: np.ndarray, target: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Task error (position; axis error perpendicular to the tool axis) and its Jacobian."""
+    pose = model.forward_kinematics(q)
+    J6 = model.tool_jacobian(q)
+    z = pose.rotation[:, 2]
+    e_pos = target - pose.translation
+    e_rot = np.cross(z, n)  # rotating z toward n about z x n
+    # Angular velocity about the tool axis does not change the axis: drop it.
+    P = np.eye(3) - np.outer(z, z)
+    return np.concatenate([e_pos, e_rot]), np.vstack([J6[:3], P @ J6[3:]])
+
+
+def _descend(model: "RobotModel", q0: np.ndarray, target: np.ndarray, n: np.ndarray, q_ref: np.ndarray,
+             iterations: int, tol: float, posture_gain: float) -> tuple[np.ndarray, float, float]:
+    low = model.limits.q_min + 1e-3
+    high = model.limits.q_max - 1e-3
+    q = np.clip(q0.copy(), low, high)
+    for _ in range(iterations):
+        e, Jt = _task(model, q, target, n)
+        pos_err, ax_err = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+        damping = 1e-4 + 0.05 * min(1.0, pos_err + ax_err)
+        JJt = Jt @ Jt.T + damping**2 * np.eye(6)
+        pinv = Jt.T @ np.linalg.inv(JJt)
+        step = pinv @ e
+        null = np.eye(model.nq) - pinv @ Jt
+        step += null @ (posture_gain * (q_ref - q))
+        scale = min(1.0, 0.5 / max(1e-12, float(np.max(np.abs(step)))))
+        q = np.clip(q + scale * step, low, high)
+        if pos_err < tol and ax_err < tol and float(np.linalg.norm(null @ (q_ref - q))) < 1e-5:
+            break
+    e, _ = _task(model, q, target, n)
+    return q, float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+
+
+def solve_ik(model: "RobotModel", position: np.ndarray, normal: np.ndarray, q_ref: np.ndarray,
+             tol: float = 1e-6, iterations: int = 400, restarts: int = 6, posture_gain: float = 0.2) -> np.ndarray:
+    """A configuration with the tool at ``position`` (m) and its z axis along ``normal``.
+
+    Raises :class:`UnreachableError` with the closest distance reached when no
+    configuration inside the joint limits meets ``tol`` (m, and rad for the axis).
+    """
+    from impact.robot.model import unit
+
+    target = np.asarray(position, dtype=float).reshape(3)
+    n = unit(normal)
+    q_ref = np.asarray(q_ref, dtype=float)
+    rng = np.random.default_rng(0)
+    best = (np.inf, np.inf, q_ref)
+    seeds = [q_ref] + [q_ref + rng.normal(0.0, 0.5, model.nq) for _ in range(restarts)]
+    for seed in seeds:
+        q, pos_err, ax_err = _descend(model, seed, target, n, q_ref, iterations, tol, posture_gain)
+        if pos_err < tol and ax_err < tol:
+            # Polish the posture toward q_ref while holding the task.
+            return q
+        if pos_err + ax_err < best[0] + best[1]:
+            best = (pos_err, ax_err, q)
+    raise UnreachableError(
+        f"the tool cannot reach {target.round(4).tolist()} m with its axis along {n.round(3).tolist()} "
+        f"inside the joint limits: the closest reached is {best[0]:.4f} m away "
+        f"(axis off by {np.degrees(best[1]):.2f} deg); choose a target nearer the robot",
+        distance=best[0],
+    )

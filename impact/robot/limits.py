@@ -1,0 +1,149 @@
+"""Hardware limits of the robot (manufacturer's tables), and limit files.
+
+All values SI: rad, rad/s, rad/s^2, rad/s^3, N m, N m/s; Cartesian m/s, m/s^2,
+m/s^3. Lower bounds are the negatives of the maxima except joint positions.
+"""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from impact.errors import InputError
+
+PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+
+
+@dataclass(frozen=True)
+class CartesianLimits:
+    """Translational and rotational limits of the tool (Franka's Cartesian table)."""
+
+    velocity: float  # m/s
+    acceleration: float  # m/s^2
+    jerk: float  # m/s^3
+    angular_velocity: float  # rad/s
+    angular_acceleration: float  # rad/s^2
+    angular_jerk: float  # rad/s^3
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Joint-space limits of one arm, joint order as ``joint_names``."""
+
+    name: str
+    joint_names: tuple[str, ...]
+    q_min: np.ndarray  # rad
+    q_max: np.ndarray  # rad
+    qd_max: np.ndarray  # rad/s
+    qdd_max: np.ndarray  # rad/s^2
+    jerk_max: np.ndarray  # rad/s^3
+    tau_max: np.ndarray  # N m
+    tau_rate_max: float  # N m/s, every joint
+    cartesian: CartesianLimits | None = field(default=None)
+
+    @property
+    def n(self) -> int:
+        return len(self.joint_names)
+
+    def scaled(self, torque: float = 1.0, velocity: float = 1.0, acceleration: float = 1.0) -> "JointLimits":
+        """A copy with the torque, velocity and acceleration limits multiplied by factors."""
+        return replace(
+            self,
+            tau_max=self.tau_max * torque,
+            qd_max=self.qd_max * velocity,
+            qdd_max=self.qdd_max * acceleration,
+        )
+
+
+def _arr(values: list[float]) -> np.ndarray:
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+PANDA_LIMITS = JointLimits(
+    name="panda",
+    joint_names=PANDA_JOINTS,
+    q_min=_arr([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]),
+    q_max=_arr([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]),
+    qd_max=_arr([2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100]),
+    qdd_max=_arr([15, 7.5, 10, 12.5, 15, 20, 20]),
+    jerk_max=_arr([7500, 3750, 5000, 6250, 7500, 10000, 10000]),
+    tau_max=_arr([87, 87, 87, 87, 12, 12, 12]),
+    tau_rate_max=1000.0,
+    cartesian=CartesianLimits(1.7, 13.0, 6500.0, 2.5, 25.0, 12500.0),
+)
+
+# Franka Research 3 (manufacturer's documentation of the FR3 robot).
+FR3_LIMITS = JointLimits(
+    name="fr3",
+    joint_names=PANDA_JOINTS,
+    q_min=_arr([-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159]),
+    q_max=_arr([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159]),
+    qd_max=_arr([2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26]),
+    qdd_max=_arr([10, 10, 10, 10, 10, 10, 10]),
+    jerk_max=_arr([5000, 5000, 5000, 5000, 5000, 5000, 5000]),
+    tau_max=_arr([87, 87, 87, 87, 12, 12, 12]),
+    tau_rate_max=1000.0,
+    cartesian=CartesianLimits(3.0, 9.0, 4500.0, 2.5, 17.0, 8500.0),
+)
+
+PRESETS = {"panda": PANDA_LIMITS, "fr3": FR3_LIMITS}
+
+
+def preset_limits(name: str) -> JointLimits:
+    """The limit table of a named robot (``panda`` or ``fr3``)."""
+    try:
+        return PRESETS[name.lower()]
+    except KeyError:
+        raise InputError(f"unknown limits preset {name!r}; choose one of {', '.join(PRESETS)}") from None
+
+
+_JOINT_KEYS = ("q_min", "q_max", "qd_max", "qdd_max", "jerk_max", "tau_max")
+
+
+def load_limits(path: Path | str) -> JointLimits:
+    """Read a limits TOML file.
+
+    Layout: top-level ``name``, ``joint_names`` (list), one list per key of
+    ``q_min, q_max, qd_max, qdd_max, jerk_max, tau_max`` (SI units), and
+    ``tau_rate_max``; an optional ``[cartesian]`` table with the fields of
+    :class:`CartesianLimits`.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"limits file {path} not found") from None
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"limits file {path} is not valid TOML: {exc}") from None
+    known = {"name", "joint_names", "tau_rate_max", "cartesian", *_JOINT_KEYS}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise InputError(f"limits file {path}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    missing = [k for k in ("joint_names", "tau_rate_max", *_JOINT_KEYS) if k not in data]
+    if missing:
+        raise InputError(f"limits file {path}: missing key(s) {', '.join(missing)}")
+    names = tuple(str(n) for n in data["joint_names"])
+    arrays = {}
+    for key in _JOINT_KEYS:
+        values = data[key]
+        if not isinstance(values, list) or len(values) != len(names):
+            raise InputError(f"limits file {path}: {key} must list {len(names)} numbers, one per joint")
+        arrays[key] = _arr([float(v) for v in values])
+    for key in ("qd_max", "qdd_max", "jerk_max", "tau_max"):
+        if np.any(arrays[key] <= 0):
+            raise InputError(f"limits file {path}: {key} must be positive")
+    if np.any(arrays["q_min"] >= arrays["q_max"]):
+        raise InputError(f"limits file {path}: q_min must be below q_max for every joint")
+    cart = data.get("cartesian")
+    cartesian = CartesianLimits(**{k: float(v) for k, v in cart.items()}) if cart else None
+    return JointLimits(
+        name=str(data.get("name", path.stem)),
+        joint_names=names,
+        tau_rate_max=float(data["tau_rate_max"]),
+        cartesian=cartesian,
+        **arrays,
+    )

@@ -1,0 +1,268 @@
+"""Rigid-body model of the arm (Pinocchio), with the contact-space quantities.
+
+Conventions (``shared/spec/model.md``): base-frame positions; ``n`` the unit
+normal into the material; ``J = n^T J_p`` the 1 x n contact Jacobian; ``M qdd +
+h = tau - J^T f``; effective mass ``m = (J M^-1 J^T)^-1``.
+
+A :class:`RobotModel` owns its Pinocchio ``Data``: it is cheap to build one per
+process or thread, and none is shared.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from impact.errors import ModelError
+from impact.robot.limits import PANDA_LIMITS, JointLimits
+
+READY_POSE = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+DEFAULT_TOOL_FRAME = "panda_hand_tcp"
+DEFAULT_NORMAL = np.array([0.0, 0.0, -1.0])
+_PANDA_URDF_IN_PACKAGE = "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"
+
+
+def panda_urdf_path() -> Path:
+    """Path of the Panda URDF shipped by the ``example-robot-data`` package."""
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        raise ModelError("the example-robot-data package is not installed; run `pip install example-robot-data`") from None
+    path = Path(str(dist.locate_file(_PANDA_URDF_IN_PACKAGE)))
+    if not path.is_file():
+        raise ModelError(
+            f"example-robot-data {dist.version} has no {_PANDA_URDF_IN_PACKAGE}; install a release >= 4.1"
+        )
+    return path
+
+
+def unit(v: np.ndarray | list[float], what: str = "normal") -> np.ndarray:
+    """``v`` scaled to unit length; a ModelError for a zero or non-finite vector."""
+    v = np.asarray(v, dtype=float).reshape(3)
+    norm = float(np.linalg.norm(v))
+    if not np.isfinite(norm) or norm < 1e-12:
+        raise ModelError(f"the {what} {v.tolist()} has no direction; give a non-zero 3-vector")
+    return v / norm
+
+
+@dataclass(frozen=True)
+class Payload:
+    """An extra rigid load fixed to the tool frame."""
+
+    mass: float  # kg
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, in the tool frame
+
+
+@dataclass(frozen=True)
+class ContactTerms:
+    """Everything the planner needs at one configuration, along one normal."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    normal: np.ndarray  # unit, into the material
+    position: np.ndarray  # tool position, m, base frame
+    J: np.ndarray  # (n,) contact Jacobian n^T J_p, m/rad
+    M: np.ndarray  # (n, n) joint-space inertia
+    h: np.ndarray  # (n,) gravity + Coriolis + centrifugal, N m
+    jdot_qd: float  # n^T Jdot_p qd, m/s^2
+    effective_mass: float  # kg
+
+
+class RobotModel:
+    """A fixed-base arm with one tool frame, and its hardware limits."""
+
+    def __init__(
+        self,
+        urdf: Path | str | None = None,
+        tool_frame: str = DEFAULT_TOOL_FRAME,
+        limits: JointLimits = PANDA_LIMITS,
+        payload: Payload | None = None,
+        tool_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> None:
+        urdf_path = Path(urdf) if urdf is not None else panda_urdf_path()
+        if not urdf_path.is_file():
+            raise ModelError(f"URDF file {urdf_path} not found")
+        try:
+            full = pin.buildModelFromUrdf(str(urdf_path))
+        except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+            raise ModelError(f"cannot build a model from {urdf_path}: {exc}") from None
+        self.urdf_path = urdf_path
+        self.model = self._reduce(full, limits)
+        self.limits = limits
+        self.joint_names = tuple(self.model.names[1:])
+        if self.joint_names != tuple(limits.joint_names):
+            raise ModelError(
+                f"joint order of {urdf_path.name} {list(self.joint_names)} differs from the limits' {list(limits.joint_names)}"
+            )
+        self._check_inertias()
+        self.tool_frame = tool_frame
+        self.tool_id = self._tool_frame_id(tool_frame, tool_offset)
+        if payload is not None:
+            self._add_payload(payload)
+        self.data = self.model.createData()
+        self.nq = self.model.nq
+
+    # -- construction -------------------------------------------------------
+    @staticmethod
+    def _reduce(full: pin.Model, limits: JointLimits) -> pin.Model:
+        """Lock every joint that the limits do not name (the Panda's fingers)."""
+        missing = [n for n in limits.joint_names if not full.existJointName(n)]
+        if missing:
+            raise ModelError(f"the URDF has no joint(s) {', '.join(missing)}; joints there: {', '.join(full.names[1:])}")
+        keep = set(limits.joint_names)
+        lock = [full.getJointId(n) for n in full.names[1:] if n not in keep]
+        if not lock:
+            return full
+        return pin.buildReducedModel(full, lock, pin.neutral(full))
+
+    def _check_inertias(self) -> None:
+        masses = [self.model.inertias[i].mass for i in range(1, self.model.njoints)]
+        if min(masses) <= 0.0:
+            raise ModelError(
+                f"{self.urdf_path.name} has links without mass (masses {np.round(masses, 3).tolist()} kg); "
+                "use an example-robot-data release that carries the identified inertial parameters"
+            )
+
+    def _tool_frame_id(self, name: str, offset: tuple[float, float, float]) -> int:
+        if not self.model.existFrame(name):
+            frames = sorted({f.name for f in self.model.frames if f.name != "universe"})
+            raise ModelError(f"unknown tool frame {name!r}; frames of the model: {', '.join(frames)}")
+        fid = self.model.getFrameId(name)
+        if np.allclose(offset, 0.0):
+            return fid
+        parent = self.model.frames[fid]
+        placement = parent.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
+        frame = pin.Frame(f"{name}_offset", parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
+        return self.model.addFrame(frame)
+
+    def _add_payload(self, payload: Payload) -> None:
+        if payload.mass < 0:
+            raise ModelError(f"payload mass {payload.mass} kg is negative")
+        frame = self.model.frames[self.tool_id]
+        load = pin.Inertia(payload.mass, np.asarray(payload.com, dtype=float), np.zeros((3, 3)))
+        joint = frame.parentJoint
+        self.model.inertias[joint] = self.model.inertias[joint] + frame.placement.act(load)
+
+    # -- kinematics ---------------------------------------------------------
+    def check_configuration(self, q: np.ndarray) -> np.ndarray:
+        """``q`` as a float array of the right size, inside the joint position limits."""
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (self.nq,):
+            raise ModelError(f"a configuration has {self.nq} joint angles, got {q.size}")
+        if not np.all(np.isfinite(q)):
+            raise ModelError(f"configuration {q.tolist()} is not finite")
+        low, high = self.limits.q_min, self.limits.q_max
+        bad = [i for i in range(self.nq) if not low[i] <= q[i] <= high[i]]
+        if bad:
+            detail = "; ".join(f"{self.joint_names[i]} = {q[i]:.4f} rad not in [{low[i]}, {high[i]}]" for i in bad)
+            raise ModelError(f"configuration outside the joint limits: {detail}")
+        return q
+
+    def forward_kinematics(self, q: np.ndarray) -> pin.SE3:
+        """Pose of the tool frame in the base frame."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return self.data.oMf[self.tool_id].copy()
+
+    def tool_position(self, q: np.ndarray) -> np.ndarray:
+        return self.forward_kinematics(q).translation.copy()
+
+    def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """6 x n frame Jacobian, base-frame aligned: rows [linear; angular]."""
+        q = np.asarray(q, dtype=float)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        return pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED).copy()
+
+    def translational_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``J_p``: 3 x n translational Jacobian of the tool point."""
+        return self.tool_jacobian(q)[:3]
+
+    def contact_jacobian(self, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """``J = n^T J_p`` (1 x n, returned flat)."""
+        return unit(normal) @ self.translational_jacobian(q)
+
+    # -- dynamics -----------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia ``M(q)`` (symmetric)."""
+        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``h(q, qd)``: gravity, Coriolis and centrifugal torques."""
+        return pin.nonLinearEffects(self.model, self.data, np.asarray(q, float), np.asarray(qd, float)).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
+
+    def tool_bias_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``Jdot_p qd``: classical acceleration of the tool point at ``qdd = 0``."""
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.nq))
+        pin.updateFramePlacements(self.model, self.data)
+        acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)
+        return acc.linear.copy()
+
+    def effective_mass(self, q: np.ndarray, normal: np.ndarray) -> float:
+        """Apparent mass along ``n``: ``m = (J M^-1 J^T)^-1``."""
+        J = self.contact_jacobian(q, normal)
+        M = self.mass_matrix(q)
+        return float(1.0 / (J @ np.linalg.solve(M, J)))
+
+    def contact_terms(self, q: np.ndarray, normal: np.ndarray, qd: np.ndarray | None = None) -> ContactTerms:
+        """Model terms at ``(q, qd)`` along ``normal``, computed in one pass."""
+        q = np.asarray(q, dtype=float)
+        qd = np.zeros(self.nq) if qd is None else np.asarray(qd, dtype=float)
+        n = unit(normal)
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, qd)
+        pin.updateFramePlacements(model, data)
+        J6 = pin.getFrameJacobian(model, data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)
+        J = n @ J6[:3]
+        M = np.triu(data.M) + np.triu(data.M, 1).T
+        h = data.nle.copy()
+        position = data.oMf[self.tool_id].translation.copy()
+        if np.any(qd):
+            jdot_qd = float(n @ self.tool_bias_acceleration(q, qd))
+        else:
+            jdot_qd = 0.0
+        Minv_J = np.linalg.solve(M, J)
+        jmj = float(J @ Minv_J)
+        if jmj <= 1e-12 or float(np.linalg.norm(J)) < 1e-9:
+            raise ModelError(
+                f"the tool cannot move along n = {n.round(4).tolist()} at this configuration (singular contact Jacobian); "
+                "choose another pose or normal"
+            )
+        return ContactTerms(q=q, qd=qd, normal=n, position=position, J=J, M=M, h=h, jdot_qd=jdot_qd,
+                            effective_mass=1.0 / jmj)
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
+                         tool_force: np.ndarray | None = None) -> np.ndarray:
+        """``qdd`` from ABA, with an optional force (N, base frame) applied at the tool point."""
+        q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
+        if tool_force is None or not np.any(tool_force):
+            return pin.aba(self.model, self.data, q, qd, tau).copy()
+        pin.framesForwardKinematics(self.model, self.data, q)
+        frame = self.model.frames[self.tool_id]
+        joint = frame.parentJoint
+        oMj = self.data.oMi[joint]
+        p_tool = self.data.oMf[self.tool_id].translation
+        f_world = np.asarray(tool_force, dtype=float)
+        # Force at the tool point, expressed in the joint frame about its origin.
+        f_local = oMj.rotation.T @ f_world
+        r_local = oMj.rotation.T @ (p_tool - oMj.translation)
+        fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
+        fext[joint] = pin.Force(f_local, np.cross(r_local, f_local))
+        return pin.aba(self.model, self.data, q, qd, tau, fext).copy()
+
+    def inverse_kinematics(self, position: np.ndarray, normal: np.ndarray = DEFAULT_NORMAL,
+                           q_ref: np.ndarray | None = None, **options: float) -> np.ndarray:
+        """Joint angles that put the tool at ``position`` with its approach axis along ``normal``.
+
+        See :func:`impact.robot.ik.solve_ik` for the method and options.
+        """
+        from impact.robot.ik import solve_ik
+
+        return solve_ik(self, position, normal, READY_POSE if q_ref is None else q_ref, **options)
