@@ -1,1 +1,12 @@
-"""sim."""
+"""Physics simulation: the arm (Pinocchio) against a unilateral Kelvin-Voigt block.
+
+- :mod:`impact.sim.contact`: the material block (``f = max(0, k z + d zd)``).
+- :mod:`impact.sim.plant`: :class:`Plant`, a controller-agnostic 1 kHz arm simulator.
+- :mod:`impact.sim.controllers`: impedance controllers with gravity compensation.
+- :mod:`impact.sim.sensors`: noisy, biased, multi-rate sensing.
+- :mod:`impact.sim.learning`: the paper's learning procedure, as a simulated log.
+"""
+from impact.sim.contact import ContactState, KelvinVoigtBlock
+from impact.sim.plant import Plant, StepResult, ToolState
+
+__all__ = ["ContactState", "KelvinVoigtBlock", "Plant", "StepResult", "ToolState"]
