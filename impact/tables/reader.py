@@ -1,0 +1,248 @@
+"""Runtime reader of safe-velocity tables: verified once at open, vectorised lookups.
+
+The lookup arithmetic is specified in ``docs/table-format.md`` ("Lookup") and
+is done in float32 in exactly the same order as the C++ reader
+``runtime/include/impact/table.hpp``, so both give the same bits.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from impact.errors import TableError
+from impact.tables.format import (
+    Axis,
+    AxisKind,
+    Channel,
+    DType,
+    Status,
+    TableContents,
+    decode_table,
+)
+
+_CHUNK = 32768  # points per vectorised block: keeps the (chunk, 2**d) gathers in cache
+
+
+@dataclass(frozen=True)
+class LookupResult:
+    """Vectorised lookup answer: ``value`` (float32, 0 where ``status != OK``) and ``status`` (uint8 codes)."""
+
+    value: np.ndarray
+    status: np.ndarray
+
+
+@dataclass(frozen=True)
+class PointResult:
+    """Answer to a single query."""
+
+    value: float
+    status: Status
+
+    @property
+    def ok(self) -> bool:
+        return self.status == Status.OK
+
+
+class Table:
+    """A table file held in memory, checked once when opened."""
+
+    def __init__(self, contents: TableContents, source: str = "table") -> None:
+        self._c = contents
+        self.source = source
+        shape = contents.shape
+        strides = [1] * len(shape)
+        for a in range(len(shape) - 2, -1, -1):
+            strides[a] = strides[a + 1] * shape[a + 1]
+        self._strides = np.array(strides, dtype=np.int64)
+        # corner b: bit (d-1-a) of b selects the upper node along axis a (axis 0 most significant).
+        d = len(shape)
+        upper = np.array([a.kind == AxisKind.REGULAR and a.count >= 2 for a in contents.axes], dtype=bool)
+        bits = (np.arange(2 ** d)[:, None] >> np.arange(d - 1, -1, -1)[None, :]) & 1
+        self._corner_offsets = (bits * (self._strides * upper)[None, :]).sum(axis=1).astype(np.int64)
+        self._flat = {name: np.ascontiguousarray(v).reshape(-1) for name, v in contents.data.items()}
+        self._margin32 = np.float32(contents.margin)
+
+    # ------------------------------------------------------------------ opening
+    @classmethod
+    def open(cls, path: Path | str) -> Table:
+        """Read and verify a table file (magic, version, size, checksum, layout)."""
+        path = Path(path)
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            raise TableError(f"table file {path} does not exist") from None
+        except IsADirectoryError:
+            raise TableError(f"{path} is a folder, not a table file") from None
+        except OSError as exc:
+            raise TableError(f"cannot read table file {path}: {exc.strerror}") from None
+        return cls(decode_table(data, str(path)), str(path))
+
+    @classmethod
+    def from_bytes(cls, data: bytes, source: str = "table") -> Table:
+        return cls(decode_table(data, source), source)
+
+    # ------------------------------------------------------------------ description
+    @property
+    def axes(self) -> tuple[Axis, ...]:
+        return self._c.axes
+
+    @property
+    def channels(self) -> tuple[Channel, ...]:
+        return self._c.channels
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        return self._c.metadata
+
+    @property
+    def margin(self) -> float:
+        """Certified margin (m/s) subtracted from interpolated ``v_safe``."""
+        return self._c.margin
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self._c.shape
+
+    @property
+    def version(self) -> int:
+        return self._c.version
+
+    @property
+    def size_bytes(self) -> int:
+        return self._c.size
+
+    @property
+    def checksum(self) -> int:
+        return self._c.checksum
+
+    def channel(self, name: str) -> np.ndarray:
+        """The channel's values shaped by the axis counts (read-only view)."""
+        try:
+            return self._c.data[name]
+        except KeyError:
+            raise TableError(f"{self.source}: no channel {name!r}; channels: "
+                             f"{[c.name for c in self.channels]}") from None
+
+    def axis_index(self, name: str) -> int:
+        for i, a in enumerate(self.axes):
+            if a.name == name:
+                return i
+        raise TableError(f"{self.source}: no axis {name!r}; axes: {[a.name for a in self.axes]}")
+
+    def label_index(self, axis: str | int, label: str) -> int:
+        """Index of ``label`` on a discrete axis (e.g. a material name)."""
+        a = self.axes[axis if isinstance(axis, int) else self.axis_index(axis)]
+        if a.kind != AxisKind.DISCRETE:
+            raise TableError(f"{self.source}: axis {a.name!r} is not discrete; give a number")
+        try:
+            return a.labels.index(label)
+        except ValueError:
+            raise TableError(f"{self.source}: {label!r} is not on axis {a.name!r}; labels: {list(a.labels)}") from None
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-ready summary (for ``inspect``)."""
+        return {
+            "source": self.source,
+            "version": self.version,
+            "size_bytes": self.size_bytes,
+            "checksum_crc32": f"{self.checksum:08x}",
+            "margin_m_per_s": self.margin,
+            "shape": list(self.shape),
+            "axes": [a.to_dict() for a in self.axes],
+            "channels": [c.to_dict() for c in self.channels],
+            "metadata": self.metadata,
+        }
+
+    # ------------------------------------------------------------------ lookup
+    def lookup(self, points: Any, channel: str = "v_safe") -> LookupResult:
+        """Look up ``points`` (N, d) in the table's axis order.
+
+        Discrete axes take the integer node index. ``v_safe`` lookups return
+        ``max(0, min(multilinear, corner max) - margin)``; other float32
+        channels return the plain multilinear value. Points outside the grid,
+        NaN/inf and bad indices, and cells touching a node that is not ok give
+        0 and a status code (see :class:`Status`).
+        """
+        spec = self._float_channel(channel)
+        x = np.asarray(points, dtype=np.float64)
+        d = len(self.axes)
+        if x.ndim == 1 and x.shape[0] == d:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != d:
+            raise TableError(f"{self.source}: lookup points must have shape (N, {d}) "
+                             f"(axes {[a.name for a in self.axes]}), got {np.shape(points)}")
+        n = x.shape[0]
+        value = np.empty(n, dtype=np.float32)
+        status = np.empty(n, dtype=np.uint8)
+        for start in range(0, n, _CHUNK):
+            stop = min(n, start + _CHUNK)
+            value[start:stop], status[start:stop] = self._lookup_chunk(x[start:stop], spec)
+        return LookupResult(value, status)
+
+    def lookup_one(self, point: Sequence[float], channel: str = "v_safe") -> PointResult:
+        """Scalar convenience: one query, answered by the same code path as :meth:`lookup`."""
+        r = self.lookup(np.asarray(point, dtype=np.float64).reshape(1, -1), channel)
+        return PointResult(float(r.value[0]), Status(int(r.status[0])))
+
+    def _float_channel(self, name: str) -> Channel:
+        for c in self.channels:
+            if c.name == name:
+                if c.dtype != DType.FLOAT32:
+                    raise TableError(f"{self.source}: channel {name!r} holds codes and is not interpolated; "
+                                     "read it with table.channel(name)")
+                return c
+        raise TableError(f"{self.source}: no channel {name!r}; channels: {[c.name for c in self.channels]}")
+
+    def _lookup_chunk(self, x: np.ndarray, channel: Channel) -> tuple[np.ndarray, np.ndarray]:
+        n = x.shape[0]
+        qstatus = np.zeros(n, dtype=np.uint8)
+        base = np.zeros(n, dtype=np.int64)
+        weights = []
+        with np.errstate(invalid="ignore"):
+            for a, axis in enumerate(self.axes):
+                xa = x[:, a]
+                finite = np.isfinite(xa)
+                if axis.kind == AxisKind.DISCRETE:
+                    valid = finite & (xa >= 0.0) & (xa <= axis.count - 1) & (xa == np.floor(xa))
+                    code = np.where(finite, np.where(valid, Status.OK, Status.BAD_INDEX), Status.NOT_FINITE)
+                    i0 = np.where(valid, xa, 0.0)
+                    t = np.zeros(n, dtype=np.float32)
+                elif axis.count == 1:
+                    valid = xa == axis.min
+                    code = np.where(finite, np.where(valid, Status.OK, Status.OUT_OF_RANGE), Status.NOT_FINITE)
+                    i0 = np.zeros(n)
+                    t = np.zeros(n, dtype=np.float32)
+                else:
+                    valid = (xa >= axis.min) & (xa <= axis.max)
+                    code = np.where(finite, np.where(valid, Status.OK, Status.OUT_OF_RANGE), Status.NOT_FINITE)
+                    u = (np.where(valid, xa, axis.min) - axis.min) / (axis.max - axis.min) * float(axis.count - 1)
+                    i0 = np.minimum(np.maximum(np.floor(u), 0.0), float(axis.count - 2))
+                    t = (u - i0).astype(np.float32)
+                np.maximum(qstatus, code.astype(np.uint8), out=qstatus)
+                base += i0.astype(np.int64) * self._strides[a]
+                weights.append(t)
+        idx = base[:, None] + self._corner_offsets[None, :]
+        corners = self._flat[channel.name][idx]  # (n, 2**d) float32
+        node_status = self._flat["status"][idx].max(axis=1)
+        one = np.float32(1.0)
+        v = corners
+        for a in range(len(self.axes) - 1, -1, -1):  # last axis first: pairs differ in the lowest bit
+            t = weights[a][:, None]
+            v = v.reshape(n, -1, 2)
+            v = (one - t) * v[:, :, 0] + t * v[:, :, 1]
+        value = v[:, 0]
+        if channel.name == "v_safe":
+            value = np.maximum(np.float32(0.0), np.minimum(value, corners.max(axis=1)) - self._margin32)
+        status = np.where(qstatus != Status.OK, qstatus, node_status).astype(np.uint8)
+        value = np.where(status == Status.OK, value, np.float32(0.0)).astype(np.float32)
+        return value, status
+
+
+def open_table(path: Path | str) -> Table:
+    """Shorthand for :meth:`Table.open`."""
+    return Table.open(path)
+
