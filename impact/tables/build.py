@@ -1,0 +1,513 @@
+"""Building a safe-velocity table: solve the MPC at every node and sub-sample.
+
+Work is split into *chunks* of configuration points (points of the refined
+lattice of the configuration axes, in C order); a chunk solves inverse
+kinematics once per point and the planner for every material point needed
+there. A chunk's result depends only on the spec and its index, so the table is
+the same byte for byte whether the chunks run in this process, in a process
+pool (the default: all cores) or on a Dask distributed cluster.
+
+Finished chunks are saved in a sidecar folder beside the output
+(``OUT.parts/``); after an interrupt, the same command resumes from them. The
+sidecar is removed once the table is written.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import shutil
+import threading
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from impact.atomic import check_writable, write_bytes_atomic
+from impact.errors import ModelError, TableError, UnreachableError
+from impact.tables.conservative import (
+    allowed_odd_counts,
+    conservative_nodes,
+    nodes_of,
+    refined_shape,
+    round_down_float32,
+)
+from impact.tables.format import Axis, Status
+from impact.tables.grid import GridSpec
+
+CONSERVATIVE_RULE = (
+    "v_safe(node) = min over the cells touching the node of the cell minimum; cell minimum = min of the exact "
+    "optimum over the cell's corners and interior sub-samples (build.interior); failed samples count as 0; "
+    "float32 values rounded down"
+)
+
+
+# ---------------------------------------------------------------------------
+# the lattice: which points are solved, and how they are split into chunks
+@dataclass(frozen=True)
+class Lattice:
+    """Axes of the table and the refined lattice of points that the build solves."""
+
+    spec: GridSpec
+    axes: tuple[Axis, ...]
+    continuous: tuple[bool, ...]
+    counts: tuple[int, ...]
+    refined: tuple[int, ...]  # refined-lattice shape over all axes
+    n_config: int  # number of configuration axes (the first axes)
+    config_points: np.ndarray  # (P, n_config) refined indices of configuration points to solve, C order
+    allowed: frozenset[int]  # allowed numbers of midpoint coordinates
+
+    @property
+    def material_shape(self) -> tuple[int, ...]:
+        return self.refined[self.n_config:]
+
+    @property
+    def chunk_count(self) -> int:
+        return max(1, math.ceil(len(self.config_points) / self.spec.chunk_size))
+
+    def material_points(self, config_odd: int) -> np.ndarray:
+        """Refined indices of the material points solved at a configuration point with ``config_odd`` midpoints."""
+        shape = self.material_shape
+        grid = np.indices(shape).reshape(len(shape), -1).T
+        cont = self.continuous[self.n_config:]
+        odd = np.zeros(len(grid), dtype=int)
+        for j, c in enumerate(cont):
+            if c:
+                odd += grid[:, j] % 2
+        keep = np.isin(config_odd + odd, sorted(self.allowed))
+        return grid[keep]
+
+    def chunk(self, index: int) -> np.ndarray:
+        size = self.spec.chunk_size
+        return self.config_points[index * size:(index + 1) * size]
+
+    def sample_count(self) -> int:
+        """Number of MPC solves of the whole build."""
+        odd = (self.config_points % 2).sum(axis=1)
+        per = {o: len(self.material_points(int(o))) for o in np.unique(odd)}
+        return int(sum(per[int(o)] for o in odd))
+
+    def config_value(self, index: np.ndarray) -> np.ndarray:
+        """Coordinates (m or rad) of a refined configuration index."""
+        return np.array([a.refined()[i] for a, i in zip(self.spec.config_axes, index, strict=True)])
+
+
+def lattice(spec: GridSpec) -> Lattice:
+    axes: list[Axis] = [Axis.regular(a.name, a.unit, a.min, a.max, a.count) for a in spec.config_axes]
+    continuous = [True] * len(spec.config_axes)
+    if spec.discrete_materials:
+        axes.append(Axis.discrete("material", [m.label for m in spec.materials]))
+        continuous.append(False)
+    else:
+        for a in spec.material_axes:
+            axes.append(Axis.regular(a.name, a.unit, a.min, a.max, a.count))
+            continuous.append(True)
+    counts = tuple(a.count for a in axes)
+    refined = refined_shape(counts, continuous)
+    allowed = allowed_odd_counts(spec.interior, sum(continuous))
+    n_config = len(spec.config_axes)
+    grid = np.indices(refined[:n_config]).reshape(n_config, -1).T
+    config_odd = (grid % 2).sum(axis=1)
+    n_material_cont = sum(continuous[n_config:])
+    # A configuration point is solved if some material point completes an allowed midpoint count.
+    needed = np.zeros(len(grid), dtype=bool)
+    for total in allowed:
+        needed |= (config_odd <= total) & (total - config_odd <= n_material_cont)
+    return Lattice(spec, tuple(axes), tuple(continuous), counts, refined, n_config, grid[needed], allowed)
+
+
+# ---------------------------------------------------------------------------
+# evaluating one chunk (runs in a worker)
+@dataclass(frozen=True)
+class ChunkResult:
+    """Solved samples of one chunk: flat indices into the refined lattice and their values."""
+
+    index: int
+    flat: np.ndarray  # int64
+    v_max: np.ndarray  # float64, m/s
+    effective_mass: np.ndarray  # float64, kg (NaN where not solved)
+    binding: np.ndarray  # uint8, impact.plan.Binding code
+    status: np.ndarray  # uint8, impact.tables.format.Status node code
+
+    def to_bytes(self) -> bytes:
+        buf = io.BytesIO()
+        np.savez(buf, index=np.int64(self.index), flat=self.flat, v_max=self.v_max,
+                 effective_mass=self.effective_mass, binding=self.binding, status=self.status)
+        return buf.getvalue()
+
+    @staticmethod
+    def from_bytes(data: bytes) -> "ChunkResult":
+        with np.load(io.BytesIO(data)) as z:
+            return ChunkResult(int(z["index"]), z["flat"], z["v_max"], z["effective_mass"], z["binding"], z["status"])
+
+
+class _Evaluator:
+    """The robot model, the planner and the materials of one spec, built once per worker thread."""
+
+    def __init__(self, spec: GridSpec) -> None:
+        from impact.cli.common import build_robot
+        from impact.plan import Planner, PlanOptions
+
+        self.spec = spec
+        self.lattice = lattice(spec)
+        self.robot = build_robot(Path(spec.urdf) if spec.urdf else None, spec.tool_frame, spec.limits,
+                                 spec.payload_mass)
+        self.planner = Planner(self.robot, PlanOptions(
+            horizon=spec.horizon, dt=spec.dt, f_des=spec.force, secondary="none", force_max=spec.force_max,
+            solver=spec.solver, between_samples=spec.between_samples,
+        ))
+        self.normal = np.array(spec.normal)
+        self.q_ref = np.array(spec.q_ref)
+
+    def configuration(self, values: np.ndarray) -> np.ndarray:
+        """Joint angles of a configuration point; UnreachableError when IK fails."""
+        spec = self.spec
+        if spec.mode == "position":
+            return self.robot.inverse_kinematics(values, self.normal, q_ref=self.q_ref, tol=spec.ik_tolerance)
+        q = self.q_ref.copy()
+        for axis, v in zip(spec.config_axes, values, strict=True):
+            q[self.robot.joint_names.index(axis.name)] = v
+        return q
+
+    def material(self, index: np.ndarray):
+        from impact.material import Material
+
+        spec = self.spec
+        if spec.discrete_materials:
+            m = spec.materials[int(index[0])]
+            return Material(m.label, m.stiffness, m.damping, m.max_penetration, m.stiffness_ci95, m.damping_ci95)
+        params = dict(spec.material_fixed)
+        for axis, i in zip(spec.material_axes, index, strict=True):
+            params[axis.name] = float(axis.refined()[i])
+        return Material("grid", params["stiffness"], params["damping"], params["max_penetration"])
+
+    def solve(self, q: np.ndarray, material: Any) -> tuple[float, float, int, int]:
+        """``(v_max, effective_mass, binding, status)`` of one sample."""
+        from impact.plan import plan_robust
+
+        try:
+            if self.spec.robust:
+                res, _corner = plan_robust(self.planner, q, material, normal=self.normal)
+            else:
+                res = self.planner.solve(q, material, normal=self.normal)
+        except ModelError:  # the tool cannot move along the normal here (singular Jacobian)
+            return 0.0, math.nan, 0, int(Status.INFEASIBLE)
+        v = float(res.v_max)
+        if res.status == "optimal" and math.isfinite(v):
+            return max(0.0, v), float(res.effective_mass), int(res.binding), int(Status.OK)
+        if res.status == "infeasible":
+            return 0.0, float(res.effective_mass), int(res.binding), int(Status.INFEASIBLE)
+        return 0.0, math.nan, int(res.binding), int(Status.SOLVER_FAILED)
+
+    def run(self, index: int) -> ChunkResult:
+        lat = self.lattice
+        flats: list[int] = []
+        out_v: list[float] = []
+        out_m: list[float] = []
+        out_b: list[int] = []
+        out_s: list[int] = []
+        cache: dict[int, np.ndarray] = {}
+        for cidx in lat.chunk(index):
+            odd = int((cidx % 2).sum())
+            if odd not in cache:
+                cache[odd] = lat.material_points(odd)
+            mats = cache[odd]
+            try:
+                q = self.configuration(lat.config_value(cidx))
+            except UnreachableError:
+                q = None
+            for midx in mats:
+                full = np.concatenate([cidx, midx])
+                flats.append(int(np.ravel_multi_index(tuple(full), lat.refined)))
+                if q is None:
+                    v, m, b, s = 0.0, math.nan, 0, int(Status.UNREACHABLE)
+                else:
+                    v, m, b, s = self.solve(q, self.material(midx))
+                out_v.append(v)
+                out_m.append(m)
+                out_b.append(b)
+                out_s.append(s)
+        return ChunkResult(index, np.array(flats, dtype=np.int64), np.array(out_v, dtype=np.float64),
+                           np.array(out_m, dtype=np.float64), np.array(out_b, dtype=np.uint8),
+                           np.array(out_s, dtype=np.uint8))
+
+
+_WORKER = threading.local()  # per worker thread: the evaluators already built, by spec digest
+
+
+def evaluate_chunk(spec_json: str, index: int) -> bytes:
+    """Solve chunk ``index`` of the spec given as canonical JSON; the result as bytes (picklable anywhere)."""
+    cache = getattr(_WORKER, "evaluators", None)
+    if cache is None:
+        cache = _WORKER.evaluators = {}
+    evaluator = cache.get(spec_json)
+    if evaluator is None:
+        cache.clear()
+        evaluator = cache[spec_json] = _Evaluator(GridSpec.from_json(spec_json))
+    return evaluator.run(index).to_bytes()
+
+
+# ---------------------------------------------------------------------------
+# the sidecar folder of finished chunks
+class Sidecar:
+    """``OUT.parts/``: the spec digest and one ``chunk-NNNNNN.npz`` per finished chunk."""
+
+    def __init__(self, out: Path, spec: GridSpec) -> None:
+        self.folder = Path(str(out) + ".parts")
+        self.digest = spec.digest()
+
+    def open(self, discard_other: bool) -> dict[int, ChunkResult]:
+        """Finished chunks of this spec; a sidecar of another spec is refused (or discarded)."""
+        stamp = self.folder / "spec.sha256"
+        if self.folder.exists():
+            found = stamp.read_text().strip() if stamp.is_file() else ""
+            if found != self.digest:
+                if not discard_other:
+                    raise TableError(
+                        f"{self.folder} holds chunks of another grid spec (or of another --robust setting); "
+                        "delete it, or pass --force to discard it and start over"
+                    )
+                shutil.rmtree(self.folder)
+        if not self.folder.exists():
+            self.folder.mkdir()
+            write_bytes_atomic(stamp, (self.digest + "\n").encode(), force=True)
+            return {}
+        done: dict[int, ChunkResult] = {}
+        for path in sorted(self.folder.glob("chunk-*.npz")):
+            try:
+                result = ChunkResult.from_bytes(path.read_bytes())
+            except Exception:  # noqa: BLE001 - a damaged chunk is recomputed
+                path.unlink(missing_ok=True)
+                continue
+            done[result.index] = result
+        return done
+
+    def save(self, result: ChunkResult) -> None:
+        write_bytes_atomic(self.folder / f"chunk-{result.index:06d}.npz", result.to_bytes(), force=True)
+
+    def remove(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------
+# schedulers: serial, process pool, Dask
+def _serial(spec_json: str, todo: list[int]) -> Iterator[bytes]:
+    for i in todo:
+        yield evaluate_chunk(spec_json, i)
+
+
+def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads (progress bar, BLAS)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        futures = [pool.submit(evaluate_chunk, spec_json, i) for i in todo]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:  # pragma: no cover - a declared dependency
+        raise TableError("--scheduler needs the 'distributed' package; pip install distributed") from None
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise TableError(f"cannot reach the Dask scheduler at {address}: {exc}; start one with "
+                         "`dask scheduler` and workers with `dask worker ADDRESS`") from None
+    try:
+        futures = client.map(evaluate_chunk, [spec_json] * len(todo), todo, pure=False)
+        for fut in dask_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+# ---------------------------------------------------------------------------
+# assembling the table
+@dataclass(frozen=True)
+class BuildReport:
+    """What a build did."""
+
+    output: Path
+    complete: bool
+    nodes: int
+    samples: int
+    chunks: int
+    chunks_resumed: int
+    chunks_computed: int
+    seconds: float
+    scheduler: str
+    status_counts: dict[str, int]
+
+    @property
+    def samples_per_second(self) -> float:
+        return self.samples / self.seconds if self.seconds > 0 else math.inf
+
+
+def assemble(lat: Lattice, results: dict[int, ChunkResult]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Node channels and metadata from all chunk results."""
+    shape = lat.refined
+    size = math.prod(shape)
+    v = np.full(size, np.inf)
+    mass = np.full(size, np.nan)
+    binding = np.zeros(size, dtype=np.uint8)
+    status = np.full(size, int(Status.NOT_COMPUTED), dtype=np.uint8)
+    for i in range(lat.chunk_count):
+        r = results[i]
+        v[r.flat] = r.v_max
+        mass[r.flat] = r.effective_mass
+        binding[r.flat] = r.binding
+        status[r.flat] = r.status
+    v = v.reshape(shape)
+    solved = np.isfinite(v)
+    node_v = nodes_of(v, lat.continuous)
+    if not np.all(np.isfinite(node_v)):
+        raise TableError("internal: a node was not solved")  # pragma: no cover - the lattice includes every node
+    safe = conservative_nodes(v, lat.continuous)
+    channels = {
+        "v_safe": round_down_float32(safe),
+        "v_max": round_down_float32(node_v),
+        "effective_mass": nodes_of(mass.reshape(shape), lat.continuous).astype(np.float32),
+        "binding": nodes_of(binding.reshape(shape), lat.continuous),
+        "status": nodes_of(status.reshape(shape), lat.continuous),
+    }
+    # A node that is not ok may hold NaN mass; an ok node always has a finite one.
+    counts = {Status(s).name.lower(): int(np.sum(status.reshape(shape)[solved] == s))
+              for s in np.unique(status.reshape(shape)[solved])}
+    return channels, {"sample_status_counts": counts, "samples": int(solved.sum())}
+
+
+def table_metadata(spec: GridSpec, extra: dict[str, Any]) -> dict[str, Any]:
+    from impact import __version__
+    from impact.plan import Binding
+
+    return {
+        "kind": "impact safe-velocity table",
+        "impact_version": __version__,
+        "spec": spec.canonical(),
+        "spec_sha256": spec.digest(),
+        "robust": spec.robust,
+        "normal": list(spec.normal),
+        "planner": {"horizon": spec.horizon, "dt": spec.dt, "f_des": spec.force, "force_max": spec.force_max,
+                    "solver": spec.solver, "between_samples": spec.between_samples, "secondary": "none"},
+        "conservative": {"rule": CONSERVATIVE_RULE, "interior": spec.interior},
+        "margin_source": "none (0 m/s until `impact tables verify --certify`)",
+        "binding_codes": {str(int(b)): b.name.lower() for b in Binding},
+        "status_codes": {str(int(s)): s.name.lower() for s in Status},
+        **extra,
+    }
+
+
+ProgressHook = Callable[[int, int], None]  # (samples done, samples total)
+
+
+def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, scheduler: str | None = None,
+                force: bool = False, progress: bool = True, max_chunks: int | None = None) -> BuildReport:
+    """Build the table of ``spec`` into ``out``.
+
+    ``workers``: processes of the local pool (default: all cores; 1 runs in this
+    process). ``scheduler``: address of a Dask distributed scheduler instead.
+    ``max_chunks``: stop after computing that many chunks (the build stays
+    resumable; ``BuildReport.complete`` is False and no table is written).
+    """
+    from impact.tables.format import write_table
+
+    out = Path(out)
+    check_writable(out, force)
+    lat = lattice(spec)
+    sidecar = Sidecar(out, spec)
+    results = sidecar.open(discard_other=force)
+    resumed = len(results)
+    todo = [i for i in range(lat.chunk_count) if i not in results]
+    if max_chunks is not None:
+        todo = todo[:max(0, max_chunks)]
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise TableError(f"--workers {workers}: give at least 1")
+    spec_json = spec.to_json()
+    total = lat.sample_count()
+    done_samples = sum(len(r.flat) for r in results.values())
+    if scheduler:
+        stream, how = _dask(spec_json, todo, scheduler), f"dask {scheduler}"
+    elif workers == 1 or len(todo) <= 1:
+        stream, how = _serial(spec_json, todo), "serial"
+    else:
+        stream, how = _pool(spec_json, todo, min(workers, len(todo))), f"process pool x{min(workers, len(todo))}"
+
+    start = time.perf_counter()
+    computed = 0
+    with _progress_bar(progress, total, done_samples, lat, how) as advance:
+        with contextlib.closing(stream):  # shuts the pool or the Dask client down, also on Ctrl-C
+            for data in stream:
+                result = ChunkResult.from_bytes(data)
+                sidecar.save(result)  # finished chunks survive an interrupt
+                results[result.index] = result
+                computed += 1
+                advance(len(result.flat))
+    seconds = time.perf_counter() - start
+    complete = len(results) == lat.chunk_count
+    status_counts: dict[str, int] = {}
+    if complete:
+        channels, info = assemble(lat, results)
+        status_counts = info["sample_status_counts"]
+        meta = table_metadata(spec, {"samples": info["samples"], "sample_status_counts": status_counts})
+        write_table(out, lat.axes, channels, meta, force=force)
+        sidecar.remove()
+    return BuildReport(out, complete, spec.node_count(), total, lat.chunk_count, resumed, computed, seconds, how,
+                       status_counts)
+
+
+class _progress_bar:
+    """A rich progress bar on stderr (samples, rate, time left), or nothing."""
+
+    def __init__(self, enabled: bool, total: int, done: int, lat: Lattice, how: str) -> None:
+        self.enabled, self.total, self.done, self.lat, self.how = enabled, total, done, lat, how
+        self.progress = None
+
+    def __enter__(self) -> Callable[[int], None]:
+        if not self.enabled:
+            return lambda n: None
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                   TimeRemainingColumn)
+
+        from impact.cli.common import err_console
+
+        self.progress = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]} solves/s"), TimeElapsedColumn(), TextColumn("left"),
+            TimeRemainingColumn(), console=err_console, transient=False,
+        )
+        self.progress.start()
+        task = self.progress.add_task(f"{self.lat.spec.node_count()} nodes ({self.how})", total=self.total,
+                                      completed=self.done, rate="-")
+        t0, first = time.perf_counter(), self.done
+
+        def advance(n: int) -> None:
+            self.done += n
+            elapsed = time.perf_counter() - t0
+            rate = f"{(self.done - first) / elapsed:.0f}" if elapsed > 0 else "-"
+            self.progress.update(task, completed=self.done, rate=rate)
+
+        return advance
+
+    def __exit__(self, *exc: object) -> None:
+        if self.progress is not None:
+            self.progress.stop()
