@@ -116,10 +116,13 @@ class Axis:
         return Axis(name, unit, AxisKind.DISCRETE, len(labels), 0.0, float(len(labels) - 1), labels)
 
     def nodes(self) -> np.ndarray:
-        """Node coordinates (float64); indices for a discrete axis."""
+        """Node coordinates (float64): ``min + (max - min) * j / (count - 1)``, the last one exactly ``max``;
+        indices ``0..count-1`` for a discrete axis."""
         if self.kind == AxisKind.DISCRETE or self.count == 1:
             return np.arange(self.count, dtype=np.float64) + (self.min if self.kind == AxisKind.REGULAR else 0.0)
-        return self.min + (self.max - self.min) * np.arange(self.count, dtype=np.float64) / (self.count - 1)
+        nodes = self.min + (self.max - self.min) * np.arange(self.count, dtype=np.float64) / (self.count - 1)
+        nodes[-1] = self.max  # exactly the bound (the formula can round past it)
+        return nodes
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"name": self.name, "unit": self.unit, "kind": self.kind.name.lower(),
