@@ -1,0 +1,136 @@
+"""Plain MCAP files with ROS 2 CDR messages, read with the ``mcap`` package.
+
+The seeking reader uses the file's summary; files whose summary lacks repeated
+schemas or channels make it fail (KeyError), so we fall back to the
+non-seeking reader, which scans the records in order. Messages are decoded
+with rosbags' typestore built from the schemas in the file, or with
+mcap_ros2's decoder when rosbags cannot parse a schema.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from impact.errors import LogError
+from impact.identify.readers.messages import TopicRequest, assemble, choose_topics, make_collectors, normalize_type
+from impact.identify.readers.rosbags_common import PROGRESS_EVERY, Extracted, NoRobotTopics, Progress
+
+
+def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
+    """Topics, message counts, and whether the seeking reader works on ``path``."""
+    from mcap.reader import NonSeekingReader, make_reader
+
+    available: dict[str, str] = {}
+    counts: dict[str, int] = {}
+    try:
+        with path.open("rb") as f:
+            summary = make_reader(f).get_summary()
+            if summary is None:
+                raise KeyError("no summary")
+            for cid, ch in summary.channels.items():
+                schema = summary.schemas[ch.schema_id]  # KeyError when schemas are not repeated
+                available[ch.topic] = normalize_type(schema.name)
+                n = summary.statistics.channel_message_counts.get(cid, 0) if summary.statistics else 0
+                counts[ch.topic] = counts.get(ch.topic, 0) + n
+            if summary.statistics is None:
+                raise KeyError("no statistics")
+            return available, counts, True
+    except (KeyError, AttributeError):
+        pass
+    except Exception as exc:
+        raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: {exc})") from None
+    available, counts = {}, {}
+    try:
+        with path.open("rb") as f:
+            for schema, channel, _message in NonSeekingReader(f).iter_messages():
+                available[channel.topic] = normalize_type(schema.name if schema else "")
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    except Exception as exc:
+        raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: {exc})") from None
+    return available, counts, False
+
+
+class _Decoders:
+    """CDR decoding per schema: rosbags' typestore first, mcap_ros2 as the fallback."""
+
+    def __init__(self) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self.store = get_typestore(Stores.EMPTY)
+        self.cache: dict[int, object] = {}
+
+    def for_schema(self, schema) -> object:
+        key = id(schema)
+        if key in self.cache:
+            return self.cache[key]
+        from rosbags.typesys import get_types_from_idl, get_types_from_msg
+
+        name = normalize_type(schema.name)
+        text = schema.data.decode("utf-8", errors="replace")
+        try:
+            if schema.encoding == "ros2idl":
+                types = get_types_from_idl(text)
+            else:
+                types = get_types_from_msg(text, name)
+            self.store.register(types)
+            store = self.store
+
+            def decode(data: bytes, _name: str = name) -> object:
+                return store.deserialize_cdr(data, _name)
+        except Exception:
+            from mcap_ros2.decoder import DecoderFactory
+
+            decoder = DecoderFactory().decoder_for("cdr", schema)
+            if decoder is None:
+                raise LogError(f"cannot decode messages of type {schema.name} ({schema.encoding})") from None
+            decode = decoder  # type: ignore[assignment]
+        self.cache[key] = decode
+        return decode
+
+
+def read_mcap(paths: Sequence[Path], request: TopicRequest, progress: Progress | None = None) -> Extracted:
+    """Streams of the chosen topics from one or several MCAP files (one experiment)."""
+    from mcap.reader import NonSeekingReader, make_reader
+
+    scans = [_scan(p) for p in paths]
+    available: dict[str, str] = {}
+    counts: dict[str, int] = {}
+    for a, c, _ in scans:
+        available.update(a)
+        for t, n in c.items():
+            counts[t] = counts.get(t, 0) + n
+    what = paths[0].name if len(paths) == 1 else f"{len(paths)} MCAP files"
+    if not available or sum(counts.values()) == 0:
+        raise LogError(f"{what} is empty: it holds no messages")
+    chosen, notes = choose_topics(available, counts, request)
+    if not chosen:
+        raise NoRobotTopics(available, counts)
+    collectors = make_collectors(chosen, available, counts)
+    topics = list(collectors)
+    expected = sum(counts[t] for t in topics)
+    decoders = _Decoders()
+    done = 0
+    for path, (_, _, seekable) in zip(paths, scans):
+        if not seekable:
+            notes.append(f"{path.name}: summary incomplete, read with the non-seeking MCAP reader")
+        try:
+            with path.open("rb") as f:
+                reader = make_reader(f) if seekable else NonSeekingReader(f)
+                for schema, channel, message in reader.iter_messages(topics=topics):
+                    if channel.topic not in collectors:
+                        continue
+                    msg = decoders.for_schema(schema)(message.data)  # type: ignore[operator]
+                    collectors[channel.topic].add(msg, message.log_time)  # type: ignore[attr-defined]
+                    done += 1
+                    if progress is not None and done % PROGRESS_EVERY == 0:
+                        progress(done, expected)
+        except LogError:
+            raise
+        except Exception as exc:
+            raise LogError(
+                f"{path}: reading stopped after {done} messages: the file is truncated or corrupted "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
+    if progress is not None:
+        progress(done, expected)
+    return Extracted(available, counts, assemble(chosen, collectors), chosen, notes, done)

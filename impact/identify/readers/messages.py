@@ -1,0 +1,349 @@
+"""Message types we use, topic choice, and collectors that fill numpy arrays.
+
+A collector receives deserialised messages (rosbags dataclasses or mcap_ros2
+objects: both expose the ROS field names as attributes) and stores the fields
+we need into preallocated arrays that grow by doubling, so that memory is the
+extracted arrays and nothing per message.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import LogError
+from impact.identify.streams import JointStream, PoseStream, Stream, WrenchStream
+
+JOINT_TYPES = frozenset({"sensor_msgs/msg/JointState"})
+WRENCH_TYPES = frozenset({"geometry_msgs/msg/WrenchStamped"})
+POSE_TYPES = frozenset({"geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TransformStamped"})
+STATE_TYPES = frozenset({"franka_msgs/msg/FrankaState", "franka_msgs/msg/FrankaRobotState"})
+ROLE_TYPES = {"joint": JOINT_TYPES, "wrench": WRENCH_TYPES, "pose": POSE_TYPES, "state": STATE_TYPES}
+
+
+def normalize_type(name: str) -> str:
+    """``pkg/Type`` (ROS 1 style) -> ``pkg/msg/Type``; other names unchanged."""
+    parts = name.split("/")
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    return name
+
+
+@dataclass(frozen=True)
+class TopicRequest:
+    """Topics named by the user (``None``: detect by message type)."""
+
+    joint: str | None = None
+    wrench: str | None = None
+    pose: str | None = None
+    state: str | None = None
+
+
+def choose_topics(available: dict[str, str], counts: dict[str, int], request: TopicRequest) -> tuple[dict[str, str], list[str]]:
+    """Map each role (joint, wrench, pose, state) to a topic; say how each was chosen."""
+    chosen: dict[str, str] = {}
+    notes: list[str] = []
+    listing = ", ".join(f"{t} [{m}]" for t, m in sorted(available.items())) or "(none)"
+    for role, types in ROLE_TYPES.items():
+        wanted = getattr(request, role)
+        if wanted is not None:
+            if wanted not in available:
+                raise LogError(f"--{role}-topic {wanted}: no such topic in the log; topics there: {listing}")
+            if normalize_type(available[wanted]) not in types:
+                raise LogError(
+                    f"--{role}-topic {wanted} holds {available[wanted]}, expected one of {', '.join(sorted(types))}"
+                )
+            chosen[role] = wanted
+            notes.append(f"{role}: {wanted} ({available[wanted]}, given)")
+            continue
+        candidates = [t for t, m in available.items() if normalize_type(m) in types and counts.get(t, 1) > 0]
+        if not candidates:
+            continue
+        candidates.sort(key=lambda t: (-counts.get(t, 0), t))
+        chosen[role] = candidates[0]
+        others = f"; also there: {', '.join(candidates[1:])}" if len(candidates) > 1 else ""
+        notes.append(f"{role}: {candidates[0]} ({available[candidates[0]]}, detected by type{others})")
+    return chosen, notes
+
+
+class _Buffer:
+    """Arrays of one stream, preallocated and grown by doubling."""
+
+    def __init__(self, capacity: int, shapes: dict[str, tuple[int, ...]], dtypes: dict[str, type] | None = None) -> None:
+        self.n = 0
+        self.cap = max(int(capacity), 16)
+        dtypes = dtypes or {}
+        self.arrays = {
+            name: np.full((self.cap, *shape), np.nan if dtypes.get(name, float) is float else 0, dtype=dtypes.get(name, float))
+            for name, shape in shapes.items()
+        }
+
+    def grow(self) -> None:
+        new_cap = self.cap * 2
+        for name, a in self.arrays.items():
+            b = np.full((new_cap, *a.shape[1:]), np.nan if a.dtype.kind == "f" else 0, dtype=a.dtype)
+            b[: self.cap] = a
+            self.arrays[name] = b
+        self.cap = new_cap
+
+    def trimmed(self) -> dict[str, np.ndarray]:
+        return {k: v[: self.n] for k, v in self.arrays.items()}
+
+
+def _stamp_ns(header: object) -> int:
+    st = header.stamp  # type: ignore[attr-defined]
+    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+
+
+class JointCollector:
+    """sensor_msgs/JointState -> JointStream."""
+
+    def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
+        self.topic, self.msgtype = topic, msgtype
+        self.capacity = capacity
+        self.buf: _Buffer | None = None
+        self.names: list[str] | None = None
+        self._last_names: list[str] | None = None
+        self._perm: np.ndarray | None = None  # message index of each stream joint, -1 when absent
+        self._identity = True
+        self.frame_id = ""
+        self.skipped = 0
+
+    def _start(self, names: list[str]) -> None:
+        self.names = list(names)
+        n = len(names)
+        self.buf = _Buffer(self.capacity, {"stamp": (), "log": (), "position": (n,), "velocity": (n,), "effort": (n,)},
+                           {"stamp": np.int64, "log": np.int64})
+
+    def _remap(self, names: list[str]) -> None:
+        assert self.names is not None
+        index = {name: i for i, name in enumerate(names)}
+        self._perm = np.array([index.get(name, -1) for name in self.names], dtype=int)
+        self._identity = list(names) == self.names
+        self._last_names = list(names)
+
+    def add(self, msg: object, log_ns: int) -> None:
+        names = list(msg.name)  # type: ignore[attr-defined]
+        if self.buf is None:
+            if not names:
+                self.skipped += 1
+                return
+            self._start(names)
+            self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
+        if names != self._last_names:
+            self._remap(names)
+        assert self._perm is not None and self.buf is not None
+        if not self._identity and np.all(self._perm < 0):
+            self.skipped += 1  # another joint group published on the same topic
+            return
+        buf = self.buf
+        if buf.n == buf.cap:
+            buf.grow()
+        i = buf.n
+        a = buf.arrays
+        a["stamp"][i] = _stamp_ns(msg.header)  # type: ignore[attr-defined]
+        a["log"][i] = log_ns
+        n = len(names)
+        for key in ("position", "velocity", "effort"):
+            values = getattr(msg, key)
+            if len(values) != n:
+                continue  # left NaN: the message does not carry this field
+            if self._identity:
+                a[key][i] = values
+            else:
+                values = np.asarray(values, dtype=float)
+                ok = self._perm >= 0
+                a[key][i, ok] = values[self._perm[ok]]
+        buf.n += 1
+
+    def finish(self) -> JointStream | None:
+        if self.buf is None or self.buf.n == 0:
+            return None
+        a = self.buf.trimmed()
+        vel = a["velocity"] if np.isfinite(a["velocity"]).any() else None
+        eff = a["effort"] if np.isfinite(a["effort"]).any() else None
+        return JointStream(self.topic, self.msgtype, a["stamp"], a["log"], self.frame_id, True,
+                           names=tuple(self.names or ()), position=a["position"], velocity=vel, effort=eff)
+
+
+class WrenchCollector:
+    """geometry_msgs/WrenchStamped -> WrenchStream."""
+
+    def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
+        self.topic, self.msgtype = topic, msgtype
+        self.buf = _Buffer(capacity, {"stamp": (), "log": (), "force": (3,), "torque": (3,)},
+                           {"stamp": np.int64, "log": np.int64})
+        self.frame_id: str | None = None
+
+    def add(self, msg: object, log_ns: int) -> None:
+        buf = self.buf
+        if buf.n == buf.cap:
+            buf.grow()
+        i = buf.n
+        a = buf.arrays
+        a["stamp"][i] = _stamp_ns(msg.header)  # type: ignore[attr-defined]
+        a["log"][i] = log_ns
+        w = msg.wrench  # type: ignore[attr-defined]
+        f, t = w.force, w.torque
+        a["force"][i] = (f.x, f.y, f.z)
+        a["torque"][i] = (t.x, t.y, t.z)
+        if self.frame_id is None:
+            self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
+        buf.n += 1
+
+    def finish(self) -> WrenchStream | None:
+        if self.buf.n == 0:
+            return None
+        a = self.buf.trimmed()
+        return WrenchStream(self.topic, self.msgtype, a["stamp"], a["log"], self.frame_id or "", True,
+                            force=a["force"], torque=a["torque"])
+
+
+class PoseCollector:
+    """geometry_msgs/PoseStamped or TransformStamped -> PoseStream."""
+
+    def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
+        self.topic, self.msgtype = topic, msgtype
+        self.is_transform = normalize_type(msgtype).endswith("TransformStamped")
+        self.buf = _Buffer(capacity, {"stamp": (), "log": (), "position": (3,), "orientation": (4,)},
+                           {"stamp": np.int64, "log": np.int64})
+        self.frame_id: str | None = None
+        self.child = ""
+
+    def add(self, msg: object, log_ns: int) -> None:
+        buf = self.buf
+        if buf.n == buf.cap:
+            buf.grow()
+        i = buf.n
+        a = buf.arrays
+        a["stamp"][i] = _stamp_ns(msg.header)  # type: ignore[attr-defined]
+        a["log"][i] = log_ns
+        if self.is_transform:
+            tr = msg.transform  # type: ignore[attr-defined]
+            p, o = tr.translation, tr.rotation
+        else:
+            pose = msg.pose  # type: ignore[attr-defined]
+            p, o = pose.position, pose.orientation
+        a["position"][i] = (p.x, p.y, p.z)
+        a["orientation"][i] = (o.x, o.y, o.z, o.w)
+        if self.frame_id is None:
+            self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
+            self.child = getattr(msg, "child_frame_id", "")
+        buf.n += 1
+
+    def finish(self) -> PoseStream | None:
+        if self.buf.n == 0:
+            return None
+        a = self.buf.trimmed()
+        return PoseStream(self.topic, self.msgtype, a["stamp"], a["log"], self.frame_id or "", True,
+                          position=a["position"], orientation=a["orientation"], child_frame_id=self.child)
+
+
+FRANKA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+
+
+class FrankaStateCollector:
+    """franka_msgs FrankaState (ROS 1) or FrankaRobotState (ROS 2) -> joints, wrench, pose.
+
+    ROS 1: ``q``, ``dq``, ``tau_J``, ``tau_ext_hat_filtered``, ``O_F_ext_hat_K``
+    (base frame) and ``O_T_EE`` (column-major 4x4). ROS 2 nests the same data in
+    ``measured_joint_state``, ``tau_ext_hat_filtered``, ``o_f_ext_hat_k`` and ``o_t_ee``.
+    """
+
+    def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
+        self.topic, self.msgtype = topic, msgtype
+        self.ros2 = normalize_type(msgtype).endswith("FrankaRobotState")
+        self.buf = _Buffer(
+            capacity,
+            {"stamp": (), "log": (), "q": (7,), "dq": (7,), "tau": (7,), "tau_ext": (7,), "force": (3,),
+             "torque": (3,), "position": (3,), "orientation": (4,), "rotation": (3, 3)},
+            {"stamp": np.int64, "log": np.int64},
+        )
+        self.names: tuple[str, ...] = FRANKA_JOINTS
+
+    def add(self, msg: object, log_ns: int) -> None:
+        buf = self.buf
+        if buf.n == buf.cap:
+            buf.grow()
+        i = buf.n
+        a = buf.arrays
+        a["stamp"][i] = _stamp_ns(msg.header)  # type: ignore[attr-defined]
+        a["log"][i] = log_ns
+        m = msg
+        if self.ros2:
+            js = m.measured_joint_state  # type: ignore[attr-defined]
+            if i == 0 and len(js.name) == 7:
+                self.names = tuple(js.name)
+            a["q"][i] = js.position
+            a["dq"][i] = js.velocity
+            if len(js.effort) == 7:
+                a["tau"][i] = js.effort
+            te = m.tau_ext_hat_filtered.effort  # type: ignore[attr-defined]
+            if len(te) == 7:
+                a["tau_ext"][i] = te
+            w = m.o_f_ext_hat_k.wrench  # type: ignore[attr-defined]
+            a["force"][i] = (w.force.x, w.force.y, w.force.z)
+            a["torque"][i] = (w.torque.x, w.torque.y, w.torque.z)
+            pose = m.o_t_ee.pose  # type: ignore[attr-defined]
+            a["position"][i] = (pose.position.x, pose.position.y, pose.position.z)
+            o = pose.orientation
+            a["orientation"][i] = (o.x, o.y, o.z, o.w)
+        else:
+            a["q"][i] = m.q  # type: ignore[attr-defined]
+            a["dq"][i] = m.dq  # type: ignore[attr-defined]
+            a["tau"][i] = m.tau_J  # type: ignore[attr-defined]
+            a["tau_ext"][i] = m.tau_ext_hat_filtered  # type: ignore[attr-defined]
+            wrench = m.O_F_ext_hat_K  # type: ignore[attr-defined]
+            a["force"][i] = wrench[:3]
+            a["torque"][i] = wrench[3:6]
+            T = np.asarray(m.O_T_EE, dtype=float).reshape(4, 4, order="F")  # type: ignore[attr-defined]
+            a["position"][i] = T[:3, 3]
+            a["rotation"][i] = T[:3, :3]
+        buf.n += 1
+
+    def finish(self) -> tuple[JointStream, WrenchStream, PoseStream] | None:
+        if self.buf.n == 0:
+            return None
+        a = self.buf.trimmed()
+        orientation = a["orientation"]
+        if not self.ros2:
+            from scipy.spatial.transform import Rotation
+
+            orientation = Rotation.from_matrix(a["rotation"]).as_quat()  # x, y, z, w
+        common = dict(topic=self.topic, msgtype=self.msgtype, stamp_ns=a["stamp"], log_ns=a["log"])
+        tau = a["tau"] if np.isfinite(a["tau"]).any() else None
+        tau_ext = a["tau_ext"] if np.isfinite(a["tau_ext"]).any() else None
+        joints = JointStream(**common, names=self.names, position=a["q"], velocity=a["dq"], effort=tau,
+                             external_torque=tau_ext)
+        wrench = WrenchStream(**common, frame_id="O (base)", force=a["force"], torque=a["torque"], in_base_frame=True)
+        pose = PoseStream(**common, frame_id="O (base)", position=a["position"], orientation=orientation,
+                          child_frame_id="EE")
+        return joints, wrench, pose
+
+
+COLLECTORS = {"joint": JointCollector, "wrench": WrenchCollector, "pose": PoseCollector, "state": FrankaStateCollector}
+
+
+def make_collectors(chosen: dict[str, str], available: dict[str, str], counts: dict[str, int]) -> dict[str, object]:
+    """One collector per chosen topic (a topic chosen for two roles is collected once)."""
+    by_topic: dict[str, object] = {}
+    for role, topic in chosen.items():
+        if topic in by_topic:
+            continue
+        by_topic[topic] = COLLECTORS[role](topic, available[topic], counts.get(topic, 0) or 1024)
+    return by_topic
+
+
+def assemble(chosen: dict[str, str], collectors: dict[str, object]) -> dict[str, Stream | None]:
+    """Streams by role from the filled collectors; separate topics override a FrankaState's parts."""
+    out: dict[str, Stream | None] = {"joints": None, "wrench": None, "pose": None}
+    if "state" in chosen:
+        parts = collectors[chosen["state"]].finish()  # type: ignore[attr-defined]
+        if parts is not None:
+            out["joints"], out["wrench"], out["pose"] = parts
+    for role, key in (("joint", "joints"), ("wrench", "wrench"), ("pose", "pose")):
+        if role in chosen:
+            stream = collectors[chosen[role]].finish()  # type: ignore[attr-defined]
+            if stream is not None:
+                out[key] = stream
+    return out
