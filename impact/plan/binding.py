@@ -1,0 +1,50 @@
+"""Which limit bounds the safe pre-impact velocity.
+
+:class:`Binding` is a small integer code for tables; :func:`describe` turns a code
+and the joint it concerns into text such as ``"panda_joint4 torque"``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+
+class Binding(IntEnum):
+    """The kind of limit that binds at the optimum (0: none, the problem is infeasible)."""
+
+    NONE = 0
+    PENETRATION = 1  # z <= z_max
+    VELOCITY = 2  # a joint velocity limit, through zd_min/zd_max
+    TORQUE = 3  # a joint torque limit, through the polygon
+    ACCELERATION = 4  # a joint acceleration limit, through the polygon
+    FORCE = 5  # f <= f_max
+    CONTACT = 6  # unilateral contact: f >= 0 or z >= 0
+    CARTESIAN = 7  # Cartesian velocity or acceleration limit of the tool
+
+
+@dataclass(frozen=True)
+class LimitSource:
+    """One limit: its kind, the joint it belongs to (-1 for none) and its side (+1 upper, -1 lower)."""
+
+    kind: Binding
+    joint: int = -1
+    side: int = 1
+
+    def describe(self, joint_names: tuple[str, ...] | list[str]) -> str:
+        side = "upper" if self.side > 0 else "lower"
+        name = joint_names[self.joint] if 0 <= self.joint < len(joint_names) else ""
+        if self.kind is Binding.TORQUE:
+            return f"{name} torque ({side} limit)"
+        if self.kind is Binding.ACCELERATION:
+            return f"{name} acceleration ({side} limit)"
+        if self.kind is Binding.VELOCITY:
+            return f"{name} velocity ({side} limit)"
+        if self.kind is Binding.PENETRATION:
+            return "maximum penetration z_max"
+        if self.kind is Binding.FORCE:
+            return "maximum contact force f_max"
+        if self.kind is Binding.CONTACT:
+            return "unilateral contact (f >= 0 or z >= 0)"
+        if self.kind is Binding.CARTESIAN:
+            return "Cartesian tool limit"
+        return "none (infeasible)"

@@ -1,0 +1,366 @@
+"""The planner: model terms -> contact-space limits -> eq. 15 LP -> secondary QP.
+
+:class:`Planner` builds the casadi structure of eq. 15 once (per horizon) and
+re-solves it with the numbers of each configuration and material. It is cheap
+to create one per worker process, and it pickles (the casadi part is rebuilt).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from impact.errors import PlanError
+from impact.material import Material
+from impact.plan import solvers
+from impact.plan.between_samples import BetweenSamples, evaluate, substep_rows
+from impact.plan.binding import Binding, LimitSource
+from impact.plan.discretize import discretize
+from impact.plan.mpc import Eq15Structure, LinearProgram, Prediction, assemble, secondary_objective
+from impact.plan.polygon import Eq12Support, JointRows, Polygon, bretl_lall, direct_polygon, joint_rows
+from impact.plan.velocity_bounds import consistent_reference, interval_bounds, pinv_row
+
+DEFAULT_NORMAL = np.array([0.0, 0.0, -1.0])
+SECONDARY = ("force", "effort", "none")
+BETWEEN = ("off", "report", "fine", "tighten")
+POLYGON_METHODS = ("direct", "bretl-lall")
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Settings of the planner (SI units)."""
+
+    horizon: int = 20  # h, steps
+    dt: float = 0.025  # s, sample time of the plan
+    f_des: float = 60.0  # N, target force of the secondary objective "force"
+    secondary: str = "force"  # "force": min sum (f_des - f_i)^2 | "effort": min sum u_i^2 | "none"
+    force_max: float | None = None  # N, optional bound f <= f_max in the polygon
+    solver: str = "daqp"  # qpsolvers back end: "daqp" | "piqp" | "highs"
+    between_samples: str = "off"  # "off" | "report" (evaluate) | "fine" (constrain sub-samples) | "tighten"
+    substeps: int = 10  # sub-samples per step for "fine"/"tighten"
+    evaluation_substeps: int = 50  # points per step of the continuous-time evaluation
+    polygon: str = "direct"  # "direct" (exact, from the joint rows) | "bretl-lall" (repeated LPs of eq. 12)
+    polygon_tolerance: float = 1e-6  # Bretl-Lall stop: outer minus inner area, axes scaled to unit extent
+    polygon_max_vertices: int | None = None  # Bretl-Lall: stop at this many vertices (paper: 6)
+    polygon_lp: str = "daqp"  # LP back end of Bretl-Lall's support queries ("highs" = scipy's HiGHS)
+    optimum_tolerance: float = 1e-7  # m/s: the secondary QP keeps zd_1 >= v_max - this
+    feasibility_tolerance: float = 1e-7  # normalised rows: a solver answer violating more is refused
+    cartesian: bool = False  # also map the Cartesian tool velocity/acceleration limits
+    binding: bool = True  # find which limit binds (from the LP multipliers)
+
+    def __post_init__(self) -> None:
+        if self.horizon < 1:
+            raise PlanError(f"horizon must be at least 1 step, got {self.horizon}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise PlanError(f"dt must be a positive number of seconds, got {self.dt}")
+        if self.secondary not in SECONDARY:
+            raise PlanError(f"secondary must be one of {', '.join(SECONDARY)}, got {self.secondary!r}")
+        if self.between_samples not in BETWEEN:
+            raise PlanError(f"between_samples must be one of {', '.join(BETWEEN)}, got {self.between_samples!r}")
+        if self.polygon not in POLYGON_METHODS:
+            raise PlanError(f"polygon must be one of {', '.join(POLYGON_METHODS)}, got {self.polygon!r}")
+        if self.force_max is not None and not self.force_max >= 0:
+            raise PlanError(f"force_max must be >= 0 N, got {self.force_max}")
+        if self.substeps < 1 or self.evaluation_substeps < 1:
+            raise PlanError("substeps must be at least 1")
+        solvers.check_backend(self.solver)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The planned penetration: states at ``t_i`` (``i = 1..h+1``), inputs/forces for ``i = 1..h``."""
+
+    t: np.ndarray  # (h+1,) s, 0 at contact
+    z: np.ndarray  # (h+1,) m
+    zd: np.ndarray  # (h+1,) m/s
+    zdd: np.ndarray  # (h,) m/s^2, discrete (C s_i + D u_i)
+    f: np.ndarray  # (h,) N
+    u: np.ndarray  # (h,) m/s^2
+
+
+@dataclass
+class PlanResult:
+    """Outcome of one solve; ``v_max`` is the maximum robot-safe pre-impact velocity (m/s)."""
+
+    v_max: float
+    status: str  # "optimal" | "infeasible"
+    reason: str
+    binding: Binding
+    binding_detail: str
+    effective_mass: float  # kg
+    polygon: Polygon
+    trajectory: Trajectory | None
+    velocity_bounds: tuple[float, float]  # (zd_min, zd_max), m/s
+    n_inequalities: int = 0
+    solver: str = ""
+    material: Material | None = None
+    between: BetweenSamples | None = None
+    timings: dict[str, float] = field(default_factory=dict)  # s, per stage
+    sensitivities: dict[str, float] = field(default_factory=dict)  # limit -> summed LP multiplier
+
+    def to_dict(self) -> dict:
+        """Plain-data view (for --json and tables)."""
+        tr = self.trajectory
+        out = {
+            "v_max": self.v_max,
+            "status": self.status,
+            "reason": self.reason,
+            "binding": self.binding.name.lower(),
+            "binding_code": int(self.binding),
+            "binding_detail": self.binding_detail,
+            "effective_mass": self.effective_mass,
+            "velocity_bounds": list(self.velocity_bounds),
+            "polygon": {"vertices": self.polygon.vertices, "P": self.polygon.P, "p": self.polygon.p,
+                        "limits": [s.kind.name.lower() + (f" joint {s.joint + 1}" if s.joint >= 0 else "")
+                                   for s in self.polygon.sources],
+                        "method": self.polygon.method},
+            "n_inequalities": self.n_inequalities,
+            "solver": self.solver,
+            "trajectory": None if tr is None else {"t": tr.t, "z": tr.z, "zd": tr.zd, "zdd": tr.zdd, "f": tr.f,
+                                                  "u": tr.u},
+        }
+        if self.material is not None:
+            m = self.material
+            out["material"] = {"name": m.name, "stiffness": m.stiffness, "damping": m.damping,
+                               "max_penetration": m.max_penetration}
+        if self.between is not None:
+            out["between_samples"] = {"excess": self.between.excess, "worst": self.between.worst,
+                                      "worst_relative": self.between.worst_relative}
+        return out
+
+
+class Planner:
+    """Plans the safe pre-impact velocity of one robot (see module docstring)."""
+
+    def __init__(self, robot, options: PlanOptions | None = None) -> None:
+        self.robot = robot
+        self.options = options or PlanOptions()
+        self._structure = Eq15Structure(self.options.horizon)
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_structure")
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._structure = Eq15Structure(self.options.horizon)
+
+    def with_options(self, **changes) -> "Planner":
+        """A planner with some options changed (rebuilds the structure only if the horizon changes)."""
+        new = Planner.__new__(Planner)
+        new.robot = self.robot
+        new.options = replace(self.options, **changes)
+        new._structure = self._structure if new.options.horizon == self.options.horizon else Eq15Structure(
+            new.options.horizon)
+        return new
+
+    # -- stages ---------------------------------------------------------------
+    def limits(self, q: np.ndarray, normal: np.ndarray = DEFAULT_NORMAL, qd: np.ndarray | None = None,
+               qd0: np.ndarray | None = None, qdd0: np.ndarray | None = None):
+        """Contact-space limits at ``(q, qd)``: terms, velocity bounds (+ joints), joint rows, polygon."""
+        o, robot = self.options, self.robot
+        q = robot.check_configuration(q)
+        terms = robot.contact_terms(q, normal, qd)
+        lim = robot.limits
+        J = terms.J
+        qd0 = consistent_reference(J, qd0, "qd0")
+        qdd0 = consistent_reference(J, qdd0, "qdd0")
+        zd_min, zd_max, j_lo, j_hi = interval_bounds(J, lim.qd_max, qd0)
+        vel_src = (LimitSource(Binding.VELOCITY, j_lo, -1), LimitSource(Binding.VELOCITY, j_hi, 1))
+        zdd_abs = None
+        if o.cartesian and lim.cartesian is not None:
+            J6 = robot.tool_jacobian(q)
+            c = pinv_row(J)
+            lin, ang = float(np.linalg.norm(J6[:3] @ c)), float(np.linalg.norm(J6[3:] @ c))
+            cart = lim.cartesian
+            v_cart = min(cart.velocity / lin, cart.angular_velocity / max(ang, 1e-12))
+            if v_cart < zd_max:
+                zd_max = v_cart
+                vel_src = (vel_src[0], LimitSource(Binding.CARTESIAN, -1, 1))
+            if v_cart < -zd_min:
+                zd_min = -v_cart
+                vel_src = (LimitSource(Binding.CARTESIAN, -1, -1), vel_src[1])
+            zdd_abs = min(cart.acceleration / lin, cart.angular_acceleration / max(ang, 1e-12))
+        rows = joint_rows(J, terms.M, terms.h, terms.jdot_qd, lim.qdd_max, lim.tau_max, qdd0, o.force_max, zdd_abs)
+        if o.polygon == "direct":
+            polygon = direct_polygon(rows)
+        else:
+            support = Eq12Support(J, terms.M, terms.h, terms.jdot_qd, lim.qdd_max, lim.tau_max, qdd0, o.force_max,
+                                  lp=o.polygon_lp)
+            polygon = bretl_lall(support, o.polygon_tolerance, o.polygon_max_vertices, rows=rows)
+        return terms, (zd_min, zd_max), vel_src, rows, polygon
+
+    def solve(self, q: np.ndarray, material: Material, normal: np.ndarray = DEFAULT_NORMAL,
+              qd: np.ndarray | None = None, qd0: np.ndarray | None = None,
+              qdd0: np.ndarray | None = None) -> PlanResult:
+        """Maximum safe pre-impact velocity at ``q`` (rad) for ``material`` along ``normal``."""
+        o = self.options
+        clock = time.perf_counter
+        t0 = clock()
+        terms, (zd_min, zd_max), vel_src, rows, polygon = self.limits(q, normal, qd, qd0, qdd0)
+        t1 = clock()
+        timings = {"limits": t1 - t0}
+        m = terms.effective_mass
+        k, d, z_max = material.stiffness, material.damping, material.max_penetration
+
+        def infeasible(reason: str, n_ineq: int = 0) -> PlanResult:
+            return PlanResult(0.0, "infeasible", reason, Binding.NONE, "none (infeasible)", m, polygon, None,
+                              (zd_min, zd_max), n_ineq, o.solver, material, None, timings)
+
+        if polygon.empty:
+            return infeasible(_empty_polygon_reason(terms, self.robot))
+        if not (zd_min <= 0.0 <= zd_max):
+            return infeasible("the self-motion reference qd0 already violates a joint velocity limit")
+
+        pred = self._structure.predict(discretize(k, d, m, o.dt), k, d)
+        extra = None
+        if o.between_samples == "fine":
+            extra = substep_rows(pred, k, d, m, o.substeps, z_max, zd_min, zd_max, polygon, vel_src)
+        lp = assemble(pred, z_max, zd_min, zd_max, polygon, vel_src, extra)
+        t2 = clock()
+        timings["assembly"] = t2 - t1
+        x, z_dual = self._primary(lp)
+        t3 = clock()
+        timings["lp"] = t3 - t2
+        if x is None:
+            return infeasible(_infeasible_reason(rows, terms, self.robot, o), lp.n_inequalities)
+
+        if o.between_samples == "tighten":
+            x, z_dual, lp = self._tighten(x, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows)
+            if x is None:
+                return infeasible("no plan keeps the limits between samples after tightening", lp.n_inequalities)
+
+        v = float(max(0.0, x[0]))
+        if v <= 1e-12:
+            v = 0.0
+        binding, detail, sens = (Binding.NONE, "", {})
+        if o.binding:
+            binding, detail, sens = _binding(lp, x, z_dual, self.robot.joint_names)
+        t4 = clock()
+        timings["binding"] = t4 - t3
+        x_plan = x
+        if o.secondary != "none":
+            x2 = self._secondary(lp, pred, x[0])
+            if x2 is not None:
+                x_plan = x2
+        t5 = clock()
+        timings["qp"] = t5 - t4
+        between = None
+        if o.between_samples != "off":
+            between = evaluate(x_plan, pred, k, d, m, z_max, zd_min, zd_max, rows, self.robot.joint_names,
+                               o.evaluation_substeps)
+        timings["between"] = clock() - t5
+        timings["total"] = clock() - t0
+        return PlanResult(v, "optimal", "", binding, detail, m, polygon, _trajectory(pred, x_plan, k, d),
+                          (zd_min, zd_max), lp.n_inequalities, o.solver, material, between, timings, sens)
+
+    # -- the two optimisations -------------------------------------------------
+    def _checked(self, lp: LinearProgram, sol: solvers.Solved) -> bool:
+        if not sol.found:
+            return False
+        tol = self.options.feasibility_tolerance
+        viol = max(float(np.max(lp.G @ sol.x - lp.hv, initial=0.0)), float(np.max(np.abs(lp.A @ sol.x - lp.b))))
+        return viol <= tol
+
+    def _primary(self, lp: LinearProgram) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``max zd_1`` (an LP); a refused or failed answer is re-solved with HiGHS before giving up."""
+        n = lp.G.shape[1]
+        c = np.zeros(n)
+        c[0] = -1.0
+        sol = solvers.solve(None, c, lp.G, lp.hv, lp.A, lp.b, solver=self.options.solver)
+        if not self._checked(lp, sol) and self.options.solver != "highs":
+            sol = solvers.solve(None, c, lp.G, lp.hv, lp.A, lp.b, solver="highs")
+        if not self._checked(lp, sol):
+            return None, None
+        return sol.x, sol.z
+
+    def _secondary(self, lp: LinearProgram, pred: Prediction, v: float) -> np.ndarray | None:
+        """Lexicographic step: keep ``zd_1 >= v - optimum_tolerance``, minimise the secondary cost."""
+        o = self.options
+        H, g = secondary_objective(pred, o.secondary, o.f_des)
+        row = np.zeros((1, lp.G.shape[1]))
+        row[0, 0] = -1.0
+        G = np.vstack([lp.G, row])
+        hv = np.concatenate([lp.hv, [-(v - o.optimum_tolerance)]])
+        sol = solvers.solve(H, g, G, hv, lp.A, lp.b, solver=o.solver)
+        if not sol.found:
+            return None
+        viol = max(float(np.max(G @ sol.x - hv)), float(np.max(np.abs(lp.A @ sol.x - lp.b))))
+        return sol.x if viol <= o.feasibility_tolerance else None
+
+    def _tighten(self, x, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows, rounds: int = 4):
+        """Shrink the bounds by the excess measured between samples, re-solve, until none is left."""
+        o = self.options
+        zm, lo, hi, p = z_max, zd_min, zd_max, polygon.p.copy()
+        lp = None
+        for _ in range(rounds):
+            ev = evaluate(x, pred, k, d, m, z_max, zd_min, zd_max, rows, self.robot.joint_names, o.substeps)
+            if ev.safe:
+                break
+            zm = max(0.0, zm - ev.excess["penetration z_max (m)"])
+            hi = max(0.0, hi - ev.excess["velocity zd_max (m/s)"])
+            lo = min(0.0, lo + ev.excess["velocity zd_min (m/s)"])
+            # polygon: push each edge in by the worst distance of the continuous (zdd, f) outside it
+            X = np.stack([ev.zdd, ev.f], axis=1)
+            p = np.minimum(p, p - np.maximum(0.0, (X @ polygon.P.T - polygon.p).max(axis=0)))
+            tight = replace(polygon, p=p)
+            lp = assemble(pred, zm, lo, hi, tight, vel_src)
+            x, _ = self._primary(lp)
+            if x is None:
+                return None, None, lp
+        lp = lp or assemble(pred, z_max, zd_min, zd_max, polygon, vel_src)
+        return x, self._primary(lp)[1], lp
+
+
+def _trajectory(pred: Prediction, x: np.ndarray, k: float, d: float) -> Trajectory:
+    h = pred.horizon
+    z, zd = pred.Z @ x, pred.ZD @ x
+    return Trajectory(t=np.arange(h + 1) * pred.dt, z=z, zd=zd, zdd=pred.ZDD @ x, f=pred.F @ x, u=pred.inputs(x))
+
+
+def _binding(lp: LinearProgram, x: np.ndarray, z: np.ndarray | None, joint_names) -> tuple[Binding, str, dict]:
+    """The limit with the largest summed multiplier of ``max zd_1`` (rows normalised in m/s units)."""
+    if z is None or z.shape[0] != lp.G.shape[0]:
+        z = _multipliers(lp, x)
+    totals: dict[LimitSource, float] = {}
+    for src, lam in zip(lp.sources, np.maximum(z, 0.0)):
+        if lam > 0:
+            totals[src] = totals.get(src, 0.0) + float(lam)
+    if not totals:
+        return Binding.NONE, "", {}
+    best = max(totals, key=totals.get)
+    sens = {s.describe(joint_names): v for s, v in sorted(totals.items(), key=lambda kv: -kv[1])}
+    return best.kind, best.describe(joint_names), sens
+
+
+def _multipliers(lp: LinearProgram, x: np.ndarray) -> np.ndarray:
+    """KKT multipliers of the active rows by non-negative least squares (when a back end gives none)."""
+    from scipy.optimize import nnls
+
+    act = np.flatnonzero(lp.G @ x - lp.hv >= -1e-8)
+    c = np.zeros(lp.G.shape[1])
+    c[0] = 1.0  # gradient of zd_1 = G_act^T lam + A^T y
+    Mat = np.hstack([lp.G[act].T, lp.A.T, -lp.A.T])
+    sol, _ = nnls(Mat, c)
+    z = np.zeros(lp.G.shape[0])
+    z[act] = sol[:act.size]
+    return z
+
+
+def _empty_polygon_reason(terms, robot) -> str:
+    lim = robot.limits
+    over = [f"{robot.joint_names[j]} needs {terms.h[j]:.1f} N m against gravity, limit {lim.tau_max[j]:.1f}"
+            for j in range(robot.nq) if abs(terms.h[j]) > lim.tau_max[j]]
+    detail = "; ".join(over) if over else "the acceleration and torque limits exclude each other"
+    return f"no joint acceleration and contact force satisfy the limits at this configuration ({detail})"
+
+
+def _infeasible_reason(rows: JointRows, terms, robot, o: PlanOptions) -> str:
+    rest = rows.G @ np.zeros(2) - rows.g  # zdd = 0, f = 0: holding still, no contact force
+    bad = [rows.sources[i].describe(robot.joint_names) for i in np.flatnonzero(rest > 1e-9)]
+    if bad:
+        return "the arm cannot even be held still without contact force: " + ", ".join(sorted(set(bad)))
+    return (f"no penetration plan over the {o.horizon * o.dt:.3f} s horizon keeps every limit "
+            "(a longer horizon or a smaller dt may help)")

@@ -1,0 +1,60 @@
+"""Planning against an uncertain material: the corners and centre of its 95 % box.
+
+A learned material carries 95 % intervals of stiffness and damping. The robust
+speed is the smallest optimum over the four corners of the box
+``[k_lo, k_hi] x [d_lo, d_hi]`` and its centre; the label says which one binds.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from impact.errors import PlanError
+from impact.material import Material
+
+
+def interval_cases(material: Material) -> list[tuple[str, Material]]:
+    """``(label, material)`` for the box corners and centre (an axis without interval stays nominal)."""
+    if material.stiffness_ci95 is None and material.damping_ci95 is None:
+        raise PlanError(
+            f"material {material.name!r} has no stiffness_ci95/damping_ci95 intervals; robust planning needs a "
+            "material file written by `impact identify` (or plan without --robust)"
+        )
+    k_lo, k_hi = material.stiffness_ci95 or (material.stiffness, material.stiffness)
+    d_lo, d_hi = material.damping_ci95 or (material.damping, material.damping)
+    if k_lo <= 0:
+        raise PlanError(f"material {material.name!r}: the stiffness interval [{k_lo}, {k_hi}] N/m reaches zero; "
+                        "the identification is too uncertain for robust planning")
+    d_lo = max(0.0, d_lo)
+    cases = []
+    for k_name, k in (("low", k_lo), ("high", k_hi)):
+        for d_name, d in (("low", d_lo), ("high", d_hi)):
+            cases.append((f"{k_name} stiffness {k:.6g} N/m, {d_name} damping {d:.6g} N s/m", (k, d)))
+    cases.append((f"centre {0.5 * (k_lo + k_hi):.6g} N/m, {0.5 * (d_lo + d_hi):.6g} N s/m",
+                  (0.5 * (k_lo + k_hi), 0.5 * (d_lo + d_hi))))
+    out, seen = [], set()
+    for label, (k, d) in cases:
+        if (k, d) in seen:
+            continue
+        seen.add((k, d))
+        out.append((label, Material(material.name, k, d, material.max_penetration)))
+    return out
+
+
+def plan_robust(planner, q: np.ndarray, material: Material, normal: np.ndarray | None = None, **kw):
+    """Smallest optimum over the 95 % box's corners and centre, and the label of that case."""
+    from impact.plan.planner import DEFAULT_NORMAL
+
+    normal = DEFAULT_NORMAL if normal is None else normal
+    best, label = None, ""
+    for name, case in interval_cases(material):
+        res = planner.solve(q, case, normal=normal, **kw)
+        if best is None or res.v_max < best.v_max:
+            best, label = res, name
+    return best, label
+
+
+def plan_impact(robot, q: np.ndarray, material: Material, normal: np.ndarray | None = None, options=None, **kw):
+    """One solve with a fresh :class:`Planner` (convenience; reuse a Planner for many solves)."""
+    from impact.plan.planner import DEFAULT_NORMAL, Planner
+
+    return Planner(robot, options).solve(q, material, normal=DEFAULT_NORMAL if normal is None else normal, **kw)

@@ -1,0 +1,75 @@
+"""LP and QP back ends, all through qpsolvers, with the settings that pass the tests.
+
+Shipped back ends (each runs inside the correctness tests, see tests/test_plan_lp.py):
+
+* ``daqp`` — dual active-set, dense; the fastest here (default for table builds);
+* ``piqp`` — interior point, tight tolerances;
+* ``highs`` — HiGHS through qpsolvers (simplex for the LP, its QP solver for the QP).
+
+Not shipped: OSQP (too inaccurate for the LP), proxsuite (declares these problems
+infeasible at the primal-infeasibility tolerance that qpsolvers lets us set).
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import PlanError
+
+BACKENDS = ("daqp", "piqp", "highs")
+
+# Settings per back end: tight tolerances, an answer above the optimum is a safety defect.
+_SETTINGS: dict[str, dict] = {
+    "daqp": {"primal_tol": 1e-10, "dual_tol": 1e-12},
+    "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 1e-10},
+    "highs": {"output_flag": False, "primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+}
+
+
+@dataclass
+class Solved:
+    """A back end's answer: primal ``x`` (None when not solved) and multipliers of ``G x <= h``."""
+
+    x: np.ndarray | None
+    z: np.ndarray | None  # >= 0, one per inequality row
+    y: np.ndarray | None  # one per equality row
+    found: bool
+
+
+def check_backend(name: str) -> str:
+    if name not in BACKENDS:
+        raise PlanError(f"unknown solver {name!r}; choose one of {', '.join(BACKENDS)}")
+    return name
+
+
+def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray | None = None,
+          b: np.ndarray | None = None, lb: np.ndarray | None = None, ub: np.ndarray | None = None,
+          solver: str = "daqp") -> Solved:
+    """``min 1/2 x'Hx + g'x`` s.t. ``G x <= h``, ``A x = b``, ``lb <= x <= ub`` (``H=None``: an LP)."""
+    from qpsolvers import Problem, solve_problem
+
+    check_backend(solver)
+    n = g.size
+    P = np.zeros((n, n)) if H is None else H
+    if solver == "highs":
+        import scipy.sparse as sp
+
+        P, G = sp.csc_matrix(P), sp.csc_matrix(G)
+        A = sp.csc_matrix(A) if A is not None else None
+    problem = Problem(P, g, G, h, A, b, lb, ub)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sol = solve_problem(problem, solver=solver, **_SETTINGS[solver])
+    if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
+        return Solved(None, None, None, False)
+    z = None if sol.z is None else np.asarray(sol.z, float)
+    y = None if sol.y is None else np.asarray(sol.y, float)
+    return Solved(np.asarray(sol.x, float), z, y, True)
+
+
+def solve_lp(c: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray | None = None, b: np.ndarray | None = None,
+             lb: np.ndarray | None = None, ub: np.ndarray | None = None, solver: str = "daqp") -> np.ndarray | None:
+    """The primal solution of an LP, or None."""
+    return solve(None, c, G, h, A, b, lb, ub, solver).x
