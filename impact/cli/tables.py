@@ -1,7 +1,345 @@
-"""`impact tables ...` commands."""
+"""`impact tables ...` commands: build, inspect, lookup, verify, export, plot."""
 from __future__ import annotations
 
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
 import typer
 
-app = typer.Typer(help="Precomputed safe-velocity tables: build, inspect, lookup, verify, export, plot.",
-                  no_args_is_help=True)
+from impact.cli.common import err_console, parse_vector, print_json
+from impact.errors import InputError, TableError
+
+app = typer.Typer(
+    help=(
+        "Precomputed safe-velocity tables: build, inspect, lookup, verify, export, plot.\n\n"
+        "A table holds the largest robot-safe pre-impact velocity (m/s) over a grid of tool positions (m, base "
+        "frame) or joint angles (rad) and materials, lowered so that interpolating it never exceeds the "
+        "sampled optimum of a cell (see docs/tables.md). Lookups outside the grid return 0 with a status."
+    ),
+    no_args_is_help=True,
+    rich_markup_mode="rich",
+)
+
+TableArg = Annotated[Path, typer.Argument(help="Table file written by `impact tables build`.", show_default=False)]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of text.")]
+ForceOption = Annotated[bool, typer.Option("--force", help="Overwrite an existing output file.")]
+
+
+@app.command()
+def build(
+    grid: Annotated[Path, typer.Argument(help="Grid spec (TOML); see docs/grid-example.toml.", show_default=False)],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Table file to write.", show_default=False)],
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Processes of the local pool (default: all cores; 1 runs in this process).",
+        show_default=False, min=1)] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Address of a Dask distributed scheduler (e.g. tcp://10.0.0.5:8786) that runs the "
+        "chunks instead of the local pool; its workers need impact installed.", show_default=False)] = None,
+    robust: Annotated[bool | None, typer.Option(
+        "--robust/--nominal", help="Plan every node against the materials' 95 % intervals (smallest optimum over "
+        "the interval box's corners and centre); default: the spec's build.robust.", show_default=False)] = None,
+    force: ForceOption = False,
+    max_chunks: Annotated[int | None, typer.Option(
+        "--max-chunks", help="Stop after computing this many chunks (the build resumes on the next run); "
+        "exit code 3 when stopped early.", show_default=False, min=0)] = None,
+    json_out: JsonOption = False,
+) -> None:
+    """Solve the MPC over a grid and write a table file.
+
+    Finished chunks are kept in OUTPUT.parts/ while the build runs: after an
+    interrupt, run the same command again and it resumes from them. The same
+    spec always gives the same bytes, whichever scheduler runs it.
+    """
+    from impact.atomic import check_writable
+    from impact.tables.build import build_table, lattice
+    from impact.tables.grid import load_grid
+
+    spec = load_grid(grid)
+    if robust is not None:
+        spec = spec.with_robust(robust)
+    check_writable(output, force)  # before any work
+    lat = lattice(spec)
+    if not json_out:
+        err_console.print(
+            f"grid {grid}: {spec.node_count()} nodes, {lat.sample_count()} MPC solves "
+            f"(interior sub-samples: {spec.interior}), {lat.chunk_count} chunks"
+            + (", robust" if spec.robust else ""), highlight=False)
+    report = build_table(spec, output, workers=workers, scheduler=scheduler, force=force,
+                         progress=not json_out, max_chunks=max_chunks)
+    summary = {
+        "output": str(report.output), "complete": report.complete, "nodes": report.nodes,
+        "samples": report.samples, "chunks": report.chunks, "chunks_resumed": report.chunks_resumed,
+        "chunks_computed": report.chunks_computed, "seconds": report.seconds, "scheduler": report.scheduler,
+        "sample_status_counts": report.status_counts,
+    }
+    if json_out:
+        print_json(summary)
+    elif report.complete:
+        err_console.print(
+            f"wrote {output}: {report.nodes} nodes from {report.samples} solves in {report.seconds:.1f} s "
+            f"({report.scheduler}; {report.chunks_resumed} chunks resumed); sample status: {report.status_counts}",
+            highlight=False)
+    else:
+        err_console.print(f"stopped after {report.chunks_computed} chunks ({report.chunks_resumed + report.chunks_computed}"
+                          f" of {report.chunks} done, kept in {output}.parts/); run the same command to resume. "
+                          "No table written yet.", highlight=False)
+    if not report.complete:
+        raise typer.Exit(3)
+
+
+def _summary(table) -> dict:
+    from impact.tables.format import Status
+
+    status = np.asarray(table.channel("status"))
+    v = np.asarray(table.channel("v_safe"), dtype=float)
+    ok = status == Status.OK
+    out = {"nodes": int(status.size),
+           "status_counts": {Status(int(s)).name.lower(): int(np.sum(status == s)) for s in np.unique(status)}}
+    if np.any(ok):
+        out["v_safe_m_per_s"] = {"min": float(v[ok].min()), "median": float(np.median(v[ok])),
+                                 "max": float(v[ok].max())}
+        if any(c.name == "v_max" for c in table.channels):
+            vm = np.asarray(table.channel("v_max"), dtype=float)
+            pos = ok & (vm > 0)
+            if np.any(pos):
+                out["v_safe_over_v_max_median"] = float(np.median(v[pos] / vm[pos]))
+    return out
+
+
+@app.command()
+def inspect(table_file: TableArg, json_out: JsonOption = False) -> None:
+    """Print a table's header: axes, channels, margin, checksum, metadata, and a summary of its values."""
+    from impact.tables.reader import Table
+
+    table = Table.open(table_file)
+    info = table.describe()
+    info["summary"] = _summary(table)
+    if json_out:
+        print_json(info)
+        return
+    meta = table.metadata
+    lines = [f"[bold]{table_file}[/]: impact table format v{table.version}, {table.size_bytes} bytes, "
+             f"CRC-32 {table.checksum:08x}, margin {table.margin:.6g} m/s"]
+    for a in table.axes:
+        if a.labels:
+            lines.append(f"  axis {a.name}: discrete, {a.count} labels: {', '.join(a.labels)}")
+        else:
+            lines.append(f"  axis {a.name}: {a.count} nodes from {a.min:.6g} to {a.max:.6g} {a.unit}")
+    lines.append("  channels: " + ", ".join(f"{c.name} ({c.dtype.name.lower()}{', ' + c.unit if c.unit else ''})"
+                                            for c in table.channels))
+    s = info["summary"]
+    lines.append(f"  nodes: {s['nodes']}; status: {s['status_counts']}")
+    if "v_safe_m_per_s" in s:
+        v = s["v_safe_m_per_s"]
+        lines.append(f"  v_safe: min {v['min']:.4f}, median {v['median']:.4f}, max {v['max']:.4f} m/s"
+                     + (f"; median v_safe/v_max {s['v_safe_over_v_max_median']:.3f}"
+                        if "v_safe_over_v_max_median" in s else ""))
+    planner = meta.get("planner")
+    if isinstance(planner, dict):
+        lines.append(f"  planner: horizon {planner.get('horizon')}, dt {planner.get('dt')} s, solver "
+                     f"{planner.get('solver')}, robust {meta.get('robust')}")
+    cons = meta.get("conservative")
+    if isinstance(cons, dict):
+        lines.append(f"  conservative rule (interior sub-samples: {cons.get('interior')}): {cons.get('rule')}")
+    if "certification" in meta:
+        c = meta["certification"]
+        lines.append(f"  certified with {c.get('samples')} samples (seed {c.get('seed')}): raw worst overshoot "
+                     f"{c.get('raw_worst_overshoot')} m/s, safety factor {c.get('safety_factor')}")
+    err_console.print("\n".join(lines), highlight=False)
+
+
+@app.command()
+def lookup(
+    table_file: TableArg,
+    position: Annotated[str | None, typer.Option(
+        "--position", help="Tool position X,Y,Z in m (base frame), for tables over positions.",
+        show_default=False)] = None,
+    q: Annotated[str | None, typer.Option(
+        "--q", help="Joint angles Q1,...,Q7 in rad, for tables over joint axes (only the table's axes are used).",
+        show_default=False)] = None,
+    material: Annotated[str | None, typer.Option(
+        "--material", help="Material name (a label of the table's material axis).", show_default=False)] = None,
+    stiffness: Annotated[float | None, typer.Option("--stiffness", help="k, N/m (continuous material axes).",
+                                                    show_default=False)] = None,
+    damping: Annotated[float | None, typer.Option("--damping", help="d, N s/m (continuous material axes).",
+                                                  show_default=False)] = None,
+    max_penetration: Annotated[float | None, typer.Option(
+        "--max-penetration", help="z_max, m (continuous material axes).", show_default=False)] = None,
+    json_out: JsonOption = False,
+) -> None:
+    """Answer one query through the runtime reader: the safe pre-impact velocity (m/s) and its status.
+
+    A query outside the grid, a material outside the table's range or a
+    non-finite value gives 0 with a status that is not ok; never an extrapolation.
+    """
+    from impact.tables.format import AxisKind, Status
+    from impact.tables.reader import Table
+
+    table = Table.open(table_file)
+    spec = table.metadata.get("spec", {}) if isinstance(table.metadata.get("spec"), dict) else {}
+    names = [a.name for a in table.axes]
+    coords: dict[str, float] = {}
+    if position is not None and q is not None:
+        raise InputError("give --position or --q, not both")
+    if position is not None:
+        if "x" not in names:
+            raise InputError(f"{table_file} is a table over joint axes {names}; give --q instead of --position")
+        coords.update(zip(("x", "y", "z"), parse_vector(position, 3, "--position"), strict=True))
+    elif q is not None:
+        joint_axes = [n for n in names if n not in ("x", "y", "z", "material", "stiffness", "damping",
+                                                     "max_penetration")]
+        if not joint_axes:
+            raise InputError(f"{table_file} is a table over tool positions; give --position X,Y,Z")
+        values = parse_vector(q, None, "--q")
+        robot_names = table.metadata.get("joint_names") or [f"panda_joint{i}" for i in range(1, len(values) + 1)]
+        if len(values) != len(robot_names):
+            raise InputError(f"--q: give {len(robot_names)} joint angles ({', '.join(robot_names)}), got {len(values)}")
+        by_name = dict(zip(robot_names, values, strict=True))
+        missing = [n for n in joint_axes if n not in by_name]
+        if missing:
+            raise InputError(f"--q gives {len(values)} angles; the table needs {', '.join(missing)}")
+        coords.update({n: by_name[n] for n in joint_axes})
+    else:
+        raise InputError("give the query: --position X,Y,Z (m) or --q Q1,...,Q7 (rad)")
+
+    given = {"stiffness": stiffness, "damping": damping, "max_penetration": max_penetration}
+    out_of_range: list[str] = []
+    if "material" in names:
+        if any(v is not None for v in given.values()):
+            labels = table.axes[names.index("material")].labels
+            raise InputError(f"{table_file} has a discrete material axis; give --material NAME "
+                             f"(one of {', '.join(labels)}) instead of --stiffness/--damping/--max-penetration")
+        if material is None:
+            labels = table.axes[names.index("material")].labels
+            raise InputError(f"give --material NAME, one of {', '.join(labels)}")
+        coords["material"] = float(table.label_index("material", material))
+    else:
+        if material is not None:
+            raise InputError(f"{table_file} has continuous material axes; give --stiffness, --damping and "
+                             "--max-penetration instead of --material")
+        fixed = spec.get("material_fixed", {}) if isinstance(spec.get("material_fixed"), dict) else {}
+        for key, value in given.items():
+            if key in names:
+                if value is None:
+                    raise InputError(f"{table_file} has a {key} axis; give --{key.replace('_', '-')}")
+                coords[key] = value
+            elif value is not None and key in fixed and not math.isclose(value, fixed[key], rel_tol=1e-9):
+                out_of_range.append(f"{key} = {value} (the table holds only {fixed[key]})")
+
+    point = np.array([coords[n] for n in names], dtype=float)
+    result = table.lookup_one(point)
+    status = Status.OUT_OF_RANGE if out_of_range else result.status
+    value = 0.0 if out_of_range else result.value
+    extras = {}
+    if status == Status.OK:
+        for ch in ("v_max", "effective_mass"):
+            if any(c.name == ch for c in table.channels):
+                extras[ch] = table.lookup_one(point, ch).value
+    answer = {
+        "v_safe": value, "status": status.name.lower(), "status_code": int(status), "ok": status == Status.OK,
+        "point": {n: (table.axes[i].labels[int(point[i])] if table.axes[i].kind == AxisKind.DISCRETE
+                      and status != Status.BAD_INDEX else float(point[i])) for i, n in enumerate(names)},
+        "margin": table.margin, "interpolated": extras,
+    }
+    if out_of_range:
+        answer["reason"] = "material outside the table: " + "; ".join(out_of_range)
+    if json_out:
+        print_json(answer)
+        return
+    if status == Status.OK:
+        err_console.print(f"v_safe = [bold]{value:.4f} m/s[/] (status ok; margin {table.margin:.3g} m/s)",
+                          highlight=False)
+    else:
+        err_console.print(f"v_safe = 0 m/s: status {status.name.lower()}" +
+                          (f" ({answer['reason']})" if out_of_range else ""), highlight=False)
+
+
+@app.command()
+def verify(
+    table_file: TableArg,
+    samples: Annotated[int, typer.Option("--samples", help="Random off-grid points to check with the exact MPC.",
+                                         min=1)] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random points.")] = 0,
+    tolerance: Annotated[float, typer.Option(
+        "--tolerance", help="m/s: a lookup above the optimum by more than this is a violation (solver accuracy).")
+    ] = 1e-6,
+    certify: Annotated[bool, typer.Option(
+        "--certify", help="Rewrite the file (atomically) with margin = safety factor x worst overshoot of the "
+        "margin-free interpolant found at the samples.")] = False,
+    safety_factor: Annotated[float, typer.Option("--safety-factor", help="Factor on the measured overshoot "
+                                                 "for --certify (>= 1).")] = 2.0,
+    json_out: JsonOption = False,
+) -> None:
+    """Solve the exact MPC at random points inside the grid and compare with the table's lookups.
+
+    Reports violations (lookup above the optimum), the worst overshoot (m/s)
+    and the conservatism (median lookup/optimum). Exit code 1 when there is a
+    violation (after --certify: when one remains).
+    """
+    from impact.tables.verify import certify as certify_file
+    from impact.tables.verify import verify_table
+
+    if certify and not (math.isfinite(safety_factor) and safety_factor >= 1.0):
+        raise InputError(f"--safety-factor {safety_factor}: give a finite factor >= 1")
+    report, _ = verify_table(table_file, samples, seed, tolerance)
+    out = report.to_dict()
+    violations = report.violations
+    if certify:
+        margin = certify_file(table_file, report, safety_factor)
+        report2, _ = verify_table(table_file, samples, seed, tolerance)
+        out["certified_margin"] = margin
+        out["after_certify"] = report2.to_dict()
+        violations = report2.violations
+    if json_out:
+        print_json(out)
+    else:
+        c = report.conservatism_median
+        err_console.print(
+            f"{table_file}: {report.samples} random points ({report.solved} solved, {report.unreachable} unreachable); "
+            f"violations {report.violations} (tolerance {report.tolerance:g} m/s); worst overshoot "
+            f"{report.worst_overshoot:+.6f} m/s; conservatism (median lookup/optimum) "
+            + (f"{c:.3f}" if c is not None else "n/a")
+            + (f"; margin now {out['certified_margin']:.6g} m/s, violations after: {violations}" if certify else ""),
+            highlight=False)
+    if violations:
+        raise typer.Exit(1)
+
+
+@app.command()
+def export(
+    table_file: TableArg,
+    csv: Annotated[Path | None, typer.Option("--csv", help="Write one row per node as CSV.",
+                                             show_default=False)] = None,
+    parquet: Annotated[Path | None, typer.Option("--parquet", help="Write one row per node as Parquet.",
+                                                 show_default=False)] = None,
+    force: ForceOption = False,
+) -> None:
+    """Export the nodes (axis coordinates, every channel, code names) for analysis in pandas."""
+    from impact.tables.export import export_table
+
+    if (csv is None) == (parquet is None):
+        raise InputError("give exactly one of --csv OUT or --parquet OUT")
+    out, fmt = (csv, "csv") if csv is not None else (parquet, "parquet")
+    rows = export_table(table_file, out, fmt, force)
+    err_console.print(f"wrote {out}: {rows} rows", highlight=False)
+
+
+@app.command()
+def plot(
+    table_file: TableArg,
+    output: Annotated[Path, typer.Option("-o", "--output", help="PNG file to write.", show_default=False)],
+    channel: Annotated[str, typer.Option("--channel", help="Channel to draw (v_safe, v_max, effective_mass).")
+                       ] = "v_safe",
+    material: Annotated[str | None, typer.Option("--material", help="Material label to draw (default: the first).",
+                                                 show_default=False)] = None,
+    force: ForceOption = False,
+) -> None:
+    """Draw velocity maps over the workspace: one heat map over the first two axes per slice of the third."""
+    from impact.tables.plot import plot_table
+
+    if channel in ("binding", "status"):
+        raise TableError(f"--channel {channel} holds codes; draw v_safe, v_max or effective_mass")
+    plot_table(table_file, output, channel=channel, material=material, force=force)
+    err_console.print(f"wrote {output}", highlight=False)

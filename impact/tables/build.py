@@ -175,15 +175,22 @@ class _Evaluator:
         return q
 
     def material(self, index: np.ndarray):
+        """The material at a refined material index (a label index when discrete)."""
+        spec = self.spec
+        if spec.discrete_materials:
+            return self.material_at({"material": float(index[0])})
+        return self.material_at({a.name: float(a.refined()[i]) for a, i in zip(spec.material_axes, index, strict=True)})
+
+    def material_at(self, coords: dict[str, float]):
+        """The material at table coordinates: ``{"material": label index}`` or parameter values."""
         from impact.material import Material
 
         spec = self.spec
         if spec.discrete_materials:
-            m = spec.materials[int(index[0])]
+            m = spec.materials[int(coords["material"])]
             return Material(m.label, m.stiffness, m.damping, m.max_penetration, m.stiffness_ci95, m.damping_ci95)
         params = dict(spec.material_fixed)
-        for axis, i in zip(spec.material_axes, index, strict=True):
-            params[axis.name] = float(axis.refined()[i])
+        params.update({k: float(v) for k, v in coords.items()})
         return Material("grid", params["stiffness"], params["damping"], params["max_penetration"])
 
     def solve(self, q: np.ndarray, material: Any) -> tuple[float, float, int, int]:
@@ -398,7 +405,9 @@ def assemble(lat: Lattice, results: dict[int, ChunkResult]) -> tuple[dict[str, n
 def table_metadata(spec: GridSpec, extra: dict[str, Any]) -> dict[str, Any]:
     from impact import __version__
     from impact.plan import Binding
+    from impact.robot import load_limits, preset_limits
 
+    limits = load_limits(spec.limits) if spec.limits.endswith(".toml") else preset_limits(spec.limits)
     return {
         "kind": "impact safe-velocity table",
         "impact_version": __version__,
@@ -406,6 +415,8 @@ def table_metadata(spec: GridSpec, extra: dict[str, Any]) -> dict[str, Any]:
         "spec_sha256": spec.digest(),
         "robust": spec.robust,
         "normal": list(spec.normal),
+        "joint_names": list(limits.joint_names),
+        "mode": spec.mode,
         "planner": {"horizon": spec.horizon, "dt": spec.dt, "f_des": spec.force, "force_max": spec.force_max,
                     "solver": spec.solver, "between_samples": spec.between_samples, "secondary": "none"},
         "conservative": {"rule": CONSERVATIVE_RULE, "interior": spec.interior},

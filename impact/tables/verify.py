@@ -1,0 +1,179 @@
+"""Checking a table against the exact MPC at random off-grid points, and certifying a margin.
+
+``verify`` draws N points uniformly inside the grid (continuous axes) and
+uniformly over the labels (discrete axes), solves the exact problem there (the
+same IK, reference posture, planner options and robust setting as the build,
+read from the table's metadata) and compares the lookup with the optimum:
+
+* a **violation** is a point where ``lookup > optimum + tolerance``
+  (``tolerance`` = 1e-6 m/s by default: the solvers' accuracy, not a safety allowance);
+* the **worst overshoot** is ``max(lookup - optimum)`` (negative when the table
+  is below the optimum everywhere it was tested);
+* **conservatism** is the median of ``lookup / optimum`` over points with a
+  positive optimum and an ok lookup (1 = no speed given away).
+
+The project's approach: tables are conservative *by construction* (the cell
+minimum rule of :mod:`impact.tables.conservative`), and ``verify`` checks it.
+``--certify`` is the second line of defence: it measures the raw interpolant
+(margin 0) and rewrites the file atomically with
+``margin = safety_factor * max(0, worst raw overshoot)`` (safety factor 2 by
+default), which every lookup subtracts. With no overshoot found, the margin
+stays 0 and the file records that it was certified, with how many samples.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from impact.errors import TableError, UnreachableError
+from impact.tables.format import AxisKind, Status, write_table
+from impact.tables.reader import Table
+
+DEFAULT_TOLERANCE = 1e-6  # m/s
+DEFAULT_SAFETY_FACTOR = 2.0
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """Outcome of checking a table at random points (speeds in m/s)."""
+
+    table: str
+    samples: int
+    seed: int
+    tolerance: float
+    margin: float  # the margin the lookups used
+    solved: int  # points where the exact problem was solved (reachable)
+    unreachable: int  # points where IK found no configuration
+    unreachable_with_value: int  # of those, points where the table still gives a positive speed
+    lookup_not_ok: int  # points whose lookup status is not ok (value 0)
+    violations: int
+    worst_overshoot: float  # max(lookup - optimum); -inf when nothing was solved
+    worst_point: list[float] | None
+    raw_worst_overshoot: float  # the same for the interpolant without margin
+    conservatism_median: float | None
+    conservatism_p05: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Per-point values of one verification run."""
+
+    points: np.ndarray  # (N, d) in the table's axis order
+    optimum: np.ndarray  # exact v_max (0 where unreachable)
+    reachable: np.ndarray  # bool
+    lookup: np.ndarray  # with the table's margin
+    raw_lookup: np.ndarray  # margin 0
+    status: np.ndarray
+
+
+def _spec_of(table: Table):
+    from impact.tables.grid import GridSpec
+
+    spec = table.metadata.get("spec")
+    if not isinstance(spec, dict):
+        raise TableError(f"{table.source}: the metadata holds no grid spec; only tables built by "
+                         "`impact tables build` can be verified")
+    return GridSpec.from_json(json.dumps(spec))
+
+
+def random_points(table: Table, samples: int, seed: int) -> np.ndarray:
+    """Uniform points inside the grid (axis order of the table); labels drawn uniformly."""
+    rng = np.random.default_rng(seed)
+    cols = []
+    for a in table.axes:
+        if a.kind == AxisKind.DISCRETE:
+            cols.append(rng.integers(0, a.count, samples).astype(float))
+        else:
+            cols.append(rng.uniform(a.min, a.max, samples))
+    return np.column_stack(cols)
+
+
+def compare(table: Table, points: np.ndarray) -> Comparison:
+    """Exact optimum and lookups at ``points``."""
+    from impact.tables.build import _Evaluator
+
+    spec = _spec_of(table)
+    ev = _Evaluator(spec)
+    nc = len(spec.config_axes)
+    names = [a.name for a in table.axes]
+    optimum = np.zeros(len(points))
+    reachable = np.ones(len(points), dtype=bool)
+    for i, p in enumerate(points):
+        try:
+            q = ev.configuration(p[:nc])
+        except UnreachableError:
+            reachable[i] = False
+            continue
+        params = dict(zip(names[nc:], p[nc:], strict=True))
+        v, _m, _b, status = ev.solve(q, ev.material_at(params))
+        optimum[i] = v if status == Status.OK else 0.0
+    looked = table.lookup(points)
+    raw = Table(replace(table._c, margin=0.0), table.source).lookup(points)  # noqa: SLF001 - same file, margin 0
+    return Comparison(points, optimum, reachable, looked.value.astype(float), raw.value.astype(float), looked.status)
+
+
+def summarise(table: Table, c: Comparison, seed: int, tolerance: float) -> VerifyReport:
+    r = c.reachable
+    over = c.lookup[r] - c.optimum[r]
+    raw_over = c.raw_lookup[r] - c.optimum[r]
+    worst = float(over.max()) if over.size else -math.inf
+    worst_point = c.points[r][int(np.argmax(over))].tolist() if over.size else None
+    ratio_mask = r & (c.optimum > 0) & (c.status == Status.OK)
+    ratios = c.lookup[ratio_mask] / c.optimum[ratio_mask]
+    return VerifyReport(
+        table=table.source, samples=len(c.points), seed=seed, tolerance=tolerance, margin=table.margin,
+        solved=int(r.sum()), unreachable=int((~r).sum()),
+        unreachable_with_value=int(np.sum(~r & (c.lookup > 0))),
+        lookup_not_ok=int(np.sum(c.status != Status.OK)),
+        violations=int(np.sum(over > tolerance)), worst_overshoot=worst, worst_point=worst_point,
+        raw_worst_overshoot=float(raw_over.max()) if raw_over.size else -math.inf,
+        conservatism_median=float(np.median(ratios)) if ratios.size else None,
+        conservatism_p05=float(np.percentile(ratios, 5)) if ratios.size else None,
+    )
+
+
+def verify_table(path: Path | str, samples: int, seed: int = 0,
+                 tolerance: float = DEFAULT_TOLERANCE) -> tuple[VerifyReport, Comparison]:
+    """Check the table at ``samples`` random points (see the module docstring)."""
+    if samples < 1:
+        raise TableError(f"--samples {samples}: give at least 1")
+    if not (math.isfinite(tolerance) and tolerance >= 0):
+        raise TableError(f"--tolerance {tolerance}: give a finite value >= 0 (m/s)")
+    table = Table.open(path)
+    comparison = compare(table, random_points(table, samples, seed))
+    return summarise(table, comparison, seed, tolerance), comparison
+
+
+def certified_margin(report: VerifyReport, safety_factor: float = DEFAULT_SAFETY_FACTOR) -> float:
+    """``safety_factor * max(0, worst overshoot of the raw interpolant)`` (m/s)."""
+    if not (math.isfinite(safety_factor) and safety_factor >= 1.0):
+        raise TableError(f"--safety-factor {safety_factor}: give a finite factor >= 1")
+    raw = report.raw_worst_overshoot
+    return safety_factor * max(0.0, raw) if math.isfinite(raw) else 0.0
+
+
+def certify(path: Path | str, report: VerifyReport, safety_factor: float = DEFAULT_SAFETY_FACTOR) -> float:
+    """Rewrite the table atomically with the certified margin; return the margin (m/s)."""
+    table = Table.open(path)
+    margin = certified_margin(report, safety_factor)
+    meta = dict(table.metadata)
+    meta["certification"] = {
+        "samples": report.samples, "seed": report.seed,
+        "raw_worst_overshoot": report.raw_worst_overshoot if math.isfinite(report.raw_worst_overshoot) else None,
+        "safety_factor": safety_factor, "margin": margin,
+        "rule": "margin = safety_factor * max(0, worst overshoot of the margin-free interpolant over the exact "
+                "MPC at the samples)",
+    }
+    meta["margin_source"] = "impact tables verify --certify"
+    channels = {c.name: np.array(table.channel(c.name)) for c in table.channels}
+    units = {c.name: c.unit for c in table.channels}
+    write_table(path, table.axes, channels, meta, force=True, margin=margin, units=units)
+    return margin
