@@ -85,6 +85,8 @@ def summarize_log(path: Path | str) -> LogSummary:
     path = Path(path)
     if not path.exists():
         raise LogError(f"log {path} not found")
+    if path.is_file() and path.name == "metadata.yaml":  # a rosbag2 folder named by its metadata file
+        path = path.parent
     fmt = detect_format(path)
     try:
         if fmt in ("rosbag2-mcap", "rosbag2-sqlite3", "ros1"):
