@@ -146,6 +146,18 @@ class ChunkResult:
             return ChunkResult(int(z["index"]), z["flat"], z["v_max"], z["effective_mass"], z["binding"], z["status"])
 
 
+def planner_options(spec: GridSpec):
+    """The planner's options for a spec (only the primary LP's optimum matters: no secondary QP)."""
+    from impact.errors import PlanError
+    from impact.plan import PlanOptions
+
+    try:
+        return PlanOptions(horizon=spec.horizon, dt=spec.dt, f_des=spec.force, secondary="none",
+                           force_max=spec.force_max, solver=spec.solver, between_samples=spec.between_samples)
+    except PlanError as exc:
+        raise TableError(f"grid spec [planner]: {exc}") from None
+
+
 class _Evaluator:
     """The robot model, the planner and the materials of one spec, built once per worker thread."""
 
@@ -157,10 +169,7 @@ class _Evaluator:
         self.lattice = lattice(spec)
         self.robot = build_robot(Path(spec.urdf) if spec.urdf else None, spec.tool_frame, spec.limits,
                                  spec.payload_mass)
-        self.planner = Planner(self.robot, PlanOptions(
-            horizon=spec.horizon, dt=spec.dt, f_des=spec.force, secondary="none", force_max=spec.force_max,
-            solver=spec.solver, between_samples=spec.between_samples,
-        ))
+        self.planner = Planner(self.robot, planner_options(spec))
         self.normal = np.array(spec.normal)
         self.q_ref = np.array(spec.q_ref)
 
@@ -443,6 +452,7 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
 
     out = Path(out)
     check_writable(out, force)
+    planner_options(spec)  # a bad solver or setting fails here, before any work
     lat = lattice(spec)
     sidecar = Sidecar(out, spec)
     results = sidecar.open(discard_other=force)

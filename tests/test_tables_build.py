@@ -1,0 +1,211 @@
+"""Table builds with the real planner: node values, schedulers, resume, verify, unreachable nodes."""
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from impact.errors import TableError
+from impact.material import Material, MaterialDocument, write_material
+from impact.plan import Planner, PlanOptions
+from impact.robot import READY_POSE
+from impact.tables import Status, Table
+from impact.tables.build import build_table, lattice
+from impact.tables.grid import load_grid
+from impact.tables.verify import certify, random_points, verify_table
+
+GRID = """
+[configuration]
+x = {{ min = 0.40, max = 0.55, count = 3 }}
+y = {{ min = -0.08, max = 0.08, count = 2 }}
+z = {{ min = 0.15, max = 0.30, count = 2 }}
+[material]
+files = ["dice.toml", "cup.toml"]
+[build]
+chunk_size = 3
+interior = "{interior}"
+"""
+DICE = Material("dice", 1000.0, 20.0, 0.05)
+CUP = Material("cup", 4000.0, 40.0, 0.01, stiffness_ci95=(3600.0, 4400.0), damping_ci95=(35.0, 45.0))
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("tables")
+    write_material(tmp / "dice.toml", MaterialDocument(DICE))
+    write_material(tmp / "cup.toml", MaterialDocument(CUP))
+    (tmp / "grid.toml").write_text(GRID.format(interior="faces"))
+    return tmp
+
+
+@pytest.fixture(scope="module")
+def serial(folder) -> Path:
+    out = folder / "serial.tbl"
+    report = build_table(load_grid(folder / "grid.toml"), out, workers=1, progress=False)
+    assert report.complete and not Path(str(out) + ".parts").exists()
+    return out
+
+
+@pytest.fixture(scope="module")
+def planner(robot) -> Planner:
+    return Planner(robot, PlanOptions(secondary="none"))
+
+
+def exact(robot, planner, position, material) -> tuple[float, np.ndarray]:
+    q = robot.inverse_kinematics(np.asarray(position), np.array([0.0, 0.0, -1.0]), q_ref=READY_POSE)
+    return planner.solve(q, material, normal=np.array([0.0, 0.0, -1.0])).v_max, q
+
+
+def test_node_values_equal_direct_planner_solves(serial, robot, planner):
+    table = Table.open(serial)
+    x, y, z = (a.nodes() for a in table.axes[:3])
+    v_max, v_safe = table.channel("v_max"), table.channel("v_safe")
+    mass = table.channel("effective_mass")
+    for (i, xi), (j, yj), (k, zk) in itertools.product(enumerate(x), enumerate(y), enumerate(z)):
+        for m, material in enumerate((DICE, CUP)):
+            v, q = exact(robot, planner, (xi, yj, zk), material)
+            got = float(v_max[i, j, k, m])
+            assert got <= v and v - got < 1e-6  # float32, rounded down
+            assert v_safe[i, j, k, m] <= v_max[i, j, k, m]
+            # the mass channel against the robot model's own closed form
+            assert mass[i, j, k, m] == pytest.approx(robot.effective_mass(q, [0, 0, -1.0]), rel=1e-6)
+    assert np.all(table.channel("status") == Status.OK)
+    assert 0.1 < float(np.min(v_safe)) and float(np.max(v_max)) < 2.0  # the paper's order of magnitude
+
+
+def test_v_safe_is_the_minimum_over_touching_cells_of_direct_solves(serial, robot, planner):
+    """Brute force: solve every corner, cell centre and face centre directly; v_safe is their cell-wise minimum."""
+    table = Table.open(serial)
+    axes = table.axes[:3]
+    refined = [np.linspace(a.min, a.max, 2 * a.count - 1) for a in axes]
+    values: dict[tuple[int, ...], float] = {}
+    for idx in itertools.product(*[range(len(r)) for r in refined]):
+        if sum(i % 2 for i in idx) in (0, 2, 3):  # nodes, face centres, cell centres of 3-D cells
+            values[idx] = exact(robot, planner, [r[i] for r, i in zip(refined, idx)], DICE)[0]
+    v_safe = table.channel("v_safe")[..., 0]
+    for node in itertools.product(*[range(a.count) for a in axes]):
+        best = np.inf
+        cells = [[c for c in (n - 1, n) if 0 <= c < a.count - 1] for n, a in zip(node, axes)]
+        for cell in itertools.product(*cells):
+            for off in itertools.product(range(3), repeat=3):
+                key = tuple(2 * c + o for c, o in zip(cell, off))
+                if key in values:
+                    best = min(best, values[key])
+        assert float(v_safe[node]) <= best and best - float(v_safe[node]) < 1e-6
+
+
+def test_process_pool_gives_the_same_bytes(folder, serial):
+    out = folder / "pool.tbl"
+    report = build_table(load_grid(folder / "grid.toml"), out, workers=2, progress=False)
+    assert report.scheduler.startswith("process pool")
+    assert out.read_bytes() == serial.read_bytes()
+
+
+def test_interrupted_build_resumes_to_the_same_bytes(folder, serial):
+    spec = load_grid(folder / "grid.toml")
+    out = folder / "resumed.tbl"
+    first = build_table(spec, out, workers=1, progress=False, max_chunks=2)
+    assert not first.complete and not out.exists()
+    parts = Path(str(out) + ".parts")
+    assert len(list(parts.glob("chunk-*.npz"))) == 2
+    second = build_table(spec, out, workers=2, progress=False)
+    assert second.complete and second.chunks_resumed == 2
+    assert second.chunks_computed == lattice(spec).chunk_count - 2
+    assert out.read_bytes() == serial.read_bytes()
+    assert not parts.exists()
+
+
+def test_sidecar_of_another_spec_is_refused(folder):
+    spec = load_grid(folder / "grid.toml")
+    out = folder / "other.tbl"
+    build_table(spec, out, workers=1, progress=False, max_chunks=1)
+    (folder / "grid2.toml").write_text(GRID.format(interior="centres"))
+    with pytest.raises(TableError, match="another grid spec"):
+        build_table(load_grid(folder / "grid2.toml"), out, workers=1, progress=False)
+
+
+def test_dask_local_cluster_gives_the_same_bytes(folder, serial):
+    from distributed import LocalCluster
+
+    out = folder / "dask.tbl"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        report = build_table(load_grid(folder / "grid.toml"), out, scheduler=cluster.scheduler_address,
+                             progress=False)
+    assert report.scheduler.startswith("dask")
+    assert out.read_bytes() == serial.read_bytes()
+
+
+def test_table_never_promises_more_than_the_exact_optimum(serial, robot, planner):
+    table = Table.open(serial)
+    points = random_points(table, 24, seed=11)
+    looked = table.lookup(points)
+    over = []
+    for p, value, status in zip(points, looked.value, looked.status):
+        assert status == Status.OK
+        v, _ = exact(robot, planner, p[:3], (DICE, CUP)[int(p[3])])
+        over.append(float(value) - v)
+        assert value <= v + 1e-9
+    report, _ = verify_table(serial, 24, seed=11)
+    assert report.violations == 0 and report.solved == 24
+    assert report.worst_overshoot == pytest.approx(max(over), abs=1e-9)
+    assert 0.0 < report.conservatism_median <= 1.0
+
+
+def test_lookup_outside_the_grid_is_zero_with_a_status(serial):
+    table = Table.open(serial)
+    res = table.lookup(np.array([[0.6, 0.0, 0.2, 0.0], [0.45, 0.0, 0.2, 2.0], [np.nan, 0.0, 0.2, 0.0]]))
+    assert res.value.tolist() == [0.0, 0.0, 0.0]
+    assert res.status.tolist() == [Status.OUT_OF_RANGE, Status.BAD_INDEX, Status.NOT_FINITE]
+
+
+def test_certify_records_the_margin_that_lookups_subtract(folder, serial):
+    from dataclasses import replace
+
+    out = folder / "certified.tbl"
+    out.write_bytes(serial.read_bytes())
+    report, _ = verify_table(out, 8, seed=3)
+    margin = certify(out, report)  # no overshoot found: the margin stays 0, the file says it was certified
+    assert margin == 0.0 and Table.open(out).metadata["certification"]["samples"] == 8
+    pretend = replace(report, raw_worst_overshoot=0.01)
+    assert certify(out, pretend, safety_factor=2.0) == pytest.approx(0.02)
+    table, raw = Table.open(out), Table.open(serial)
+    assert table.margin == pytest.approx(0.02)
+    pts = random_points(table, 50, seed=4)
+    expect = np.maximum(0.0, raw.lookup(pts).value - np.float32(0.02))
+    np.testing.assert_allclose(table.lookup(pts).value, expect, atol=1e-7)
+
+
+def test_unreachable_nodes_are_marked_not_fatal(folder):
+    (folder / "far.toml").write_text(
+        "[configuration]\nx = { min = 0.5, max = 1.2, count = 2 }\ny = { min = -0.05, max = 0.05, count = 2 }\n"
+        "z = { min = 0.2, max = 0.3, count = 2 }\n[material]\nfiles = ['dice.toml']\n[build]\ninterior = 'none'\n")
+    out = folder / "far.tbl"
+    report = build_table(load_grid(folder / "far.toml"), out, workers=1, progress=False)
+    table = Table.open(out)
+    status = table.channel("status")[..., 0]
+    assert np.all(status[1] == Status.UNREACHABLE) and np.all(status[0] == Status.OK)
+    assert np.all(table.channel("v_safe") == 0.0)  # every cell touches an unreachable corner
+    assert report.status_counts == {"ok": 4, "unreachable": 4}
+    r = table.lookup_one([0.6, 0.0, 0.25, 0.0])
+    assert r.value == 0.0 and r.status == Status.UNREACHABLE
+
+
+def test_robust_build_uses_the_interval_box(folder, robot, planner):
+    from impact.plan import plan_robust
+
+    (folder / "cup_grid.toml").write_text(
+        "[configuration]\nx = { min = 0.45, max = 0.5, count = 2 }\ny = { min = -0.02, max = 0.02, count = 2 }\n"
+        "z = { min = 0.2, max = 0.25, count = 2 }\n[material]\nfiles = ['cup.toml']\n[build]\ninterior = 'none'\n")
+    spec = load_grid(folder / "cup_grid.toml").with_robust(True)
+    out = folder / "robust.tbl"
+    build_table(spec, out, workers=1, progress=False)
+    table = Table.open(out)
+    assert table.metadata["robust"] is True
+    nominal_q = robot.inverse_kinematics(np.array([0.45, -0.02, 0.2]), np.array([0, 0, -1.0]), q_ref=READY_POSE)
+    robust, _ = plan_robust(planner, nominal_q, CUP, normal=np.array([0, 0, -1.0]))
+    nominal = planner.solve(nominal_q, CUP, normal=np.array([0, 0, -1.0])).v_max
+    got = float(table.channel("v_max")[0, 0, 0, 0])
+    assert got <= robust.v_max and robust.v_max - got < 1e-6
+    assert robust.v_max <= nominal
