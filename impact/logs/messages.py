@@ -22,6 +22,7 @@ POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 JOINT_TOPIC = "/joint_states"
 WRENCH_TOPIC = "/ft_sensor/wrench"
 POSE_TOPIC = "/tool_pose"
+EXTERNAL_TORQUE_TOPIC = "/external_joint_torques"  # JointState, effort only: tau_ext = J_p^T F_ext
 FRANKA_TOPIC = "/franka_state_controller/franka_states"
 
 

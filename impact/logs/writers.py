@@ -60,11 +60,13 @@ def write_log(log, path: Path | str, fmt: str, force: bool = False, progress: Pr
 
 # -- ROS 2 messages ---------------------------------------------------------
 def _events(log, with_pose: bool) -> list[tuple[int, int]]:
-    """(stream, index) of every message in log-time order: 0 joints, 1 wrench, 2 pose."""
-    streams = [log.joints.log_time_ns, log.wrench.log_time_ns] + ([log.pose.log_time_ns] if with_pose else [])
-    times = np.concatenate(streams)
-    which = np.concatenate([np.full(len(s), k) for k, s in enumerate(streams)])
-    index = np.concatenate([np.arange(len(s)) for s in streams])
+    """(stream, index) of every message in log-time order: 0 joints, 1 wrench, 2 pose, 3 external torques."""
+    streams = {0: log.joints.log_time_ns, 1: log.wrench.log_time_ns, 3: log.joints.log_time_ns}
+    if with_pose:
+        streams[2] = log.pose.log_time_ns
+    times = np.concatenate(list(streams.values()))
+    which = np.concatenate([np.full(len(s), k) for k, s in streams.items()])
+    index = np.concatenate([np.arange(len(s)) for s in streams.values()])
     order = np.lexsort((which, times))
     return list(zip(which[order].tolist(), index[order].tolist()))
 
@@ -103,6 +105,11 @@ class _Ros2Messages:
             force=self.Vector3(x=float(f[0]), y=float(f[1]), z=float(f[2])),
             torque=self.Vector3(x=float(t[0]), y=float(t[1]), z=float(t[2]))))
 
+    def external(self, i: int):
+        j = self.log.joints
+        return self.JointState(header=self._header(j.stamp_ns[i], ""), name=list(j.names),
+                               position=np.zeros(0), velocity=np.zeros(0), effort=j.external_torque[i].copy())
+
     def as_dict(self, stream: int, i: int) -> dict:
         """The same sample as plain dicts and lists (what ``mcap_ros2`` encodes)."""
         def header(stamp_ns: int, frame: str) -> dict:
@@ -113,6 +120,10 @@ class _Ros2Messages:
             j = self.log.joints
             return {"header": header(j.stamp_ns[i], ""), "name": list(j.names), "position": j.position[i].tolist(),
                     "velocity": j.velocity[i].tolist(), "effort": j.effort[i].tolist()}
+        if stream == 3:
+            j = self.log.joints
+            return {"header": header(j.stamp_ns[i], ""), "name": list(j.names), "position": [], "velocity": [],
+                    "effort": j.external_torque[i].tolist()}
         if stream == 1:
             w = self.log.wrench
             f, t = w.force[i].tolist(), w.torque[i].tolist()
@@ -131,7 +142,12 @@ class _Ros2Messages:
             orientation=self.Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))))
 
 
-_ROS2_TOPICS = ((m.JOINT_TOPIC, m.JOINT_STATE), (m.WRENCH_TOPIC, m.WRENCH_STAMPED), (m.POSE_TOPIC, m.POSE_STAMPED))
+_ROS2_TOPICS = ((m.JOINT_TOPIC, m.JOINT_STATE), (m.WRENCH_TOPIC, m.WRENCH_STAMPED), (m.POSE_TOPIC, m.POSE_STAMPED),
+                (m.EXTERNAL_TORQUE_TOPIC, m.JOINT_STATE))
+
+
+def _streams(with_pose: bool) -> tuple[int, ...]:
+    return (0, 1, 2, 3) if with_pose else (0, 1, 3)
 
 
 def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with_pose: bool) -> dict:
@@ -140,19 +156,18 @@ def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with
 
     ts = m.ros2_typestore()
     build = _Ros2Messages(log)
-    makers = (build.joint, build.wrench, build.pose)
+    makers = (build.joint, build.wrench, build.pose, build.external)
     events = _events(log, with_pose)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     writer = Writer(tmp, version=9, storage_plugin=plugin)
     if storage == "mcap":  # zstd-compressed MCAP chunks: a standard MCAP file any reader opens
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.set_custom_data("impact.ground_truth", json.dumps(log.truth.as_dict()))
-    counts = [0, 0, 0]
+    counts = [0, 0, 0, 0]
     with writer:
-        conns = [writer.add_connection(topic, msgtype, typestore=ts) for topic, msgtype in
-                 _ROS2_TOPICS[: 3 if with_pose else 2]]
+        conns = {s: writer.add_connection(*_ROS2_TOPICS[s], typestore=ts) for s in _streams(with_pose)}
         types = [t for _, t in _ROS2_TOPICS]
-        stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns)
+        stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns, log.joints.log_time_ns)
         for k, (s, i) in enumerate(events):
             data = ts.serialize_cdr(makers[s](i), types[s])
             writer.write(conns[s], int(stamps[s][i]), data)
@@ -161,7 +176,7 @@ def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with
                 progress(k, len(events))
     if progress:
         progress(len(events), len(events))
-    return {topic: (msgtype, counts[s]) for s, (topic, msgtype) in enumerate(_ROS2_TOPICS[: 3 if with_pose else 2])}
+    return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in _streams(with_pose)}
 
 
 def _write_mcap(log, tmp: Path, progress: Progress | None, with_pose: bool) -> dict:
@@ -169,11 +184,13 @@ def _write_mcap(log, tmp: Path, progress: Progress | None, with_pose: bool) -> d
 
     build = _Ros2Messages(log)
     events = _events(log, with_pose)
-    stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns)
-    counts = [0, 0, 0]
+    stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns, log.joints.log_time_ns)
+    counts = [0, 0, 0, 0]
     with open(tmp, "wb") as stream:
         writer = Writer(stream)
-        schemas = [writer.register_msgdef(t, m.ros2_msgdef(t)) for _, t in _ROS2_TOPICS]
+        registered = {t: writer.register_msgdef(t, m.ros2_msgdef(t)) for t in (m.JOINT_STATE, m.WRENCH_STAMPED,
+                                                                                m.POSE_STAMPED)}
+        schemas = [registered[t] for _, t in _ROS2_TOPICS]
         writer.add_metadata("impact.ground_truth", {"json": json.dumps(log.truth.as_dict())})
         for k, (s, i) in enumerate(events):
             t_ns = int(stamps[s][i])
@@ -185,7 +202,7 @@ def _write_mcap(log, tmp: Path, progress: Progress | None, with_pose: bool) -> d
         writer.finish()
     if progress:
         progress(len(events), len(events))
-    return {topic: (msgtype, counts[s]) for s, (topic, msgtype) in enumerate(_ROS2_TOPICS[: 3 if with_pose else 2])}
+    return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in _streams(with_pose)}
 
 
 # -- ROS 1 FrankaState ------------------------------------------------------
