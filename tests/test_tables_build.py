@@ -209,3 +209,45 @@ def test_robust_build_uses_the_interval_box(folder, robot, planner):
     got = float(table.channel("v_max")[0, 0, 0, 0])
     assert got <= robust.v_max and robust.v_max - got < 1e-6
     assert robust.v_max <= nominal
+
+
+def test_continuous_material_axes_and_lookup_by_parameters(folder, robot, planner, cli):
+    (folder / "cont.toml").write_text(
+        "[configuration]\nx = { min = 0.45, max = 0.5, count = 2 }\ny = { min = -0.02, max = 0.02, count = 2 }\n"
+        "z = { min = 0.2, max = 0.25, count = 2 }\n"
+        "[material]\nstiffness = { min = 500.0, max = 2000.0, count = 2 }\ndamping = 15.0\nmax_penetration = 0.02\n"
+        "[build]\ninterior = 'centres'\n")
+    out = folder / "cont.tbl"
+    build_table(load_grid(folder / "cont.toml"), out, workers=1, progress=False)
+    table = Table.open(out)
+    assert [a.name for a in table.axes] == ["x", "y", "z", "stiffness"]
+    v, _ = exact(robot, planner, (0.5, 0.02, 0.25), Material("m", 2000.0, 15.0, 0.02))
+    assert 0 <= v - float(table.channel("v_max")[1, 1, 1, 1]) < 1e-6
+    r = cli("tables", "lookup", str(out), "--position", "0.47,0,0.22", "--stiffness", "1200", "--damping", "15",
+            "--max-penetration", "0.02", "--json")
+    import json
+
+    answer = json.loads(r.stdout)
+    assert answer["status"] == "ok"
+    assert answer["v_safe"] == float(table.lookup(np.array([[0.47, 0.0, 0.22, 1200.0]])).value[0])
+    off = json.loads(cli("tables", "lookup", str(out), "--position", "0.47,0,0.22", "--stiffness", "1200",
+                         "--damping", "30", "--max-penetration", "0.02", "--json").stdout)
+    assert off["v_safe"] == 0.0 and off["status"] == "out_of_range"  # damping outside the table
+    soft = json.loads(cli("tables", "lookup", str(out), "--position", "0.47,0,0.22", "--stiffness", "100",
+                          "--damping", "15", "--max-penetration", "0.02", "--json").stdout)
+    assert soft["v_safe"] == 0.0 and soft["status"] == "out_of_range"
+
+
+def test_joint_space_axes(folder, robot, planner):
+    (folder / "joints.toml").write_text(
+        "[configuration]\nmode = 'joint'\n"
+        "joints = { panda_joint4 = { min = -2.6, max = -2.2, count = 2 }, panda_joint1 = { min = -0.2, max = 0.2, count = 2 } }\n"
+        "[material]\nfiles = ['dice.toml']\n[build]\ninterior = 'none'\n")
+    out = folder / "joints.tbl"
+    build_table(load_grid(folder / "joints.toml"), out, workers=1, progress=False)
+    table = Table.open(out)
+    assert [a.name for a in table.axes] == ["panda_joint1", "panda_joint4", "material"]  # joint order
+    q = READY_POSE.copy()
+    q[0], q[3] = 0.2, -2.6
+    v = planner.solve(q, DICE, normal=np.array([0.0, 0.0, -1.0])).v_max
+    assert 0 <= v - float(table.channel("v_max")[1, 0, 0]) < 1e-6
