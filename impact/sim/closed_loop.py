@@ -1,0 +1,331 @@
+"""The 1 kHz impact controller: approach at the safe speed, detect the contact, regulate the force.
+
+One control cycle (:meth:`ImpactController.command`), from measured ``q``,
+``qd`` and contact force ``f``:
+
+1. Model terms along the normal ``n``: ``J = n^T J_p``, ``M``, ``h``,
+   ``Jdot qd`` and the effective mass ``m = (J M^-1 J^T)^-1``; the
+   pseudo-inverse ``J+ = J^T / (J J^T)`` and the null-space velocity
+   ``N qd = qd - J+ J qd``.
+2. Approach (before contact): the largest safe pre-impact velocity
+   ``v_limit`` is looked up *every cycle* (a :class:`SpeedLimit`: the runtime
+   table reader, the planner, or a fixed cap). A jerk- and acceleration-limited
+   reference ``(v_ref, a_ref)`` climbs to ``min(v_limit, speed_cap)`` and drops
+   at once when the limit falls below it. Primary task along ``n``:
+   ``zdd* = a_ref + K_v (v_ref - zd)``.
+3. Contact (after ``f`` first exceeds the threshold, 2 N): an admittance law
+   ``M_a zdd* = f_ref - f - D_a zd`` drives the force to ``f_ref``, with
+   ``M_a = m`` and ``D_a`` chosen for critical damping on the planned
+   stiffness; ``f_ref = min(f_des, k z_soft)`` and it yields (a stiff virtual
+   spring) once the estimated penetration passes ``z_soft`` (a fraction of the
+   allowed ``z_max``), so that a softer material than planned does not push the
+   tool beyond ``z_max`` while it looks for its force.
+4. Secondary task: the self-motion reference ``qd0 = qdd0 = 0`` (paper,
+   eqs. 7-8), enforced as ``N qdd = -K_0 N qd`` so that drift dies out.
+   Joint acceleration ``qdd* = J+ (zdd* - Jdot qd) - K_0 N qd``.
+5. Limits inside the controller (like a QP controller's constraints): ``zdd*``
+   is clipped to the interval where every joint's ``qdd*`` and
+   ``tau = M qdd* + h + J^T f`` stay inside a margin of their limits.
+6. Torque: ``tau = M qdd* + h + J^T f`` (task-space inverse dynamics with the
+   measured force), then the libfranka-style rate limiter (at most
+   ``tau_rate_max dt`` change per cycle); the plant clips what still exceeds
+   ``tau_max`` and counts it.
+
+All units SI. ``n`` points into the material; ``zd = J qd`` is the tool speed
+along it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any, Protocol
+
+import numpy as np
+
+from impact.errors import InputError
+from impact.material import Material
+from impact.robot.model import RobotModel, unit
+
+
+class Phase(IntEnum):
+    """What the controller is doing."""
+
+    APPROACH = 0
+    CONTACT = 1
+
+
+# -- where the safe pre-impact velocity comes from ---------------------------
+@dataclass(frozen=True)
+class SpeedLimitAnswer:
+    value: float  # m/s, >= 0 (0 when not ok)
+    ok: bool
+    status: str  # "ok", or why there is no speed (e.g. "OUT_OF_RANGE")
+
+
+class SpeedLimit(Protocol):
+    """The largest robot-safe pre-impact velocity at the current state (m/s)."""
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer: ...
+
+
+@dataclass
+class FixedSpeedLimit:
+    """One speed everywhere (the baseline's guarded approach)."""
+
+    value: float  # m/s
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
+        return SpeedLimitAnswer(float(self.value), True, "ok")
+
+
+def table_point(table: Any, position: np.ndarray, material: Material, label: str | None = None) -> np.ndarray:
+    """The query of a table (in its axis order) for a tool position (m) and a material.
+
+    Position axes ``x, y, z`` take the tool position; a discrete material axis
+    takes the index of ``label`` (default: the material's name); continuous
+    ``stiffness``, ``damping``, ``max_penetration`` axes take the material's values.
+    """
+    from impact.tables.format import AxisKind
+
+    point = np.empty(len(table.axes))
+    for i, axis in enumerate(table.axes):
+        if axis.name in ("x", "y", "z"):
+            point[i] = position["xyz".index(axis.name)]
+        elif axis.kind == AxisKind.DISCRETE:
+            point[i] = table.label_index(i, label or material.name)
+        elif axis.name in ("stiffness", "damping", "max_penetration"):
+            point[i] = getattr(material, axis.name)
+        else:
+            raise InputError(f"table axis {axis.name!r} is neither a position nor a material axis; "
+                             "the closed-loop simulation looks tables up by tool position and material")
+    return point
+
+
+@dataclass
+class TableSpeedLimit:
+    """``v_safe`` from a safe-velocity table through the runtime reader, one lookup per call."""
+
+    table: Any  # impact.tables.Table
+    material: Material
+    label: str | None = None  # label on a discrete material axis (default: material.name)
+    lookups: int = field(default=0, init=False)
+
+    def __post_init__(self) -> None:
+        table_point(self.table, np.zeros(3), self.material, self.label)  # fail early on a bad label
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
+        answer = self.table.lookup_one(table_point(self.table, position, self.material, self.label))
+        self.lookups += 1
+        ok = answer.status == 0
+        return SpeedLimitAnswer(float(answer.value) if ok else 0.0, ok, "ok" if ok else answer.status.name)
+
+
+@dataclass
+class PlannerSpeedLimit:
+    """``v_max`` of the MPC solved at the current configuration, every ``every`` calls (held between)."""
+
+    planner: Any  # impact.plan.Planner
+    material: Material
+    normal: np.ndarray
+    every: int = 1
+    use_velocity: bool = False  # pass the current qd to the planner (default: qd = 0, the table's case)
+    _calls: int = field(default=0, init=False)
+    _last: SpeedLimitAnswer | None = field(default=None, init=False)
+    solves: int = field(default=0, init=False)
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
+        if self._last is None or self._calls % self.every == 0:
+            result = self.planner.solve(q, self.material, self.normal, qd if self.use_velocity else None)
+            self.solves += 1
+            v = float(result.v_max)
+            ok = v > 0.0 and str(getattr(result, "status", "optimal")) in ("optimal", "Status.OPTIMAL", "ok")
+            ok = ok or v > 0.0
+            self._last = SpeedLimitAnswer(max(v, 0.0), ok, "ok" if ok else str(getattr(result, "reason", "infeasible")))
+        self._calls += 1
+        return self._last
+
+
+# -- the controller -----------------------------------------------------------
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and settings of :class:`ImpactController` (SI units)."""
+
+    f_des: float = 60.0  # desired final contact force, N
+    contact_threshold: float = 2.0  # contact detected when the measured force exceeds it, N
+    speed_cap: float = math.inf  # never approach faster than this, m/s (the baseline's fixed speed)
+    velocity_gain: float = 40.0  # K_v of the velocity task, 1/s
+    null_gain: float = 10.0  # K_0 of the self-motion damping, 1/s
+    accel_fraction: float = 0.5  # approach acceleration: this fraction of the joint-limit-consistent maximum
+    jerk_fraction: float = 0.5  # approach jerk: this fraction of the torque-rate-consistent maximum
+    limit_margin: float = 1.0  # contact: zdd* kept where qdd* and tau stay within this fraction of the limits
+    speed_factor: float = 1.0  # approach at this fraction of the looked-up safe speed
+    damping_ratio: float = 1.0  # admittance damping ratio on the planned stiffness
+    penetration_soft: float = 0.8  # fraction of z_max where the force reference starts to yield
+    yield_stiffness_factor: float = 3.0  # virtual spring beyond z_soft, in units of the planned k
+    rate_limit: bool = True  # libfranka-style torque-rate limiter on the command
+
+    def __post_init__(self) -> None:
+        if self.f_des < 0 or not math.isfinite(self.f_des):
+            raise InputError(f"desired force f_des = {self.f_des} N must be zero or positive")
+        if self.contact_threshold <= 0:
+            raise InputError(f"contact threshold {self.contact_threshold} N must be positive")
+        if not self.speed_cap > 0:
+            raise InputError(f"speed cap {self.speed_cap} m/s must be positive")
+        for name in ("accel_fraction", "jerk_fraction", "limit_margin", "penetration_soft", "speed_factor"):
+            value = getattr(self, name)
+            if not 0.0 < value <= 1.0:
+                raise InputError(f"{name} = {value} must be in (0, 1]")
+
+
+@dataclass(frozen=True)
+class Command:
+    """One cycle's output and the internal signals worth logging."""
+
+    tau_request: np.ndarray  # (n,) torque the control law asks for, N m
+    tau_sent: np.ndarray  # (n,) after the rate limiter (sent to the joints), N m
+    rate_limited: bool  # the rate limiter changed the command
+    phase: Phase
+    v_limit: float  # safe pre-impact velocity looked up this cycle, m/s (nan in contact)
+    v_ref: float  # velocity reference, m/s
+    zdd_cmd: float  # task acceleration after the limit clip, m/s^2
+    qdd_cmd: np.ndarray  # (n,) commanded joint acceleration qdd*, rad/s^2
+    f_ref: float  # force reference, N (nan before contact)
+    z_est: float  # estimated penetration (FK since contact detection), m
+    effective_mass: float  # kg
+    zd: float  # measured tool speed along n, m/s
+    limit_status: str  # the speed limit's status ("ok" or why it is zero)
+
+
+def interval_of_rows(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
+    """Scalar ``x`` with ``lo <= a x + b <= hi`` for every row (may return an empty interval lo > hi)."""
+    x_lo, x_hi = -math.inf, math.inf
+    for ai, bi, l, h in zip(a, b, lo, hi):
+        if abs(ai) < 1e-12:
+            continue
+        u, w = (l - bi) / ai, (h - bi) / ai
+        if ai < 0:
+            u, w = w, u
+        x_lo, x_hi = max(x_lo, u), min(x_hi, w)
+    return x_lo, x_hi
+
+
+class ImpactController:
+    """Task-space velocity control along ``n`` until contact, then admittance force control."""
+
+    def __init__(self, robot: RobotModel, normal: np.ndarray, speed_limit: SpeedLimit, planned: Material,
+                 config: ControllerConfig = ControllerConfig(), dt: float = 1e-3) -> None:
+        self.robot = robot
+        self.normal = unit(normal)
+        self.speed_limit = speed_limit
+        self.planned = planned
+        self.config = config
+        self.dt = float(dt)
+        lim = robot.limits
+        self._qdd_max = np.asarray(lim.qdd_max, dtype=float)
+        self._tau_max = np.asarray(lim.tau_max, dtype=float)
+        self._jerk_max = np.asarray(lim.jerk_max, dtype=float)
+        self._rate_step = float(lim.tau_rate_max) * self.dt
+        self.phase = Phase.APPROACH
+        self.v_ref = 0.0
+        self.a_ref = 0.0
+        self.contact_position: np.ndarray | None = None
+        self.tau_prev: np.ndarray | None = None
+        self.rate_limited_cycles = 0
+
+    def reset(self, q: np.ndarray) -> None:
+        """Start a run at rest at ``q``: the robot holds its pose with gravity compensation."""
+        self.phase = Phase.APPROACH
+        self.v_ref = self.a_ref = 0.0
+        self.contact_position = None
+        self.tau_prev = self.robot.gravity(q)
+        self.rate_limited_cycles = 0
+
+    # -- pieces -------------------------------------------------------------
+    def _reference(self, target: float, a_max: float, j_max: float) -> None:
+        """Jerk-limited climb of ``(v_ref, a_ref)`` to ``target``; an immediate drop when it falls."""
+        dt = self.dt
+        if self.v_ref >= target:
+            self.v_ref, self.a_ref = target, min(self.a_ref, 0.0)
+            return
+        gap = target - self.v_ref
+        a_des = min(a_max, math.sqrt(2.0 * j_max * gap))  # a^2 / (2 j) still to gain while easing off
+        self.a_ref += float(np.clip(a_des - self.a_ref, -j_max * dt, j_max * dt))
+        self.v_ref = min(self.v_ref + self.a_ref * dt, target)
+
+    def _force_reference(self, z_est: float) -> float:
+        """``f_ref``: ``f_des`` capped at ``k z_soft``, yielding beyond ``z_soft``."""
+        c, m = self.config, self.planned
+        z_soft = c.penetration_soft * m.max_penetration
+        f_ref = min(c.f_des, m.stiffness * z_soft)
+        if z_est > z_soft:
+            f_ref -= c.yield_stiffness_factor * m.stiffness * (z_est - z_soft)
+        return max(f_ref, 0.0)
+
+    # -- one cycle ----------------------------------------------------------
+    def command(self, q: np.ndarray, qd: np.ndarray, f_meas: float) -> Command:
+        """The torque for this cycle from the measured ``q`` (rad), ``qd`` (rad/s) and force ``f`` (N)."""
+        if self.tau_prev is None:
+            self.reset(q)
+        c = self.config
+        terms = self.robot.contact_terms(q, self.normal, qd)
+        J, M, h, m = terms.J, terms.M, terms.h, terms.effective_mass
+        J_pinv = J / float(J @ J)
+        zd = float(J @ qd)
+        null_qd = qd - J_pinv * zd
+        qdd_null = -c.null_gain * null_qd  # N qdd = qdd0 - K_0 N qd, qdd0 = 0 (eq. 8)
+        # qdd* = J+ (zdd* - Jdot qd) + qdd_null, so each row is (J+)_i zdd* + b_i
+        b_qdd = qdd_null - J_pinv * terms.jdot_qd
+        MJ = M @ J_pinv
+
+        if self.phase == Phase.APPROACH and f_meas > c.contact_threshold:
+            self.phase = Phase.CONTACT
+            self.contact_position = terms.position.copy()
+
+        if self.phase == Phase.APPROACH:
+            answer = self.speed_limit(q, qd, terms.position)
+            v_limit = answer.value if answer.ok else 0.0
+            f_ff = 0.0
+            b_tau = M @ b_qdd + h
+            frac = c.accel_fraction
+            a_lo, a_hi = interval_of_rows(np.concatenate([J_pinv, MJ]), np.concatenate([b_qdd, b_tau]),
+                                          -frac * np.concatenate([self._qdd_max, self._tau_max]),
+                                          frac * np.concatenate([self._qdd_max, self._tau_max]))
+            a_max = max(0.0, min(a_hi, -a_lo))
+            j_max = c.jerk_fraction * min(self._rate_step / self.dt / float(np.max(np.abs(MJ))),
+                                          float(np.min(self._jerk_max / np.maximum(np.abs(J_pinv), 1e-9))))
+            self._reference(min(c.speed_factor * v_limit, c.speed_cap), a_max, j_max)
+            zdd = self.a_ref + c.velocity_gain * (self.v_ref - zd)
+            zdd = float(np.clip(zdd, a_lo, a_hi)) if a_lo <= a_hi else 0.0
+            f_ref, z_est, status = math.nan, 0.0, answer.status
+        else:
+            v_limit = math.nan
+            z_est = float(self.normal @ (terms.position - self.contact_position))
+            f_ref = self._force_reference(z_est)
+            D_a = max(0.0, 2.0 * c.damping_ratio * math.sqrt(self.planned.stiffness * m) - self.planned.damping)
+            zdd = (f_ref - f_meas - D_a * zd) / m  # admittance, M_a = m
+            f_ff = max(f_meas, 0.0)
+            b_tau = M @ b_qdd + h + J * f_ff
+            frac = c.limit_margin
+            lo, hi = interval_of_rows(np.concatenate([J_pinv, MJ]), np.concatenate([b_qdd, b_tau]),
+                                      -frac * np.concatenate([self._qdd_max, self._tau_max]),
+                                      frac * np.concatenate([self._qdd_max, self._tau_max]))
+            if lo <= hi:
+                zdd = float(np.clip(zdd, lo, hi))
+            else:  # no zdd keeps every row: take the one nearest to both ends (least violation)
+                zdd = 0.5 * (lo + hi)
+            self.v_ref = 0.0
+            status = "ok"
+
+        tau_request = MJ * zdd + b_tau
+        if c.rate_limit:
+            step = np.clip(tau_request - self.tau_prev, -self._rate_step, self._rate_step)
+            tau_sent = self.tau_prev + step
+            limited = bool(np.any(np.abs(tau_sent - tau_request) > 1e-12))
+        else:
+            tau_sent, limited = tau_request.copy(), False
+        self.rate_limited_cycles += int(limited)
+        self.tau_prev = tau_sent
+        return Command(tau_request=tau_request, tau_sent=tau_sent, rate_limited=limited, phase=self.phase,
+                       v_limit=v_limit, v_ref=self.v_ref, zdd_cmd=zdd, qdd_cmd=J_pinv * zdd + b_qdd, f_ref=f_ref, z_est=z_est,
+                       effective_mass=m, zd=zd, limit_status=status)
