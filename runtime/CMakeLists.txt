@@ -1,0 +1,87 @@
+# impact runtime: header-only C++17 reader of safe-velocity tables and the online
+# material estimator. Consumers: find_package(impact) then link impact::table.
+cmake_minimum_required(VERSION 3.16)
+project(impact_runtime VERSION 0.1.0 LANGUAGES CXX)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(IMPACT_TOP_LEVEL ON)
+else()
+  set(IMPACT_TOP_LEVEL OFF)
+endif()
+option(IMPACT_BUILD_TESTS "Build the runtime tests" ${IMPACT_TOP_LEVEL})
+option(IMPACT_BUILD_EXAMPLES "Build the example control loop" ${IMPACT_TOP_LEVEL})
+option(IMPACT_BUILD_BENCH "Build the lookup benchmark" ${IMPACT_TOP_LEVEL})
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+add_library(impact_table INTERFACE)
+add_library(impact::table ALIAS impact_table)
+set_target_properties(impact_table PROPERTIES EXPORT_NAME table)
+target_include_directories(impact_table INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(impact_table INTERFACE cxx_std_17)
+# Lookups must round like the Python reader: no fused multiply-add contraction.
+target_compile_options(impact_table INTERFACE
+  $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-ffp-contract=off>
+  $<$<CXX_COMPILER_ID:MSVC>:/fp:precise>)
+
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS impact_table EXPORT impactTargets)
+install(EXPORT impactTargets NAMESPACE impact:: FILE impactTargets.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/impact)
+configure_package_config_file(cmake/impactConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/impactConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/impact)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/impactConfigVersion.cmake
+                                 VERSION ${PROJECT_VERSION} COMPATIBILITY SameMajorVersion ARCH_INDEPENDENT)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/impactConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/impactConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/impact)
+
+set(IMPACT_WARNINGS $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-Wall -Wextra -Wpedantic -Wconversion -Wshadow>)
+
+if(IMPACT_BUILD_EXAMPLES)
+  add_executable(panda_loop examples/panda_loop.cpp)
+  target_link_libraries(panda_loop PRIVATE impact::table)
+  target_compile_options(panda_loop PRIVATE ${IMPACT_WARNINGS})
+endif()
+
+if(IMPACT_BUILD_BENCH)
+  add_executable(table_bench bench/table_bench.cpp)
+  target_link_libraries(table_bench PRIVATE impact::table)
+  target_compile_options(table_bench PRIVATE ${IMPACT_WARNINGS})
+endif()
+
+if(IMPACT_BUILD_TESTS)
+  enable_testing()
+  # Test vectors are written by the Python side (runtime/tests/write_vectors.py) into this folder;
+  # scripts/test_cpp.sh does it before running ctest.
+  set(IMPACT_TEST_VECTORS "${CMAKE_CURRENT_BINARY_DIR}/vectors" CACHE PATH "Folder of the Python-written test vectors")
+  find_package(GTest QUIET)
+  foreach(name test_table test_rls)
+    add_executable(${name} tests/${name}.cpp)
+    target_link_libraries(${name} PRIVATE impact::table)
+    target_compile_options(${name} PRIVATE ${IMPACT_WARNINGS})
+    target_compile_definitions(${name} PRIVATE IMPACT_TEST_VECTORS_DEFAULT="${IMPACT_TEST_VECTORS}")
+    if(GTest_FOUND)
+      target_link_libraries(${name} PRIVATE GTest::gtest)
+    else()
+      target_compile_definitions(${name} PRIVATE IMPACT_MINI_TEST)
+    endif()
+    add_test(NAME ${name} COMMAND ${name})
+    set_tests_properties(${name} PROPERTIES ENVIRONMENT "IMPACT_TEST_VECTORS=${IMPACT_TEST_VECTORS}")
+  endforeach()
+  if(GTest_FOUND)
+    message(STATUS "impact runtime tests: GoogleTest ${GTest_VERSION}")
+  else()
+    message(STATUS "impact runtime tests: GoogleTest not found, using the built-in mini test runner")
+  endif()
+  if(IMPACT_BUILD_EXAMPLES)
+    add_test(NAME example_panda_loop COMMAND panda_loop ${IMPACT_TEST_VECTORS}/cont4.imptab 2000)
+    set_tests_properties(example_panda_loop PROPERTIES PASS_REGULAR_EXPRESSION "RLS samples [1-9]")
+  endif()
+endif()

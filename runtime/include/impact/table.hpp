@@ -1,0 +1,532 @@
+// impact/table.hpp: header-only C++17 reader of impact safe-velocity tables.
+//
+// A table file (docs/table-format.md) is read into memory and verified once by
+// Table::open(): magic, version, size, CRC-32, layout and contents. After that,
+// Table::lookup() and Table::lookup_pose() allocate nothing, throw nothing and
+// take no lock, so they may run inside a 1 kHz real-time control loop.
+//
+// Bit-for-bit agreement with the Python reader (impact.tables.Table) needs
+// IEEE float arithmetic without contraction: compile with -ffp-contract=off
+// (the CMake target impact::table adds it) and without -ffast-math.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace impact {
+
+/// Status of a lookup (or of a grid node); the codes equal impact.tables.Status in Python.
+enum class Status : std::uint8_t {
+  Ok = 0,
+  OutOfRange = 1,    // a continuous coordinate lies outside [min, max]
+  BadIndex = 2,      // a discrete coordinate is not an integer in [0, count - 1]
+  NotFinite = 3,     // a coordinate is NaN or infinite
+  Unreachable = 4,   // node: inverse kinematics found no configuration
+  Infeasible = 5,    // node: the planning problem has no feasible solution
+  SolverFailed = 6,  // node: the solver failed
+  NotComputed = 7,   // node: never computed
+  NotOpen = 8,       // the Table is not open
+  BadQuery = 9,      // the query does not fit the table (coordinate count, channel, no x/y/z axes)
+};
+
+inline const char* to_string(Status s) noexcept {
+  switch (s) {
+    case Status::Ok: return "ok";
+    case Status::OutOfRange: return "out_of_range";
+    case Status::BadIndex: return "bad_index";
+    case Status::NotFinite: return "not_finite";
+    case Status::Unreachable: return "unreachable";
+    case Status::Infeasible: return "infeasible";
+    case Status::SolverFailed: return "solver_failed";
+    case Status::NotComputed: return "not_computed";
+    case Status::NotOpen: return "not_open";
+    case Status::BadQuery: return "bad_query";
+  }
+  return "unknown";
+}
+
+/// Why Table::open() refused a file.
+enum class OpenStatus : std::uint8_t {
+  Ok = 0,
+  IoError,       // the file cannot be read
+  Truncated,     // shorter than its header says (or than a header)
+  BadMagic,      // not an impact table
+  BadVersion,    // a format version this reader does not read
+  SizeMismatch,  // longer than its header says
+  BadChecksum,   // CRC-32 mismatch: corrupted
+  BadLayout,     // header records inconsistent
+  BadData,       // contents break a rule (status codes, non-finite or negative v_safe, ...)
+};
+
+inline const char* to_string(OpenStatus s) noexcept {
+  switch (s) {
+    case OpenStatus::Ok: return "ok";
+    case OpenStatus::IoError: return "io_error";
+    case OpenStatus::Truncated: return "truncated";
+    case OpenStatus::BadMagic: return "bad_magic";
+    case OpenStatus::BadVersion: return "bad_version";
+    case OpenStatus::SizeMismatch: return "size_mismatch";
+    case OpenStatus::BadChecksum: return "bad_checksum";
+    case OpenStatus::BadLayout: return "bad_layout";
+    case OpenStatus::BadData: return "bad_data";
+  }
+  return "unknown";
+}
+
+enum class AxisKind : std::uint8_t { Regular = 0, Discrete = 1 };
+enum class DType : std::uint8_t { Float32 = 1, UInt8 = 2 };
+
+struct Axis {
+  std::string name;
+  std::string unit;
+  AxisKind kind = AxisKind::Regular;
+  std::uint32_t count = 0;
+  double min = 0.0;
+  double max = 0.0;
+  std::vector<std::string> labels;  // discrete axes only
+};
+
+struct Channel {
+  std::string name;
+  std::string unit;
+  DType dtype = DType::Float32;
+  std::uint64_t offset = 0;  // byte offset of the block in the file
+  std::uint64_t nbytes = 0;
+};
+
+/// A lookup answer: value 0 unless status is Ok.
+struct Result {
+  float value;
+  Status status;
+  bool ok() const noexcept { return status == Status::Ok; }
+};
+
+namespace detail {
+
+inline std::uint32_t crc32(const std::uint8_t* data, std::size_t n) noexcept {
+  // CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), the same as zlib.crc32.
+  static const std::array<std::uint32_t, 256> table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  std::uint32_t c = 0xFFFFFFFFu;
+  for (std::size_t i = 0; i < n; ++i) c = table[(c ^ data[i]) & 0xFFu] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+template <typename T>
+inline T load(const std::uint8_t* p) noexcept {  // little-endian hosts (x86-64, aarch64)
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return v;
+}
+
+// Bounded reader of the header region.
+struct Cursor {
+  const std::uint8_t* data;
+  std::size_t pos;
+  std::size_t end;
+  bool ok = true;
+
+  bool take(std::size_t n, const std::uint8_t** out) {
+    if (!ok || n > end - pos) { ok = false; return false; }
+    *out = data + pos;
+    pos += n;
+    return true;
+  }
+  template <typename T>
+  T get() {
+    const std::uint8_t* p = nullptr;
+    if (!take(sizeof(T), &p)) return T{};
+    return load<T>(p);
+  }
+  std::string str() {
+    const auto n = get<std::uint16_t>();
+    const std::uint8_t* p = nullptr;
+    if (!take(n, &p)) return {};
+    return std::string(reinterpret_cast<const char*>(p), n);
+  }
+  void skip(std::size_t n) {
+    const std::uint8_t* p = nullptr;
+    take(n, &p);
+  }
+};
+
+}  // namespace detail
+
+class Table {
+ public:
+  static constexpr std::uint32_t kFormatVersion = 1;
+  static constexpr std::size_t kMaxAxes = 8;
+  static constexpr std::size_t kFixedHeader = 48;
+  static constexpr std::size_t kAlign = 16;
+
+  Table() = default;
+
+  /// Read and verify a table file. On failure the Table stays closed and
+  /// `message` (if given) says what was wrong.
+  OpenStatus open(const std::string& path, std::string* message = nullptr) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return fail(OpenStatus::IoError, "cannot open " + path, message);
+    std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) return fail(OpenStatus::IoError, "cannot read " + path, message);
+    return open_bytes(std::move(bytes), message, path);
+  }
+
+  /// Verify and adopt a table file's bytes (e.g. received over a network).
+  OpenStatus open_bytes(std::vector<std::uint8_t> bytes, std::string* message = nullptr,
+                        const std::string& source = "table") {
+    Table t;
+    const OpenStatus s = t.parse(std::move(bytes), source, message);
+    if (s == OpenStatus::Ok) *this = std::move(t);
+    else close();
+    return s;
+  }
+
+  void close() noexcept { *this = Table(); }
+  bool is_open() const noexcept { return open_; }
+
+  const std::vector<Axis>& axes() const noexcept { return axes_; }
+  const std::vector<Channel>& channels() const noexcept { return channels_; }
+  /// The global metadata, UTF-8 JSON text (not parsed here).
+  const std::string& metadata_json() const noexcept { return metadata_; }
+  /// Certified margin (m/s) subtracted from interpolated v_safe.
+  double margin() const noexcept { return margin_; }
+  std::size_t dims() const noexcept { return axes_.size(); }
+  std::uint32_t checksum() const noexcept { return checksum_; }
+
+  int axis_index(std::string_view name) const noexcept {
+    for (std::size_t i = 0; i < axes_.size(); ++i)
+      if (axes_[i].name == name) return static_cast<int>(i);
+    return -1;
+  }
+  int channel_index(std::string_view name) const noexcept {
+    for (std::size_t i = 0; i < channels_.size(); ++i)
+      if (channels_[i].name == name) return static_cast<int>(i);
+    return -1;
+  }
+  /// Index of `label` (e.g. a material name) on a discrete axis, or -1.
+  int label_index(int axis, std::string_view label) const noexcept {
+    if (axis < 0 || static_cast<std::size_t>(axis) >= axes_.size()) return -1;
+    const auto& labels = axes_[static_cast<std::size_t>(axis)].labels;
+    for (std::size_t i = 0; i < labels.size(); ++i)
+      if (labels[i] == label) return static_cast<int>(i);
+    return -1;
+  }
+  /// Node values of a channel (float32 channels), C order over the axes.
+  const std::vector<float>& float_channel(int channel) const noexcept { return values_[static_cast<std::size_t>(channel)]; }
+  /// Node status codes.
+  const std::vector<std::uint8_t>& node_status() const noexcept { return status_; }
+
+  /// Conservative safe velocity (m/s) at x[0..dims()-1], in the table's axis order
+  /// (discrete axes take the node index as a double).
+  Result lookup(const double* x) const noexcept { return lookup(x, v_safe_); }
+
+  /// Interpolated value of a float32 channel (v_safe gets the margin and clamps).
+  Result lookup(const double* x, int channel) const noexcept {
+    if (!open_) return {0.0f, Status::NotOpen};
+    if (channel < 0 || static_cast<std::size_t>(channel) >= channels_.size() ||
+        channels_[static_cast<std::size_t>(channel)].dtype != DType::Float32)
+      return {0.0f, Status::BadQuery};
+    const std::size_t d = axes_.size();
+    std::uint8_t qstatus = 0;
+    std::int64_t base = 0;
+    float t[kMaxAxes];
+    for (std::size_t a = 0; a < d; ++a) {
+      const AxisInfo& ax = info_[a];
+      const double xa = x[a];
+      std::uint8_t code = 0;
+      t[a] = 0.0f;
+      if (!std::isfinite(xa)) {
+        code = static_cast<std::uint8_t>(Status::NotFinite);
+      } else if (ax.discrete) {
+        if (xa >= 0.0 && xa <= ax.last && xa == std::floor(xa))
+          base += static_cast<std::int64_t>(xa) * ax.stride;
+        else
+          code = static_cast<std::uint8_t>(Status::BadIndex);
+      } else if (ax.single) {
+        if (!(xa == ax.lo)) code = static_cast<std::uint8_t>(Status::OutOfRange);
+      } else if (xa >= ax.lo && xa <= ax.hi) {
+        const double u = (xa - ax.lo) / (ax.hi - ax.lo) * ax.last;  // ax.last = count - 1
+        const double i0 = std::min(std::max(std::floor(u), 0.0), ax.last - 1.0);
+        t[a] = static_cast<float>(u - i0);
+        base += static_cast<std::int64_t>(i0) * ax.stride;
+      } else {
+        code = static_cast<std::uint8_t>(Status::OutOfRange);
+      }
+      qstatus = std::max(qstatus, code);
+    }
+    if (qstatus != 0) return {0.0f, static_cast<Status>(qstatus)};
+
+    const float* v = values_[static_cast<std::size_t>(channel)].data();
+    const std::uint8_t* s = status_.data();
+    float c[std::size_t{1} << kMaxAxes];
+    std::uint8_t nstatus = 0;
+    float cmax = -std::numeric_limits<float>::infinity();
+    for (std::size_t b = 0; b < n_corners_; ++b) {
+      const std::int64_t i = base + corner_offset_[b];
+      c[b] = v[i];
+      nstatus = std::max(nstatus, s[i]);
+      cmax = std::max(cmax, c[b]);
+    }
+    if (nstatus != 0) return {0.0f, static_cast<Status>(nstatus)};
+    // Multilinear: reduce the last axis first; corner pairs (2j, 2j+1) differ along it.
+    std::size_t m = n_corners_;
+    for (std::size_t a = d; a-- > 0;) {
+      m >>= 1;
+      const float ta = t[a];
+      const float one_minus = 1.0f - ta;
+      for (std::size_t j = 0; j < m; ++j) c[j] = one_minus * c[2 * j] + ta * c[2 * j + 1];
+    }
+    float value = c[0];
+    if (channel == v_safe_) {
+      value = std::min(value, cmax) - margin32_;
+      value = std::max(0.0f, value);
+    }
+    return {value, Status::Ok};
+  }
+
+  /// Lookup from libfranka's O_T_EE (column-major 4x4, translation at [12], [13], [14], m) filling
+  /// the axes named x, y, z; `others` fills the remaining axes in table order (n_others of them,
+  /// e.g. stiffness and damping estimated online, or a material index). The table's tool point must
+  /// be the EE frame of O_T_EE.
+  Result lookup_pose(const std::array<double, 16>& O_T_EE, const double* others = nullptr,
+                     std::size_t n_others = 0) const noexcept {
+    if (!open_) return {0.0f, Status::NotOpen};
+    if (pose_axis_[0] < 0 || pose_axis_[1] < 0 || pose_axis_[2] < 0 || n_others + 3 != axes_.size() ||
+        (n_others > 0 && others == nullptr))
+      return {0.0f, Status::BadQuery};
+    double q[kMaxAxes];
+    std::size_t k = 0;
+    for (std::size_t a = 0; a < axes_.size(); ++a) {
+      if (static_cast<int>(a) == pose_axis_[0]) q[a] = O_T_EE[12];
+      else if (static_cast<int>(a) == pose_axis_[1]) q[a] = O_T_EE[13];
+      else if (static_cast<int>(a) == pose_axis_[2]) q[a] = O_T_EE[14];
+      else q[a] = others[k++];
+    }
+    return lookup(q);
+  }
+
+ private:
+  struct AxisInfo {
+    double lo = 0.0, hi = 0.0, last = 0.0;  // last = count - 1
+    std::int64_t stride = 0;
+    bool discrete = false, single = false;
+  };
+
+  static OpenStatus fail(OpenStatus s, const std::string& text, std::string* message) {
+    if (message) *message = text;
+    return s;
+  }
+
+  OpenStatus parse(std::vector<std::uint8_t> bytes, const std::string& src, std::string* msg) {
+    static const char kMagic[8] = {'I', 'M', 'P', 'T', 'A', 'B', 'L', 'E'};
+    const std::size_t size = bytes.size();
+    const std::uint8_t* p = bytes.data();
+    const std::size_t head = std::min<std::size_t>(size, 8);
+    if (head > 0 && std::memcmp(p, kMagic, head) != 0)
+      return fail(OpenStatus::BadMagic, src + ": not an impact table (wrong magic bytes)", msg);
+    if (size < 12) return fail(OpenStatus::Truncated, src + ": file is truncated", msg);
+    const auto version = detail::load<std::uint32_t>(p + 8);
+    if (version != kFormatVersion)
+      return fail(OpenStatus::BadVersion, src + ": format version " + std::to_string(version) +
+                                              " is not supported (this reader reads version 1)", msg);
+    if (size < kFixedHeader + 4) return fail(OpenStatus::Truncated, src + ": file is truncated", msg);
+    const auto header_len = detail::load<std::uint32_t>(p + 12);
+    const auto file_len = detail::load<std::uint64_t>(p + 16);
+    const auto n_axes = detail::load<std::uint32_t>(p + 24);
+    const auto n_channels = detail::load<std::uint32_t>(p + 28);
+    const auto margin = detail::load<double>(p + 32);
+    const auto meta_len = detail::load<std::uint32_t>(p + 40);
+    const auto reserved = detail::load<std::uint32_t>(p + 44);
+    if (size < file_len)
+      return fail(OpenStatus::Truncated, src + ": file is truncated (" + std::to_string(size) + " of " +
+                                             std::to_string(file_len) + " bytes)", msg);
+    if (size > file_len)
+      return fail(OpenStatus::SizeMismatch, src + ": file is longer than its header says", msg);
+    const auto stored_crc = detail::load<std::uint32_t>(p + size - 4);
+    if (detail::crc32(p, size - 4) != stored_crc)
+      return fail(OpenStatus::BadChecksum, src + ": checksum mismatch; the file is corrupted", msg);
+    const std::size_t payload_end = size - 4;
+    if (reserved != 0 || header_len % kAlign != 0 || header_len < kFixedHeader || header_len > payload_end)
+      return fail(OpenStatus::BadLayout, src + ": header is malformed (header length)", msg);
+    if (n_axes < 1 || n_axes > kMaxAxes)
+      return fail(OpenStatus::BadLayout, src + ": header is malformed (number of axes)", msg);
+
+    detail::Cursor cur{p, kFixedHeader, header_len};
+    std::vector<Axis> axes(n_axes);
+    std::uint64_t n_nodes = 1;
+    for (auto& a : axes) {
+      a.name = cur.str();
+      a.unit = cur.str();
+      const auto kind = cur.get<std::uint8_t>();
+      cur.skip(3);
+      a.count = cur.get<std::uint32_t>();
+      a.min = cur.get<double>();
+      a.max = cur.get<double>();
+      if (!cur.ok) break;
+      if (kind > 1) return fail(OpenStatus::BadLayout, src + ": axis " + a.name + " has an unknown kind", msg);
+      a.kind = static_cast<AxisKind>(kind);
+      if (a.count < 1 || a.count > (1u << 30))
+        return fail(OpenStatus::BadLayout, src + ": axis " + a.name + " has a bad node count", msg);
+      if (a.kind == AxisKind::Discrete) {
+        if (a.count > header_len) return fail(OpenStatus::BadLayout, src + ": too many labels", msg);
+        a.labels.reserve(a.count);
+        for (std::uint32_t j = 0; j < a.count && cur.ok; ++j) a.labels.push_back(cur.str());
+      }
+      n_nodes *= a.count;
+      if (n_nodes > (std::uint64_t{1} << 40)) return fail(OpenStatus::BadLayout, src + ": too many nodes", msg);
+    }
+    if (!cur.ok) return fail(OpenStatus::BadLayout, src + ": header is malformed (axis records)", msg);
+    for (std::size_t i = 0; i < axes.size(); ++i) {
+      const Axis& a = axes[i];
+      for (std::size_t j = 0; j < i; ++j)
+        if (axes[j].name == a.name) return fail(OpenStatus::BadLayout, src + ": axis names repeat", msg);
+      const bool bad =
+          a.name.empty() ||
+          (a.kind == AxisKind::Regular &&
+           (!std::isfinite(a.min) || !std::isfinite(a.max) || (a.count == 1 && a.min != a.max) ||
+            (a.count >= 2 && !(a.min < a.max)))) ||
+          (a.kind == AxisKind::Discrete && (a.min != 0.0 || a.max != static_cast<double>(a.count - 1)));
+      if (bad) return fail(OpenStatus::BadLayout, src + ": axis " + a.name + " has a bad range", msg);
+    }
+
+    std::vector<Channel> channels(n_channels);
+    for (auto& c : channels) {
+      c.name = cur.str();
+      c.unit = cur.str();
+      const auto dtype = cur.get<std::uint8_t>();
+      cur.skip(3);
+      c.offset = cur.get<std::uint64_t>();
+      c.nbytes = cur.get<std::uint64_t>();
+      if (!cur.ok) break;
+      if (dtype != 1 && dtype != 2)
+        return fail(OpenStatus::BadLayout, src + ": channel " + c.name + " has an unknown dtype", msg);
+      c.dtype = static_cast<DType>(dtype);
+      const std::uint64_t item = c.dtype == DType::Float32 ? 4 : 1;
+      if (c.nbytes != n_nodes * item || c.offset % kAlign != 0 || c.offset < header_len ||
+          c.offset > payload_end || c.nbytes > payload_end - c.offset)
+        return fail(OpenStatus::BadLayout, src + ": channel " + c.name + " block does not fit the payload", msg);
+    }
+    if (!cur.ok) return fail(OpenStatus::BadLayout, src + ": header is malformed (channel records)", msg);
+    const std::uint8_t* meta = nullptr;
+    if (!cur.take(meta_len, &meta)) return fail(OpenStatus::BadLayout, src + ": header is malformed (metadata)", msg);
+    for (std::size_t i = cur.pos; i < header_len; ++i)
+      if (p[i] != 0) return fail(OpenStatus::BadLayout, src + ": header padding is not zero", msg);
+    if (!std::isfinite(margin) || margin < 0.0)
+      return fail(OpenStatus::BadData, src + ": margin must be finite and >= 0", msg);
+
+    // Channels: names, standard dtypes, required ones.
+    int v_safe = -1, v_max = -1, status = -1;
+    for (std::size_t i = 0; i < channels.size(); ++i) {
+      const Channel& c = channels[i];
+      for (std::size_t j = 0; j < i; ++j)
+        if (channels[j].name == c.name) return fail(OpenStatus::BadLayout, src + ": channel names repeat", msg);
+      const bool is_float_std = c.name == "v_safe" || c.name == "v_max" || c.name == "effective_mass";
+      const bool is_code_std = c.name == "status" || c.name == "binding";
+      if (c.name.empty() || (is_float_std && c.dtype != DType::Float32) || (is_code_std && c.dtype != DType::UInt8))
+        return fail(OpenStatus::BadLayout, src + ": channel " + c.name + " has the wrong dtype", msg);
+      if (c.name == "v_safe") v_safe = static_cast<int>(i);
+      if (c.name == "v_max") v_max = static_cast<int>(i);
+      if (c.name == "status") status = static_cast<int>(i);
+    }
+    if (v_safe < 0 || status < 0)
+      return fail(OpenStatus::BadLayout, src + ": the table needs the channels v_safe and status", msg);
+
+    const auto n = static_cast<std::size_t>(n_nodes);
+    std::vector<std::vector<float>> values(channels.size());
+    std::vector<std::uint8_t> node_status(n);
+    std::memcpy(node_status.data(), p + channels[static_cast<std::size_t>(status)].offset, n);
+    for (std::size_t i = 0; i < channels.size(); ++i) {
+      if (channels[i].dtype != DType::Float32) continue;
+      values[i].resize(n);
+      std::memcpy(values[i].data(), p + channels[i].offset, n * sizeof(float));
+    }
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::uint8_t s = node_status[k];
+      if (!(s == 0 || (s >= 4 && s <= 7)))
+        return fail(OpenStatus::BadData, src + ": channel status holds a code that is not a node status", msg);
+      const float vs = values[static_cast<std::size_t>(v_safe)][k];
+      if (!std::isfinite(vs)) return fail(OpenStatus::BadData, src + ": v_safe is not finite", msg);
+      if (s == 0 && vs < 0.0f) return fail(OpenStatus::BadData, src + ": v_safe is negative at an ok node", msg);
+      for (std::size_t i = 0; i < channels.size(); ++i) {
+        if (channels[i].dtype != DType::Float32) continue;
+        const float v = values[i][k];
+        if (std::isinf(v) || (s == 0 && !std::isfinite(v)))
+          return fail(OpenStatus::BadData, src + ": channel " + channels[i].name + " is not finite at an ok node", msg);
+      }
+      if (s == 0 && v_max >= 0 && vs > values[static_cast<std::size_t>(v_max)][k])
+        return fail(OpenStatus::BadData, src + ": v_safe exceeds v_max at a node", msg);
+    }
+
+    // Adopt, and precompute what lookups need.
+    axes_ = std::move(axes);
+    channels_ = std::move(channels);
+    values_ = std::move(values);
+    status_ = std::move(node_status);
+    metadata_.assign(reinterpret_cast<const char*>(meta), meta_len);
+    margin_ = margin;
+    margin32_ = static_cast<float>(margin);
+    checksum_ = stored_crc;
+    v_safe_ = v_safe;
+    const std::size_t d = axes_.size();
+    std::int64_t stride = 1;
+    for (std::size_t a = d; a-- > 0;) {
+      AxisInfo& ax = info_[a];
+      ax.lo = axes_[a].min;
+      ax.hi = axes_[a].max;
+      ax.last = static_cast<double>(axes_[a].count - 1);
+      ax.stride = stride;
+      ax.discrete = axes_[a].kind == AxisKind::Discrete;
+      ax.single = !ax.discrete && axes_[a].count == 1;
+      stride *= static_cast<std::int64_t>(axes_[a].count);
+    }
+    n_corners_ = std::size_t{1} << d;
+    for (std::size_t b = 0; b < n_corners_; ++b) {
+      std::int64_t off = 0;
+      for (std::size_t a = 0; a < d; ++a) {
+        const bool upper = (b >> (d - 1 - a)) & 1u;
+        if (upper && !info_[a].discrete && !info_[a].single) off += info_[a].stride;
+      }
+      corner_offset_[b] = off;
+    }
+    pose_axis_ = {axis_index("x"), axis_index("y"), axis_index("z")};
+    for (int i : pose_axis_)
+      if (i >= 0 && axes_[static_cast<std::size_t>(i)].kind != AxisKind::Regular) pose_axis_ = {-1, -1, -1};
+    bytes.clear();
+    open_ = true;
+    return OpenStatus::Ok;
+  }
+
+  bool open_ = false;
+  std::vector<Axis> axes_;
+  std::vector<Channel> channels_;
+  std::vector<std::vector<float>> values_;
+  std::vector<std::uint8_t> status_;
+  std::string metadata_;
+  double margin_ = 0.0;
+  float margin32_ = 0.0f;
+  std::uint32_t checksum_ = 0;
+  int v_safe_ = -1;
+  std::array<AxisInfo, kMaxAxes> info_{};
+  std::array<std::int64_t, std::size_t{1} << kMaxAxes> corner_offset_{};
+  std::size_t n_corners_ = 0;
+  std::array<int, 3> pose_axis_{{-1, -1, -1}};
+};
+
+}  // namespace impact
