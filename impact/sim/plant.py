@@ -15,6 +15,11 @@ joint torque, held constant over the period (zero-order hold). Each step:
 ``substeps > 1`` repeats 2-4 with ``dt / substeps`` inside one period (the
 torque is still held), for stiff materials or accurate energy checks.
 
+``gravity_compensation=True`` makes the plant behave like Franka's torque
+interface: the commanded torque excludes gravity, and the plant adds ``g(q)``
+itself at every substep (then clips the sum). By default the command is the
+whole joint torque.
+
 Usage with any controller::
 
     plant = Plant(robot, block, q0)
@@ -59,7 +64,7 @@ class StepResult:
     qd: np.ndarray  # (n,) rad/s
     qdd: np.ndarray  # (n,) rad/s^2
     tau_cmd: np.ndarray  # (n,) commanded torque, N m
-    tau_applied: np.ndarray  # (n,) after clipping to +-tau_max, N m
+    tau_applied: np.ndarray  # (n,) after clipping to +-tau_max (with g(q) if the plant adds it), N m
     saturated: np.ndarray  # (n,) bool: joint torque was clipped
     contact: ContactState  # ground truth z, zd, f and force on the tool
     tool: ToolState
@@ -77,6 +82,7 @@ class Plant:
         dt: float = 1e-3,
         t0: float = 0.0,
         substeps: int = 1,
+        gravity_compensation: bool = False,
     ) -> None:
         if not np.isfinite(dt) or dt <= 0.0:
             raise InputError(f"time step dt = {dt} s must be positive")
@@ -86,6 +92,7 @@ class Plant:
         self.block = block
         self.dt = float(dt)
         self.substeps = int(substeps)
+        self.gravity_compensation = bool(gravity_compensation)
         self._model = robot.model
         self._data = robot.model.createData()  # our own, the controller may use robot.data
         self._tool = robot.tool_id
@@ -184,20 +191,24 @@ class Plant:
     def step(self, tau_cmd: np.ndarray) -> StepResult:
         """Advance one period ``dt`` under ``tau_cmd`` (N m, held constant)."""
         tau, saturated = self.clip_torque(tau_cmd)
-        self.saturation_count += saturated
         h = self.dt / self.substeps
         t0, q0, qd0 = self._t, self._q.copy(), self._qd.copy()
         q, qd = self._q, self._qd
         first: tuple[np.ndarray, ToolState, ContactState] | None = None
+        first_tau, first_sat = tau, saturated
         for _ in range(self.substeps):
+            if self.gravity_compensation:
+                g = pin.computeGeneralizedGravity(self._model, self._data, q)
+                tau, saturated = self.clip_torque(np.asarray(tau_cmd, dtype=float) + g)
             qdd, tool, contact = self.acceleration(q, qd, tau)
             if first is None:
-                first = (qdd, tool, contact)
+                first, first_tau, first_sat = (qdd, tool, contact), tau, saturated
             qd = qd + h * qdd  # velocity first ...
             q = q + h * qd  # ... then position with the new velocity (symplectic Euler)
         self._q, self._qd = q, qd
+        self.saturation_count += first_sat
         self.steps += 1
         self._t = self._t_reset + self.steps * self.dt  # no drift from repeated sums
         qdd, tool, contact = first  # type: ignore[misc]
         return StepResult(t=t0, q=q0, qd=qd0, qdd=qdd, tau_cmd=np.asarray(tau_cmd, dtype=float).copy(),
-                          tau_applied=tau, saturated=saturated, contact=contact, tool=tool)
+                          tau_applied=first_tau, saturated=first_sat, contact=contact, tool=tool)
