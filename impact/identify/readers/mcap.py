@@ -22,6 +22,7 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
 
     available: dict[str, str] = {}
     counts: dict[str, int] = {}
+    seekable = False
     try:
         with path.open("rb") as f:
             summary = make_reader(f).get_summary()
@@ -32,11 +33,11 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
                 available[ch.topic] = normalize_type(schema.name)
                 n = summary.statistics.channel_message_counts.get(cid, 0) if summary.statistics else 0
                 counts[ch.topic] = counts.get(ch.topic, 0) + n
-            if summary.statistics is None:
-                raise KeyError("no statistics")
-            return available, counts, True
+            if summary.statistics is not None:
+                return available, counts, True
+            seekable = True  # a summary without statistics: count the messages by scanning
     except (KeyError, AttributeError):
-        pass
+        seekable = False
     except Exception as exc:
         raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: {exc})") from None
     available, counts = {}, {}
@@ -47,7 +48,7 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
     except Exception as exc:
         raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: {exc})") from None
-    return available, counts, False
+    return available, counts, seekable
 
 
 class _Decoders:

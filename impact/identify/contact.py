@@ -1,0 +1,162 @@
+"""Contact detection on a force signal: bias, segments, onset, normal and sign.
+
+Conventions (spec): ``n`` points into the material; ``f >= 0`` is the normal
+force magnitude; ``z = n^T (p - p_c)`` with ``p_c`` the tool position at the
+onset of the contact segment, ``zd = n^T pdot``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import FitError
+
+DEFAULT_THRESHOLD = 2.0  # N, as in the paper
+
+
+@dataclass
+class Bias:
+    """Force offset of the sensor, estimated from free-motion samples (sensor frame)."""
+
+    force: np.ndarray  # (3,) N
+    noise_std: np.ndarray  # (3,) N, per axis, in free motion
+    samples: int
+    given: bool = False
+
+
+def _dilate(mask: np.ndarray, width: int) -> np.ndarray:
+    if width <= 0 or not mask.any():
+        return mask
+    kernel = np.ones(2 * width + 1)
+    return np.convolve(mask.astype(float), kernel, mode="same") > 0
+
+
+def noise_std(signal: np.ndarray) -> np.ndarray:
+    """Robust per-column noise level from first differences (median absolute deviation)."""
+    diff = np.diff(signal, axis=0)
+    mad = np.median(np.abs(diff - np.median(diff, axis=0)), axis=0)
+    return 1.4826 * mad / np.sqrt(2.0)
+
+
+def smooth(x: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average over ``width`` samples (edges use the samples there)."""
+    if width <= 1:
+        return x
+    kernel = np.ones(width)
+    num = np.convolve(x, kernel, mode="same")
+    den = np.convolve(np.ones_like(x), kernel, mode="same")
+    return num / den
+
+
+def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias:
+    """Mean force over samples away from any contact (iterated: contact -> free set -> bias).
+
+    The first estimate is the median of the first 5 % of the log (robots start
+    in free motion), or of the whole log when that start is not quiet.
+    """
+    n = len(force)
+    sigma = float(np.linalg.norm(noise_std(force)))
+    quiet = max(0.5 * threshold, 4.0 * sigma)
+    head = force[: max(20, n // 20)]
+    b = np.median(head, axis=0)
+    if np.median(np.linalg.norm(head - b, axis=1)) > quiet:
+        b = np.median(force, axis=0)
+    free = np.ones(n, dtype=bool)
+    for _ in range(4):
+        contact = smooth(np.linalg.norm(force - b, axis=1), 5) > quiet
+        free = ~_dilate(contact, margin)
+        if free.sum() < 10:
+            break
+        b_new = force[free].mean(axis=0)
+        if np.allclose(b_new, b, atol=1e-9):
+            break
+        b = b_new
+    if free.sum() < 10:
+        raise FitError(
+            "cannot estimate the force bias: the force never rests at a free-motion level "
+            f"(|F| varies by more than {quiet:.3g} N everywhere); record some free motion, "
+            "or give the bias with --force-bias"
+        )
+    return Bias(b, force[free].std(axis=0), int(free.sum()))
+
+
+def segments(mask: np.ndarray, breaks: np.ndarray, merge: int) -> list[tuple[int, int]]:
+    """Runs ``[start, stop)`` where ``mask`` holds, joining runs closer than ``merge`` samples,
+    never across a time gap (``breaks``: indices where a gap ends)."""
+    m = mask.astype(np.int8)
+    edges = np.diff(np.concatenate([[0], m, [0]]))
+    starts = np.flatnonzero(edges == 1)
+    stops = np.flatnonzero(edges == -1)
+    runs: list[list[int]] = []
+    gap_set = np.asarray(breaks)
+    for a, b in zip(starts, stops):
+        if runs and a - runs[-1][1] <= merge and not np.any((gap_set > runs[-1][1] - 1) & (gap_set <= a)):
+            runs[-1][1] = b
+        else:
+            runs.append([int(a), int(b)])
+    # split runs that span a gap
+    out: list[tuple[int, int]] = []
+    for a, b in runs:
+        cuts = [int(g) for g in gap_set if a < g < b]
+        edges_ = [a, *cuts, b]
+        out.extend((edges_[i], edges_[i + 1]) for i in range(len(edges_) - 1))
+    return out
+
+
+def extend_to_level(f: np.ndarray, start: int, stop: int, level: float, lo: int, hi: int) -> tuple[int, int]:
+    """Grow ``[start, stop)`` while the force stays above ``level`` (within ``[lo, hi)``).
+
+    The first sample above the detection threshold is already about ``threshold / k``
+    deep; going back to where the force leaves its free-motion level removes that bias.
+    """
+    while start > lo and f[start - 1] > level:
+        start -= 1
+    while stop < hi and f[stop] > level:
+        stop += 1
+    return start, stop
+
+
+def onset_fraction(f_before: float, f_first: float, level: float) -> float:
+    """Where between two samples the force crosses ``level`` (0: at the earlier one)."""
+    if f_first <= f_before:
+        return 1.0
+    return float(np.clip((level - f_before) / (f_first - f_before), 0.0, 1.0))
+
+
+def estimate_normal(displacements: np.ndarray, force_magnitude: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit normal from the motion during contact: the principal axis of the displacements
+    from each onset, pointing where the force grows. Also the share of motion along it."""
+    cov = displacements.T @ displacements
+    w, v = np.linalg.eigh(cov)
+    if w[-1] <= 0 or np.sqrt(w[-1] / len(displacements)) < 1e-5:
+        raise FitError(
+            "cannot estimate the contact normal: the tool barely moves during contact "
+            f"(rms {np.sqrt(max(w[-1], 0) / max(len(displacements), 1)) * 1e3:.3f} mm); give it with --normal"
+        )
+    n = v[:, -1]
+    depth = displacements @ n
+    if np.dot(depth - depth.mean(), force_magnitude - force_magnitude.mean()) < 0:
+        n = -n
+    return n / np.linalg.norm(n), float(w[-1] / w.sum())
+
+
+def normal_from_force(force: np.ndarray, displacements: np.ndarray) -> np.ndarray:
+    """Unit normal along the mean contact force (frictionless contact), pointing into the
+    material: the way the tool moves as the force grows."""
+    mean = force.mean(axis=0)
+    norm = float(np.linalg.norm(mean))
+    if norm <= 0:
+        raise FitError("cannot estimate the contact normal: the mean contact force is zero; give it with --normal")
+    n = mean / norm
+    mag = np.linalg.norm(force, axis=1)
+    depth = displacements @ n
+    if np.dot(depth - depth.mean(), mag - mag.mean()) < 0:
+        n = -n
+    return n
+
+
+def detect_sign(normal_component: np.ndarray) -> int:
+    """+1 when the logged force along n is positive in contact (force of the robot on the
+    material), -1 when negative (force of the material on the robot)."""
+    return 1 if float(np.sum(normal_component)) >= 0 else -1

@@ -1,0 +1,231 @@
+"""Least-squares identification of the Kelvin-Voigt parameters, batch and recursive.
+
+Model: ``f = k z + d zd`` (spec: ``k, d`` positive; the paper's ``alpha = -k``,
+``beta = -d``). With ``S = [s_1 .. s_K]``, ``s_i = [z_i, zd_i]`` and ``F = [f_1 .. f_K]``:
+
+- batch, regularised (eq. 18): ``[k, d] = F S^T (S S^T + lambda I)^-1``;
+- recursive (eqs. 20-22): ``(S S^T)_i = (S S^T)_{i-1} + s_i s_i^T``,
+  ``(F S^T)_i = (F S^T)_{i-1} + f_i s_i^T``, ``E_i = (F S^T)_i ((S S^T)_i + lambda I)^-1``;
+  the same ``lambda`` makes ``E_i`` equal the batch fit of the first ``i`` samples.
+
+Statistics treat each contact segment's onset as estimated too (one intercept
+per segment, removed by demeaning within segments: Frisch-Waugh-Lovell), and
+use the larger of the ordinary and the Newey-West (autocorrelation-robust)
+standard errors for the 95 % intervals.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+DEFAULT_REGULARIZATION = 1e-9  # lambda, in the units of S S^T (m^2, m^2/s, m^2/s^2): negligible bias
+
+
+def batch_fit(z: np.ndarray, zd: np.ndarray, f: np.ndarray, regularization: float = DEFAULT_REGULARIZATION) -> np.ndarray:
+    """``[k, d]`` from eq. 18: ``F S^T (S S^T + lambda I)^-1``."""
+    S = np.vstack([z, zd])  # 2 x K
+    F = np.asarray(f, dtype=float)[None, :]  # 1 x K
+    gram = S @ S.T + regularization * np.eye(2)
+    return np.linalg.solve(gram.T, (F @ S.T).ravel())  # gram is symmetric: E = FS^T gram^-1
+
+
+class RecursiveLeastSquares:
+    """Eqs. 20-22: constant memory (two 2x2/1x2 sums), the batch estimate at every step."""
+
+    def __init__(self, regularization: float = DEFAULT_REGULARIZATION) -> None:
+        self.regularization = float(regularization)
+        self.SS = np.zeros((2, 2))  # (S S^T)_i
+        self.FS = np.zeros(2)  # (F S^T)_i
+        self.count = 0
+
+    def update(self, z: float, zd: float, f: float) -> np.ndarray:
+        """Add one sample (eqs. 20, 21) and return ``[k, d]`` (eq. 22)."""
+        s = np.array([z, zd], dtype=float)
+        self.SS += np.outer(s, s)  # eq. 20
+        self.FS += f * s  # eq. 21
+        self.count += 1
+        return self.estimate
+
+    def update_many(self, z: np.ndarray, zd: np.ndarray, f: np.ndarray, chunk: int = 65536) -> np.ndarray:
+        """Add samples in order; ``(K, 2)`` estimates after each one (vectorised eqs. 20-22)."""
+        z, zd, f = (np.asarray(a, dtype=float) for a in (z, zd, f))
+        out = np.empty((len(z), 2))
+        for start in range(0, len(z), chunk):
+            sl = slice(start, start + chunk)
+            a = self.SS[0, 0] + np.cumsum(z[sl] * z[sl])
+            b = self.SS[0, 1] + np.cumsum(z[sl] * zd[sl])
+            c = self.SS[1, 1] + np.cumsum(zd[sl] * zd[sl])
+            p = self.FS[0] + np.cumsum(f[sl] * z[sl])
+            q = self.FS[1] + np.cumsum(f[sl] * zd[sl])
+            out[sl] = _solve2(a, b, c, p, q, self.regularization)
+            self.SS = np.array([[a[-1], b[-1]], [b[-1], c[-1]]])
+            self.FS = np.array([p[-1], q[-1]])
+            self.count += len(a)
+        return out
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """``[k, d]`` from the sums so far (eq. 22)."""
+        SS, FS, lam = self.SS, self.FS, self.regularization
+        return _solve2(SS[0, 0], SS[0, 1], SS[1, 1], FS[0], FS[1], lam)
+
+
+def _solve2(a, b, c, p, q, lam: float) -> np.ndarray:
+    """``[p, q] [[a, b], [b, c]] + lam I)^-1`` for arrays of symmetric 2x2 systems."""
+    a = np.asarray(a, dtype=float) + lam
+    c = np.asarray(c, dtype=float) + lam
+    det = a * c - np.asarray(b) * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = (c * p - b * q) / det
+        d = (a * q - b * p) / det
+    return np.stack([k, d], axis=-1)
+
+
+@dataclass
+class FitStatistics:
+    """Fit quality and uncertainty of ``k`` and ``d``."""
+
+    samples: int
+    segments: int
+    rmse: float  # N
+    r2: float
+    stiffness_se: float  # N/m
+    damping_se: float  # N s/m
+    stiffness_ci95: tuple[float, float]
+    damping_ci95: tuple[float, float]
+    condition_number: float  # of the column-scaled S S^T (dimensionless)
+    condition_number_raw: float  # of S S^T as is (mixed units)
+    correlation_z_zd: float
+    se_method: str
+    warnings: list[str] = field(default_factory=list)
+
+
+def _newey_west(X: np.ndarray, u: np.ndarray, lags: int) -> np.ndarray:
+    """HAC estimate of ``sum_t sum_s x_t u_t u_s x_s^T`` with Bartlett weights."""
+    g = X * u[:, None]
+    S = g.T @ g
+    for lag in range(1, lags + 1):
+        w = 1.0 - lag / (lags + 1.0)
+        G = g[lag:].T @ g[:-lag]
+        S += w * (G + G.T)
+    return S
+
+
+def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """Values minus their group means, and the group means (``values`` may be 2-D, rows = samples)."""
+    counts = np.bincount(groups, minlength=n_groups).astype(float)
+    v2 = values.reshape(len(values), -1)
+    means = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
+    means /= np.maximum(counts, 1.0)[:, None]
+    return (v2 - means[groups]).reshape(values.shape), means.reshape((n_groups, *values.shape[1:]))
+
+
+def onset_corrections(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray,
+                      n_groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """``[k, d]`` with one intercept per segment, and each segment's intercept ``c_j`` (N).
+
+    ``f = k z + d zd + c_j``: the force at ``z = 0`` of segment ``j``; shifting that
+    segment's ``z`` by ``c_j / k`` moves its reference onto the true contact onset.
+    """
+    X = np.stack([z, zd], axis=1)
+    Xd, Xm = demean_by_group(X, groups, n_groups)
+    fd, fm = demean_by_group(f, groups, n_groups)
+    theta = np.linalg.lstsq(Xd, fd, rcond=None)[0]
+    c = fm.ravel() - Xm @ theta
+    return theta, c
+
+
+def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarray, groups: np.ndarray,
+                   n_groups: int, onset_estimated: bool = True) -> FitStatistics:
+    """Quality and 95 % intervals of ``theta = [k, d]`` fitted to ``f = k z + d zd``."""
+    K = len(f)
+    X = np.stack([z, zd], axis=1)
+    resid = f - X @ theta
+    rss = float(resid @ resid)
+    tss = float(((f - f.mean()) ** 2).sum())
+    n_params = 2 + (n_groups if onset_estimated else 0)
+    dof = max(K - n_params, 1)
+    sigma2 = rss / dof
+    Xd = demean_by_group(X, groups, n_groups)[0] if onset_estimated else X
+    rd = demean_by_group(resid, groups, n_groups)[0] if onset_estimated else resid
+    XtX = Xd.T @ Xd
+    XtX_inv = np.linalg.pinv(XtX)
+    cov_ols = sigma2 * XtX_inv
+    lags = int(np.ceil(4.0 * (K / 100.0) ** (2.0 / 9.0)))
+    cov_hac = XtX_inv @ _newey_west(Xd, rd, lags) @ XtX_inv * (K / dof)
+    se_ols = np.sqrt(np.maximum(np.diag(cov_ols), 0.0))
+    se_hac = np.sqrt(np.maximum(np.diag(cov_hac), 0.0))
+    se = np.maximum(se_ols, se_hac)
+    method = "newey-west" if np.any(se_hac > se_ols) else "ols"
+    tq = float(stats.t.ppf(0.975, dof))
+    raw = X.T @ X
+    scale = np.sqrt(np.diag(raw))
+    scaled = raw / np.outer(scale, scale) if np.all(scale > 0) else raw
+    ev = np.linalg.eigvalsh(scaled)
+    ev_raw = np.linalg.eigvalsh(raw)
+    cond = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
+    cond_raw = float(ev_raw[-1] / ev_raw[0]) if ev_raw[0] > 0 else float("inf")
+    corr = float(np.corrcoef(z, zd)[0, 1]) if K > 2 and np.std(z) > 0 and np.std(zd) > 0 else float("nan")
+    k, d = float(theta[0]), float(theta[1])
+    out = FitStatistics(
+        samples=K, segments=n_groups, rmse=float(np.sqrt(rss / K)), r2=1.0 - rss / tss if tss > 0 else float("nan"),
+        stiffness_se=float(se[0]), damping_se=float(se[1]),
+        stiffness_ci95=(k - tq * float(se[0]), k + tq * float(se[0])),
+        damping_ci95=(d - tq * float(se[1]), d + tq * float(se[1])),
+        condition_number=cond, condition_number_raw=cond_raw, correlation_z_zd=corr, se_method=method,
+    )
+    out.warnings.extend(identifiability_warnings(out, k, d, zd))
+    return out
+
+
+def identifiability_warnings(s: FitStatistics, k: float, d: float, zd: np.ndarray) -> list[str]:
+    """Say when the data cannot pin a parameter down, or the model explains them poorly."""
+    warnings = []
+    if not np.isfinite(s.condition_number) or s.condition_number > 1e4:
+        warnings.append(
+            f"z and zd are nearly collinear (scaled condition number {s.condition_number:.3g}): "
+            "k and d cannot be told apart; excite the contact with varied depths and speeds"
+        )
+    if float(np.std(zd)) < 1e-3 or not np.isfinite(s.damping_se) or s.damping_se > max(0.25 * abs(d), 0.5):
+        warnings.append(
+            f"damping is poorly identified (d = {d:.4g} +- {s.damping_se:.3g} N s/m, zd spread {np.std(zd):.3g} m/s): "
+            "the data hold little velocity excitation; add impacts or faster penetrations"
+        )
+    if np.isfinite(s.stiffness_se) and s.stiffness_se > 0.1 * max(abs(k), 1e-9):
+        warnings.append(f"stiffness is poorly identified (k = {k:.4g} +- {s.stiffness_se:.3g} N/m)")
+    if np.isfinite(s.r2) and s.r2 < 0.9:
+        warnings.append(
+            f"the linear model f = k z + d zd explains only {100 * s.r2:.1f} % of the force variance "
+            f"(RMSE {s.rmse:.3g} N): the material may be nonlinear, or the normal, sign or timing is off"
+        )
+    return warnings
+
+
+@dataclass
+class SegmentFit:
+    index: int
+    start_s: float
+    samples: int
+    stiffness: float
+    damping: float
+    peak_penetration: float
+    peak_force: float
+    onset_correction_m: float
+
+
+def per_segment(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray, n_groups: int,
+                regularization: float) -> list[tuple[int, float, float]]:
+    """``(samples, k, d)`` of each segment fitted alone (eq. 18)."""
+    out = []
+    order = np.argsort(groups, kind="stable")
+    bounds = np.searchsorted(groups[order], np.arange(n_groups + 1))
+    for j in range(n_groups):
+        idx = order[bounds[j]:bounds[j + 1]]
+        if len(idx) < 3:
+            out.append((len(idx), float("nan"), float("nan")))
+            continue
+        k, d = batch_fit(z[idx], zd[idx], f[idx], regularization)
+        out.append((len(idx), float(k), float(d)))
+    return out
