@@ -94,3 +94,10 @@ def test_cli_refuses_a_bad_spec_before_any_work(folder, cli):
     assert result.exit_code == 2
     assert "planner.solvr" in result.stderr and "Traceback" not in result.stderr
     assert not out.exists() and not Path(str(out) + ".parts").exists()
+
+
+def test_the_documented_example_is_a_valid_spec():
+    spec = load_grid(Path(__file__).resolve().parents[1] / "docs" / "grid-example.toml")
+    assert [a.name for a in spec.continuous_axes] == ["x", "y", "z", "stiffness", "damping"]
+    assert spec.material_fixed == {"max_penetration": 0.03}
+    assert spec.node_count() == 20 * 20 * 10 * 6 * 4

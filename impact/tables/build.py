@@ -146,6 +146,43 @@ class ChunkResult:
             return ChunkResult(int(z["index"]), z["flat"], z["v_max"], z["effective_mass"], z["binding"], z["status"])
 
 
+_BLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",
+                 "openblas_set_num_threads", "MKL_Set_Num_Threads")
+
+
+def single_threaded_blas() -> int:
+    """Run the BLAS/LAPACK libraries already loaded in this process on one thread; return how many were set.
+
+    The build solves thousands of tiny problems (7 x 7 and 3 x 3 matrices) in
+    as many processes as there are cores: threaded BLAS only contends there
+    (scipy's 3 x 3 ``expm`` measured 8 ms with the default threads on the 2-core
+    build machine, 0.012 ms with one). Each worker calls this once; the
+    environment variables cover processes started later.
+    """
+    import ctypes
+
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    try:
+        with open("/proc/self/maps") as maps:
+            libs = sorted({line.split()[-1] for line in maps if "blas" in line.lower() and ".so" in line})
+    except OSError:  # pragma: no cover - not Linux
+        return 0
+    count = 0
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:  # pragma: no cover
+            continue
+        for name in _BLAS_SETTERS:
+            setter = getattr(lib, name, None)
+            if setter is not None:
+                setter(ctypes.c_int(1))
+                count += 1
+                break
+    return count
+
+
 def planner_options(spec: GridSpec):
     """The planner's options for a spec (only the primary LP's optimum matters: no secondary QP)."""
     from impact.errors import PlanError
@@ -158,6 +195,23 @@ def planner_options(spec: GridSpec):
         raise TableError(f"grid spec [planner]: {exc}") from None
 
 
+def _last_call_cache(limits: Callable[..., Any]) -> Callable[..., Any]:
+    """Planner.limits remembering its last answer: the contact-space limits at ``q`` do not depend on the
+    material, so the materials (and robust corners) of one configuration share one computation."""
+    last: dict[str, Any] = {}
+
+    def cached(q, normal, qd=None, qd0=None, qdd0=None):
+        if qd is not None or qd0 is not None or qdd0 is not None:
+            return limits(q, normal, qd, qd0, qdd0)
+        key = np.asarray(q, dtype=float).tobytes() + np.asarray(normal, dtype=float).tobytes()
+        if last.get("key") != key:
+            last["value"] = limits(q, normal)
+            last["key"] = key
+        return last["value"]
+
+    return cached
+
+
 class _Evaluator:
     """The robot model, the planner and the materials of one spec, built once per worker thread."""
 
@@ -165,11 +219,13 @@ class _Evaluator:
         from impact.cli.common import build_robot
         from impact.plan import Planner, PlanOptions
 
+        single_threaded_blas()
         self.spec = spec
         self.lattice = lattice(spec)
         self.robot = build_robot(Path(spec.urdf) if spec.urdf else None, spec.tool_frame, spec.limits,
                                  spec.payload_mass)
         self.planner = Planner(self.robot, planner_options(spec))
+        self.planner.limits = _last_call_cache(self.planner.limits)
         self.normal = np.array(spec.normal)
         self.q_ref = np.array(spec.q_ref)
 
@@ -349,6 +405,21 @@ def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
         client.close()
 
 
+def run_chunks(spec: GridSpec, indices: list[int], *, workers: int = 1,
+               scheduler: str | None = None) -> Iterator[ChunkResult]:
+    """Solve the given chunks (serially, in a process pool or on a Dask scheduler), in completion order."""
+    spec_json = spec.to_json()
+    if scheduler:
+        stream = _dask(spec_json, indices, scheduler)
+    elif workers == 1 or len(indices) <= 1:
+        stream = _serial(spec_json, indices)
+    else:
+        stream = _pool(spec_json, indices, min(workers, len(indices)))
+    with contextlib.closing(stream):
+        for data in stream:
+            yield ChunkResult.from_bytes(data)
+
+
 def default_workers() -> int:
     try:
         return max(1, len(os.sched_getaffinity(0)))
@@ -463,22 +534,21 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise TableError(f"--workers {workers}: give at least 1")
-    spec_json = spec.to_json()
     total = lat.sample_count()
     done_samples = sum(len(r.flat) for r in results.values())
     if scheduler:
-        stream, how = _dask(spec_json, todo, scheduler), f"dask {scheduler}"
+        how = f"dask {scheduler}"
     elif workers == 1 or len(todo) <= 1:
-        stream, how = _serial(spec_json, todo), "serial"
+        how = "serial"
     else:
-        stream, how = _pool(spec_json, todo, min(workers, len(todo))), f"process pool x{min(workers, len(todo))}"
+        how = f"process pool x{min(workers, len(todo))}"
 
     start = time.perf_counter()
     computed = 0
     with _progress_bar(progress, total, done_samples, lat, how) as advance:
+        stream = run_chunks(spec, todo, workers=workers, scheduler=scheduler)
         with contextlib.closing(stream):  # shuts the pool or the Dask client down, also on Ctrl-C
-            for data in stream:
-                result = ChunkResult.from_bytes(data)
+            for result in stream:
                 sidecar.save(result)  # finished chunks survive an interrupt
                 results[result.index] = result
                 computed += 1

@@ -1,0 +1,141 @@
+"""Build throughput of `impact tables build` on the paper's parameters: process pool vs Dask, side by side.
+
+The paper's problem: h = 20, dt = 25 ms, DAQP, the Panda over a bin-picking box,
+20 x 20 x 10 tool positions x 5 materials = 20 000 nodes (goal: <= 60 s on 2 cores).
+
+By default the script measures a real fraction of that build: evenly spaced
+chunks of the full grid (so every region of the workspace is represented),
+run once through a 2-process pool and once through a 2-worker Dask
+LocalCluster on the same chunks, and extrapolates the full build time from the
+measured rate (it says so). ``--full`` builds the whole table instead
+(both schedulers, expect minutes).
+
+Usage: .venv/bin/python bench/tables_build.py [--fraction 0.03] [--workers 2] [--interior faces] [--full]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from impact.material import Material, MaterialDocument, write_material
+from impact.tables.build import build_table, lattice, run_chunks
+from impact.tables.grid import load_grid
+
+MATERIALS = [  # k (N/m), d (N s/m), z_max (m): a spread of soft contacts around the paper's dice
+    Material("dice", 1000.0, 20.0, 0.05),
+    Material("sponge", 300.0, 8.0, 0.03),
+    Material("foam", 150.0, 3.0, 0.08),
+    Material("rubber", 5000.0, 50.0, 0.01),
+    Material("suction_cup", 2500.0, 15.0, 0.02),
+]
+
+GRID = """
+[configuration]
+x = {{ min = 0.35, max = 0.65, count = 20 }}
+y = {{ min = -0.25, max = 0.25, count = 20 }}
+z = {{ min = 0.10, max = 0.40, count = 10 }}
+[material]
+files = [{files}]
+[planner]
+horizon = 20
+dt = 0.025
+solver = "daqp"
+[build]
+interior = "{interior}"
+chunk_size = 32
+"""
+
+GOAL_NODES, GOAL_SECONDS = 20_000, 60.0
+
+
+def write_inputs(folder: Path, interior: str) -> Path:
+    for m in MATERIALS:
+        write_material(folder / f"{m.name}.toml", MaterialDocument(m), force=True)
+    files = ", ".join(f'"{m.name}.toml"' for m in MATERIALS)
+    grid = folder / "grid.toml"
+    grid.write_text(GRID.format(files=files, interior=interior))
+    return grid
+
+
+def timed(spec, indices, **kw) -> tuple[float, int, list]:
+    t0 = time.perf_counter()
+    results = list(run_chunks(spec, indices, **kw))
+    return time.perf_counter() - t0, sum(len(r.flat) for r in results), results
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fraction", type=float, default=0.03, help="share of the full build's chunks to run")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--interior", default="faces", help="sub-samples per cell (none, centres, faces, ...)")
+    ap.add_argument("--full", action="store_true", help="build the whole 20 000-node table (both schedulers)")
+    args = ap.parse_args()
+
+    from distributed import LocalCluster
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        spec = load_grid(write_inputs(folder, args.interior))
+        lat = lattice(spec)
+        nodes, samples, chunks = spec.node_count(), lat.sample_count(), lat.chunk_count
+        print(f"grid: 20 x 20 x 10 positions x {len(MATERIALS)} materials = {nodes} nodes; interior "
+              f"sub-samples '{args.interior}': {samples} MPC solves ({samples / nodes:.2f} per node), "
+              f"{len(lat.config_points)} IK solves, {chunks} chunks; h = {spec.horizon}, dt = {spec.dt} s, "
+              f"{spec.solver}; {args.workers} workers")
+        for level in ("none", "centres", "faces"):
+            other = lattice(load_grid(write_inputs(folder, level)))
+            print(f"  (interior '{level}': {other.sample_count() / nodes:.2f} solves per node, "
+                  f"{len(other.config_points)} IK solves)")
+        write_inputs(folder, args.interior)
+
+        rows = []
+        if args.full:
+            t0 = time.perf_counter()
+            build_table(spec, folder / "pool.tbl", workers=args.workers, progress=True)
+            rows.append(("process pool", time.perf_counter() - t0, samples, True))
+            with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                              dashboard_address=None) as cluster:
+                t0 = time.perf_counter()
+                build_table(spec, folder / "dask.tbl", scheduler=cluster.scheduler_address, progress=True)
+                rows.append(("dask LocalCluster", time.perf_counter() - t0, samples, True))
+            same = (folder / "pool.tbl").read_bytes() == (folder / "dask.tbl").read_bytes()
+            print(f"full builds identical byte for byte: {same}")
+        else:
+            k = max(args.workers * 2, int(round(args.fraction * chunks)))
+            indices = sorted(set(np.linspace(0, chunks - 1, k).round().astype(int).tolist()))
+            part = sum(len(lat.chunk(i)) for i in indices)
+            print(f"measuring {len(indices)} of {chunks} chunks, evenly spaced ({part} of "
+                  f"{len(lat.config_points)} configuration points); full-build times below are EXTRAPOLATED "
+                  "from the measured rate (run with --full to measure them)")
+            # start-up (process spawn, imports, casadi structure) is included in both, as in a real build
+            sec, n, pool_res = timed(spec, indices, workers=args.workers)
+            rows.append(("process pool", sec, n, False))
+            with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                              dashboard_address=None) as cluster:
+                sec, n, dask_res = timed(spec, indices, scheduler=cluster.scheduler_address)
+            rows.append(("dask LocalCluster", sec, n, False))
+            key = {r.index: r.to_bytes() for r in pool_res}
+            same = all(key[r.index] == r.to_bytes() for r in dask_res)
+            print(f"chunk results identical between the schedulers: {same}")
+
+        print(f"{'scheduler':<20}{'solves/s':>10}{'nodes/s':>10}{'full build (s)':>16}{'goal 60 s':>11}")
+        for name, sec, n, full in rows:
+            rate = n / sec
+            node_rate = rate * nodes / samples
+            total = sec if full else samples / rate
+            tag = "" if full else " (extrap.)"
+            print(f"{name:<20}{rate:>10.0f}{node_rate:>10.0f}{total:>16.1f}{total / GOAL_SECONDS:>10.2f}x{tag}")
+        pool_rate = rows[0][2] / rows[0][1]
+        dask_rate = rows[1][2] / rows[1][1]
+        print(f"dask / pool throughput ratio: {dask_rate / pool_rate:.2f}")
+        print(f"goal: {GOAL_NODES} nodes in <= {GOAL_SECONDS:.0f} s on 2 cores = {GOAL_NODES / GOAL_SECONDS:.0f} nodes/s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
