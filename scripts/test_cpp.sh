@@ -15,4 +15,9 @@ mkdir -p "$BUILD"
 "$PYTHON" "$ROOT/runtime/tests/write_vectors.py" "$BUILD/vectors"
 cmake -S "$ROOT/runtime" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$BUILD" --parallel 2
-ctest --test-dir "$BUILD" --output-on-failure
+(cd "$BUILD" && ctest --output-on-failure)
+# The installable target: install into the build folder and build a downstream project against it.
+cmake --install "$BUILD" --prefix "$BUILD/install" >/dev/null
+cmake -S "$ROOT/runtime/tests/consumer" -B "$BUILD/consumer" "${GEN[@]}" -DCMAKE_PREFIX_PATH="$BUILD/install" >/dev/null
+cmake --build "$BUILD/consumer" >/dev/null
+"$BUILD/consumer/consumer" "$BUILD/vectors/mixed.imptab"

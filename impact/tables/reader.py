@@ -58,12 +58,14 @@ class Table:
         for a in range(len(shape) - 2, -1, -1):
             strides[a] = strides[a + 1] * shape[a + 1]
         self._strides = np.array(strides, dtype=np.int64)
-        # corner b: bit (d-1-a) of b selects the upper node along axis a (axis 0 most significant).
-        d = len(shape)
-        upper = np.array([a.kind == AxisKind.REGULAR and a.count >= 2 for a in contents.axes], dtype=bool)
-        bits = (np.arange(2 ** d)[:, None] >> np.arange(d - 1, -1, -1)[None, :]) & 1
-        self._corner_offsets = (bits * (self._strides * upper)[None, :]).sum(axis=1).astype(np.int64)
+        # Interpolated axes: regular with >= 2 nodes. Discrete and single-node axes only select a slice.
+        self._interp = [a for a, ax in enumerate(contents.axes) if ax.kind == AxisKind.REGULAR and ax.count >= 2]
+        m = len(self._interp)
+        # corner b: bit (m-1-k) of b selects the upper node along interpolated axis k (first one most significant)
+        bits = (np.arange(2 ** m)[:, None] >> np.arange(m - 1, -1, -1)[None, :]) & 1
+        self._corner_offsets = (bits * self._strides[self._interp][None, :]).sum(axis=1).astype(np.int64)
         self._flat = {name: np.ascontiguousarray(v).reshape(-1) for name, v in contents.data.items()}
+        self._cell_status = _cell_status(contents.data["status"], self._interp)
         self._margin32 = np.float32(contents.margin)
 
     # ------------------------------------------------------------------ opening
@@ -226,11 +228,11 @@ class Table:
                 base += i0.astype(np.int64) * self._strides[a]
                 weights.append(t)
         idx = base[:, None] + self._corner_offsets[None, :]
-        corners = self._flat[channel.name][idx]  # (n, 2**d) float32
-        node_status = self._flat["status"][idx].max(axis=1)
+        corners = self._flat[channel.name][idx]  # (n, 2**m) float32
+        node_status = self._cell_status[base]
         one = np.float32(1.0)
         v = corners
-        for a in range(len(self.axes) - 1, -1, -1):  # last axis first: pairs differ in the lowest bit
+        for a in reversed(self._interp):  # last interpolated axis first: pairs differ in the lowest bit
             t = weights[a][:, None]
             v = v.reshape(n, -1, 2)
             v = (one - t) * v[:, :, 0] + t * v[:, :, 1]
@@ -246,3 +248,17 @@ def open_table(path: Path | str) -> Table:
     """Shorthand for :meth:`Table.open`."""
     return Table.open(path)
 
+
+
+def _cell_status(status: np.ndarray, interp: list[int]) -> np.ndarray:
+    """Per node, the largest status code over the cell whose lower corner it is (flat, uint8).
+
+    Entries of nodes on an upper boundary (no cell above them) are never read.
+    """
+    cs = np.array(status, dtype=np.uint8, copy=True)
+    for a in interp:
+        lower = [slice(None)] * cs.ndim
+        upper = [slice(None)] * cs.ndim
+        lower[a], upper[a] = slice(0, -1), slice(1, None)
+        cs[tuple(lower)] = np.maximum(cs[tuple(lower)], cs[tuple(upper)])
+    return cs.reshape(-1)

@@ -246,59 +246,48 @@ class Table {
     const std::size_t d = axes_.size();
     std::uint8_t qstatus = 0;
     std::int64_t base = 0;
-    float t[kMaxAxes];
+    float t[kMaxAxes];  // weights of the interpolated axes, in table order
+    std::size_t m = 0;
     for (std::size_t a = 0; a < d; ++a) {
       const AxisInfo& ax = info_[a];
       const double xa = x[a];
-      std::uint8_t code = 0;
-      t[a] = 0.0f;
-      if (!std::isfinite(xa)) {
-        code = static_cast<std::uint8_t>(Status::NotFinite);
+      // NaN fails every comparison and +-inf fails one bound: both end in the else branches.
+      if (ax.interpolated) {
+        if (xa >= ax.lo && xa <= ax.hi) {
+          const double u = (xa - ax.lo) / (ax.hi - ax.lo) * ax.last;  // ax.last = count - 1; u >= 0
+          double i0 = static_cast<double>(static_cast<std::int64_t>(u));  // floor, as u >= 0
+          if (i0 > ax.last - 1.0) i0 = ax.last - 1.0;
+          t[m++] = static_cast<float>(u - i0);
+          base += static_cast<std::int64_t>(i0) * ax.stride;
+        } else {
+          qstatus = std::max(qstatus, std::isfinite(xa) ? kOutOfRange : kNotFinite);
+        }
       } else if (ax.discrete) {
-        if (xa >= 0.0 && xa <= ax.last && xa == std::floor(xa))
-          base += static_cast<std::int64_t>(xa) * ax.stride;
+        const std::int64_t i = xa >= 0.0 && xa <= ax.last ? static_cast<std::int64_t>(xa) : -1;
+        if (i >= 0 && static_cast<double>(i) == xa)
+          base += i * ax.stride;
         else
-          code = static_cast<std::uint8_t>(Status::BadIndex);
-      } else if (ax.single) {
-        if (!(xa == ax.lo)) code = static_cast<std::uint8_t>(Status::OutOfRange);
-      } else if (xa >= ax.lo && xa <= ax.hi) {
-        const double u = (xa - ax.lo) / (ax.hi - ax.lo) * ax.last;  // ax.last = count - 1
-        const double i0 = std::min(std::max(std::floor(u), 0.0), ax.last - 1.0);
-        t[a] = static_cast<float>(u - i0);
-        base += static_cast<std::int64_t>(i0) * ax.stride;
-      } else {
-        code = static_cast<std::uint8_t>(Status::OutOfRange);
+          qstatus = std::max(qstatus, std::isfinite(xa) ? kBadIndex : kNotFinite);
+      } else if (!(xa == ax.lo)) {  // single-node regular axis
+        qstatus = std::max(qstatus, std::isfinite(xa) ? kOutOfRange : kNotFinite);
       }
-      qstatus = std::max(qstatus, code);
     }
     if (qstatus != 0) return {0.0f, static_cast<Status>(qstatus)};
-
-    const float* v = values_[static_cast<std::size_t>(channel)].data();
-    const std::uint8_t* s = status_.data();
-    float c[std::size_t{1} << kMaxAxes];
-    std::uint8_t nstatus = 0;
-    float cmax = -std::numeric_limits<float>::infinity();
-    for (std::size_t b = 0; b < n_corners_; ++b) {
-      const std::int64_t i = base + corner_offset_[b];
-      c[b] = v[i];
-      nstatus = std::max(nstatus, s[i]);
-      cmax = std::max(cmax, c[b]);
+    const std::uint8_t cell = cell_status_[static_cast<std::size_t>(base)];
+    if (cell != 0) return {0.0f, static_cast<Status>(cell)};
+    const float* v = values_[static_cast<std::size_t>(channel)].data() + base;
+    const bool conservative = channel == v_safe_;
+    switch (m) {
+      case 0: return interpolate<0>(v, t, conservative);
+      case 1: return interpolate<1>(v, t, conservative);
+      case 2: return interpolate<2>(v, t, conservative);
+      case 3: return interpolate<3>(v, t, conservative);
+      case 4: return interpolate<4>(v, t, conservative);
+      case 5: return interpolate<5>(v, t, conservative);
+      case 6: return interpolate<6>(v, t, conservative);
+      case 7: return interpolate<7>(v, t, conservative);
+      default: return interpolate<8>(v, t, conservative);
     }
-    if (nstatus != 0) return {0.0f, static_cast<Status>(nstatus)};
-    // Multilinear: reduce the last axis first; corner pairs (2j, 2j+1) differ along it.
-    std::size_t m = n_corners_;
-    for (std::size_t a = d; a-- > 0;) {
-      m >>= 1;
-      const float ta = t[a];
-      const float one_minus = 1.0f - ta;
-      for (std::size_t j = 0; j < m; ++j) c[j] = one_minus * c[2 * j] + ta * c[2 * j + 1];
-    }
-    float value = c[0];
-    if (channel == v_safe_) {
-      value = std::min(value, cmax) - margin32_;
-      value = std::max(0.0f, value);
-    }
-    return {value, Status::Ok};
   }
 
   /// Lookup from libfranka's O_T_EE (column-major 4x4, translation at [12], [13], [14], m) filling
@@ -326,8 +315,36 @@ class Table {
   struct AxisInfo {
     double lo = 0.0, hi = 0.0, last = 0.0;  // last = count - 1
     std::int64_t stride = 0;
-    bool discrete = false, single = false;
+    bool discrete = false, interpolated = false;
   };
+
+  static constexpr std::uint8_t kOutOfRange = static_cast<std::uint8_t>(Status::OutOfRange);
+  static constexpr std::uint8_t kBadIndex = static_cast<std::uint8_t>(Status::BadIndex);
+  static constexpr std::uint8_t kNotFinite = static_cast<std::uint8_t>(Status::NotFinite);
+
+  // Multilinear interpolation over the M interpolated axes of the cell whose lower corner is v[0].
+  // Corner b: bit (M-1-k) selects the upper node of interpolated axis k. The last axis is reduced
+  // first: corner pairs (2j, 2j+1) differ along it. Same float32 operations as the Python reader.
+  template <std::size_t M>
+  Result interpolate(const float* v, const float* t, bool conservative) const noexcept {
+    constexpr std::size_t N = std::size_t{1} << M;
+    float c[N];
+    for (std::size_t b = 0; b < N; ++b) c[b] = v[corner_offset_[b]];
+    float cmax = c[0];
+    for (std::size_t b = 1; b < N; ++b) cmax = std::max(cmax, c[b]);
+    for (std::size_t k = M; k-- > 0;) {
+      const std::size_t half = std::size_t{1} << k;
+      const float tk = t[k];
+      const float one_minus = 1.0f - tk;
+      for (std::size_t j = 0; j < half; ++j) c[j] = one_minus * c[2 * j] + tk * c[2 * j + 1];
+    }
+    float value = c[0];
+    if (conservative) {
+      value = std::min(value, cmax) - margin32_;
+      value = std::max(0.0f, value);
+    }
+    return {value, Status::Ok};
+  }
 
   static OpenStatus fail(OpenStatus s, const std::string& text, std::string* message) {
     if (message) *message = text;
@@ -493,17 +510,26 @@ class Table {
       ax.last = static_cast<double>(axes_[a].count - 1);
       ax.stride = stride;
       ax.discrete = axes_[a].kind == AxisKind::Discrete;
-      ax.single = !ax.discrete && axes_[a].count == 1;
+      ax.interpolated = !ax.discrete && axes_[a].count >= 2;
       stride *= static_cast<std::int64_t>(axes_[a].count);
     }
-    n_corners_ = std::size_t{1} << d;
-    for (std::size_t b = 0; b < n_corners_; ++b) {
+    std::vector<std::size_t> interp;
+    for (std::size_t a = 0; a < d; ++a)
+      if (info_[a].interpolated) interp.push_back(a);
+    const std::size_t m = interp.size();
+    for (std::size_t b = 0; b < (std::size_t{1} << m); ++b) {
       std::int64_t off = 0;
-      for (std::size_t a = 0; a < d; ++a) {
-        const bool upper = (b >> (d - 1 - a)) & 1u;
-        if (upper && !info_[a].discrete && !info_[a].single) off += info_[a].stride;
-      }
+      for (std::size_t k = 0; k < m; ++k)
+        if ((b >> (m - 1 - k)) & 1u) off += info_[interp[k]].stride;
       corner_offset_[b] = off;
+    }
+    // Per node, the worst status over the cell whose lower corner it is: one load per lookup.
+    cell_status_ = status_;
+    for (std::size_t a : interp) {
+      const auto s_a = static_cast<std::size_t>(info_[a].stride);
+      const std::size_t count = axes_[a].count;
+      for (std::size_t i = 0; i < n; ++i)  // ascending: cell_status_[i + s_a] is still from the previous pass
+        if ((i / s_a) % count + 1 < count) cell_status_[i] = std::max(cell_status_[i], cell_status_[i + s_a]);
     }
     pose_axis_ = {axis_index("x"), axis_index("y"), axis_index("z")};
     for (int i : pose_axis_)
@@ -525,7 +551,7 @@ class Table {
   int v_safe_ = -1;
   std::array<AxisInfo, kMaxAxes> info_{};
   std::array<std::int64_t, std::size_t{1} << kMaxAxes> corner_offset_{};
-  std::size_t n_corners_ = 0;
+  std::vector<std::uint8_t> cell_status_;
   std::array<int, 3> pose_axis_{{-1, -1, -1}};
 };
 
