@@ -224,3 +224,16 @@ def test_bad_calls_raise_table_errors():
     with pytest.raises(TableError, match="no axis 'q1'"):
         table.axis_index("q1")
     assert table.lookup(np.zeros((0, 4))).value.shape == (0,)
+
+
+def test_with_margin_changes_only_the_margin():
+    rng = np.random.default_rng(8)
+    v = rng.uniform(0.0, 0.5, tuple(a.count for a in CONT_AXES)).astype(np.float32)
+    table = table_from(CONT_AXES, v, margin=0.2)
+    raw = table.with_margin(0.0)
+    assert raw.margin == 0.0 and table.margin == 0.2
+    pts = random_points(CONT_AXES, 1000, rng)
+    np.testing.assert_array_equal(table.lookup(pts).value,
+                                  np.maximum(np.float32(0), raw.lookup(pts).value - np.float32(0.2)))
+    with pytest.raises(TableError, match="margin"):
+        table.with_margin(-1.0)

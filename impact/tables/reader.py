@@ -7,7 +7,7 @@ is done in float32 in exactly the same order as the C++ reader
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -120,6 +120,12 @@ class Table:
     @property
     def checksum(self) -> int:
         return self._c.checksum
+
+    def with_margin(self, margin: float) -> Table:
+        """The same table with another margin (m/s), e.g. 0 to measure the raw interpolant."""
+        if not (np.isfinite(margin) and margin >= 0.0):
+            raise TableError(f"margin {margin} m/s must be finite and >= 0")
+        return Table(replace(self._c, margin=float(margin)), self.source)
 
     def channel(self, name: str) -> np.ndarray:
         """The channel's values shaped by the axis counts (read-only view)."""
