@@ -65,7 +65,8 @@ class CartesianImpedance:
         tau_task = J.T @ np.concatenate([force, moment])
         # Null-space posture, projected so that it produces no tool wrench (static projector).
         tau_posture = g.nullspace_stiffness * (self.q_null - q) - g.nullspace_damping * qd
-        projector = np.eye(model.nv) - J.T @ np.linalg.pinv(J.T)
+        # pinv(J^T) = (J J^T)^-1 J for the full-rank 6 x n Jacobian (cheaper than an SVD)
+        projector = np.eye(model.nv) - J.T @ np.linalg.solve(J @ J.T, J)
         if self.coriolis:
             comp = pin.nonLinearEffects(model, data, q, qd)
         else:

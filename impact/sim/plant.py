@@ -182,7 +182,10 @@ class Plant:
             oMj = data.oMi[self._joint]
             f_local = oMj.rotation.T @ contact.force
             r_local = oMj.rotation.T @ (tool.position - oMj.translation)
-            self._fext[self._joint] = pin.Force(f_local, np.cross(r_local, f_local))
+            moment = np.array([r_local[1] * f_local[2] - r_local[2] * f_local[1],
+                               r_local[2] * f_local[0] - r_local[0] * f_local[2],
+                               r_local[0] * f_local[1] - r_local[1] * f_local[0]])  # r x f
+            self._fext[self._joint] = pin.Force(f_local, moment)
         else:
             self._fext[self._joint] = pin.Force.Zero()
         qdd = pin.aba(model, data, q, qd, tau, self._fext).copy()
