@@ -257,8 +257,11 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
             F = TB.resample(tf, w.force, t, max_step=TB.GAP_FACTOR * med_f) if separate else w.force
             base_note = f"time base: {kin.topic} at {1 / med_k:.0f} Hz" + (
                 f"; {w.topic} interpolated onto it" if separate else "") + f" ({clock} clock)"
-        if len(t) < 2:
-            raise LogError(f"the force and kinematic streams do not overlap in time ({clock} clock)")
+        if len(t) < 2 or not np.isfinite(F).all(axis=1).any():
+            raise LogError(
+                f"the force stream {w.topic} ({tf[0]:.3f} .. {tf[-1]:.3f} s) and the kinematic stream {kin.topic} "
+                f"({tk[0]:.3f} .. {tk[-1]:.3f} s, {clock} clock) do not overlap in time; try --time log"
+            )
     notes.append(base_note)
     valid = np.isfinite(F).all(axis=1)
     if valid.sum() < 2:

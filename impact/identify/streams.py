@@ -109,4 +109,4 @@ class LogData:
         """The topics there, for error messages."""
         if not self.available:
             return "(none)"
-        return ", ".join(f"{t} [{m}, {self.counts.get(t, 0)} msgs]" for t, m in sorted(self.available.items()))
+        return ", ".join(f"{t} ({m}, {self.counts.get(t, 0)} msgs)" for t, m in sorted(self.available.items()))

@@ -43,7 +43,7 @@ def choose_topics(available: dict[str, str], counts: dict[str, int], request: To
     """Map each role (joint, wrench, pose, state) to a topic; say how each was chosen."""
     chosen: dict[str, str] = {}
     notes: list[str] = []
-    listing = ", ".join(f"{t} [{m}]" for t, m in sorted(available.items())) or "(none)"
+    listing = ", ".join(f"{t} ({m})" for t, m in sorted(available.items())) or "(none)"
     for role, types in ROLE_TYPES.items():
         wanted = getattr(request, role)
         if wanted is not None:
@@ -57,13 +57,27 @@ def choose_topics(available: dict[str, str], counts: dict[str, int], request: To
             notes.append(f"{role}: {wanted} ({available[wanted]}, given)")
             continue
         candidates = [t for t, m in available.items() if normalize_type(m) in types and counts.get(t, 1) > 0]
+        if role == "joint":
+            torque_topics = [t for t in candidates if _is_torque_topic(t)]
+            rest = [t for t in candidates if t not in torque_topics]
+            if torque_topics and rest:
+                torque_topics.sort(key=lambda t: (-counts.get(t, 0), t))
+                chosen["torque"] = torque_topics[0]
+                notes.append(f"external torques: {torque_topics[0]} ({available[torque_topics[0]]}, by its name)")
+                candidates = rest
         if not candidates:
             continue
-        candidates.sort(key=lambda t: (-counts.get(t, 0), t))
+        candidates.sort(key=lambda t: (-counts.get(t, 0), "joint_states" not in t, t))
         chosen[role] = candidates[0]
         others = f"; also there: {', '.join(candidates[1:])}" if len(candidates) > 1 else ""
         notes.append(f"{role}: {candidates[0]} ({available[candidates[0]]}, detected by type{others})")
     return chosen, notes
+
+
+def _is_torque_topic(topic: str) -> bool:
+    """A JointState topic that carries external joint torques (in ``effort``)."""
+    low = topic.lower()
+    return "extern" in low or "tau_ext" in low
 
 
 class _Buffer:
@@ -321,7 +335,8 @@ class FrankaStateCollector:
         return joints, wrench, pose
 
 
-COLLECTORS = {"joint": JointCollector, "wrench": WrenchCollector, "pose": PoseCollector, "state": FrankaStateCollector}
+COLLECTORS = {"joint": JointCollector, "wrench": WrenchCollector, "pose": PoseCollector, "state": FrankaStateCollector,
+              "torque": JointCollector}
 
 
 def make_collectors(chosen: dict[str, str], available: dict[str, str], counts: dict[str, int]) -> dict[str, object]:
@@ -346,4 +361,18 @@ def assemble(chosen: dict[str, str], collectors: dict[str, object]) -> dict[str,
             stream = collectors[chosen[role]].finish()  # type: ignore[attr-defined]
             if stream is not None:
                 out[key] = stream
+    joints = out["joints"]
+    if "torque" in chosen and isinstance(joints, JointStream):
+        ext = collectors[chosen["torque"]].finish()  # type: ignore[attr-defined]
+        if ext is not None and ext.effort is not None and set(ext.names) >= set(joints.names):
+            cols = [list(ext.names).index(n) for n in joints.names]
+            # same instants as the joint states: match each joint sample to the nearest torque sample
+            order = np.argsort(ext.log_ns, kind="stable")
+            lt = ext.log_ns[order]
+            idx = np.clip(np.searchsorted(lt, joints.log_ns), 1, len(lt) - 1)
+            nearer = np.where(np.abs(lt[idx - 1] - joints.log_ns) <= np.abs(lt[idx] - joints.log_ns), idx - 1, idx)
+            tau = ext.effort[order][nearer][:, cols]
+            far = np.abs(lt[nearer] - joints.log_ns) > 2_000_000  # more than 2 ms away: no torque sample
+            tau[far] = np.nan
+            joints.external_torque = tau
     return out

@@ -110,7 +110,7 @@ class NoRobotTopics(LogError):
     """The log holds none of the message types identify uses."""
 
     def __init__(self, available: dict[str, str], counts: dict[str, int]) -> None:
-        listing = ", ".join(f"{t} [{m}, {counts.get(t, 0)} msgs]" for t, m in sorted(available.items()))
+        listing = ", ".join(f"{t} ({m}, {counts.get(t, 0)} msgs)" for t, m in sorted(available.items()))
         super().__init__(
             "no robot topics in the log: identify needs sensor_msgs/JointState, geometry_msgs/WrenchStamped, "
             "geometry_msgs/PoseStamped or TransformStamped, or franka_msgs FrankaState/FrankaRobotState; "
