@@ -245,8 +245,9 @@ class ImpactController:
     def _reference(self, target: float, a_max: float, j_max: float) -> None:
         """Jerk-limited climb of ``(v_ref, a_ref)`` to ``target``; an immediate drop when it falls."""
         dt = self.dt
-        if self.v_ref >= target:
-            self.v_ref, self.a_ref = target, min(self.a_ref, 0.0)
+        if self.v_ref >= target:  # follow the falling limit, its slope fed forward
+            self.a_ref = min((target - self.v_ref) / dt, 0.0)
+            self.v_ref = target
             return
         gap = target - self.v_ref
         a_des = min(a_max, math.sqrt(2.0 * j_max * gap))  # a^2 / (2 j) still to gain while easing off

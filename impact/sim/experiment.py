@@ -47,20 +47,22 @@ class Sensing:
         return Sensing(0.0, 0.0, 0.0, 1000.0, 0)
 
 
-def approach_start(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,
-                   height: float = PAPER_START_HEIGHT, q_ref: np.ndarray | None = None,
-                   step: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """``(q_start, q_contact)``: the contact pose by IK and the start ``height`` m back along the path.
+def approach_path(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,
+                  height: float = PAPER_START_HEIGHT, q_ref: np.ndarray | None = None,
+                  step: float = 1e-3) -> np.ndarray:
+    """Configurations from the contact pose (row 0) up to the start ``height`` m above (last row).
 
-    The path is the one the controller follows with ``qd0 = 0``: ``dq/dz = J+ = J^T / (J J^T)``
-    per metre along ``n``, integrated backwards (midpoint rule, ``step`` m).
+    The contact pose is the robot model's IK at ``contact_position`` (approach axis
+    along ``n``, redundancy toward ``q_ref``, as a table's nodes are placed). The
+    path is the one the controller follows with ``qd0 = 0``:
+    ``dq/dz = J+ = J^T / (J J^T)`` per metre along ``n``, integrated backwards
+    (midpoint rule, ``step`` m); one row per ``step``.
     """
     n = unit(normal)
     if not height >= 0:
         raise InputError(f"start height {height} m must be zero or positive")
-    q_contact = robot.inverse_kinematics(np.asarray(contact_position, dtype=float), n,
-                                         READY_POSE if q_ref is None else q_ref)
-    q = q_contact.copy()
+    q = robot.inverse_kinematics(np.asarray(contact_position, dtype=float), n,
+                                 READY_POSE if q_ref is None else q_ref)
     steps = max(1, int(math.ceil(height / step)))
     h = height / steps
 
@@ -68,15 +70,44 @@ def approach_start(robot: RobotModel, contact_position: np.ndarray, normal: np.n
         J = robot.contact_jacobian(qq, n)
         return J / float(J @ J)
 
+    path = [q.copy()]
     for _ in range(steps):
         mid = q - 0.5 * h * direction(q)
         q = q - h * direction(mid)
+        path.append(q.copy())
+    return np.array(path)
+
+
+def approach_start(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,
+                   height: float = PAPER_START_HEIGHT, q_ref: np.ndarray | None = None,
+                   step: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """``(q_start, q_contact)``: the contact pose by IK and the start ``height`` m back along the path."""
+    path = approach_path(robot, contact_position, normal, height, q_ref, step)
+    q = path[-1]
     try:
         robot.check_configuration(q)
     except ModelError as exc:
         raise ModelError(f"the start {height} m above {np.round(contact_position, 3).tolist()} leaves the joint "
                          f"limits ({exc}); choose a lower start or another contact point") from None
-    return q, q_contact
+    return q, path[0]
+
+
+def corridor_problem(robot: RobotModel, speed_limit, path: np.ndarray, every: int = 10) -> str | None:
+    """Why the speed limit would stop the robot somewhere on ``path`` (None when it covers it all).
+
+    A table answers 0 (or a status) outside its grid or next to unreachable nodes;
+    the controller then holds still, so the table must cover the whole approach.
+    """
+    zero = np.zeros(robot.nq)
+    for k in range(len(path) - 1, -1, -max(1, every)):
+        p = robot.tool_position(path[k])
+        answer = speed_limit(path[k], zero, p)
+        if not answer.ok or answer.value <= 0.0:
+            why = answer.status if not answer.ok else "a safe speed of 0 m/s"
+            return (f"the speed limit gives {why} at tool position {np.round(p, 3).tolist()} m on the approach "
+                    f"path; the robot would stop there. Build the table over the whole approach corridor "
+                    f"(the path drifts in x/y as it descends) or start lower (--height)")
+    return None
 
 
 @dataclass
