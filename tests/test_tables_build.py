@@ -126,6 +126,7 @@ def test_sidecar_of_another_spec_is_refused(folder):
         build_table(load_grid(folder / "grid2.toml"), out, workers=1, progress=False)
 
 
+@pytest.mark.slow  # about 5-10 s: two worker processes start and import the planner
 def test_dask_local_cluster_gives_the_same_bytes(folder, serial):
     from distributed import LocalCluster
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -116,7 +116,7 @@ def compare(table: Table, points: np.ndarray) -> Comparison:
         v, _m, _b, status = ev.solve(q, ev.material_at(params))
         optimum[i] = v if status == Status.OK else 0.0
     looked = table.lookup(points)
-    raw = Table(replace(table._c, margin=0.0), table.source).lookup(points)  # noqa: SLF001 - same file, margin 0
+    raw = table.with_margin(0.0).lookup(points)
     return Comparison(points, optimum, reachable, looked.value.astype(float), raw.value.astype(float), looked.status)
 
 
