@@ -213,3 +213,20 @@ def test_invalid_contents_are_rejected_naming_the_problem():
                      {"v_safe": np.zeros((2,) + (1,) * 8, np.float32), "status": np.zeros((2,) + (1,) * 8, np.uint8)})
     with pytest.raises(TableError, match="cannot be written"):
         encode_table(axes, channels, {"bad": float("nan")})
+
+
+def test_the_documented_example_is_what_the_writer_writes():
+    """docs/table-format.md shows a 216-byte file byte by byte: it must stay true."""
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "table-format.md").read_text()
+    block = doc.split("## Minimal example", 1)[1].split("```", 2)[1]
+    hexdump = "".join("".join(line[10:50].split()) for line in block.strip().splitlines())
+    documented = bytes.fromhex(hexdump)
+    axes = [Axis.regular("x", "m", 0.0, 1.0, 2), Axis.discrete("material", ["a", "b"])]
+    channels = {"v_safe": np.array([[0.5, 0.25], [0.75, 0.0]], np.float32),
+                "status": np.array([[0, 0], [0, 4]], np.uint8)}
+    assert documented == encode_table(axes, channels, {"k": 1}, margin=0.0)
+    table = Table.from_bytes(documented)
+    assert table.lookup_one([0.5, 0]).value == pytest.approx(0.625)  # halfway between 0.5 and 0.75
+    assert table.lookup_one([0.5, 1]).status == Status.UNREACHABLE  # the cell touches the status-4 node

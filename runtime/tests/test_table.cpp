@@ -214,6 +214,9 @@ TEST(Refusal, AFailedOpenClosesAnOpenTable) {
   ASSERT_TRUE(t.is_open());
   EXPECT_EQ(t.open(vectors_dir() + "/wrong_magic.imptab"), impact::OpenStatus::BadMagic);
   EXPECT_FALSE(t.is_open());
+  std::string message;
+  EXPECT_EQ(t.open(vectors_dir(), &message), impact::OpenStatus::IoError);  // a folder
+  EXPECT_TRUE(message.find("not a readable file") != std::string::npos);
 }
 
 TEST(Crc, MatchesTheStandardCheckValue) {

@@ -16,7 +16,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <new>
+#include <system_error>
 #include <limits>
 #include <string>
 #include <string_view>
@@ -181,11 +184,23 @@ class Table {
   /// Read and verify a table file. On failure the Table stays closed and
   /// `message` (if given) says what was wrong.
   OpenStatus open(const std::string& path, std::string* message = nullptr) {
+    close();
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+      return fail(OpenStatus::IoError, path + " is not a readable file", message);
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec) return fail(OpenStatus::IoError, "cannot read " + path + ": " + ec.message(), message);
     std::ifstream in(path, std::ios::binary);
     if (!in) return fail(OpenStatus::IoError, "cannot open " + path, message);
-    std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (in.bad()) return fail(OpenStatus::IoError, "cannot read " + path, message);
-    return open_bytes(std::move(bytes), message, path);
+    try {
+      std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+      if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size)))
+        return fail(OpenStatus::IoError, "cannot read " + path, message);
+      return open_bytes(std::move(bytes), message, path);
+    } catch (const std::bad_alloc&) {
+      close();
+      return fail(OpenStatus::IoError, path + " does not fit in memory", message);
+    }
   }
 
   /// Verify and adopt a table file's bytes (e.g. received over a network).
