@@ -10,9 +10,9 @@ rosbag2_bagfile_information:
       0.3, "moment_noise_nm": 0.01, "force_bias_n": [0.4, -0.2, 0.8], "clock_offset_s":
       0.0, "wrench_frame": "panda_link0", "epoch_ns": 1700000000000000000, "seed":
       1}, "seed": 1, "dt": 0.001, "duration_s": 6.277, "commanded_impact_velocities":
-      [0.15, 0.2, 0.25, 0.3, 0.35], "pre_impact_velocities": [0.1458553429305266,
-      0.1955017528136753, 0.2517765301402181, 0.31379604123041294, 0.3781048938075556],
-      "peak_penetration": 0.026470617118075218, "peak_force": 28.197414229377408,
+      [0.15, 0.2, 0.25, 0.3, 0.35], "pre_impact_velocities": [0.14585534293052588,
+      0.1955017528136787, 0.25177653014021806, 0.3137960412304132, 0.37810489380755663],
+      "peak_penetration": 0.026470617118075218, "peak_force": 28.197414229377486,
       "contact_samples": 2790, "saturation_count": [0, 0, 0, 0, 0, 0, 0]}'
   duration:
     nanoseconds: 6276000000

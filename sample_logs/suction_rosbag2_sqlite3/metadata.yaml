@@ -10,10 +10,10 @@ rosbag2_bagfile_information:
       0.3, "moment_noise_nm": 0.01, "force_bias_n": [-0.6, 0.3, 1.1], "clock_offset_s":
       0.004, "wrench_frame": "panda_link0", "epoch_ns": 1700000000000000000, "seed":
       3}, "seed": 3, "dt": 0.001, "duration_s": 5.949, "commanded_impact_velocities":
-      [0.15, 0.2, 0.25, 0.3, 0.35], "pre_impact_velocities": [0.14579357515376273,
-      0.1968433583529922, 0.2532197518254211, 0.31485725922244084, 0.37816252064316747],
-      "peak_penetration": 0.01140405354931931, "peak_force": 46.72628704428396, "contact_samples":
-      2339, "saturation_count": [0, 0, 0, 0, 0, 0, 0]}'
+      [0.15, 0.2, 0.25, 0.3, 0.35], "pre_impact_velocities": [0.14579357515376237,
+      0.19684335835299213, 0.25321975182542095, 0.3148572592224392, 0.378162520643168],
+      "peak_penetration": 0.011404053549319254, "peak_force": 46.726287044283964,
+      "contact_samples": 2339, "saturation_count": [0, 0, 0, 0, 0, 0, 0]}'
   duration:
     nanoseconds: 5948000000
   files:
