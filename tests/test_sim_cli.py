@@ -62,3 +62,16 @@ def test_bad_input_gives_one_clear_error(cli, tmp_path):
     bias = cli("simulate", "logs", "-o", str(tmp_path / "b.csv"), "--format", "csv", "--force-bias", "1,2")
     assert bias.exit_code == 2 and "--force-bias" in bias.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["junk.mcap", "x.txt"]  # nothing partial written
+
+
+def test_info_on_third_party_logs(cli, shared_dir):
+    """Logs that impact did not write: a real KUKA ROS 1 bag and a compressed rosbag2 without definitions."""
+    r = cli("simulate", "info", str(shared_dir / "real_logs/ros1_iiwa_joint_wrench/torque_diff.bag"), "--json")
+    assert r.exit_code == 0, r.stderr
+    topics = {t["name"]: t for t in json.loads(r.stdout)["topics"]}
+    assert topics["/iiwa/joint_states"]["count"] == 5563 and topics["/cartesian_wrench_tool"]["count"] == 1177
+    assert topics["/iiwa/joint_states"]["type"] == "sensor_msgs/msg/JointState"
+    assert 150 < topics["/iiwa/joint_states"]["rate_hz"] < 250  # ~200 Hz
+    compressed = cli("simulate", "info", str(shared_dir / "real_logs/rosbag2/assembled_file_compression"), "--json")
+    assert compressed.exit_code == 0, compressed.stderr
+    assert json.loads(compressed.stdout)["format"] == "rosbag2-sqlite3"

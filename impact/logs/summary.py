@@ -104,8 +104,10 @@ def summarize_log(path: Path | str) -> LogSummary:
 
 def _rosbags_topics(path: Path) -> list[TopicSummary]:
     from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
 
-    with AnyReader([path]) as reader:
+    # The default type store only serves bags that carry no definitions (older rosbag2); nothing is decoded here.
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
         firsts: dict[str, int] = {}
         lasts: dict[str, int] = {}
         counts: dict[str, int] = {}
