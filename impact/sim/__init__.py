@@ -10,3 +10,7 @@ from impact.sim.contact import ContactState, KelvinVoigtBlock
 from impact.sim.plant import Plant, StepResult, ToolState
 
 __all__ = ["ContactState", "KelvinVoigtBlock", "Plant", "StepResult", "ToolState"]
+# Heavier pieces are imported from their modules: impact.sim.controllers (CartesianImpedance,
+# ImpedanceGains, GravityCompensation), impact.sim.sensors (SensorConfig, Sensors, Trajectory),
+# impact.sim.pairs (ContactPair, PAIRS, contact_pair), impact.sim.learning (ProcedureConfig,
+# simulate_learning, SimulatedLog, GroundTruth).
