@@ -252,3 +252,35 @@ def test_joint_space_axes(folder, robot, planner):
     q[0], q[3] = 0.2, -2.6
     v = planner.solve(q, DICE, normal=np.array([0.0, 0.0, -1.0])).v_max
     assert 0 <= v - float(table.channel("v_max")[1, 0, 0]) < 1e-6
+
+
+def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
+    """A real interrupt: SIGINT to `impact tables build` once chunks exist; the rerun gives the same bytes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    (folder / "long.toml").write_text(GRID.format(interior="all").replace("chunk_size = 3", "chunk_size = 1"))
+    spec = load_grid(folder / "long.toml")
+    reference = folder / "long_ref.tbl"
+    build_table(spec, reference, workers=1, progress=False)
+    out = folder / "long.tbl"
+    parts = Path(str(out) + ".parts")
+    impact = Path(sys.executable).with_name("impact")
+    proc = subprocess.Popen([str(impact), "tables", "build", str(folder / "long.toml"), "-o", str(out),
+                             "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 3:
+        time.sleep(0.005)
+    assert proc.poll() is None, "the build finished before it could be interrupted"
+    os.kill(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in stderr
+    assert not out.exists()
+    kept = len(list(parts.glob("chunk-*.npz")))
+    assert 3 <= kept < lattice(spec).chunk_count
+    report = build_table(spec, out, workers=1, progress=False)
+    assert report.chunks_resumed == kept
+    assert out.read_bytes() == reference.read_bytes()

@@ -66,8 +66,15 @@ def build(
             f"grid {grid}: {spec.node_count()} nodes, {lat.sample_count()} MPC solves "
             f"(interior sub-samples: {spec.interior}), {lat.chunk_count} chunks"
             + (", robust" if spec.robust else ""), highlight=False)
-    report = build_table(spec, output, workers=workers, scheduler=scheduler, force=force,
-                         progress=not json_out, max_chunks=max_chunks)
+    try:
+        report = build_table(spec, output, workers=workers, scheduler=scheduler, force=force,
+                             progress=not json_out, max_chunks=max_chunks)
+    except KeyboardInterrupt:
+        parts = Path(str(output) + ".parts")
+        kept = len(list(parts.glob("chunk-*.npz"))) if parts.is_dir() else 0
+        err_console.print(f"[bold red]interrupted[/]: no table written; {kept} of {lat.chunk_count} chunks are kept "
+                          f"in {parts}/; run the same command to resume", highlight=False)
+        raise typer.Exit(130) from None
     summary = {
         "output": str(report.output), "complete": report.complete, "nodes": report.nodes,
         "samples": report.samples, "chunks": report.chunks, "chunks_resumed": report.chunks_resumed,

@@ -373,11 +373,19 @@ def _serial(spec_json: str, todo: list[int]) -> Iterator[bytes]:
         yield evaluate_chunk(spec_json, i)
 
 
+def _pool_worker_init() -> None:
+    """Ctrl-C is the parent's business: it stops the pool and keeps the finished chunks."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    single_threaded_blas()
+
+
 def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads (progress bar, BLAS)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_pool_worker_init)
     try:
         futures = [pool.submit(evaluate_chunk, spec_json, i) for i in todo]
         for fut in as_completed(futures):
