@@ -230,3 +230,19 @@ def test_the_documented_example_is_what_the_writer_writes():
     table = Table.from_bytes(documented)
     assert table.lookup_one([0.5, 0]).value == pytest.approx(0.625)  # halfway between 0.5 and 0.75
     assert table.lookup_one([0.5, 1]).status == Status.UNREACHABLE  # the cell touches the status-4 node
+
+
+def test_overlapping_blocks_are_refused_even_with_a_valid_checksum(good_bytes):
+    """A consistent-looking header whose second block aliases the first is a layout error."""
+    data = bytearray(good_bytes)
+    table = Table.from_bytes(good_bytes)
+    # locate the v_max channel record's offset field: it follows its name, unit and the dtype/pad bytes
+    name = b"\x05\x00v_max\x03\x00m/s"
+    pos = data.index(name) + len(name) + 4
+    first = b"\x06\x00v_safe\x03\x00m/s"
+    v_safe_offset = struct.unpack_from("<Q", data, data.index(first) + len(first) + 4)[0]
+    struct.pack_into("<Q", data, pos, v_safe_offset + 16)
+    data[-4:] = struct.pack("<I", zlib.crc32(bytes(data[:-4])))
+    assert table.channel("v_max").size * 4 > 16
+    with pytest.raises(TableError, match="overlap"):
+        Table.from_bytes(bytes(data))

@@ -435,6 +435,7 @@ def decode_table(data: bytes, where: str = "table") -> TableContents:
     chans = []
     blocks: dict[str, np.ndarray] = {}
     payload_end = size - CHECKSUM_SIZE
+    spans_of: list[tuple[int, int, str]] = []
     for i in range(n_channels):
         name = cur.string(f"name of channel {i}")
         unit = cur.string(f"unit of channel {name!r}")
@@ -450,6 +451,11 @@ def decode_table(data: bytes, where: str = "table") -> TableContents:
         block = np.frombuffer(data, dtype=np_dtype, count=n_nodes, offset=offset).reshape(shape)
         chans.append(Channel(name, unit, dtype))
         blocks[name] = block
+        spans_of.append((offset, offset + nbytes, name))
+    spans = sorted(spans_of)
+    for (_, end_a, name_a), (start_b, _, name_b) in zip(spans, spans[1:]):
+        if start_b < end_a:
+            raise TableError(f"{where}: header is malformed: blocks of channels {name_a!r} and {name_b!r} overlap")
     meta_raw = cur.take(meta_len, "metadata")
     if any(cur.data[cur.pos:header_len]):
         raise TableError(f"{where}: header is malformed: padding after the metadata is not zero")

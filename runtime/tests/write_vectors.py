@@ -134,7 +134,19 @@ def damaged(good: bytes) -> dict[str, tuple[bytes, str]]:
     version = bytearray(good)
     struct.pack_into("<I", version, 8, 7)
     version[-4:] = struct.pack("<I", zlib.crc32(bytes(version[:-4])))
+    overlap = bytearray(good)  # v_max's block moved onto v_safe's, checksum recomputed
+    first, second = b"\x06\x00v_safe\x03\x00m/s", b"\x05\x00v_max\x03\x00m/s"
+    v_safe_offset = struct.unpack_from("<Q", overlap, overlap.index(first) + len(first) + 4)[0]
+    struct.pack_into("<Q", overlap, overlap.index(second) + len(second) + 4, v_safe_offset + 16)
+    overlap[-4:] = struct.pack("<I", zlib.crc32(bytes(overlap[:-4])))
+    bad_status = bytearray(good)  # a status code that is not a node status, checksum recomputed
+    status_rec = b"\x06\x00status\x00\x00"
+    status_offset = struct.unpack_from("<Q", bad_status, bad_status.index(status_rec) + len(status_rec) + 4)[0]
+    bad_status[status_offset + 5] = 3
+    bad_status[-4:] = struct.pack("<I", zlib.crc32(bytes(bad_status[:-4])))
     return {
+        "overlapping_blocks.imptab": (bytes(overlap), "bad_layout"),
+        "bad_status_code.imptab": (bytes(bad_status), "bad_data"),
         "flipped_payload.imptab": (bytes(flip), "bad_checksum"),
         "truncated_half.imptab": (good[:len(good) // 2], "truncated"),
         "truncated_header.imptab": (good[:30], "truncated"),

@@ -456,6 +456,13 @@ class Table {
         return fail(OpenStatus::BadLayout, src + ": channel " + c.name + " block does not fit the payload", msg);
     }
     if (!cur.ok) return fail(OpenStatus::BadLayout, src + ": header is malformed (channel records)", msg);
+    for (std::size_t i = 0; i < channels.size(); ++i)
+      for (std::size_t j = 0; j < i; ++j) {
+        const Channel& a = channels[i];
+        const Channel& b = channels[j];
+        if (a.offset < b.offset + b.nbytes && b.offset < a.offset + a.nbytes)
+          return fail(OpenStatus::BadLayout, src + ": blocks of channels " + b.name + " and " + a.name + " overlap", msg);
+      }
     const std::uint8_t* meta = nullptr;
     if (!cur.take(meta_len, &meta)) return fail(OpenStatus::BadLayout, src + ": header is malformed (metadata)", msg);
     for (std::size_t i = cur.pos; i < header_len; ++i)
