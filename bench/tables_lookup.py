@@ -97,20 +97,21 @@ def main() -> int:
             row = {"table": name, "nodes": int(np.prod(table.shape)), "python_lookups_per_s": python_rate(table, args.points, rng)}
             if exe is not None:
                 out = subprocess.run([str(exe), str(path)], check=True, capture_output=True, text=True).stdout
-                row.update({f"cpp_{k}": v for k, v in json.loads(out).items() if k in ("median_ns", "p99_ns", "headroom_vs_1ms")})
+                row.update({f"cpp_{k}": v for k, v in json.loads(out).items() if k in ("median_ns", "p99_ns", "headroom_vs_1ms", "single_call_median_ns", "single_call_max_ns")})
             rows.append(row)
     if args.json:
         print(json.dumps({"rows": rows, "goals": {"python_lookups_per_s": 1e6, "cpp_median_ns": 100.0}}))
         return 0
     print(f"{'table':26s} {'nodes':>7s} {'Python lookups/s':>17s} {'vs 1e6':>7s} {'C++ median ns':>14s} "
-          f"{'p99 ns':>8s} {'vs 100 ns':>9s} {'headroom to 1 ms':>17s}")
+          f"{'p99 ns':>8s} {'vs 100 ns':>9s} {'headroom to 1 ms':>17s} {'1 call ns':>9s}")
     for r in rows:
         cpp = (f"{r['cpp_median_ns']:14.1f} {r['cpp_p99_ns']:8.1f} {100.0 / r['cpp_median_ns']:8.1f}x "
-               f"{r['cpp_headroom_vs_1ms']:16.0f}x") if "cpp_median_ns" in r else "   (C++ bench not built: no cmake)"
+               f"{r['cpp_headroom_vs_1ms']:16.0f}x {r['cpp_single_call_median_ns']:9.1f}") if "cpp_median_ns" in r else "   (C++ bench not built: no cmake)"
         print(f"{r['table']:26s} {r['nodes']:7d} {r['python_lookups_per_s']:17.3e} "
               f"{r['python_lookups_per_s'] / 1e6:6.2f}x {cpp}")
     print("C++ per lookup = one impact::Table::lookup (v_safe) on random in-range 4-D points; Python = Table.lookup "
-          f"over {args.points} points in one call (median of 5).")
+          f"over {args.points} points in one call (median of 5).\n'1 call' = median of single lookups timed one by one "
+          "(clock overhead subtracted), as a 1 kHz loop makes them.")
     return 0
 
 

@@ -4,8 +4,9 @@
 // Queries are drawn once (fixed seed) uniformly over the continuous axes and
 // over the indices of discrete axes; each batch of `batch_size` lookups is
 // timed with steady_clock and divided by its size. Prints one JSON line:
-// median and 99th percentile per lookup (ns) and the headroom factor to the
-// 1 ms control cycle.
+// median and 99th percentile per lookup over batches (ns), the headroom factor
+// to the 1 ms control cycle, and the median and maximum of single timed calls
+// (clock overhead subtracted; the maximum includes preemption by the OS).
 #include <impact/table.hpp>
 
 #include <algorithm>
@@ -61,12 +62,34 @@ int main(int argc, char** argv) {
     sink = sink + acc;
     per_lookup_ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / batch);
   }
+  // Single calls, each between two clock reads (as a control loop makes one lookup per cycle);
+  // the median cost of an empty pair of clock reads is subtracted.
+  const int singles = 100000;
+  std::vector<double> single_ns, empty_ns;
+  single_ns.reserve(singles);
+  empty_ns.reserve(singles);
+  for (int j = 0; j < singles; ++j, next = (next + 1) % n_queries) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const impact::Result r = table.lookup(&queries[next * d]);
+    const auto t1 = std::chrono::steady_clock::now();
+    sink = sink + r.value;
+    const auto t2 = std::chrono::steady_clock::now();
+    const auto t3 = std::chrono::steady_clock::now();
+    single_ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count());
+    empty_ns.push_back(std::chrono::duration<double, std::nano>(t3 - t2).count());
+  }
+  std::sort(single_ns.begin(), single_ns.end());
+  std::sort(empty_ns.begin(), empty_ns.end());
+  const double clock_ns = empty_ns[empty_ns.size() / 2];
+  const double single_median = std::max(0.0, single_ns[single_ns.size() / 2] - clock_ns);
+  const double single_max = single_ns.back() - clock_ns;
   std::sort(per_lookup_ns.begin(), per_lookup_ns.end());
   const double median = per_lookup_ns[per_lookup_ns.size() / 2];
   const double p99 = per_lookup_ns[std::min(per_lookup_ns.size() - 1, per_lookup_ns.size() * 99 / 100)];
   std::printf("{\"dims\": %zu, \"lookups\": %lld, \"ok_fraction\": %.4f, \"median_ns\": %.2f, \"p99_ns\": %.2f, "
-              "\"headroom_vs_1ms\": %.0f}\n",
+              "\"headroom_vs_1ms\": %.0f, \"single_call_median_ns\": %.2f, \"single_call_max_ns\": %.0f, "
+              "\"clock_overhead_ns\": %.2f}\n",
               d, static_cast<long long>(batches) * batch, static_cast<double>(ok) / (double(batches) * batch), median,
-              p99, 1e6 / median);
+              p99, 1e6 / median, single_median, single_max, clock_ns);
   return 0;
 }
