@@ -180,3 +180,4 @@ def info_command(
 
 # -- other command modules register here ------------------------------------
 # e.g. `from impact.cli import simulate_impact; simulate_impact.register(app)`
+from impact.cli import simulate_closed_loop as _closed_loop; _closed_loop.register(app)  # noqa: E402,E702

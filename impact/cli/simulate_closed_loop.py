@@ -1,0 +1,357 @@
+"""`impact simulate impact` (the paper's Fig. 4 experiment) and `impact simulate campaign` (safety campaign)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from impact.cli.common import (
+    LimitsOption,
+    PayloadOption,
+    ToolFrameOption,
+    UrdfOption,
+    build_robot,
+    err_console,
+    parse_vector,
+    print_json,
+)
+
+TABLE_HELP = ("Safe-velocity table (from `impact tables build`): the safe pre-impact speed is looked up in it every "
+              "1 ms cycle at the tool position, through the runtime reader. Its position box must cover the whole "
+              "approach corridor.")
+MATERIAL_HELP = ("Planned material file (from `impact identify`): k (N/m), d (N s/m), z_max (m). Without --table the "
+                 "planner solves eq. 15 at the current configuration every --replan-every cycles; with --table it "
+                 "names the table's material (its name is the label; default: the table's first material).")
+STRICT_HELP = ("Count the arm's physical joint acceleration above its limit as a violation too (default: the "
+               "commanded acceleration is checked, as Franka defines its limits; the physical one is reported).")
+
+
+def _table_material(table: Any, label: str | None):
+    """The planned material stored in a table's metadata (discrete axis), and its label."""
+    from impact.errors import InputError
+    from impact.material import Material
+
+    entries = table.metadata.get("spec", {}).get("materials", [])
+    if not entries:
+        raise InputError(f"{table.source} has continuous material axes; give the planned material with --material")
+    chosen = entries[0] if label is None else next((e for e in entries if e["label"] == label), None)
+    if chosen is None:
+        raise InputError(f"{table.source} has no material labelled {label!r}; labels: "
+                         f"{', '.join(e['label'] for e in entries)}")
+    ci = {k: (tuple(chosen[k]) if chosen.get(k) else None) for k in ("stiffness_ci95", "damping_ci95")}
+    return Material(chosen["label"], chosen["stiffness"], chosen["damping"], chosen["max_penetration"], **ci), \
+        chosen["label"]
+
+
+def _planned(table_path: Path | None, material_path: Path | None, label: str | None):
+    from impact.errors import InputError
+    from impact.material import read_material
+
+    if table_path is None and material_path is None:
+        raise InputError("give --table FILE (look the safe speed up) or --material FILE (plan it every cycle)")
+    table = None
+    if table_path is not None:
+        from impact.tables import Table
+
+        table = Table.open(table_path)
+    if material_path is not None:
+        material = read_material(material_path)
+        return table, material, label or (material.name if table is not None else None)
+    material, label = _table_material(table, label)
+    return table, material, label
+
+
+def _fmt(value: float | None, spec: str = ".3f", unit: str = "") -> str:
+    return "n/a" if value is None else f"{value:{spec}}{unit}"
+
+
+def impact_command(
+    table_path: Annotated[Path | None, typer.Option("--table", help=TABLE_HELP, show_default=False)] = None,
+    material_path: Annotated[Path | None, typer.Option("--material", help=MATERIAL_HELP, show_default=False)] = None,
+    label: Annotated[str | None, typer.Option("--label", help="Material label on the table's material axis.",
+                                              show_default=False)] = None,
+    contact: Annotated[str, typer.Option("--contact", help="Point of the undeformed surface the tool hits, x,y,z "
+                                         "in m, base frame; the contact pose is IK there.")] = "0.36,0,0.06",
+    height: Annotated[float, typer.Option("--height", help="Start this far above the contact along -n, m "
+                                          "(paper: 0.46).", min=0.0)] = 0.46,
+    normal: Annotated[str, typer.Option("--normal", help="Contact normal into the material, base frame.")] = "0,0,-1",
+    f_des: Annotated[float, typer.Option("--f-des", help="Desired final contact force f_des, N (capped where the "
+                                         "material would need more than 80 % of z_max).", min=0.0)] = 60.0,
+    true_stiffness: Annotated[float | None, typer.Option(
+        "--true-stiffness", help="Stiffness of the simulated block, N/m (default: the planned one).",
+        show_default=False)] = None,
+    true_damping: Annotated[float | None, typer.Option(
+        "--true-damping", help="Damping of the simulated block, N s/m (default: the planned one).",
+        show_default=False)] = None,
+    stiffness_scale: Annotated[float, typer.Option(
+        "--stiffness-scale", help="Multiply the true stiffness by this (e.g. 1.2: 20 % stiffer than planned).",
+        min=0.01)] = 1.0,
+    baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="Also run the guarded baseline (one "
+                                           "fixed speed safe for every candidate material) from the same pose.")
+                        ] = True,
+    baseline_speed: Annotated[float | None, typer.Option(
+        "--baseline-speed", help="The baseline's fixed approach speed, m/s (default: the smallest safe speed over "
+        "the table's materials, or over the planned material and the contact-pair presets, at the contact).",
+        show_default=False)] = None,
+    replan_every: Annotated[int, typer.Option("--replan-every", help="Without --table: solve the planner every N "
+                                              "cycles (1 = every 1 ms cycle, as the paper).", min=1)] = 1,
+    duration: Annotated[float, typer.Option("--duration", help="Longest simulated time, s.", min=0.01)] = 5.0,
+    settle: Annotated[float, typer.Option("--settle", help="Simulate this long after contact detection, s.",
+                                          min=0.0)] = 1.2,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the sensor noise.")] = 0,
+    no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors.")] = False,
+    strict_acceleration: Annotated[bool, typer.Option("--strict-acceleration", help=STRICT_HELP)] = False,
+    log: Annotated[Path | None, typer.Option("--log", help="Record the run as a log here (format: --log-format).",
+                                             show_default=False)] = None,
+    log_format: Annotated[str, typer.Option("--log-format", help="rosbag2-mcap, rosbag2-sqlite3, ros1, mcap, csv or "
+                                            "parquet (as the sample logs; docs/log-formats.md).")] = "csv",
+    signals: Annotated[Path | None, typer.Option("--signals", help="CSV of the controller's signals per cycle "
+                                                 "(speed limit, references, force, penetration, effective mass).",
+                                                 show_default=False)] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Draw the Fig. 4-like figure here (.png/.pdf/.svg).",
+                                              show_default=False)] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
+    urdf: UrdfOption = None,
+    tool_frame: ToolFrameOption = "panda_hand_tcp",
+    limits: LimitsOption = "panda",
+    payload_mass: PayloadOption = 0.0,
+) -> None:
+    """The paper's Fig. 4 experiment: approach at the maximum safe speed, impact, regulate the force.
+
+    The tool starts --height m above the contact point. Every 1 ms the safe pre-impact speed is looked up
+    (--table) or planned (--material); a task-space velocity task along n tracks it (accelerating within the
+    joint limits), a null-space task holds qd0 = qdd0 = 0. At 2 N measured force an admittance controller drives
+    the force to --f-des N. Pinocchio forward dynamics at 1 kHz with a Kelvin-Voigt block; torques are clipped at
+    the limits and counted; every limit ratio is monitored. Prints the contact time (s), the pre-impact velocity
+    (m/s) against the planner's optimum at the contact pose, and the baseline's times.
+    """
+    from impact.atomic import check_writable
+    from impact.errors import InputError
+    from impact.material import Material
+    from impact.plan import PlanOptions, Planner
+    from impact.sim.baseline import guarded_speed_from_planner, guarded_speed_from_table
+    from impact.sim.closed_loop import ControllerConfig, ImpactController, PlannerSpeedLimit, TableSpeedLimit
+    from impact.sim.contact import KelvinVoigtBlock
+    from impact.sim.experiment import (Sensing, approach_path, approach_start, corridor_problem, run_impact,
+                                       signals_table, write_run_log)
+    from impact.logs.writers import FORMATS
+
+    if log_format not in FORMATS:
+        raise InputError(f"unknown --log-format {log_format!r}; choose one of {', '.join(FORMATS)}")
+    for out in (log, signals, plot):
+        if out is not None:
+            check_writable(out, force)
+    robot = build_robot(urdf, tool_frame, limits, payload_mass)
+    table, planned, label = _planned(table_path, material_path, label)
+    n = parse_vector(normal, 3, "--normal")
+    p_contact = parse_vector(contact, 3, "--contact")
+    planner = Planner(robot, PlanOptions(f_des=f_des))
+    k_true = (planned.stiffness if true_stiffness is None else true_stiffness) * stiffness_scale
+    d_true = planned.damping if true_damping is None else true_damping
+    block = KelvinVoigtBlock(k_true, d_true, surface=p_contact, normal=n)
+    q_start, q_contact = approach_start(robot, p_contact, n, height)
+    if table is not None:
+        limit = TableSpeedLimit(table, planned, label)
+        problem = corridor_problem(robot, limit, approach_path(robot, p_contact, n, height), every=10)
+        if problem:
+            raise InputError(problem)
+        source = f"table {table.source} (material {label})"
+    else:
+        limit = PlannerSpeedLimit(planner, planned, n, every=replan_every)
+        source = f"planner every {replan_every} cycle(s), material {planned.name}"
+    sensing = Sensing.ideal() if no_noise else Sensing(seed=seed)
+    config = ControllerConfig(f_des=f_des)
+    err_console.print(f"[bold]impact experiment[/]: start {height:.3f} m above {np.round(p_contact, 3).tolist()} m, "
+                      f"safe speed from {source}; true material k = {k_true:g} N/m, d = {d_true:g} N s/m",
+                      highlight=False)
+    with err_console.status("simulating the impact-aware run (1 kHz)"):
+        run = run_impact(robot, q_start, block, ImpactController(robot, n, limit, planned, config), planned.max_penetration,
+                         duration=duration, settle_after_contact=settle, sensing=sensing,
+                         strict_acceleration=strict_acceleration)
+    result: dict[str, Any] = {"run": run.summary(), "speed_source": source}
+    optimum = None
+    if run.touch_index is not None:
+        plan_at_contact = planner.solve(run.q[run.touch_index], planned, n)
+        optimum = plan_at_contact.v_max
+        result["planner_optimum_at_contact_m_s"] = optimum
+        result["planner_binding_at_contact"] = plan_at_contact.binding_detail
+        if run.pre_impact_velocity is not None and optimum > 0:
+            result["pre_impact_over_optimum"] = run.pre_impact_velocity / optimum
+    else:
+        plan_at_contact = None
+    base_run = None
+    if baseline:
+        if baseline_speed is not None:
+            from impact.sim.baseline import GuardedSpeed
+
+            guard = GuardedSpeed(baseline_speed, "given with --baseline-speed")
+        elif table is not None:
+            guard = guarded_speed_from_table(table, robot.tool_position(q_contact), planned)
+        else:
+            from impact.sim.pairs import PAIRS
+
+            presets = [Material(p.name, p.stiffness, p.damping, p.max_penetration) for p in PAIRS.values()]
+            guard = guarded_speed_from_planner(planner, q_contact, [planned, *presets], n)
+        with err_console.status(f"simulating the baseline at {guard.value:.3f} m/s"):
+            base_run = run_impact(robot, q_start, block,
+                                  ImpactController(robot, n, guard.speed_limit(), planned, config),
+                                  planned.max_penetration, duration=max(duration, 3.0 * height / guard.value + 2.0),
+                                  settle_after_contact=settle, sensing=sensing,
+                                  strict_acceleration=strict_acceleration)
+        b = base_run.summary()
+        result["baseline"] = {"speed_m_s": guard.value, "rule": guard.rule, "candidates_m_s": guard.candidates,
+                              "run": b}
+        if run.contact_time and base_run.contact_time:
+            result["contact_time_ratio"] = run.contact_time / base_run.contact_time
+        ts, tb = run.steady_force_time(), base_run.steady_force_time()
+        if ts and tb:
+            result["steady_force_time_ratio"] = ts / tb
+    if log is not None:
+        summary = write_run_log(run, robot, log, log_format, force, seed)
+        result["log"] = {"path": str(summary.path), "format": summary.format, "bytes": summary.bytes}
+    if signals is not None:
+        from impact.atomic import atomic_path
+
+        with atomic_path(signals, force, suffix=".csv") as tmp:
+            signals_table(run).to_csv(tmp, index=False, float_format="%.9g")
+        result["signals"] = str(signals)
+    if plot is not None:
+        from impact.sim.figures import fig4
+
+        fig4(run, plot, robot.limits, base_run, plan_at_contact, force=force)
+        result["figure"] = str(plot)
+    if json_out:
+        print_json(result)
+        return
+    s = result["run"]
+    err_console.print(
+        f"contact detected at {_fmt(run.contact_time, unit=' s')} (tool touched at {_fmt(run.touch_time, unit=' s')}); "
+        f"pre-impact velocity {_fmt(run.pre_impact_velocity, '.4f', ' m/s')}, looked-up limit "
+        f"{_fmt(run.v_limit_at_contact, '.4f', ' m/s')}, planner optimum at the contact pose "
+        f"{_fmt(optimum, '.4f', ' m/s')}"
+        + (f" (ratio {result['pre_impact_over_optimum']:.3f})" if "pre_impact_over_optimum" in result else ""),
+        highlight=False)
+    err_console.print(
+        f"penetration peak {s['max_penetration_m'] * 1e3:.1f} mm of {s['allowed_penetration_m'] * 1e3:.1f} mm; "
+        f"force {s['final_force_n']:.1f} N (reference {_fmt(s['force_reference_n'], '.1f', ' N')}), steady from "
+        f"{_fmt(s['steady_force_time_s'], unit=' s')}; effective mass {s['effective_mass_range_kg'][0]:.2f} .. "
+        f"{s['effective_mass_range_kg'][1]:.2f} kg", highlight=False)
+    largest = s["limits"]["largest"]
+    err_console.print("largest ratio to each limit: " + ", ".join(f"{k} {v:.3f}" for k, v in largest.items())
+                      + f"; violations: {', '.join(s['limits']['violations']) or 'none'}", highlight=False)
+    if base_run is not None:
+        b = result["baseline"]
+        err_console.print(
+            f"baseline at {b['speed_m_s']:.3f} m/s ({b['rule']}): contact at {_fmt(base_run.contact_time, unit=' s')}, "
+            f"steady force from {_fmt(base_run.steady_force_time(), unit=' s')}; time ratios (impact-aware / baseline): "
+            f"contact {_fmt(result.get('contact_time_ratio'))}, steady force {_fmt(result.get('steady_force_time_ratio'))}",
+            highlight=False)
+    for key in ("log", "signals", "figure"):
+        if key in result:
+            err_console.print(f"wrote {result[key]['path'] if key == 'log' else result[key]}", highlight=False)
+
+
+def campaign_command(
+    table_path: Annotated[Path, typer.Option("--table", help="Safe-velocity table; contact points are drawn inside "
+                                             "its position box and the speed is looked up in it every cycle.",
+                                             show_default=False)],
+    runs: Annotated[int, typer.Option("--n", help="Number of runs (per report).", min=1)] = 200,
+    material_path: Annotated[Path | None, typer.Option(
+        "--material", help="Planned material file (default: the table's material --label).", show_default=False)] = None,
+    label: Annotated[str | None, typer.Option("--label", help="Material label on the table's material axis.",
+                                              show_default=False)] = None,
+    materials: Annotated[str, typer.Option(
+        "--materials", help="True materials: 'interval' (uniform inside the 95 % intervals of k and d) or "
+        "'nominal' (the planned one).")] = "interval",
+    shift: Annotated[float, typer.Option("--shift", help="Second report with the true stiffness this much "
+                                         "stiffer/softer than planned (0.2 = 20 %); 0 skips it.", min=0.0,
+                                         max=0.9)] = 0.2,
+    forces: Annotated[str, typer.Option("--forces", help="Desired forces to cycle through, N.")] = "20,40,60",
+    height_min: Annotated[float, typer.Option("--height-min", help="Lowest start height above the contact, m.",
+                                              min=0.01)] = 0.15,
+    height_max: Annotated[float, typer.Option("--height-max", help="Highest start height above the contact, m.",
+                                              min=0.01)] = 0.46,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the draws (and of each run's sensor noise).")] = 0,
+    workers: Annotated[int | None, typer.Option("--workers", help="Processes (default: all cores).",
+                                                show_default=False)] = None,
+    strict_acceleration: Annotated[bool, typer.Option("--strict-acceleration", help=STRICT_HELP)] = False,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Also write the full JSON report here.",
+                                                show_default=False)] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --output.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout: `runs`, "
+                                           "`violations` and the largest ratio to each limit at its top level.")
+                        ] = False,
+    urdf: UrdfOption = None,
+    tool_frame: ToolFrameOption = "panda_hand_tcp",
+    limits: LimitsOption = "panda",
+    payload_mass: PayloadOption = 0.0,
+) -> None:
+    """Safety campaign: N closed-loop impacts at the table's speed; the largest ratio to every limit.
+
+    Random contact points inside the table's box, start heights in [--height-min, --height-max] m, true materials
+    inside the 95 % intervals (or nominal), desired forces cycling through --forces. Reports, over all runs, the
+    largest ratio of joint velocity, acceleration, torque, torque rate to their limits and of the penetration to
+    z_max, and the number of runs with any violation; then the same with the true stiffness --shift stiffer or
+    softer than planned.
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from impact.atomic import check_writable, write_text_atomic
+    from dataclasses import replace
+
+    from impact.sim.campaign import CampaignConfig, run_campaign
+
+    if output is not None:
+        check_writable(output, force)
+    build_robot(urdf, tool_frame, limits, payload_mass)  # fail early on bad robot options
+    robot_args = _robot_args(urdf, tool_frame, limits, payload_mass)
+    table, planned, label = _planned(table_path, material_path, label)
+    cfg = CampaignConfig(runs=runs, seed=seed, forces=tuple(parse_vector(forces, None, "--forces")),
+                         height_range=(height_min, height_max), materials=materials,
+                         strict_acceleration=strict_acceleration)
+    reports = {}
+    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()]
+    plans = [("main", cfg)] + ([("shifted", replace(cfg, materials="shifted", shift=shift))] if shift > 0 else [])
+    with Progress(*columns, console=err_console, transient=True) as bar:
+        for name, c in plans:
+            task = bar.add_task(f"{name} ({c.materials})", total=c.runs)
+            reports[name] = run_campaign(robot_args, table_path, planned, c, label, workers,
+                                         progress=lambda done, total, task=task: bar.update(task, completed=done))
+    main = reports["main"].to_dict()
+    if "shifted" in reports:
+        main["shifted"] = reports["shifted"].to_dict()
+    if output is not None:
+        import json
+
+        from impact.cli.common import _jsonable
+
+        write_text_atomic(output, json.dumps(_jsonable(main), indent=2) + "\n", force)
+    if json_out:
+        print_json(main)
+        return
+    for name, rep in reports.items():
+        d = rep.to_dict()
+        err_console.print(
+            f"[bold]{name}[/] ({d['materials']}{'' if name == 'main' else f' +-{shift:.0%} stiffness'}): "
+            f"{d['runs']} runs, {d['violations']} with a violation; largest ratios: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in d["largest"].items())
+            + f"; physical acceleration above its limit in {d['runs_physical_acceleration_above_limit']} runs",
+            highlight=False)
+
+
+def _robot_args(urdf: Path | None, tool_frame: str, limits: str, payload_mass: float) -> dict:
+    """RobotModel keyword arguments (picklable) from the shared CLI options."""
+    from impact.robot import Payload, load_limits, preset_limits
+
+    lim = load_limits(limits) if Path(limits).suffix == ".toml" else preset_limits(limits)
+    return {"urdf": urdf, "tool_frame": tool_frame, "limits": lim,
+            "payload": Payload(payload_mass) if payload_mass > 0 else None}
+
+
+def register(app: typer.Typer) -> None:
+    """Add `impact simulate impact` and `impact simulate campaign` to the simulate group."""
+    app.command("impact")(impact_command)
+    app.command("campaign")(campaign_command)
