@@ -26,6 +26,10 @@
 #include <utility>
 #include <vector>
 
+#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "impact/table.hpp reads little-endian files with memcpy and needs a little-endian host"
+#endif
+
 namespace impact {
 
 /// Status of a lookup (or of a grid node); the codes equal impact.tables.Status in Python.
@@ -186,6 +190,8 @@ class Table {
   OpenStatus open(const std::string& path, std::string* message = nullptr) {
     close();
     std::error_code ec;
+    if (!std::filesystem::exists(path, ec))
+      return fail(OpenStatus::IoError, path + " does not exist", message);
     if (!std::filesystem::is_regular_file(path, ec))
       return fail(OpenStatus::IoError, path + " is not a readable file", message);
     const auto size = std::filesystem::file_size(path, ec);
