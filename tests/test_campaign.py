@@ -1,0 +1,79 @@
+"""A short safety campaign on a small robust table: zero violations, and the report's fields."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from impact.material import Material, MaterialDocument, write_material
+
+DICE = Material("dice", 1000.0, 20.0, 0.05, stiffness_ci95=(960.0, 1040.0), damping_ci95=(18.0, 22.0))
+
+GRID = """
+[configuration]
+x = { min = 0.4, max = 0.56, count = 2 }
+y = { min = -0.05, max = 0.05, count = 2 }
+z = { min = 0.2, max = 0.42, count = 2 }
+[material]
+files = ["dice.toml"]
+[build]
+interior = "none"
+robust = true
+"""
+
+
+@pytest.fixture(scope="module")
+def table_path(tmp_path_factory):
+    from impact.tables.build import build_table
+    from impact.tables.grid import load_grid
+
+    folder = tmp_path_factory.mktemp("campaign")
+    write_material(folder / "dice.toml", MaterialDocument(DICE))
+    (folder / "grid.toml").write_text(GRID)
+    out = folder / "dice.table"
+    build_table(load_grid(folder / "grid.toml"), out, workers=1, progress=False)
+    return out
+
+
+def test_short_campaign_inside_the_intervals_has_no_violation(table_path):
+    from impact.sim.campaign import CampaignConfig, run_campaign
+    from impact.tables import Table
+
+    cfg = CampaignConfig(runs=3, seed=4, height_range=(0.06, 0.1), forces=(20.0, 40.0), settle_after_contact=0.3,
+                         duration=1.5)
+    report = run_campaign({}, table_path, DICE, cfg, workers=1)
+    d = report.to_dict()
+    assert d["runs"] == 3 and d["violations"] == 0, d["violating_runs"]
+    assert d["runs_without_contact"] == 0
+    box = [(a.min, a.max) for a in Table.open(table_path).axes[:3]]
+    for o in report.outcomes:
+        k_lo, k_hi = DICE.stiffness_ci95
+        assert k_lo <= o.case.stiffness <= k_hi  # true materials drawn inside the 95 % interval
+        assert all(lo <= p <= hi for p, (lo, hi) in zip(o.case.contact_position, box))
+        # every run hit at (not above) the table's speed there, and stayed within every limit
+        assert o.pre_impact_velocity <= o.v_limit_at_contact * 1.005
+        assert max(o.report.largest()[k] for k in ("qd", "qdd", "tau", "tau_rate", "penetration")) <= 1.0 + 1e-9
+    # the campaign's largest ratios are the maxima over its runs
+    for key in ("qd", "tau", "penetration"):
+        assert d[key] == pytest.approx(max(o.report.largest()[key] for o in report.outcomes))
+
+
+def test_campaign_cli_json_top_level(table_path, cli):
+    res = cli("simulate", "campaign", "--table", str(table_path), "--n", "2", "--shift", "0.2", "--height-min",
+              "0.06", "--height-max", "0.08", "--workers", "1", "--seed", "2", "--json")
+    assert res.exit_code == 0, res.stderr
+    d = json.loads(res.stdout)
+    for key in ("runs", "violations", "qd", "qdd", "tau", "tau_rate", "penetration"):
+        assert key in d
+    assert d["runs"] == 2 and d["shifted"]["runs"] == 2
+    assert d["shifted"]["materials"] == "shifted" and d["shifted"]["shift"] == pytest.approx(0.2)
+    assert np.isfinite(d["largest"]["tau"])
+
+
+def test_campaign_cli_refuses_a_table_without_position_axes(tmp_path, cli):
+    bad = tmp_path / "not-a-table.bin"
+    bad.write_bytes(b"nonsense")
+    res = cli("simulate", "campaign", "--table", str(bad), "--n", "1")
+    assert res.exit_code == 2
+    assert "Traceback" not in res.stderr
