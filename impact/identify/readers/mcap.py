@@ -28,6 +28,10 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
             summary = make_reader(f).get_summary()
             if summary is None:
                 raise KeyError("no summary")
+            st = summary.statistics
+            if st is not None and (len(summary.channels) < st.channel_count or len(summary.schemas) < st.schema_count
+                                   or any(c not in summary.channels for c in st.channel_message_counts)):
+                raise KeyError("summary without repeated channels or schemas")
             for cid, ch in summary.channels.items():
                 schema = summary.schemas[ch.schema_id]  # KeyError when schemas are not repeated
                 available[ch.topic] = normalize_type(schema.name)

@@ -46,6 +46,11 @@ def choose_topics(available: dict[str, str], counts: dict[str, int], request: To
     listing = ", ".join(f"{t} ({m})" for t, m in sorted(available.items())) or "(none)"
     for role, types in ROLE_TYPES.items():
         wanted = getattr(request, role)
+        if role == "joint":
+            torque = _torque_topic(available, counts, exclude=wanted)
+            if torque is not None:
+                chosen["torque"] = torque
+                notes.append(f"external torques: {torque} ({available[torque]}, by its name)")
         if wanted is not None:
             if wanted not in available:
                 raise LogError(f"--{role}-topic {wanted}: no such topic in the log; topics there: {listing}")
@@ -57,14 +62,8 @@ def choose_topics(available: dict[str, str], counts: dict[str, int], request: To
             notes.append(f"{role}: {wanted} ({available[wanted]}, given)")
             continue
         candidates = [t for t, m in available.items() if normalize_type(m) in types and counts.get(t, 1) > 0]
-        if role == "joint":
-            torque_topics = [t for t in candidates if _is_torque_topic(t)]
-            rest = [t for t in candidates if t not in torque_topics]
-            if torque_topics and rest:
-                torque_topics.sort(key=lambda t: (-counts.get(t, 0), t))
-                chosen["torque"] = torque_topics[0]
-                notes.append(f"external torques: {torque_topics[0]} ({available[torque_topics[0]]}, by its name)")
-                candidates = rest
+        if role == "joint" and "torque" in chosen:
+            candidates = [t for t in candidates if t != chosen["torque"]]
         if not candidates:
             continue
         candidates.sort(key=lambda t: (-counts.get(t, 0), "joint_states" not in t, t))
@@ -72,6 +71,14 @@ def choose_topics(available: dict[str, str], counts: dict[str, int], request: To
         others = f"; also there: {', '.join(candidates[1:])}" if len(candidates) > 1 else ""
         notes.append(f"{role}: {candidates[0]} ({available[candidates[0]]}, detected by type{others})")
     return chosen, notes
+
+
+def _torque_topic(available: dict[str, str], counts: dict[str, int], exclude: str | None) -> str | None:
+    """A second JointState topic named for external torques, beside the joint states."""
+    joint_topics = [t for t, m in available.items() if normalize_type(m) in JOINT_TYPES and counts.get(t, 1) > 0]
+    torque = sorted((t for t in joint_topics if _is_torque_topic(t) and t != exclude), key=lambda t: (-counts.get(t, 0), t))
+    others = [t for t in joint_topics if t not in torque[:1]]
+    return torque[0] if torque and others else None
 
 
 def _is_torque_topic(topic: str) -> bool:
