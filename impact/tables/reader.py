@@ -209,7 +209,7 @@ class Table:
         n = x.shape[0]
         qstatus = np.zeros(n, dtype=np.uint8)
         base = np.zeros(n, dtype=np.int64)
-        weights = []
+        weights: dict[int, np.ndarray] = {}  # float32 t of each interpolated axis
         with np.errstate(invalid="ignore"):
             for a, axis in enumerate(self.axes):
                 xa = x[:, a]
@@ -218,21 +218,18 @@ class Table:
                     valid = finite & (xa >= 0.0) & (xa <= axis.count - 1) & (xa == np.floor(xa))
                     code = np.where(finite, np.where(valid, Status.OK, Status.BAD_INDEX), Status.NOT_FINITE)
                     i0 = np.where(valid, xa, 0.0)
-                    t = np.zeros(n, dtype=np.float32)
                 elif axis.count == 1:
                     valid = xa == axis.min
                     code = np.where(finite, np.where(valid, Status.OK, Status.OUT_OF_RANGE), Status.NOT_FINITE)
                     i0 = np.zeros(n)
-                    t = np.zeros(n, dtype=np.float32)
                 else:
                     valid = (xa >= axis.min) & (xa <= axis.max)
                     code = np.where(finite, np.where(valid, Status.OK, Status.OUT_OF_RANGE), Status.NOT_FINITE)
                     u = (np.where(valid, xa, axis.min) - axis.min) / (axis.max - axis.min) * float(axis.count - 1)
                     i0 = np.minimum(np.maximum(np.floor(u), 0.0), float(axis.count - 2))
-                    t = (u - i0).astype(np.float32)
+                    weights[a] = (u - i0).astype(np.float32)
                 np.maximum(qstatus, code.astype(np.uint8), out=qstatus)
                 base += i0.astype(np.int64) * self._strides[a]
-                weights.append(t)
         idx = base[:, None] + self._corner_offsets[None, :]
         corners = self._flat[channel.name][idx]  # (n, 2**m) float32
         node_status = self._cell_status[base]
@@ -253,7 +250,6 @@ class Table:
 def open_table(path: Path | str) -> Table:
     """Shorthand for :meth:`Table.open`."""
     return Table.open(path)
-
 
 
 def _cell_status(status: np.ndarray, interp: list[int]) -> np.ndarray:
