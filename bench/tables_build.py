@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from impact.material import Material, MaterialDocument, write_material
-from impact.tables.build import build_table, lattice, run_chunks
+from impact.tables.build import ChunkResult, build_table, lattice, run_chunks
 from impact.tables.grid import load_grid
 
 MATERIALS = [  # k (N/m), d (N s/m), z_max (m): a spread of soft contacts around the paper's dice
@@ -123,6 +123,17 @@ def main() -> int:
             same = all(key[r.index] == r.to_bytes() for r in dask_res)
             print(f"chunk results identical between the schedulers: {same}")
 
+        # CPU cost per solve in this process (the machine may be shared: wall-clock rates above include waiting)
+        from impact.tables.build import evaluate_chunk
+
+        probe = indices[: max(1, len(indices) // 7)] if not args.full else [0, chunks // 2]
+        evaluate_chunk(spec.to_json(), probe[0])  # build the planner once
+        c0 = time.process_time()
+        n_probe = sum(len(lat.chunk(i)) for i in probe)
+        solves = sum(len(ChunkResult.from_bytes(evaluate_chunk(spec.to_json(), i)).flat) for i in probe)
+        cpu = (time.process_time() - c0) / solves
+        print(f"CPU time per solve (IK share included), one process: {cpu * 1e3:.2f} ms over {solves} solves "
+              f"({n_probe} configuration points); ideal 2-core full build: {samples * cpu / 2:.0f} s")
         print(f"{'scheduler':<20}{'solves/s':>10}{'nodes/s':>10}{'full build (s)':>16}{'goal 60 s':>11}")
         for name, sec, n, full in rows:
             rate = n / sec

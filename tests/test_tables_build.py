@@ -13,6 +13,7 @@ from impact.plan import Planner, PlanOptions
 from impact.robot import READY_POSE
 from impact.tables import Status, Table
 from impact.tables.build import build_table, lattice
+from impact.tables.conservative import round_down_float32
 from impact.tables.grid import load_grid
 from impact.tables.verify import certify, random_points, verify_table
 
@@ -67,7 +68,8 @@ def test_node_values_equal_direct_planner_solves(serial, robot, planner):
         for m, material in enumerate((DICE, CUP)):
             v, q = exact(robot, planner, (xi, yj, zk), material)
             got = float(v_max[i, j, k, m])
-            assert got <= v and v - got < 1e-6  # float32, rounded down
+            assert got <= v and v - got < 1e-6  # float32, rounded down ...
+            assert got == float(round_down_float32(np.array([v]))[0])  # ... and bit for bit that value
             assert v_safe[i, j, k, m] <= v_max[i, j, k, m]
             # the mass channel against the robot model's own closed form
             assert mass[i, j, k, m] == pytest.approx(robot.effective_mass(q, [0, 0, -1.0]), rel=1e-6)
