@@ -203,3 +203,13 @@ def test_a_failing_writer_leaves_no_partial_output(log, tmp_path):
     with pytest.raises(InputError):
         write_log(log, tmp_path / "x.txt", "matlab")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_optional_topics_can_be_left_out(log, tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    s = write_log(log, tmp_path / "lean.mcap", "mcap", with_pose=False, with_external_torques=False)
+    assert set(s.topics) == {"/joint_states", "/ft_sensor/wrench"}
+    with AnyReader([tmp_path / "lean.mcap"]) as reader:
+        assert sorted(c.topic for c in reader.connections) == ["/ft_sensor/wrench", "/joint_states"]
+        assert reader.message_count == len(log.joints.time) + len(log.wrench.time)

@@ -80,6 +80,8 @@ def logs_command(
     csv_digits: Annotated[int, typer.Option("--csv-digits", help="Significant digits of CSV floats (17: exact).",
                                             min=6, max=17)] = 17,
     no_pose: Annotated[bool, typer.Option("--no-pose", help="Leave the tool pose stream out.")] = False,
+    no_external_torques: Annotated[bool, typer.Option(
+        "--no-external-torques", help="Leave the /external_joint_torques topic out (ROS 2 formats).")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")] = False,
     urdf: UrdfOption = None,
@@ -128,6 +130,7 @@ def logs_command(
                                 progress=lambda done, total: bar.update(sim_task, completed=done, total=total))
         write_task = bar.add_task(f"writing {fmt}", total=1)
         summary = write_log(log, output, fmt, force=force, csv_digits=csv_digits, with_pose=not no_pose,
+                            with_external_torques=not no_external_torques,
                             progress=lambda done, total: bar.update(write_task, completed=done, total=total))
     truth = log.truth
     if json_out:

@@ -39,18 +39,22 @@ def _size(path: Path) -> int:
 
 
 def write_log(log, path: Path | str, fmt: str, force: bool = False, progress: Progress | None = None,
-              csv_digits: int = 17, with_pose: bool = True) -> WriteSummary:
-    """Write ``log`` (a SimulatedLog) to ``path`` in format ``fmt`` (one of :data:`FORMATS`)."""
+              csv_digits: int = 17, with_pose: bool = True, with_external_torques: bool = True) -> WriteSummary:
+    """Write ``log`` (a SimulatedLog) to ``path`` in format ``fmt`` (one of :data:`FORMATS`).
+
+    ``with_pose`` / ``with_external_torques`` keep the ``/tool_pose`` and
+    ``/external_joint_torques`` topics of the ROS 2 formats (the pose rows of tables).
+    """
     path = Path(path)
     if fmt not in FORMATS:
         raise InputError(f"unknown log format {fmt!r}; choose one of {', '.join(FORMATS)}")
     with atomic_output(path, force) as tmp:
         if fmt in ("rosbag2-mcap", "rosbag2-sqlite3"):
-            topics = _write_rosbag2(log, tmp, fmt.split("-")[1], progress, with_pose)
+            topics = _write_rosbag2(log, tmp, fmt.split("-")[1], progress, with_pose, with_external_torques)
         elif fmt == "ros1":
             topics = _write_ros1(log, tmp, progress)
         elif fmt == "mcap":
-            topics = _write_mcap(log, tmp, progress, with_pose)
+            topics = _write_mcap(log, tmp, progress, with_pose, with_external_torques)
         else:
             topics = _write_table(log, tmp, fmt, csv_digits, with_pose)
             if progress:
@@ -59,11 +63,11 @@ def write_log(log, path: Path | str, fmt: str, force: bool = False, progress: Pr
 
 
 # -- ROS 2 messages ---------------------------------------------------------
-def _events(log, with_pose: bool) -> list[tuple[int, int]]:
+def _events(log, streams_wanted: tuple[int, ...]) -> list[tuple[int, int]]:
     """(stream, index) of every message in log-time order: 0 joints, 1 wrench, 2 pose, 3 external torques."""
-    streams = {0: log.joints.log_time_ns, 1: log.wrench.log_time_ns, 3: log.joints.log_time_ns}
-    if with_pose:
-        streams[2] = log.pose.log_time_ns
+    all_streams = {0: log.joints.log_time_ns, 1: log.wrench.log_time_ns, 2: log.pose.log_time_ns,
+                   3: log.joints.log_time_ns}
+    streams = {k: all_streams[k] for k in streams_wanted}
     times = np.concatenate(list(streams.values()))
     which = np.concatenate([np.full(len(s), k) for k, s in streams.items()])
     index = np.concatenate([np.arange(len(s)) for s in streams.values()])
@@ -146,18 +150,20 @@ _ROS2_TOPICS = ((m.JOINT_TOPIC, m.JOINT_STATE), (m.WRENCH_TOPIC, m.WRENCH_STAMPE
                 (m.EXTERNAL_TORQUE_TOPIC, m.JOINT_STATE))
 
 
-def _streams(with_pose: bool) -> tuple[int, ...]:
-    return (0, 1, 2, 3) if with_pose else (0, 1, 3)
+def _streams(with_pose: bool, with_external: bool) -> tuple[int, ...]:
+    return (0, 1) + ((2,) if with_pose else ()) + ((3,) if with_external else ())
 
 
-def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with_pose: bool) -> dict:
+def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with_pose: bool,
+                   with_external: bool) -> dict:
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
     ts = m.ros2_typestore()
     build = _Ros2Messages(log)
     makers = (build.joint, build.wrench, build.pose, build.external)
-    events = _events(log, with_pose)
+    wanted = _streams(with_pose, with_external)
+    events = _events(log, wanted)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     writer = Writer(tmp, version=9, storage_plugin=plugin)
     if storage == "mcap":  # zstd-compressed MCAP chunks: a standard MCAP file any reader opens
@@ -165,7 +171,7 @@ def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with
     writer.set_custom_data("impact.ground_truth", json.dumps(log.truth.as_dict()))
     counts = [0, 0, 0, 0]
     with writer:
-        conns = {s: writer.add_connection(*_ROS2_TOPICS[s], typestore=ts) for s in _streams(with_pose)}
+        conns = {s: writer.add_connection(*_ROS2_TOPICS[s], typestore=ts) for s in wanted}
         types = [t for _, t in _ROS2_TOPICS]
         stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns, log.joints.log_time_ns)
         for k, (s, i) in enumerate(events):
@@ -176,14 +182,15 @@ def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with
                 progress(k, len(events))
     if progress:
         progress(len(events), len(events))
-    return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in _streams(with_pose)}
+    return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in wanted}
 
 
-def _write_mcap(log, tmp: Path, progress: Progress | None, with_pose: bool) -> dict:
+def _write_mcap(log, tmp: Path, progress: Progress | None, with_pose: bool, with_external: bool) -> dict:
     from mcap_ros2.writer import Writer
 
     build = _Ros2Messages(log)
-    events = _events(log, with_pose)
+    wanted = _streams(with_pose, with_external)
+    events = _events(log, wanted)
     stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns, log.joints.log_time_ns)
     counts = [0, 0, 0, 0]
     with open(tmp, "wb") as stream:
@@ -202,7 +209,7 @@ def _write_mcap(log, tmp: Path, progress: Progress | None, with_pose: bool) -> d
         writer.finish()
     if progress:
         progress(len(events), len(events))
-    return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in _streams(with_pose)}
+    return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in wanted}
 
 
 # -- ROS 1 FrankaState ------------------------------------------------------
