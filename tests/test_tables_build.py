@@ -241,7 +241,7 @@ def test_continuous_material_axes_and_lookup_by_parameters(folder, robot, planne
     assert soft["v_safe"] == 0.0 and soft["status"] == "out_of_range"
 
 
-def test_joint_space_axes(folder, robot, planner):
+def test_joint_space_axes(folder, robot, planner, cli):
     (folder / "joints.toml").write_text(
         "[configuration]\nmode = 'joint'\n"
         "joints = { panda_joint4 = { min = -2.6, max = -2.2, count = 2 }, panda_joint1 = { min = -0.2, max = 0.2, count = 2 } }\n"
@@ -254,6 +254,17 @@ def test_joint_space_axes(folder, robot, planner):
     q[0], q[3] = 0.2, -2.6
     v = planner.solve(q, DICE, normal=np.array([0.0, 0.0, -1.0])).v_max
     assert 0 <= v - float(table.channel("v_max")[1, 0, 0]) < 1e-6
+    # lookup by a full configuration: only the table's joints are used
+    import json
+
+    q_text = ",".join(str(a) for a in [0.1, -0.785398, 0.0, -2.4, 0.0, 1.570796, 0.785398])
+    r = cli("tables", "lookup", str(out), "--q", q_text, "--material", "dice", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["v_safe"] == float(table.lookup(np.array([[0.1, -2.4, 0.0]])).value[0]) > 0
+    assert cli("tables", "lookup", str(out), "--position", "0.5,0,0.2", "--material", "dice").exit_code == 2
+    png = folder / "joints.png"
+    assert cli("tables", "plot", str(out), "-o", str(png), "--material", "dice").exit_code == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
 
 
 def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
