@@ -239,6 +239,8 @@ def test_continuous_material_axes_and_lookup_by_parameters(folder, robot, planne
     soft = json.loads(cli("tables", "lookup", str(out), "--position", "0.47,0,0.22", "--stiffness", "100",
                           "--damping", "15", "--max-penetration", "0.02", "--json").stdout)
     assert soft["v_safe"] == 0.0 and soft["status"] == "out_of_range"
+    report, _ = verify_table(out, 12, seed=2)  # the exact MPC at random stiffnesses as well as positions
+    assert report.violations == 0 and report.solved == 12 and 0 < report.conservatism_median <= 1
 
 
 def test_joint_space_axes(folder, robot, planner, cli):
@@ -297,3 +299,9 @@ def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
     report = build_table(spec, out, workers=1, progress=False)
     assert report.chunks_resumed == kept
     assert out.read_bytes() == reference.read_bytes()
+
+
+def test_verify_in_a_pool_gives_the_same_report(serial):
+    one, _ = verify_table(serial, 40, seed=5, workers=1)
+    two, _ = verify_table(serial, 40, seed=5, workers=2)
+    assert one == two and one.violations == 0

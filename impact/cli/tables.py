@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
@@ -277,6 +278,9 @@ def verify(
         "margin-free interpolant found at the samples.")] = False,
     safety_factor: Annotated[float, typer.Option("--safety-factor", help="Factor on the measured overshoot "
                                                  "for --certify (>= 1).")] = 2.0,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Processes solving the exact MPC (default: all cores; 1 runs in this process).",
+        show_default=False, min=1)] = None,
     json_out: JsonOption = False,
 ) -> None:
     """Solve the exact MPC at random points inside the grid and compare with the table's lookups.
@@ -290,12 +294,22 @@ def verify(
 
     if certify and not (math.isfinite(safety_factor) and safety_factor >= 1.0):
         raise InputError(f"--safety-factor {safety_factor}: give a finite factor >= 1")
-    report, _ = verify_table(table_file, samples, seed, tolerance)
+    from impact.tables.build import default_workers
+
+    workers = default_workers() if workers is None else workers
+    report, comparison = verify_table(table_file, samples, seed, tolerance, workers)
     out = report.to_dict()
     violations = report.violations
     if certify:
         margin = certify_file(table_file, report, safety_factor)
-        report2, _ = verify_table(table_file, samples, seed, tolerance)
+        from impact.tables.reader import Table
+        from impact.tables.verify import summarise
+
+        # the same points and optima, looked up in the rewritten file
+        table = Table.open(table_file)
+        again = replace(comparison, lookup=table.lookup(comparison.points).value.astype(float),
+                        status=table.lookup(comparison.points).status)
+        report2 = summarise(table, again, seed, tolerance)
         out["certified_margin"] = margin
         out["after_certify"] = report2.to_dict()
         violations = report2.violations

@@ -96,14 +96,15 @@ def random_points(table: Table, samples: int, seed: int) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def compare(table: Table, points: np.ndarray) -> Comparison:
-    """Exact optimum and lookups at ``points``."""
+def exact_optima(spec_json: str, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ``v_max`` (0 where not ok) and reachability at table coordinates (runs in a worker)."""
     from impact.tables.build import _Evaluator
+    from impact.tables.grid import GridSpec
 
-    spec = _spec_of(table)
+    spec = GridSpec.from_json(spec_json)
     ev = _Evaluator(spec)
     nc = len(spec.config_axes)
-    names = [a.name for a in table.axes]
+    names = [a.name for a in ev.lattice.axes]
     optimum = np.zeros(len(points))
     reachable = np.ones(len(points), dtype=bool)
     for i, p in enumerate(points):
@@ -112,9 +113,29 @@ def compare(table: Table, points: np.ndarray) -> Comparison:
         except UnreachableError:
             reachable[i] = False
             continue
-        params = dict(zip(names[nc:], p[nc:], strict=True))
-        v, _m, _b, status = ev.solve(q, ev.material_at(params))
+        v, _m, _b, status = ev.solve(q, ev.material_at(dict(zip(names[nc:], p[nc:], strict=True))))
         optimum[i] = v if status == Status.OK else 0.0
+    return optimum, reachable
+
+
+def compare(table: Table, points: np.ndarray, workers: int = 1) -> Comparison:
+    """Exact optimum and lookups at ``points``; ``workers`` processes solve the optima (same results for any count)."""
+    spec = _spec_of(table)
+    spec_json = spec.to_json()
+    if workers <= 1 or len(points) < 32:
+        optimum, reachable = exact_optima(spec_json, points)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        from impact.tables.build import _pool_worker_init
+
+        parts = np.array_split(points, min(len(points), 4 * workers))
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_pool_worker_init) as pool:
+            answers = list(pool.map(exact_optima, [spec_json] * len(parts), parts))
+        optimum = np.concatenate([a[0] for a in answers])
+        reachable = np.concatenate([a[1] for a in answers])
     looked = table.lookup(points)
     raw = table.with_margin(0.0).lookup(points)
     return Comparison(points, optimum, reachable, looked.value.astype(float), raw.value.astype(float), looked.status)
@@ -140,15 +161,15 @@ def summarise(table: Table, c: Comparison, seed: int, tolerance: float) -> Verif
     )
 
 
-def verify_table(path: Path | str, samples: int, seed: int = 0,
-                 tolerance: float = DEFAULT_TOLERANCE) -> tuple[VerifyReport, Comparison]:
+def verify_table(path: Path | str, samples: int, seed: int = 0, tolerance: float = DEFAULT_TOLERANCE,
+                 workers: int = 1) -> tuple[VerifyReport, Comparison]:
     """Check the table at ``samples`` random points (see the module docstring)."""
     if samples < 1:
         raise TableError(f"--samples {samples}: give at least 1")
     if not (math.isfinite(tolerance) and tolerance >= 0):
         raise TableError(f"--tolerance {tolerance}: give a finite value >= 0 (m/s)")
     table = Table.open(path)
-    comparison = compare(table, random_points(table, samples, seed))
+    comparison = compare(table, random_points(table, samples, seed), workers)
     return summarise(table, comparison, seed, tolerance), comparison
 
 
