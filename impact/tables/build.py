@@ -553,14 +553,19 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
 
     start = time.perf_counter()
     computed = 0
-    with _progress_bar(progress, total, done_samples, lat, how) as advance:
-        stream = run_chunks(spec, todo, workers=workers, scheduler=scheduler)
-        with contextlib.closing(stream):  # shuts the pool or the Dask client down, also on Ctrl-C
-            for result in stream:
-                sidecar.save(result)  # finished chunks survive an interrupt
-                results[result.index] = result
-                computed += 1
-                advance(len(result.flat))
+    try:
+        with _progress_bar(progress, total, done_samples, lat, how) as advance:
+            stream = run_chunks(spec, todo, workers=workers, scheduler=scheduler)
+            with contextlib.closing(stream):  # shuts the pool or the Dask client down, also on Ctrl-C
+                for result in stream:
+                    sidecar.save(result)  # finished chunks survive an interrupt
+                    results[result.index] = result
+                    computed += 1
+                    advance(len(result.flat))
+    except BaseException:
+        if not results:  # nothing to resume from: leave no empty sidecar behind
+            sidecar.remove()
+        raise
     seconds = time.perf_counter() - start
     complete = len(results) == lat.chunk_count
     status_counts: dict[str, int] = {}
