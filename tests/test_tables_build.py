@@ -111,10 +111,12 @@ def test_interrupted_build_resumes_to_the_same_bytes(folder, serial):
     first = build_table(spec, out, workers=1, progress=False, max_chunks=2)
     assert not first.complete and not out.exists()
     parts = Path(str(out) + ".parts")
-    assert len(list(parts.glob("chunk-*.npz"))) == 2
+    chunks = sorted(parts.glob("chunk-*.npz"))
+    assert len(chunks) == 2
+    chunks[1].write_bytes(chunks[1].read_bytes()[:100])  # a damaged chunk is recomputed, not trusted
     second = build_table(spec, out, workers=2, progress=False)
-    assert second.complete and second.chunks_resumed == 2
-    assert second.chunks_computed == lattice(spec).chunk_count - 2
+    assert second.complete and second.chunks_resumed == 1
+    assert second.chunks_computed == lattice(spec).chunk_count - 1
     assert out.read_bytes() == serial.read_bytes()
     assert not parts.exists()
 

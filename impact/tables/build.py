@@ -330,8 +330,11 @@ class Sidecar:
     """``OUT.parts/``: the spec digest and one ``chunk-NNNNNN.npz`` per finished chunk."""
 
     def __init__(self, out: Path, spec: GridSpec) -> None:
+        from impact import __version__
+
         self.folder = Path(str(out) + ".parts")
-        self.digest = spec.digest()
+        self.digest = f"{spec.digest()} impact {__version__}"  # chunking may change between versions
+        self.lattice = lattice(spec)
 
     def open(self, discard_other: bool) -> dict[int, ChunkResult]:
         """Finished chunks of this spec; a sidecar of another spec is refused (or discarded)."""
@@ -353,11 +356,21 @@ class Sidecar:
         for path in sorted(self.folder.glob("chunk-*.npz")):
             try:
                 result = ChunkResult.from_bytes(path.read_bytes())
-            except Exception:  # noqa: BLE001 - a damaged chunk is recomputed
+                self._check(result)
+            except Exception:  # noqa: BLE001 - a damaged or foreign chunk is recomputed
                 path.unlink(missing_ok=True)
                 continue
             done[result.index] = result
         return done
+
+    def _check(self, r: ChunkResult) -> None:
+        lat = self.lattice
+        n = len(r.flat)
+        if not 0 <= r.index < lat.chunk_count or not (len(r.v_max) == len(r.effective_mass) == len(r.binding)
+                                                      == len(r.status) == n):
+            raise ValueError("chunk does not fit the lattice")
+        if n and (int(r.flat.min()) < 0 or int(r.flat.max()) >= math.prod(lat.refined)):
+            raise ValueError("chunk indices outside the lattice")
 
     def save(self, result: ChunkResult) -> None:
         write_bytes_atomic(self.folder / f"chunk-{result.index:06d}.npz", result.to_bytes(), force=True)

@@ -81,7 +81,11 @@ def _spec_of(table: Table):
     if not isinstance(spec, dict):
         raise TableError(f"{table.source}: the metadata holds no grid spec; only tables built by "
                          "`impact tables build` can be verified")
-    return GridSpec.from_json(json.dumps(spec))
+    try:
+        return GridSpec.from_json(json.dumps(spec))
+    except (TypeError, KeyError, ValueError) as exc:
+        raise TableError(f"{table.source}: its grid spec was written by another version of impact ({exc}); "
+                         "rebuild the table to verify it") from None
 
 
 def random_points(table: Table, samples: int, seed: int) -> np.ndarray:
