@@ -200,9 +200,9 @@ def _last_call_cache(limits: Callable[..., Any]) -> Callable[..., Any]:
     material, so the materials (and robust corners) of one configuration share one computation."""
     last: dict[str, Any] = {}
 
-    def cached(q, normal, qd=None, qd0=None, qdd0=None):
-        if qd is not None or qd0 is not None or qdd0 is not None:
-            return limits(q, normal, qd, qd0, qdd0)
+    def cached(q, normal, *args, **kwargs):
+        if any(a is not None for a in args) or any(v is not None for v in kwargs.values()):
+            return limits(q, normal, *args, **kwargs)  # a velocity or self-motion reference: not cached
         key = np.asarray(q, dtype=float).tobytes() + np.asarray(normal, dtype=float).tobytes()
         if last.get("key") != key:
             last["value"] = limits(q, normal)
