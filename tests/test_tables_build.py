@@ -146,12 +146,16 @@ def test_table_never_promises_more_than_the_exact_optimum(serial, robot, planner
     table = Table.open(serial)
     points = random_points(table, 24, seed=11)
     looked = table.lookup(points)
-    over = []
+    optima = []
     for p, value, status in zip(points, looked.value, looked.status):
         assert status == Status.OK
         v, _ = exact(robot, planner, p[:3], (DICE, CUP)[int(p[3])])
-        over.append(float(value) - v)
+        optima.append(v)
         assert value <= v + 1e-9
+    over = looked.value - np.array(optima)
+    # the check discriminates: plain interpolation of the node optima does overshoot at some of these points
+    naive = table.lookup(points, channel="v_max").value
+    assert np.sum(naive > np.array(optima) + 1e-7) > 0
     report, _ = verify_table(serial, 24, seed=11)
     assert report.violations == 0 and report.solved == 24
     assert report.worst_overshoot == pytest.approx(max(over), abs=1e-9)
