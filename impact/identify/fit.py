@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
+from scipy.special import stdtrit
 
 DEFAULT_REGULARIZATION = 1e-9  # lambda, in the units of S S^T (m^2, m^2/s, m^2/s^2): negligible bias
 
@@ -159,7 +159,7 @@ def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarr
     se_hac = np.sqrt(np.maximum(np.diag(cov_hac), 0.0))
     se = np.maximum(se_ols, se_hac)
     method = "newey-west" if np.any(se_hac > se_ols) else "ols"
-    tq = float(stats.t.ppf(0.975, dof))
+    tq = float(stdtrit(dof, 0.975))  # Student t quantile
     raw = X.T @ X
     scale = np.sqrt(np.diag(raw))
     scaled = raw / np.outer(scale, scale) if np.all(scale > 0) else raw

@@ -144,38 +144,44 @@ class JointCollector:
         self._last_names = list(names)
 
     def add(self, msg: object, log_ns: int) -> None:
-        names = list(msg.name)  # type: ignore[attr-defined]
-        if self.buf is None:
-            if not names:
-                self.skipped += 1
-                return
-            self._start(names)
-            self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
+        names = msg.name  # type: ignore[attr-defined]
         if names != self._last_names:
-            self._remap(names)
-        assert self._perm is not None and self.buf is not None
+            if self.buf is None:
+                if not names:
+                    self.skipped += 1
+                    return
+                self._start(list(names))
+                self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
+            self._remap(list(names))
+        buf = self.buf
+        assert buf is not None and self._perm is not None
         if not self._identity and np.all(self._perm < 0):
             self.skipped += 1  # another joint group published on the same topic
             return
-        buf = self.buf
         if buf.n == buf.cap:
             buf.grow()
         i = buf.n
         a = buf.arrays
-        a["stamp"][i] = _stamp_ns(msg.header)  # type: ignore[attr-defined]
+        st = msg.header.stamp  # type: ignore[attr-defined]
+        a["stamp"][i] = st.sec * 1_000_000_000 + st.nanosec
         a["log"][i] = log_ns
         n = len(names)
-        for key in ("position", "velocity", "effort"):
-            values = getattr(msg, key)
-            if len(values) != n:
-                continue  # left NaN: the message does not carry this field
-            if self._identity:
-                a[key][i] = values
-            else:
-                values = np.asarray(values, dtype=float)
-                ok = self._perm >= 0
-                a[key][i, ok] = values[self._perm[ok]]
-        buf.n += 1
+        pos, vel, eff = msg.position, msg.velocity, msg.effort  # type: ignore[attr-defined]
+        if self._identity and len(pos) == n and len(vel) == n and len(eff) == n:
+            a["position"][i] = pos
+            a["velocity"][i] = vel
+            a["effort"][i] = eff
+        else:
+            for key, values in (("position", pos), ("velocity", vel), ("effort", eff)):
+                if len(values) != n:
+                    continue  # left NaN: the message does not carry this field
+                if self._identity:
+                    a[key][i] = values
+                else:
+                    values = np.asarray(values, dtype=float)
+                    ok = self._perm >= 0
+                    a[key][i, ok] = values[self._perm[ok]]
+        buf.n = i + 1
 
     def finish(self) -> JointStream | None:
         if self.buf is None or self.buf.n == 0:
@@ -202,7 +208,8 @@ class WrenchCollector:
             buf.grow()
         i = buf.n
         a = buf.arrays
-        a["stamp"][i] = _stamp_ns(msg.header)  # type: ignore[attr-defined]
+        st = msg.header.stamp  # type: ignore[attr-defined]
+        a["stamp"][i] = st.sec * 1_000_000_000 + st.nanosec
         a["log"][i] = log_ns
         w = msg.wrench  # type: ignore[attr-defined]
         f, t = w.force, w.torque
@@ -210,7 +217,7 @@ class WrenchCollector:
         a["torque"][i] = (t.x, t.y, t.z)
         if self.frame_id is None:
             self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
-        buf.n += 1
+        buf.n = i + 1
 
     def finish(self) -> WrenchStream | None:
         if self.buf.n == 0:
