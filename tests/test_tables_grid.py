@@ -72,6 +72,12 @@ def test_good_spec_round_trips_through_json(folder):
      "[material]\nfiles = ['dice.toml']\n", "configuration.joints.panda_joint2"),  # -2.0 below -1.7628
     ("[configuration]\nmode = 'joint'\njoints = { elbow = { min = -1.0, max = 0.0, count = 3 } }\n"
      "[material]\nfiles = ['dice.toml']\n", "configuration.joints.elbow"),
+    (GOOD.replace("count = 2 }", "count = 2000 }").replace("count = 3 }", "count = 300 }"), "lower some axis counts"),
+    ("[configuration]\nmode = 'joint'\njoints = { " + ", ".join(
+        f"panda_joint{i} = {{ min = 1.0, max = 1.1, count = 2 }}" for i in (1, 2, 3, 5, 6, 7)) + " }\n"
+     "[material]\nstiffness = { min = 100.0, max = 200.0, count = 2 }\n"
+     "damping = { min = 1.0, max = 2.0, count = 2 }\nmax_penetration = { min = 0.01, max = 0.02, count = 2 }\n",
+     "at most 8"),
 ])
 def test_bad_specs_are_refused_naming_the_key(folder, text, key):
     assert key in spec_error(folder, text)

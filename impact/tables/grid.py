@@ -381,7 +381,24 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
         payload_mass=payload_mass, interior=interior, robust=robust, chunk_size=chunk_size, ik_tolerance=ik_tol,
     )
     _check_robust(spec)
+    _check_size(spec)
     return spec
+
+
+MAX_REFINED_POINTS = 20_000_000  # points of the refined lattice (nodes and midpoints) a build may hold in memory
+
+
+def _check_size(spec: GridSpec) -> None:
+    from impact.tables.format import MAX_AXES
+
+    n_axes = len(spec.continuous_axes) + (1 if spec.discrete_materials else 0)
+    if n_axes > MAX_AXES:
+        raise TableError(f"grid spec: {n_axes} axes; a table holds at most {MAX_AXES} (fix some joints or "
+                         "material parameters instead of giving them an axis)")
+    refined = math.prod(2 * a.count - 1 for a in spec.continuous_axes) * max(1, len(spec.materials))
+    if refined > MAX_REFINED_POINTS:
+        raise TableError(f"grid spec: {spec.node_count()} nodes ({refined} points with the midpoints) is more "
+                         f"than a build handles ({MAX_REFINED_POINTS} points); lower some axis counts")
 
 
 def _check_robust(spec: GridSpec) -> None:
