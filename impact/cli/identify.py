@@ -18,17 +18,18 @@ from impact.cli.common import (
 )
 from impact.errors import InputError
 
-HELP = """Learn a material's stiffness k (N/m) and damping d (N s/m) from penetration logs (paper Sec. V).
-
-LOG is one data set: a ROS 1 bag (or several split bags), a rosbag2 folder or storage file (.db3, .mcap;
-zstd compression), a plain MCAP file, or a CSV/Parquet table (columns: docs/log-formats.md).
-Topics are detected by type (JointState, WrenchStamped, PoseStamped/TransformStamped, FrankaState /
-FrankaRobotState) unless given; the choice is printed.
-
-The contact force f (N) is the force along the normal n (into the material); samples with f above
---threshold form contact segments; in each, z = n.(p - p_c) (m) from the onset position p_c and
-zd = n.pdot (m/s). The fit f = k z + d zd is the regularised batch least squares of eq. 18, checked
-against the recursive eqs. 20-22. Writes a material file (-o, TOML), or prints JSON (--json)."""
+HELP = (
+    "Learn a material's stiffness k (N/m) and damping d (N s/m) from penetration logs (paper Sec. V).\n\n"
+    "LOG is one data set: a ROS 1 bag (or several split bags), a rosbag2 folder or storage file (.db3, .mcap; "
+    "zstd file or message compression), a plain MCAP file, or a CSV/Parquet table (columns: docs/log-formats.md). "
+    "Topics are detected by message type (JointState, WrenchStamped, PoseStamped/TransformStamped, FrankaState / "
+    "FrankaRobotState) unless given; the choice is printed.\n\n"
+    "The normal force f (N) is the force along the contact normal n (into the material). Where f exceeds "
+    "--threshold the tool is in contact; in each contact segment z = n.(p - p_c) (m) from the onset position p_c "
+    "and zd = n.pdot (m/s). The fit f = k z + d zd is the regularised batch least squares of eq. 18, checked "
+    "against the recursive eqs. 20-22, with 95 % intervals. -o writes a material file (TOML), --json prints it "
+    "as one JSON object, --plot draws the data and the fitted plane. Details: docs/identify.md."
+)
 
 
 def _joint_map(text: str | None) -> dict[str, str]:
