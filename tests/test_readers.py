@@ -221,3 +221,75 @@ def test_formats_detected(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(LogError, match="empty"):
         detect_format(empty)
+
+
+def _default_msg(ts, typename: str):
+    """A message of ``typename`` with every field zero/empty (rosbags classes)."""
+    import numpy as np
+
+    from rosbags.typesys.base import Nodetype
+
+    cls = ts.types[typename]
+    values = {}
+    for name, (kind, desc) in ts.fielddefs[typename][1]:
+        if kind == Nodetype.NAME:
+            values[name] = _default_msg(ts, desc)
+        elif kind == Nodetype.BASE:
+            values[name] = "" if desc[0] == "string" else (False if desc[0] == "bool" else 0)
+        else:
+            (sub_kind, sub_desc), size = desc
+            if sub_kind == Nodetype.BASE and sub_desc[0] != "string":
+                values[name] = np.zeros(size if kind == Nodetype.ARRAY else 0,
+                                        dtype=np.uint8 if sub_desc[0] in ("uint8", "bool") else float)
+            elif sub_kind == Nodetype.NAME:
+                values[name] = [_default_msg(ts, sub_desc) for _ in range(size if kind == Nodetype.ARRAY else 0)]
+            else:
+                values[name] = [""] * (size if kind == Nodetype.ARRAY else 0)
+    return cls(**values)
+
+
+def test_ros2_franka_robot_state_with_its_own_definition(shared_dir, tmp_path, robot):
+    """The ROS 1 FrankaState sample rewritten as franka_ros2 FrankaRobotState (definition from
+    shared/real_logs/franka_msgs, embedded in the MCAP storage) identifies the same material."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import StoragePlugin
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from impact.identify.pipeline import IdentifyOptions, identify_log
+
+    folder = next((shared_dir / "real_logs/franka_msgs").glob("ros2_*")) / "msg"
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    types = {}
+    for f in folder.glob("*.msg"):
+        types.update(get_types_from_msg(f.read_text(), f"franka_msgs/msg/{f.stem}"))
+    ts.register(types)
+    ros1 = read_log([SAMPLES / "suction_franka_state.bag"])
+    j, w, p = ros1.joints, ros1.wrench, ros1.pose
+    out = tmp_path / "franka2"
+    name = "franka_msgs/msg/FrankaRobotState"
+    with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as bag:
+        conn = bag.add_connection("/franka_robot_state_broadcaster/robot_state", name, typestore=ts)
+        for i in range(len(j)):
+            m = _default_msg(ts, name)
+            s = int(j.stamp_ns[i])
+            m.header.stamp.sec, m.header.stamp.nanosec = s // 10**9, s % 10**9
+            m.measured_joint_state.name = list(j.names)
+            m.measured_joint_state.position = j.position[i].copy()
+            m.measured_joint_state.velocity = j.velocity[i].copy()
+            m.measured_joint_state.effort = j.effort[i].copy()
+            m.tau_ext_hat_filtered.effort = j.external_torque[i].copy()
+            fv = m.o_f_ext_hat_k.wrench.force
+            fv.x, fv.y, fv.z = (float(v) for v in w.force[i])
+            pos, quat = m.o_t_ee.pose.position, m.o_t_ee.pose.orientation
+            pos.x, pos.y, pos.z = (float(v) for v in p.position[i])
+            quat.x, quat.y, quat.z, quat.w = (float(v) for v in p.orientation[i])
+            bag.write(conn, int(j.log_ns[i]), ts.serialize_cdr(m, name))
+    ros2 = read_log([out])
+    assert ros2.topics == {"state": "/franka_robot_state_broadcaster/robot_state"}
+    np.testing.assert_array_equal(ros2.joints.position, j.position)
+    np.testing.assert_array_equal(ros2.joints.external_torque, j.external_torque)
+    np.testing.assert_array_equal(ros2.wrench.force, w.force)
+    a = identify_log(ros1, lambda: robot, IdentifyOptions())
+    b = identify_log(ros2, lambda: robot, IdentifyOptions())
+    assert b.stiffness == pytest.approx(a.stiffness, rel=1e-9) and b.damping == pytest.approx(a.damping, rel=1e-9)
+    assert b.stiffness == pytest.approx(4000.0, rel=0.02)
