@@ -213,3 +213,15 @@ def test_bad_option_values(cli, tmp_path):
     _bad(cli, tmp_path, CSV, "--joint-map", "nonsense", match="old=new")
     _bad(cli, tmp_path, CSV, "--method", "magic", match="--method")
     _bad(cli, tmp_path, CSV, "--normal", "1,2", match="--normal")
+
+
+def test_pose_and_wrench_only_needs_no_robot_model(cli, tmp_path):
+    """Option (a): a table with only tool poses and wrenches identifies without any model
+    (a URDF that does not exist is never loaded)."""
+    no_joints = _csv(tmp_path, "pose_only.csv", lambda df: df[df["stream"] != "joint"])
+    r = cli("identify", str(no_joints), "--json", "--urdf", str(tmp_path / "no_such_robot.urdf"))
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["fit"]["method"] == "pose"
+    assert doc["stiffness"] == pytest.approx(1000.0, rel=0.02)
+    assert doc["damping"] == pytest.approx(20.0, rel=0.03)
