@@ -95,6 +95,9 @@ def impact_command(
         "--baseline-speed", help="The baseline's fixed approach speed, m/s (default: the smallest safe speed over "
         "the table's materials, or over the planned material and the contact-pair presets, at the contact).",
         show_default=False)] = None,
+    accel_fraction: Annotated[float, typer.Option(
+        "--accel-fraction", help="Approach acceleration as a fraction of the largest one the joint acceleration and "
+        "torque limits allow along n (jerk limited by the torque rate).", min=0.01, max=1.0)] = 0.8,
     replan_every: Annotated[int, typer.Option("--replan-every", help="Without --table: solve the planner every N "
                                               "cycles (1 = every 1 ms cycle, as the paper).", min=1)] = 1,
     duration: Annotated[float, typer.Option("--duration", help="Longest simulated time, s.", min=0.01)] = 5.0,
@@ -121,12 +124,9 @@ def impact_command(
 ) -> None:
     """The paper's Fig. 4 experiment: approach at the maximum safe speed, impact, regulate the force.
 
-    The tool starts --height m above the contact point. Every 1 ms the safe pre-impact speed is looked up
-    (--table) or planned (--material); a task-space velocity task along n tracks it (accelerating within the
-    joint limits), a null-space task holds qd0 = qdd0 = 0. At 2 N measured force an admittance controller drives
-    the force to --f-des N. Pinocchio forward dynamics at 1 kHz with a Kelvin-Voigt block; torques are clipped at
-    the limits and counted; every limit ratio is monitored. Prints the contact time (s), the pre-impact velocity
-    (m/s) against the planner's optimum at the contact pose, and the baseline's times.
+    The tool starts --height m above the contact point. Every 1 ms cycle the safe pre-impact speed is looked up (--table, through the runtime reader) or planned (--material); a task-space velocity task along n tracks it, accelerating within the joint limits, and a null-space task holds qd0 = qdd0 = 0. At 2 N measured force an admittance controller drives the force to --f-des N.
+
+    Pinocchio forward dynamics at 1 kHz with a Kelvin-Voigt block (the true material may differ: --true-stiffness, --stiffness-scale); torques are clipped at the limits and counted; every limit ratio is monitored. Prints the contact time (s), the pre-impact velocity (m/s) against the planner's optimum at the contact pose, and the guarded baseline's times. See docs/closed-loop.md.
     """
     from impact.atomic import check_writable
     from impact.errors import InputError
@@ -163,7 +163,7 @@ def impact_command(
         limit = PlannerSpeedLimit(planner, planned, n, every=replan_every)
         source = f"planner every {replan_every} cycle(s), material {planned.name}"
     sensing = Sensing.ideal() if no_noise else Sensing(seed=seed)
-    config = ControllerConfig(f_des=f_des)
+    config = ControllerConfig(f_des=f_des, accel_fraction=accel_fraction)
     err_console.print(f"[bold]impact experiment[/]: start {height:.3f} m above {np.round(p_contact, 3).tolist()} m, "
                       f"safe speed from {source}; true material k = {k_true:g} N/m, d = {d_true:g} N s/m",
                       highlight=False)
@@ -291,11 +291,9 @@ def campaign_command(
 ) -> None:
     """Safety campaign: N closed-loop impacts at the table's speed; the largest ratio to every limit.
 
-    Random contact points inside the table's box, start heights in [--height-min, --height-max] m, true materials
-    inside the 95 % intervals (or nominal), desired forces cycling through --forces. Reports, over all runs, the
-    largest ratio of joint velocity, acceleration, torque, torque rate to their limits and of the penetration to
-    z_max, and the number of runs with any violation; then the same with the true stiffness --shift stiffer or
-    softer than planned.
+    Random contact points inside the table's box, start heights in [--height-min, --height-max] m (starts whose approach the table does not cover are redrawn), true materials inside the 95 % intervals (or nominal), desired forces cycling through --forces.
+
+    Reports, over all runs, the largest ratio of joint velocity, acceleration, torque and torque rate to their limits and of the penetration to z_max, and the number of runs with any violation; then the same with the true stiffness --shift stiffer or softer than planned. See docs/closed-loop.md.
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 

@@ -156,7 +156,7 @@ class ControllerConfig:
     speed_cap: float = math.inf  # never approach faster than this, m/s (the baseline's fixed speed)
     velocity_gain: float = 40.0  # K_v of the velocity task, 1/s
     null_gain: float = 10.0  # K_0 of the self-motion damping, 1/s
-    accel_fraction: float = 0.5  # approach acceleration: this fraction of the joint-limit-consistent maximum
+    accel_fraction: float = 0.8  # approach acceleration: this fraction of the joint-limit-consistent maximum
     jerk_fraction: float = 0.5  # approach jerk: this fraction of the torque-rate-consistent maximum
     limit_margin: float = 1.0  # contact: zdd* kept where qdd* and tau stay within this fraction of the limits
     speed_factor: float = 1.0  # approach at this fraction of the looked-up safe speed
