@@ -139,6 +139,7 @@ def test_ros1_franka_state_read_back_with_rosbags(robot, log, outputs, shared_di
         for name in ("q", "dq", "tau_J", "tau_ext_hat_filtered", "O_F_ext_hat_K", "K_F_ext_hat_K", "O_T_EE"):
             assert np.array_equal(getattr(msg, name), getattr(fr, name)[i]), name
         assert msg.time == fr.time[i] and msg.header.seq == i and msg.robot_mode == 2
+        assert np.array_equal(msg.F_T_EE, fr.F_T_EE) and np.array_equal(msg.EE_T_K, np.eye(4).reshape(16))
         assert np.array_equal(msg.q_d, msg.q) and np.array_equal(msg.tau_J_d, msg.tau_J)
         assert not any(getattr(msg.current_errors, name) for name in error_names)
     # O_T_EE is column-major: its translation sits in elements 12..14 and matches FK of the logged q.

@@ -82,6 +82,12 @@ def test_pose_and_franka_state_follow_the_measured_angles(robot, measured):
         # Franka sign: the robot's wrench on the environment, -F_ext (+ bias + noise).
         assert np.allclose(m.franka.O_F_ext_hat_K[i, :3], -traj.force[i] + cfg.force_bias_n, atol=6 * cfg.force_noise_n)
         assert np.allclose(m.franka.K_F_ext_hat_K[i, :3], T.rotation.T @ m.franka.O_F_ext_hat_K[i, :3], atol=1e-12)
+    # O_T_EE = O_T_F F_T_EE with the flange panda_link8.
+    F_T_EE = m.franka.F_T_EE.reshape(4, 4, order="F")
+    pin.framesForwardKinematics(robot.model, robot.data, m.joints.position[5])
+    O_T_F = robot.data.oMf[robot.model.getFrameId("panda_link8")].homogeneous
+    assert np.allclose(O_T_F @ F_T_EE, m.franka.O_T_EE[5].reshape(4, 4, order="F"), atol=1e-12)
+    assert 0.05 < np.linalg.norm(F_T_EE[:3, 3]) < 0.2  # the hand: about 0.1 m from the flange
     tau_hat = m.franka.tau_ext_hat_filtered
     _std_ok(tau_hat + robot.translational_jacobian(READY_POSE).T @ traj.force[0], cfg.external_torque_noise_nm)
 

@@ -257,7 +257,7 @@ def _write_ros1(log, tmp: Path, progress: Progress | None) -> dict:
                 tau_J=fr.tau_J[i], tau_J_d=fr.tau_J[i], tau_ext_hat_filtered=fr.tau_ext_hat_filtered[i],
                 O_F_ext_hat_K=fr.O_F_ext_hat_K[i], K_F_ext_hat_K=fr.K_F_ext_hat_K[i],
                 O_T_EE=fr.O_T_EE[i], O_T_EE_d=fr.O_T_EE[i], O_T_EE_c=fr.O_T_EE[i],
-                F_T_EE=eye, F_T_NE=eye, NE_T_EE=eye, EE_T_K=eye,
+                F_T_EE=fr.F_T_EE, F_T_NE=fr.F_T_EE, NE_T_EE=eye, EE_T_K=eye,
                 elbow=elbow, elbow_d=elbow, elbow_c=elbow, time=float(fr.time[i]),
                 control_command_success_rate=1.0,
             )

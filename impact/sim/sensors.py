@@ -35,6 +35,7 @@ from impact.errors import InputError
 from impact.robot.model import RobotModel
 
 BASE_FRAME = "panda_link0"
+FLANGE_FRAME = "panda_link8"
 DEFAULT_EPOCH_NS = 1_700_000_000_000_000_000  # 2023-11-14T22:13:20Z: log times look like real ROS times
 
 
@@ -152,6 +153,7 @@ class FrankaStateStream:
     O_F_ext_hat_K: np.ndarray  # (N, 6)
     K_F_ext_hat_K: np.ndarray  # (N, 6)
     O_T_EE: np.ndarray  # (N, 16) column-major
+    F_T_EE: np.ndarray = field(default_factory=lambda: np.eye(4).reshape(16))  # (16,) flange -> tool, column-major
 
 
 @dataclass(frozen=True)
@@ -198,6 +200,15 @@ class Sensors:
             oMf = data.oMf[tool]
             pos[i], rot[i], jac[i] = oMf.translation, oMf.rotation, J[:3]
         return pos, rot, jac
+
+    def _flange_to_tool(self) -> np.ndarray:
+        """``F_T_EE``: the tool frame in the flange frame ``panda_link8`` (identity without one), column-major."""
+        model = self.robot.model
+        if not model.existFrame(FLANGE_FRAME):
+            return np.eye(4).reshape(16)
+        pin.framesForwardKinematics(model, self._data, pin.neutral(model))
+        fMt = self._data.oMf[model.getFrameId(FLANGE_FRAME)].actInv(self._data.oMf[self.robot.tool_id])
+        return fMt.homogeneous.reshape(16, order="F")
 
     def _times(self, time: np.ndarray, offset_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         log_ns = self.config.epoch_ns + np.round(time * 1e9).astype(np.int64)
@@ -247,5 +258,6 @@ class Sensors:
         T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = rot_m, pos_m, 1.0
         o_t_ee = T.transpose(0, 2, 1).reshape(len(jsel), 16)  # column-major flattening
         stamp, log = self._times(tj, cfg.clock_offset_s)
-        franka = FrankaStateStream(tj, stamp, log, q_meas, qd_meas, tau_j, tau_hat, o_wrench, k_wrench, o_t_ee)
+        franka = FrankaStateStream(tj, stamp, log, q_meas, qd_meas, tau_j, tau_hat, o_wrench, k_wrench, o_t_ee,
+                                   self._flange_to_tool())
         return Measurements(joints, wrench, pose, franka)
