@@ -56,7 +56,8 @@ class StepResult:
     ``q``, ``qd``, ``contact`` and ``tool`` are the state at the *start* of the
     period (where the force and ``qdd`` were evaluated), so that a sample
     ``(t, q, qd, f)`` is consistent; the plant then holds the state at ``t + dt``.
-    With substeps, ``qdd`` and ``contact`` are those of the first substep.
+    With substeps, ``qdd``, ``contact``, ``tau_applied`` and ``saturated`` are
+    those of the first substep (the saturation counter counts that one too).
     """
 
     t: float  # s, start of the period
