@@ -24,6 +24,7 @@ BASE_FRAME_NAMES = {"", "world", "base", "base_link", "map", "odom", "O (base)"}
 MERGE_S = 0.005  # contact runs closer than this are one segment (s)
 WINDOW_MARGIN_S = 0.05  # kinematics are computed this far around each contact (s)
 MIN_SEGMENT_SAMPLES = 5
+SMOOTH_SAMPLES = 5  # moving average used to detect contacts (not in the fit)
 
 
 @dataclass(frozen=True)
@@ -283,7 +284,9 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     dt_med = float(np.median(np.diff(tv)))
     breaks = TB.gap_breaks(tv)
     merge = max(1, int(round(MERGE_S / dt_med)))
-    rough = [s for s in C.segments(mag > opt.threshold, breaks, merge) if s[1] - s[0] >= 2]
+    # detect on the force averaged over a few samples, so that noise alone does not count as contact
+    mag_s = np.linalg.norm(np.stack([C.smooth(Fc[:, i], SMOOTH_SAMPLES) for i in range(3)], axis=1), axis=1)
+    rough = [s for s in C.segments(mag_s > opt.threshold, breaks, merge) if s[1] - s[0] >= 2]
     if not rough:
         raise _fail_no_contact(mag, opt.threshold, Fv)
 
@@ -343,9 +346,10 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     t_w = tv[W]
     local_breaks = np.flatnonzero(np.diff(W) != 1) + 1
     local_breaks = np.union1d(local_breaks, TB.gap_breaks(t_w)) if len(t_w) > 2 else local_breaks
-    fine = C.segments(f_all > opt.threshold, local_breaks, merge)
+    f_smooth = C.smooth(f_all, SMOOTH_SAMPLES)
+    fine = [(a, b) for a, b in C.segments(f_all > opt.threshold, local_breaks, merge)
+            if f_smooth[a:b].max() > opt.threshold]
     bounds = np.concatenate([[0], local_breaks, [len(W)]]).astype(int)
-    zs, zds, fs, ts, gs = [], [], [], [], []
     seg_info = []
     last_stop = 0
     for a, b in fine:
@@ -362,32 +366,62 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
         else:
             p_c = pos[a]
         last_stop = b
-        zs.append((pos[a:b] - p_c) @ n)
-        zds.append(vel[a:b] @ n)
-        fs.append(f_all[a:b])
-        ts.append(t_w[a:b])
-        gs.append(np.full(b - a, len(seg_info)))
-        seg_info.append((a, b))
-    total = int(sum(len(x) for x in zs))
+        seg_info.append((a, b, blk, p_c))
+    total = int(sum(b - a for a, b, _, _ in seg_info))
     if total < opt.min_samples:
         raise FitError(
             f"too few contact samples: {total} samples in {len(seg_info)} contact segment(s) "
             f"(need at least {opt.min_samples}, --min-samples); the largest force seen is {float(np.max(f_all)):.3g} N. "
             "Record longer or deeper contacts"
         )
-    z, zd, f, tt, g = (np.concatenate(x) for x in (zs, zds, fs, ts, gs))
+    # each segment may move within its region: up to its neighbours in the same window
+    regions = []
+    for j, (a, b, blk, _) in enumerate(seg_info):
+        r0 = seg_info[j - 1][1] if j > 0 and seg_info[j - 1][2] == blk else int(bounds[blk])
+        r1 = seg_info[j + 1][0] if j + 1 < len(seg_info) and seg_info[j + 1][2] == blk else int(bounds[blk + 1])
+        regions.append((r0, r1))
+
+    def collect(spans: list[tuple[int, int]], shift: np.ndarray):
+        parts = [((pos[a:b] - seg_info[j][3]) @ n + shift[j], vel[a:b] @ n, f_all[a:b], t_w[a:b], np.full(b - a, j))
+                 for j, (a, b) in enumerate(spans)]
+        return tuple(np.concatenate([p[i] for p in parts]) for i in range(5))
+
+    spans = [(a, b) for a, b, _, _ in seg_info]
     G = len(seg_info)
+    shift = np.zeros(G)
 
     # -- fit -------------------------------------------------------------
-    theta0, c = FIT.onset_corrections(z, zd, f, g, G)
-    if not theta0[0] > 0:
-        raise FitError(
-            f"the fit gives stiffness k = {theta0[0]:.4g} N/m <= 0: the force does not grow with the penetration. "
-            "Likely causes: a wrong contact normal (--normal points into the material), a wrong force sign "
-            "(--force-sign), or force and motion from different contacts"
-        )
-    shift = c / theta0[0]
-    z = z + shift[g]  # each segment's reference moved to its estimated true onset
+    for rnd in range(3):
+        z, zd, f, tt, g = collect(spans, shift)
+        theta0, c = FIT.onset_corrections(z, zd, f, g, G)
+        if not theta0[0] > 0:
+            raise FitError(
+                f"the fit gives stiffness k = {theta0[0]:.4g} N/m <= 0: the force does not grow with the penetration. "
+                "Likely causes: a wrong contact normal (--normal points into the material), a wrong force sign "
+                "(--force-sign), or force and motion from different contacts"
+            )
+        shift = shift + c / theta0[0]  # each segment's reference moved to its estimated true onset
+        if rnd == 2:
+            break
+        # Choose the contact samples by the model's state (z > 0 and a pushing force k z + d zd > 0),
+        # not by the noisy measured force: selecting on the measured force would truncate its noise.
+        new_spans = []
+        for j, ((a, b), (r0, r1)) in enumerate(zip(spans, regions)):
+            zz = (pos[r0:r1] - seg_info[j][3]) @ n + shift[j]
+            pushing = (zz > 0) & (theta0[0] * zz + theta0[1] * (vel[r0:r1] @ n) > 0)
+            peak = a + int(np.argmax(f_all[a:b])) - r0
+            if not pushing[peak]:
+                new_spans.append((a, b))
+                continue
+            s0 = peak
+            while s0 > 0 and pushing[s0 - 1]:
+                s0 -= 1
+            e0 = peak + 1
+            while e0 < len(pushing) and pushing[e0]:
+                e0 += 1
+            new_spans.append((r0 + s0, r0 + e0) if e0 - s0 >= MIN_SEGMENT_SAMPLES else (a, b))
+        spans = new_spans
+    z, zd, f, tt, g = collect(spans, shift)
     theta = FIT.batch_fit(z, zd, f, opt.regularization)  # eq. 18
     rls = FIT.RecursiveLeastSquares(opt.regularization)
     trace = rls.update_many(z, zd, f)  # eqs. 20-22
@@ -415,7 +449,7 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
 
     per = FIT.per_segment(z, zd, f, g, G, opt.regularization)
     segs = []
-    for j, ((a, b), (m, kj, dj)) in enumerate(zip(seg_info, per)):
+    for j, ((a, b), (m, kj, dj)) in enumerate(zip(spans, per)):
         sel = g == j
         segs.append(FIT.SegmentFit(j, float(t_w[a]), m, kj, dj, float(z[sel].max()), float(f[sel].max()),
                                    float(shift[j])))
