@@ -23,10 +23,25 @@ interior = "centres"
 """
 
 
+def run_cli(*args: str):
+    """``impact ARGS`` in-process (the ``cli`` fixture, usable from a module-scoped fixture)."""
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+    from types import SimpleNamespace
+
+    from impact.cli.app import main
+
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    with redirect_stdout(out), redirect_stderr(err):
+        try:
+            main(list(args))
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    return SimpleNamespace(exit_code=code, stdout=out.getvalue(), stderr=err.getvalue())
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> Path:
-    from tests.conftest import run_cli
-
     tmp = tmp_path_factory.mktemp("cli")
     write_material(tmp / "dice.toml", MaterialDocument(Material("dice", 1000.0, 20.0, 0.05)))
     write_material(tmp / "sponge.toml", MaterialDocument(Material("sponge", 300.0, 8.0, 0.03)))
