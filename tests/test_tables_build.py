@@ -283,7 +283,9 @@ def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
     import sys
     import time
 
-    (folder / "long.toml").write_text(GRID.format(interior="all").replace("chunk_size = 3", "chunk_size = 1"))
+    # 45 one-point chunks with a longer horizon: a window of a second or two to interrupt in
+    (folder / "long.toml").write_text(GRID.format(interior="all").replace("chunk_size = 3", "chunk_size = 1")
+                                      + "[planner]\nhorizon = 80\n")
     spec = load_grid(folder / "long.toml")
     reference = folder / "long_ref.tbl"
     build_table(spec, reference, workers=1, progress=False)
@@ -293,7 +295,7 @@ def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
     proc = subprocess.Popen([str(impact), "tables", "build", str(folder / "long.toml"), "-o", str(out),
                              "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 3:
+    while time.monotonic() < deadline and proc.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 2:
         time.sleep(0.005)
     assert proc.poll() is None, "the build finished before it could be interrupted"
     os.kill(proc.pid, signal.SIGINT)
@@ -301,7 +303,7 @@ def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
     assert proc.returncode == 130 and "interrupted" in stderr
     assert not out.exists()
     kept = len(list(parts.glob("chunk-*.npz")))
-    assert 3 <= kept < lattice(spec).chunk_count
+    assert 2 <= kept < lattice(spec).chunk_count
     report = build_table(spec, out, workers=1, progress=False)
     assert report.chunks_resumed == kept
     assert out.read_bytes() == reference.read_bytes()

@@ -61,6 +61,8 @@ def test_build_refuses_an_existing_output_and_stops_resumably(built, cli):
     stopped = cli("tables", "build", str(built.parent / "grid.toml"), "-o", str(part), "--workers", "1",
                   "--max-chunks", "0")
     assert stopped.exit_code == 3 and "resume" in stopped.stderr and not part.exists()
+    robust = cli("tables", "build", str(built.parent / "grid.toml"), "-o", str(built.parent / "r.tbl"), "--robust")
+    assert robust.exit_code == 2 and "95 %" in robust.stderr  # these materials have no intervals
 
 
 def test_inspect_json(built, cli):
