@@ -382,7 +382,20 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     )
     _check_robust(spec)
     _check_size(spec)
+    _check_planner(spec)
     return spec
+
+
+def _check_planner(spec: GridSpec) -> None:
+    """The planner's own validation of [planner] and [contact] (solver names, between-samples modes)."""
+    from impact.errors import PlanError
+    from impact.plan import PlanOptions
+
+    try:
+        PlanOptions(horizon=spec.horizon, dt=spec.dt, f_des=spec.force, secondary="none", force_max=spec.force_max,
+                    solver=spec.solver, between_samples=spec.between_samples)
+    except PlanError as exc:
+        raise TableError(f"grid spec [planner]: {exc}") from None
 
 
 MAX_REFINED_POINTS = 20_000_000  # points of the refined lattice (nodes and midpoints) a build may hold in memory
