@@ -289,26 +289,23 @@ def verify(
     and the conservatism (median lookup/optimum). Exit code 1 when there is a
     violation (after --certify: when one remains).
     """
+    from impact.tables.build import default_workers
+    from impact.tables.reader import Table
     from impact.tables.verify import certify as certify_file
-    from impact.tables.verify import verify_table
+    from impact.tables.verify import summarise, verify_table
 
     if certify and not (math.isfinite(safety_factor) and safety_factor >= 1.0):
         raise InputError(f"--safety-factor {safety_factor}: give a finite factor >= 1")
-    from impact.tables.build import default_workers
-
     workers = default_workers() if workers is None else workers
     report, comparison = verify_table(table_file, samples, seed, tolerance, workers)
     out = report.to_dict()
     violations = report.violations
     if certify:
         margin = certify_file(table_file, report, safety_factor)
-        from impact.tables.reader import Table
-        from impact.tables.verify import summarise
-
         # the same points and optima, looked up in the rewritten file
         table = Table.open(table_file)
-        again = replace(comparison, lookup=table.lookup(comparison.points).value.astype(float),
-                        status=table.lookup(comparison.points).status)
+        looked = table.lookup(comparison.points)
+        again = replace(comparison, lookup=looked.value.astype(float), status=looked.status)
         report2 = summarise(table, again, seed, tolerance)
         out["certified_margin"] = margin
         out["after_certify"] = report2.to_dict()
