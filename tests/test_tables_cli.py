@@ -99,6 +99,14 @@ def test_verify_json(built, cli):
     report = json.loads(r.stdout)
     assert report["violations"] == 0 and report["solved"] == 10
     assert 0.0 < report["conservatism_median"] <= 1.0 and report["worst_overshoot"] <= 1e-6
+    copy = built.parent / "certified.tbl"
+    copy.write_bytes(built.read_bytes())
+    r = cli("tables", "verify", str(copy), "--samples", "6", "--certify", "--workers", "1", "--json")
+    assert r.exit_code == 0, r.stderr
+    done = json.loads(r.stdout)
+    assert done["certified_margin"] == 2.0 * max(0.0, done["raw_worst_overshoot"])
+    assert Table.open(copy).metadata["certification"]["samples"] == 6
+    assert done["after_certify"]["violations"] == 0
 
 
 def test_export_csv_and_parquet(built, cli, tmp_path):
