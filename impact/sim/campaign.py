@@ -48,7 +48,7 @@ class CampaignConfig:
     shift: float = 0.2  # relative stiffness change for "shifted"
     edge: float = 0.02  # keep contact points this far inside the table's box, m
     normal: tuple[float, float, float] = (0.0, 0.0, -1.0)
-    duration: float = 4.0  # longest simulated run, s
+    duration: float = 6.0  # longest simulated run, s
     settle_after_contact: float = 0.5  # simulate this long after contact detection, s
     sensor_noise: bool = True
     strict_acceleration: bool = False

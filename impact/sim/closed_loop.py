@@ -159,7 +159,8 @@ class ControllerConfig:
     accel_fraction: float = 0.8  # approach acceleration: this fraction of the joint-limit-consistent maximum
     jerk_fraction: float = 0.5  # approach jerk: this fraction of the torque-rate-consistent maximum
     limit_margin: float = 1.0  # contact: zdd* kept where qdd* and tau stay within this fraction of the limits
-    speed_factor: float = 1.0  # approach at this fraction of the looked-up safe speed
+    speed_factor: float = 0.98  # approach at this fraction of the looked-up safe speed (torque-rate margin)
+    accel_margin_time: float = 0.015  # while accelerating at a, aim a times this (s) below the limit
     damping_ratio: float = 1.0  # admittance damping ratio on the planned stiffness
     penetration_soft: float = 0.8  # fraction of z_max where the force reference starts to yield
     yield_stiffness_factor: float = 3.0  # virtual spring beyond z_soft, in units of the planned k
@@ -232,6 +233,8 @@ class ImpactController:
         self.contact_position: np.ndarray | None = None
         self.tau_prev: np.ndarray | None = None
         self.rate_limited_cycles = 0
+        self._zd_prev = 0.0
+        self._zdd_est = 0.0
 
     def reset(self, q: np.ndarray) -> None:
         """Start a run at rest at ``q``: the robot holds its pose with gravity compensation."""
@@ -240,13 +243,16 @@ class ImpactController:
         self.contact_position = None
         self.tau_prev = self.robot.gravity(q)
         self.rate_limited_cycles = 0
+        self._zd_prev = 0.0
+        self._zdd_est = 0.0
 
     # -- pieces -------------------------------------------------------------
     def _reference(self, target: float, a_max: float, j_max: float) -> None:
         """Jerk-limited climb of ``(v_ref, a_ref)`` to ``target``; an immediate drop when it falls."""
         dt = self.dt
-        if self.v_ref >= target:  # follow the falling limit, its slope fed forward
-            self.a_ref = min((target - self.v_ref) / dt, 0.0)
+        if self.v_ref >= target:  # follow the falling limit at once; its slope (low-passed, 20 ms) fed forward
+            slope = max((target - self.v_ref) / dt, -a_max)
+            self.a_ref = min(self.a_ref + min(dt / 0.02, 1.0) * (slope - self.a_ref), 0.0)
             self.v_ref = target
             return
         gap = target - self.v_ref
@@ -295,7 +301,12 @@ class ImpactController:
             a_max = max(0.0, min(a_hi, -a_lo))
             j_max = c.jerk_fraction * min(self._rate_step / self.dt / float(np.max(np.abs(MJ))),
                                           float(np.min(self._jerk_max / np.maximum(np.abs(J_pinv), 1e-9))))
-            self._reference(min(c.speed_factor * v_limit, c.speed_cap), a_max, j_max)
+            # an impact while accelerating needs a longer torque swing to brake (1 N m/ms rate limit): aim
+            # below the limit by the (low-passed, 20 ms) measured acceleration times accel_margin_time
+            self._zdd_est += min(self.dt / 0.02, 1.0) * ((zd - self._zd_prev) / self.dt - self._zdd_est)
+            self._zd_prev = zd
+            target = c.speed_factor * v_limit - c.accel_margin_time * max(self._zdd_est, 0.0)
+            self._reference(max(0.0, min(target, c.speed_cap)), a_max, j_max)
             zdd = self.a_ref + c.velocity_gain * (self.v_ref - zd)
             zdd = float(np.clip(zdd, a_lo, a_hi)) if a_lo <= a_hi else 0.0
             f_ref, z_est, status = math.nan, 0.0, answer.status

@@ -93,18 +93,20 @@ def approach_start(robot: RobotModel, contact_position: np.ndarray, normal: np.n
     return q, path[0]
 
 
-def corridor_problem(robot: RobotModel, speed_limit, path: np.ndarray, every: int = 10) -> str | None:
+def corridor_problem(robot: RobotModel, speed_limit, path: np.ndarray, every: int = 10,
+                     min_speed: float = 0.05) -> str | None:
     """Why the speed limit would stop the robot somewhere on ``path`` (None when it covers it all).
 
     A table answers 0 (or a status) outside its grid or next to unreachable nodes;
-    the controller then holds still, so the table must cover the whole approach.
+    the controller then holds still, so the table must cover the whole approach
+    with at least ``min_speed`` m/s (slower would crawl for seconds).
     """
     zero = np.zeros(robot.nq)
     for k in range(len(path) - 1, -1, -max(1, every)):
         p = robot.tool_position(path[k])
         answer = speed_limit(path[k], zero, p)
-        if not answer.ok or answer.value <= 0.0:
-            why = answer.status if not answer.ok else "a safe speed of 0 m/s"
+        if not answer.ok or answer.value < min_speed:
+            why = answer.status if not answer.ok else f"a safe speed of {answer.value:.3f} m/s"
             return (f"the speed limit gives {why} at tool position {np.round(p, 3).tolist()} m on the approach "
                     f"path; the robot would stop there. Build the table over the whole approach corridor "
                     f"(the path drifts in x/y as it descends) or start lower (--height)")
