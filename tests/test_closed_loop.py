@@ -188,3 +188,26 @@ def test_planner_speed_limit_every_cycle_tracks_the_optimum(robot, planner):
     assert run.pre_impact_velocity == pytest.approx(0.98 * optimum, rel=0.01)
     assert run.pre_impact_velocity <= optimum * 1.005
     assert not run.limits.violated, run.limits.violations
+
+
+def test_impact_cli_json_figure_and_errors(cli, tmp_path):
+    import json
+
+    from impact.material import MaterialDocument, write_material
+
+    write_material(tmp_path / "dice.toml", MaterialDocument(DICE))
+    plot = tmp_path / "fig4.png"
+    res = cli("simulate", "impact", "--material", str(tmp_path / "dice.toml"), "--contact", "0.45,0,0.3",
+              "--height", "0.06", "--settle", "0.1", "--replan-every", "10", "--no-baseline", "--f-des", "30",
+              "--plot", str(plot), "--json")
+    assert res.exit_code == 0, res.stderr
+    d = json.loads(res.stdout)
+    run = d["run"]
+    assert run["contact_time_s"] is not None and run["touch_time_s"] <= run["contact_time_s"]
+    assert 0 < run["pre_impact_velocity_m_s"] <= d["planner_optimum_at_contact_m_s"] * 1.005
+    assert set(run["limits"]["largest"]) >= {"qd", "qdd", "tau", "tau_rate", "penetration"}
+    assert plot.stat().st_size > 10_000
+    again = cli("simulate", "impact", "--material", str(tmp_path / "dice.toml"), "--plot", str(plot))
+    assert again.exit_code == 2 and "exists" in again.stderr  # no overwrite without --force
+    none = cli("simulate", "impact")
+    assert none.exit_code == 2 and "--table" in none.stderr and "Traceback" not in none.stderr
