@@ -55,7 +55,9 @@ def planner(robot) -> Planner:
 
 
 def exact(robot, planner, position, material) -> tuple[float, np.ndarray]:
-    q = robot.inverse_kinematics(np.asarray(position), np.array([0.0, 0.0, -1.0]), q_ref=READY_POSE)
+    # the grid spec's IK settings: tolerance 1e-6, null-space gain 0.5 toward the ready pose
+    q = robot.inverse_kinematics(np.asarray(position), np.array([0.0, 0.0, -1.0]), q_ref=READY_POSE, tol=1e-6,
+                                 posture_gain=0.5)
     return planner.solve(q, material, normal=np.array([0.0, 0.0, -1.0])).v_max, q
 
 
@@ -212,7 +214,8 @@ def test_robust_build_uses_the_interval_box(folder, robot, planner):
     build_table(spec, out, workers=1, progress=False)
     table = Table.open(out)
     assert table.metadata["robust"] is True
-    nominal_q = robot.inverse_kinematics(np.array([0.45, -0.02, 0.2]), np.array([0, 0, -1.0]), q_ref=READY_POSE)
+    nominal_q = robot.inverse_kinematics(np.array([0.45, -0.02, 0.2]), np.array([0, 0, -1.0]), q_ref=READY_POSE,
+                                         posture_gain=0.5)
     robust, _ = plan_robust(planner, nominal_q, CUP, normal=np.array([0, 0, -1.0]))
     nominal = planner.solve(nominal_q, CUP, normal=np.array([0, 0, -1.0])).v_max
     got = float(table.channel("v_max")[0, 0, 0, 0])

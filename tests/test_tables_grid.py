@@ -59,6 +59,7 @@ def test_good_spec_round_trips_through_json(folder):
     (GOOD + "\n[planner]\nhorizon = 0\n", "planner.horizon"),
     (GOOD + "\n[contact]\nnormal = [0, 0, 0]\n", "contact.normal"),
     (GOOD + "\n[build]\ninterior = 'some'\n", "build.interior"),
+    (GOOD.replace("[configuration]", "[configuration]\nik_posture_gain = 1.5"), "configuration.ik_posture_gain"),
     (GOOD + "\n[planner]\nsolver = 'osqp-fast'\n", "osqp-fast"),
     (GOOD + "\n[planner]\nbetween_samples = 'sometimes'\n", "between_samples"),
     (GOOD + "\n[build]\nrobust = true\n", "95 %"),  # dice has no intervals

@@ -89,6 +89,7 @@ class GridSpec:
     robust: bool
     chunk_size: int  # configuration points per chunk
     ik_tolerance: float = 1e-6  # m (and rad for the axis)
+    ik_posture_gain: float = 0.5  # step of the null-space pull toward q_ref per IK iteration
     extra: dict[str, Any] = field(default_factory=dict)
 
     # -- derived -------------------------------------------------------------
@@ -149,7 +150,7 @@ def _tuple(v: Any) -> tuple[float, float] | None:
 _TOP_KEYS = {"robot", "configuration", "material", "contact", "planner", "build"}
 _SECTION_KEYS = {
     "robot": {"urdf", "tool_frame", "limits", "payload_mass"},
-    "configuration": {"mode", "q_ref", "x", "y", "z", "joints", "ik_tolerance"},
+    "configuration": {"mode", "q_ref", "x", "y", "z", "joints", "ik_tolerance", "ik_posture_gain"},
     "material": {"files", "stiffness", "damping", "max_penetration"},
     "contact": {"normal", "force", "force_max"},
     "planner": {"horizon", "dt", "solver", "between_samples"},
@@ -283,6 +284,9 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
                 f"limits [{lim.q_min[i]}, {lim.q_max[i]}]"
             )
     ik_tol = _number("configuration.ik_tolerance", conf.get("ik_tolerance", 1e-6), positive=True)
+    ik_gain = _number("configuration.ik_posture_gain", conf.get("ik_posture_gain", 0.5), positive=True)
+    if ik_gain > 1.0:
+        raise TableError(f"grid spec: configuration.ik_posture_gain = {ik_gain} must be in (0, 1]")
     if mode == "position":
         if "joints" in conf:
             raise TableError("grid spec: configuration.joints is for mode = 'joint'; position mode uses x, y, z")
@@ -379,6 +383,7 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
         material_fixed=fixed, normal=normal, force=force, force_max=force_max, horizon=horizon, dt=dt,
         solver=solver, between_samples=between, urdf=urdf, tool_frame=tool_frame, limits=limits,
         payload_mass=payload_mass, interior=interior, robust=robust, chunk_size=chunk_size, ik_tolerance=ik_tol,
+        ik_posture_gain=ik_gain,
     )
     _check_robust(spec)
     _check_size(spec)
