@@ -128,10 +128,11 @@ def child(kind: str, path: Path) -> dict:
     """Run one measurement in a fresh interpreter; add its peak resident memory."""
     code = (f"import json,sys,resource; sys.path.insert(0,{str(REPO / 'bench')!r}); import identify as b; "
             f"from pathlib import Path; r=b.run_{kind}(Path({str(path)!r})); "
-            "r['maxrss_mb']=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss/1024; print(json.dumps(r))")
-    base = subprocess.run([sys.executable, "-c", f"import resource; import sys; sys.path.insert(0,{str(REPO)!r}); "
-                           "import impact.cli.app, rosbags.highlevel, pinocchio; "
-                           "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss/1024)"],
+            "r['maxrss_mb']=b.peak_rss_mb(); print(json.dumps(r))")
+    base = subprocess.run([sys.executable, "-c", f"import sys; sys.path.insert(0,{str(REPO / 'bench')!r}); "
+                           f"sys.path.insert(0,{str(REPO)!r}); import identify as b; "
+                           "import impact.cli.app, impact.identify.pipeline, rosbags.highlevel, pinocchio; "
+                           "print(b.peak_rss_mb())"],
                           capture_output=True, text=True, check=True)
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     if run.returncode != 0:
@@ -139,6 +140,17 @@ def child(kind: str, path: Path) -> dict:
     result = json.loads(run.stdout.strip().splitlines()[-1])
     result["baseline_mb"] = float(base.stdout.strip())
     return result
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process (VmHWM: reset at exec, unlike ru_maxrss on Linux)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def array_mb(messages: int) -> float:
@@ -151,15 +163,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--short-minutes", type=float, default=2.0)
+    ap.add_argument("--repeats", type=int, default=2, help="interleaved runs of each; the best time counts")
     args = ap.parse_args()
     path = make_log(args.minutes)
     short = make_log(args.short_minutes)
     truth = json.loads((CACHE / f"{path.name}.truth.json").read_text())
     size = sum(p.stat().st_size for p in path.iterdir()) / 2**20
     print(f"log: {path} ({size:.0f} MiB)")
-    bare = child("bare", path)
-    ident = child("identify", path)
+    # interleaved repeats: the machine is shared, so take each one's best time
+    bares, idents = [], []
+    for _ in range(args.repeats):
+        bares.append(child("bare", path))
+        idents.append(child("identify", path))
+    bare = min(bares, key=lambda r: r["seconds"])
+    ident = min(idents, key=lambda r: r["seconds"])
     ratio = ident["seconds"] / bare["seconds"]
+    bare_runs = ", ".join(f"{r['seconds']:.1f}" for r in bares)
+    ident_runs = ", ".join(f"{r['seconds']:.1f}" for r in idents)
+    print(f"runs (s): bare {bare_runs}; identify {ident_runs}")
     print(f"bare rosbags loop : {bare['messages']:>9d} msgs in {bare['seconds']:7.2f} s = "
           f"{bare['messages'] / bare['seconds']:9.0f} msg/s, peak RSS {bare['maxrss_mb']:.0f} MB")
     print(f"impact identify   : {ident['messages']:>9d} msgs in {ident['seconds']:7.2f} s = "

@@ -22,7 +22,7 @@ from impact.identify.streams import JointStream, LogData, PoseStream, Stream, Wr
 
 BASE_FRAME_NAMES = {"", "world", "base", "base_link", "map", "odom", "O (base)"}
 MERGE_S = 0.005  # contact runs closer than this are one segment (s)
-WINDOW_MARGIN_S = 0.05  # kinematics are computed this far around each contact (s)
+WINDOW_MARGIN_S = 0.03  # kinematics are computed this far around each contact (s)
 MIN_SEGMENT_SAMPLES = 5
 SMOOTH_SAMPLES = 5  # moving average used to detect contacts (not in the fit)
 
@@ -107,9 +107,12 @@ def map_joints(joints: JointStream, joint_map: dict[str, str], model_names: tupl
             "Rename them with --joint-map old=new,... or load the robot that recorded the log with --urdf"
         )
     cols = np.array([names.index(n) for n in model_names])
+    identity = len(names) == len(model_names) and bool(np.all(cols == np.arange(len(cols))))
 
     def pick(a: np.ndarray | None) -> np.ndarray | None:
-        return None if a is None else a[:, cols]
+        if a is None or identity:
+            return a  # no copy when the log already has the model's joints in its order
+        return a[:, cols]
 
     return JointStream(joints.topic, joints.msgtype, joints.stamp_ns, joints.log_ns, joints.frame_id,
                        joints.has_header, names=tuple(model_names), position=pick(joints.position),  # type: ignore[arg-type]
@@ -119,18 +122,22 @@ def map_joints(joints: JointStream, joint_map: dict[str, str], model_names: tupl
 
 def check_units(stream: Stream, method: str) -> None:
     """Positions that look like millimetres (or degrees) are an error."""
+    def largest(a: np.ndarray) -> float:
+        finite = np.isfinite(a)
+        return float(np.abs(np.where(finite, a, 0.0)).max()) if finite.any() else 0.0
+
     if isinstance(stream, PoseStream):
-        p = stream.position[np.isfinite(stream.position).all(axis=1)]
-        if p.size and float(np.abs(p).max()) > 5.0:
+        top = largest(stream.position)
+        if top > 5.0:
             raise LogError(
-                f"{stream.topic}: tool positions reach {float(np.abs(p).max()):.4g} m; they look like millimetres. "
+                f"{stream.topic}: tool positions reach {top:.4g} m; they look like millimetres. "
                 "Positions must be in metres"
             )
     if isinstance(stream, JointStream):
-        q = stream.position[np.isfinite(stream.position).all(axis=1)]
-        if q.size and float(np.abs(q).max()) > 2 * np.pi + 0.1:
+        top = largest(stream.position)
+        if top > 2 * np.pi + 0.1:
             raise LogError(
-                f"{stream.topic}: joint positions reach {float(np.abs(q).max()):.4g}; they look like millimetres "
+                f"{stream.topic}: joint positions reach {top:.4g}; they look like millimetres "
                 "or degrees. Joint positions must be in radians"
             )
 
