@@ -10,11 +10,12 @@ LocalCluster on the same chunks, and extrapolates the full build time from the
 measured rate (it says so). ``--full`` builds the whole table instead
 (both schedulers, expect minutes).
 
-Usage: .venv/bin/python bench/tables_build.py [--fraction 0.03] [--workers 2] [--interior faces] [--full]
+Usage: .venv/bin/python bench/tables_build.py [--fraction 0.05] [--workers 2] [--interior faces] [--full]
 """
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import sys
 import tempfile
 import time
@@ -62,15 +63,34 @@ def write_inputs(folder: Path, interior: str) -> Path:
     return grid
 
 
-def timed(spec, indices, **kw) -> tuple[float, int, list]:
+@dataclass
+class Run:
+    """One scheduler's run over the measured chunks."""
+
+    name: str
+    seconds: float  # wall clock of the whole run
+    solves: int
+    startup: float  # wall clock until every worker delivered its first chunk (spawn, imports, planner)
+    steady_rate: float  # solves/s after that
+    results: list
+
+
+def timed(name: str, spec, indices, workers: int, **kw) -> Run:
     t0 = time.perf_counter()
-    results = list(run_chunks(spec, indices, **kw))
-    return time.perf_counter() - t0, sum(len(r.flat) for r in results), results
+    stamps, results = [], []
+    for r in run_chunks(spec, indices, workers=workers, **kw):
+        results.append(r)
+        stamps.append((time.perf_counter() - t0, len(r.flat)))
+    first = min(workers, len(stamps) - 1)
+    startup = stamps[first - 1][0] if first > 0 else stamps[0][0]
+    later = sum(n for _, n in stamps[first:])
+    rate = later / (stamps[-1][0] - startup) if later else float("nan")
+    return Run(name, stamps[-1][0], sum(n for _, n in stamps), startup, rate, results)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fraction", type=float, default=0.03, help="share of the full build's chunks to run")
+    ap.add_argument("--fraction", type=float, default=0.05, help="share of the full build's chunks to run")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--interior", default="faces", help="sub-samples per cell (none, centres, faces, ...)")
     ap.add_argument("--full", action="store_true", help="build the whole 20 000-node table (both schedulers)")
@@ -93,40 +113,53 @@ def main() -> int:
                   f"{len(other.config_points)} IK solves)")
         write_inputs(folder, args.interior)
 
-        rows = []
         if args.full:
             t0 = time.perf_counter()
             build_table(spec, folder / "pool.tbl", workers=args.workers, progress=True)
-            rows.append(("process pool", time.perf_counter() - t0, samples, True))
+            pool_s = time.perf_counter() - t0
             with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                               dashboard_address=None) as cluster:
                 t0 = time.perf_counter()
                 build_table(spec, folder / "dask.tbl", scheduler=cluster.scheduler_address, progress=True)
-                rows.append(("dask LocalCluster", time.perf_counter() - t0, samples, True))
+                dask_s = time.perf_counter() - t0
             same = (folder / "pool.tbl").read_bytes() == (folder / "dask.tbl").read_bytes()
             print(f"full builds identical byte for byte: {same}")
+            print(f"{'scheduler':<20}{'solves/s':>10}{'nodes/s':>10}{'full build (s)':>16}{'/ 60 s goal':>12}")
+            for name, sec in (("process pool", pool_s), ("dask LocalCluster", dask_s)):
+                print(f"{name:<20}{samples / sec:>10.0f}{nodes / sec:>10.0f}{sec:>16.1f}{sec / GOAL_SECONDS:>11.2f}x"
+                      "  (measured)")
+            print(f"dask / pool throughput ratio: {pool_s / dask_s:.2f}")
+            indices = [0, chunks // 2]
         else:
-            k = max(args.workers * 2, int(round(args.fraction * chunks)))
+            k = max(args.workers * 4, int(round(args.fraction * chunks)))
             indices = sorted(set(np.linspace(0, chunks - 1, k).round().astype(int).tolist()))
             part = sum(len(lat.chunk(i)) for i in indices)
             print(f"measuring {len(indices)} of {chunks} chunks, evenly spaced ({part} of "
                   f"{len(lat.config_points)} configuration points); full-build times below are EXTRAPOLATED "
-                  "from the measured rate (run with --full to measure them)")
-            # start-up (process spawn, imports, casadi structure) is included in both, as in a real build
-            sec, n, pool_res = timed(spec, indices, workers=args.workers)
-            rows.append(("process pool", sec, n, False))
+                  "(start-up + all solves at the steady rate; run with --full to measure them)")
+            pool = timed("process pool", spec, indices, args.workers)
+            t0 = time.perf_counter()
             with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                               dashboard_address=None) as cluster:
-                sec, n, dask_res = timed(spec, indices, scheduler=cluster.scheduler_address)
-            rows.append(("dask LocalCluster", sec, n, False))
-            key = {r.index: r.to_bytes() for r in pool_res}
-            same = all(key[r.index] == r.to_bytes() for r in dask_res)
-            print(f"chunk results identical between the schedulers: {same}")
+                cluster_s = time.perf_counter() - t0
+                dask = timed("dask LocalCluster", spec, indices, args.workers, scheduler=cluster.scheduler_address)
+            key = {r.index: r.to_bytes() for r in pool.results}
+            same = all(key[r.index] == r.to_bytes() for r in dask.results)
+            print(f"chunk results identical between the schedulers: {same}; starting the LocalCluster took "
+                  f"{cluster_s:.1f} s (not counted: a build on a running cluster does not pay it)")
+            print(f"{'scheduler':<20}{'start-up (s)':>13}{'steady solves/s':>17}{'nodes/s':>9}"
+                  f"{'full build (s)':>16}{'/ 60 s goal':>12}")
+            for run in (pool, dask):
+                total = run.startup + samples / run.steady_rate
+                print(f"{run.name:<20}{run.startup:>13.1f}{run.steady_rate:>17.0f}"
+                      f"{run.steady_rate * nodes / samples:>9.0f}{total:>16.1f}{total / GOAL_SECONDS:>11.2f}x"
+                      "  (extrapolated)")
+            print(f"dask / pool steady throughput ratio: {dask.steady_rate / pool.steady_rate:.2f}")
 
         # CPU cost per solve in this process (the machine may be shared: wall-clock rates above include waiting)
         from impact.tables.build import evaluate_chunk
 
-        probe = indices[: max(1, len(indices) // 7)] if not args.full else [0, chunks // 2]
+        probe = indices[: max(1, len(indices) // 7)]
         evaluate_chunk(spec.to_json(), probe[0])  # build the planner once
         c0 = time.process_time()
         n_probe = sum(len(lat.chunk(i)) for i in probe)
@@ -134,16 +167,6 @@ def main() -> int:
         cpu = (time.process_time() - c0) / solves
         print(f"CPU time per solve (IK share included), one process: {cpu * 1e3:.2f} ms over {solves} solves "
               f"({n_probe} configuration points); ideal 2-core full build: {samples * cpu / 2:.0f} s")
-        print(f"{'scheduler':<20}{'solves/s':>10}{'nodes/s':>10}{'full build (s)':>16}{'goal 60 s':>11}")
-        for name, sec, n, full in rows:
-            rate = n / sec
-            node_rate = rate * nodes / samples
-            total = sec if full else samples / rate
-            tag = "" if full else " (extrap.)"
-            print(f"{name:<20}{rate:>10.0f}{node_rate:>10.0f}{total:>16.1f}{total / GOAL_SECONDS:>10.2f}x{tag}")
-        pool_rate = rows[0][2] / rows[0][1]
-        dask_rate = rows[1][2] / rows[1][1]
-        print(f"dask / pool throughput ratio: {dask_rate / pool_rate:.2f}")
         print(f"goal: {GOAL_NODES} nodes in <= {GOAL_SECONDS:.0f} s on 2 cores = {GOAL_NODES / GOAL_SECONDS:.0f} nodes/s")
     return 0
 

@@ -387,6 +387,23 @@ def _serial(spec_json: str, todo: list[int]) -> Iterator[bytes]:
         yield evaluate_chunk(spec_json, i)
 
 
+@contextlib.contextmanager
+def _worker_environment() -> Iterator[None]:
+    """One thread per BLAS/OpenMP runtime in processes started inside the block (as Dask's nanny does)."""
+    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {n: os.environ.get(n) for n in names}
+    for n in names:
+        os.environ.setdefault(n, "1")
+    try:
+        yield
+    finally:
+        for n, v in saved.items():
+            if v is None:
+                os.environ.pop(n, None)
+            else:
+                os.environ[n] = v
+
+
 def _pool_worker_init() -> None:
     """Ctrl-C is the parent's business: it stops the pool and keeps the finished chunks."""
     import signal
@@ -401,7 +418,8 @@ def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads (progress bar, BLAS)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_pool_worker_init)
     try:
-        futures = [pool.submit(evaluate_chunk, spec_json, i) for i in todo]
+        with _worker_environment():  # the workers start at the first submit and inherit it
+            futures = [pool.submit(evaluate_chunk, spec_json, i) for i in todo]
         for fut in as_completed(futures):
             yield fut.result()
     finally:
