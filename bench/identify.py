@@ -154,8 +154,8 @@ def peak_rss_mb() -> float:
 
 
 def array_mb(messages: int) -> float:
-    """Bytes identify extracts: per JointState 2 int64 times + 3 x 7 float64; per wrench 2 + 6."""
-    per = (2 * 8 + 21 * 8 + 2 * 8 + 6 * 8) / 2  # both topics at the same rate
+    """Bytes identify extracts: per JointState 2 int64 times + 2 x 7 float64; per wrench 2 + 6."""
+    per = (2 * 8 + 14 * 8 + 2 * 8 + 6 * 8) / 2  # both topics at the same rate
     return messages * per / 2**20
 
 

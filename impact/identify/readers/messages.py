@@ -119,9 +119,10 @@ def _stamp_ns(header: object) -> int:
 class JointCollector:
     """sensor_msgs/JointState -> JointStream."""
 
-    def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
+    def __init__(self, topic: str, msgtype: str, capacity: int, fields: tuple[str, ...] = ("position", "velocity")) -> None:
         self.topic, self.msgtype = topic, msgtype
         self.capacity = capacity
+        self.fields = fields  # which of position, velocity, effort to keep (identify needs no measured torques)
         self.buf: _Buffer | None = None
         self.names: list[str] | None = None
         self._last_names: list[str] | None = None
@@ -133,8 +134,9 @@ class JointCollector:
     def _start(self, names: list[str]) -> None:
         self.names = list(names)
         n = len(names)
-        self.buf = _Buffer(self.capacity, {"stamp": (), "log": (), "position": (n,), "velocity": (n,), "effort": (n,)},
-                           {"stamp": np.int64, "log": np.int64})
+        shapes: dict[str, tuple[int, ...]] = {"stamp": (), "log": ()}
+        shapes.update({f: (n,) for f in self.fields})
+        self.buf = _Buffer(self.capacity, shapes, {"stamp": np.int64, "log": np.int64})
 
     def _remap(self, names: list[str]) -> None:
         assert self.names is not None
@@ -166,29 +168,36 @@ class JointCollector:
         a["stamp"][i] = st.sec * 1_000_000_000 + st.nanosec
         a["log"][i] = log_ns
         n = len(names)
-        pos, vel, eff = msg.position, msg.velocity, msg.effort  # type: ignore[attr-defined]
-        if self._identity and len(pos) == n and len(vel) == n and len(eff) == n:
-            a["position"][i] = pos
-            a["velocity"][i] = vel
-            a["effort"][i] = eff
-        else:
-            for key, values in (("position", pos), ("velocity", vel), ("effort", eff)):
-                if len(values) != n:
-                    continue  # left NaN: the message does not carry this field
-                if self._identity:
-                    a[key][i] = values
-                else:
-                    values = np.asarray(values, dtype=float)
-                    ok = self._perm >= 0
-                    a[key][i, ok] = values[self._perm[ok]]
+        if self.fields == ("position", "velocity"):
+            pos, vel = msg.position, msg.velocity  # type: ignore[attr-defined]
+            if self._identity and len(pos) == n and len(vel) == n:
+                a["position"][i] = pos
+                a["velocity"][i] = vel
+                buf.n = i + 1
+                return
+        for key in self.fields:
+            values = getattr(msg, key)
+            if len(values) != n:
+                continue  # left NaN: the message does not carry this field
+            if self._identity:
+                a[key][i] = values
+            else:
+                values = np.asarray(values, dtype=float)
+                ok = self._perm >= 0
+                a[key][i, ok] = values[self._perm[ok]]
         buf.n = i + 1
 
     def finish(self) -> JointStream | None:
         if self.buf is None or self.buf.n == 0:
             return None
         a = self.buf.trimmed()
-        vel = a["velocity"] if np.isfinite(a["velocity"]).any() else None
-        eff = a["effort"] if np.isfinite(a["effort"]).any() else None
+
+        def kept(key: str) -> np.ndarray | None:
+            return a[key] if key in a and np.isfinite(a[key]).any() else None
+
+        vel, eff = kept("velocity"), kept("effort")
+        if "position" not in a:
+            a["position"] = np.full((self.buf.n, len(self.names or ())), np.nan)
         return JointStream(self.topic, self.msgtype, a["stamp"], a["log"], self.frame_id, True,
                            names=tuple(self.names or ()), position=a["position"], velocity=vel, effort=eff)
 
@@ -359,7 +368,11 @@ def make_collectors(chosen: dict[str, str], available: dict[str, str], counts: d
     for role, topic in chosen.items():
         if topic in by_topic:
             continue
-        by_topic[topic] = COLLECTORS[role](topic, available[topic], counts.get(topic, 0) or 1024)
+        capacity = counts.get(topic, 0) or 1024
+        if role == "torque":
+            by_topic[topic] = JointCollector(topic, available[topic], capacity, fields=("effort",))
+        else:
+            by_topic[topic] = COLLECTORS[role](topic, available[topic], capacity)
     return by_topic
 
 
