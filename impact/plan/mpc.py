@@ -74,37 +74,36 @@ class Eq15Structure:
         if horizon < 1:
             raise ValueError("the horizon needs at least one step")
         self.horizon = h = int(horizon)
-        A = ca.SX.sym("A", 2, 2)
-        B = ca.SX.sym("B", 2)
-        k, d, dt = ca.SX.sym("k"), ca.SX.sym("d"), ca.SX.sym("dt")
-        x = ca.SX.sym("x", h + 1)
-        s = ca.vertcat(0, x[0])  # s_1 = [0, zd_1]: contact happens now
-        z, zd, zdd, f = [s[0]], [s[1]], [], []
+        par = ca.SX.sym("par", 9)  # [A (column-major), B, k, d, dt]: one vector, one call
+        A, B = ca.reshape(par[0:4], 2, 2), par[4:6]
+        k, d, dt = par[6], par[7], par[8]
+        n = h + 1
+        # Every quantity is linear in x: propagate its row map (no symbolic Jacobian needed).
+        S = ca.SX.zeros(2, n)
+        S[1, 0] = 1  # s_1 = [0, zd_1]: contact happens now
+        Z, ZD, ZDD, F = [S[0, :]], [S[1, :]], [], []
         for i in range(h):
-            u = x[i + 1] / dt
-            s_next = ca.mtimes(A, s) + B * u  # eq. 5
-            zdd.append((s_next[1] - s[1]) / dt)  # eq. 6: C s_i + D u_i
-            f.append(k * s[0] + d * s[1])  # eq. 2, spec signs
-            s = s_next
-            z.append(s[0])
-            zd.append(s[1])
-        Zs, ZDs, ZDDs, Fs = (ca.vertcat(*v) for v in (z, zd, zdd, f))
-        jac = lambda e: ca.jacobian(e, x)  # noqa: E731 - all maps are linear in x
-        Fj = jac(Fs)
-        H_force = 2 * ca.mtimes(Fj.T, Fj)
-        g_force = -2 * ca.mtimes(Fj.T, ca.DM.ones(h))
-        w = ca.vertcat(0, ca.DM.ones(h)) / dt**2
-        H_effort = 2 * ca.diag(w)
-        self._fn = ca.Function(
-            "eq15_prediction", [A, B, k, d, dt],
-            [jac(Zs), jac(ZDs), jac(ZDDs), Fj, H_force, g_force, H_effort],
-            ["A", "B", "k", "d", "dt"], ["Z", "ZD", "ZDD", "F", "H_force", "g_force", "H_effort"],
-        )
+            U = ca.SX.zeros(1, n)
+            U[0, i + 1] = 1 / dt  # u_i = x_{i+1} / dt
+            S_next = ca.mtimes(A, S) + ca.mtimes(B, U)  # eq. 5
+            ZDD.append((S_next[1, :] - S[1, :]) / dt)  # eq. 6: C s_i + D u_i
+            F.append(k * S[0, :] + d * S[1, :])  # eq. 2, spec signs
+            S = S_next
+            Z.append(S[0, :])
+            ZD.append(S[1, :])
+        # one dense output [Z; ZD; ZDD; F], (4h + 2) x (h + 1)
+        self._fn = ca.Function("eq15_prediction", [par], [ca.densify(ca.vertcat(*Z, *ZD, *ZDD, *F))],
+                               ["par"], ["maps"])
 
     def predict(self, model: DiscreteModel, stiffness: float, damping: float) -> Prediction:
-        out = self._fn(model.A, model.B, stiffness, damping, model.dt)
-        Z, ZD, ZDD, F, Hf, gf, He = (np.array(o) for o in out)
-        return Prediction(Z, ZD, ZDD, F, Hf, gf.ravel(), He, model.dt)
+        h, dt = self.horizon, model.dt
+        par = np.concatenate([model.A.ravel(order="F"), model.B, [stiffness, damping, dt]])
+        maps = self._fn(par).full()
+        Z, ZD, ZDD, F = maps[:h + 1], maps[h + 1:2 * h + 2], maps[2 * h + 2:3 * h + 2], maps[3 * h + 2:]
+        H_force = 2.0 * F.T @ F  # sum (f_des - f_i)^2 = f_des^2 h - 2 f_des 1'F x + x'F'F x
+        g_force = -2.0 * F.sum(axis=0)
+        H_effort = np.diag(np.r_[0.0, np.full(h, 2.0 / dt**2)])  # sum u_i^2, u_i = x_{i+1}/dt
+        return Prediction(Z, ZD, ZDD, F, H_force, g_force, H_effort, dt)
 
 
 def n_inequalities(horizon: int, n_edges: int) -> int:

@@ -285,6 +285,8 @@ class Planner:
         G = np.vstack([lp.G, row])
         hv = np.concatenate([lp.hv, [-(v - o.optimum_tolerance)]])
         sol = solvers.solve(H, g, G, hv, lp.A, lp.b, solver=o.solver)
+        if not sol.found and o.solver == "highs":
+            sol = solvers.solve(H, g, G, hv, lp.A, lp.b, solver="piqp")
         if not sol.found:
             return None
         viol = max(float(np.max(G @ sol.x - hv)), float(np.max(np.abs(lp.A @ sol.x - lp.b))))

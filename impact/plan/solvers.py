@@ -22,9 +22,14 @@ BACKENDS = ("daqp", "piqp", "highs")
 
 # Settings per back end: tight tolerances, an answer above the optimum is a safety defect.
 _SETTINGS: dict[str, dict] = {
-    "daqp": {"primal_tol": 1e-10, "dual_tol": 1e-12},
+    # primal_tol below 1e-9 makes DAQP cycle on long horizons; dual_tol 1e-10 removes early stops
+    # up to 7e-7 below the optimum seen at the default.
+    "daqp": {"primal_tol": 1e-8, "dual_tol": 1e-10, "iter_limit": 100000},
     "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 1e-10},
-    "highs": {"output_flag": False, "primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    # HiGHS's QP solver can stall on the (degenerate) secondary QP: bound its effort; the planner then
+    # falls back to piqp for that QP (the LP optimum is unaffected).
+    "highs": {"output_flag": False, "primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10,
+              "qp_iteration_limit": 5000},
 }
 
 
@@ -61,7 +66,10 @@ def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: 
     problem = Problem(P, g, G, h, A, b, lb, ub)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sol = solve_problem(problem, solver=solver, **_SETTINGS[solver])
+        settings = dict(_SETTINGS[solver])
+        if solver == "highs" and H is not None:
+            settings["time_limit"] = 0.5 + 1e-4 * G.shape[0]  # s: bounds the QP's effort only
+        sol = solve_problem(problem, solver=solver, **settings)
     if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
         return Solved(None, None, None, False)
     z = None if sol.z is None else np.asarray(sol.z, float)
