@@ -254,7 +254,7 @@ class Planner:
         timings["between"] = clock() - t5
         timings["total"] = clock() - t0
         return PlanResult(v, "optimal", "", binding, detail, m, polygon, _trajectory(pred, x_plan, k, d),
-                          (zd_min, zd_max), lp.n_inequalities, o.solver, material, between, timings, sens)
+                          (zd_min, zd_max), lp.n_inequalities, self._used, material, between, timings, sens)
 
     # -- the two optimisations -------------------------------------------------
     def _checked(self, lp: LinearProgram, sol: solvers.Solved) -> bool:
@@ -270,8 +270,10 @@ class Planner:
         c = np.zeros(n)
         c[0] = -1.0
         sol = solvers.solve(None, c, lp.G, lp.hv, lp.A, lp.b, solver=self.options.solver)
+        self._used = self.options.solver
         if not self._checked(lp, sol) and self.options.solver != "highs":
             sol = solvers.solve(None, c, lp.G, lp.hv, lp.A, lp.b, solver="highs")
+            self._used = f"{self.options.solver} refused, highs"
         if not self._checked(lp, sol):
             return None, None
         return sol.x, sol.z

@@ -270,7 +270,7 @@ class Eq12Support:
 
 
 def bretl_lall(support: Support, area_tol: float = 1e-6, max_vertices: int | None = None,
-               max_queries: int = 200, rows: JointRows | None = None) -> Polygon:
+               max_queries: int = 200, rows: JointRows | None = None, point_tol: float = 1e-7) -> Polygon:
     """Iterative projection (Bretl & Lall 2008) of a bounded convex set onto the plane.
 
     ``support(w)`` returns the point maximising ``w . x`` (original units) or None.
@@ -279,6 +279,8 @@ def bretl_lall(support: Support, area_tol: float = 1e-6, max_vertices: int | Non
     two supporting lines through its ends) is probed along its outward normal, until
     the summed gap is at most ``area_tol`` (scaled units, the bounding box has area 1),
     or ``max_vertices`` vertices are found. ``rows``, if given, names each edge's limit.
+    ``point_tol`` (scaled units) is the LP accuracy: a new point closer than it to the
+    edge's line confirms the edge; closer than it to a vertex, it is that vertex.
     """
     axes = [np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.array([-1.0, 0.0]), np.array([0.0, -1.0])]
     found = []
@@ -296,11 +298,11 @@ def bretl_lall(support: Support, area_tol: float = 1e-6, max_vertices: int | Non
         ws = w * scale  # the same direction expressed on scaled axes: w.x = (w*scale).(x/scale)
         ws = ws / np.linalg.norm(ws)
         y = x / scale
-        if verts and np.max(np.abs(verts[-1][0] - y)) <= 1e-9:
+        if verts and np.max(np.abs(verts[-1][0] - y)) <= point_tol:
             verts[-1][2] = ws
         else:
             verts.append([y, ws, ws])
-    if len(verts) > 1 and np.max(np.abs(verts[-1][0] - verts[0][0])) <= 1e-9:
+    if len(verts) > 1 and np.max(np.abs(verts[-1][0] - verts[0][0])) <= point_tol:
         verts[0][1] = verts[-1][1]
         verts.pop()
 
@@ -334,12 +336,14 @@ def bretl_lall(support: Support, area_tol: float = 1e-6, max_vertices: int | Non
         if x is None:
             break
         y = x / scale
-        if n_e @ y <= n_e @ a[0] + 1e-12 or min(np.max(np.abs(y - a[0])), np.max(np.abs(y - b[0]))) <= 1e-9:
+        if n_e @ y <= n_e @ a[0] + point_tol or min(np.max(np.abs(y - a[0])), np.max(np.abs(y - b[0]))) <= point_tol:
             a[2] = n_e  # the edge is exact: both ends are supported along its normal
             b[1] = n_e
         else:
             verts.insert(i + 1, [y, n_e, n_e])
     Y = np.array([v[0] for v in verts])
+    if Y.shape[0] >= 3:  # an LP with a whole edge optimal may return a point inside that edge
+        Y = _drop_collinear(Y, point_tol)
     vertices = Y * scale
     if vertices.shape[0] < 3:
         if rows is None:

@@ -43,6 +43,32 @@ class Solved:
     found: bool
 
 
+_HIGHS_BANNER_SHOWN = []
+
+
+def _silence_highs_banner() -> None:
+    """HiGHS prints a banner on stdout when its first model is created; that would spoil --json."""
+    if _HIGHS_BANNER_SHOWN:
+        return
+    import os
+    import sys
+
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            h = highspy.Highs()
+            h.setOptionValue("output_flag", False)
+            del h
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _HIGHS_BANNER_SHOWN.append(True)
+
+
 def check_backend(name: str) -> str:
     if name not in BACKENDS:
         raise PlanError(f"unknown solver {name!r}; choose one of {', '.join(BACKENDS)}")
@@ -61,6 +87,7 @@ def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: 
     if solver == "highs":
         import scipy.sparse as sp
 
+        _silence_highs_banner()
         P, G = sp.csc_matrix(P), sp.csc_matrix(G)
         A = sp.csc_matrix(A) if A is not None else None
     problem = Problem(P, g, G, h, A, b, lb, ub)
