@@ -73,6 +73,9 @@ def choose_topics(available: dict[str, str], counts: dict[str, int], request: To
     return chosen, notes
 
 
+CHUNK = 4096  # messages gathered in Python lists before they are moved into numpy arrays
+
+
 def _torque_topic(available: dict[str, str], counts: dict[str, int], exclude: str | None) -> str | None:
     """A second JointState topic named for external torques, beside the joint states."""
     joint_topics = [t for t, m in available.items() if normalize_type(m) in JOINT_TYPES and counts.get(t, 1) > 0]
@@ -130,6 +133,8 @@ class JointCollector:
         self._identity = True
         self.frame_id = ""
         self.skipped = 0
+        self._ints: list[int] = []  # pending chunk: (stamp, log) pairs and position/velocity rows
+        self._rows: list[object] = []
 
     def _start(self, names: list[str]) -> None:
         self.names = list(names)
@@ -140,6 +145,7 @@ class JointCollector:
 
     def _remap(self, names: list[str]) -> None:
         assert self.names is not None
+        self._flush()
         index = {name: i for i, name in enumerate(names)}
         self._perm = np.array([index.get(name, -1) for name in self.names], dtype=int)
         self._identity = list(names) == self.names
@@ -160,21 +166,24 @@ class JointCollector:
         if not self._identity and np.all(self._perm < 0):
             self.skipped += 1  # another joint group published on the same topic
             return
+        st = msg.header.stamp  # type: ignore[attr-defined]
+        n = len(names)
+        if self.fields == ("position", "velocity") and self._identity:
+            pos, vel = msg.position, msg.velocity  # type: ignore[attr-defined]
+            if len(pos) == n and len(vel) == n:
+                self._ints.extend((st.sec * 1_000_000_000 + st.nanosec, log_ns))
+                self._rows.append(pos)
+                self._rows.append(vel)
+                if len(self._ints) >= 2 * CHUNK:
+                    self._flush()
+                return
+        self._flush()
         if buf.n == buf.cap:
             buf.grow()
         i = buf.n
         a = buf.arrays
-        st = msg.header.stamp  # type: ignore[attr-defined]
         a["stamp"][i] = st.sec * 1_000_000_000 + st.nanosec
         a["log"][i] = log_ns
-        n = len(names)
-        if self.fields == ("position", "velocity"):
-            pos, vel = msg.position, msg.velocity  # type: ignore[attr-defined]
-            if self._identity and len(pos) == n and len(vel) == n:
-                a["position"][i] = pos
-                a["velocity"][i] = vel
-                buf.n = i + 1
-                return
         for key in self.fields:
             values = getattr(msg, key)
             if len(values) != n:
@@ -187,7 +196,25 @@ class JointCollector:
                 a[key][i, ok] = values[self._perm[ok]]
         buf.n = i + 1
 
+    def _flush(self) -> None:
+        """Move the pending chunk (rows of position and velocity) into the arrays."""
+        k = len(self._ints) // 2
+        if not k or self.buf is None:
+            return
+        buf = self.buf
+        while buf.n + k > buf.cap:
+            buf.grow()
+        a, i = buf.arrays, buf.n
+        ints = np.array(self._ints, dtype=np.int64).reshape(k, 2)
+        rows = np.array(self._rows, dtype=float).reshape(k, 2, -1)
+        a["stamp"][i:i + k], a["log"][i:i + k] = ints[:, 0], ints[:, 1]
+        a["position"][i:i + k], a["velocity"][i:i + k] = rows[:, 0], rows[:, 1]
+        buf.n = i + k
+        self._ints.clear()
+        self._rows.clear()
+
     def finish(self) -> JointStream | None:
+        self._flush()
         if self.buf is None or self.buf.n == 0:
             return None
         a = self.buf.trimmed()
@@ -210,25 +237,38 @@ class WrenchCollector:
         self.buf = _Buffer(capacity, {"stamp": (), "log": (), "force": (3,), "torque": (3,)},
                            {"stamp": np.int64, "log": np.int64})
         self.frame_id: str | None = None
+        self._ints: list[int] = []  # a chunk of (stamp, log) pairs, moved into the arrays every CHUNK messages
+        self._floats: list[float] = []
 
     def add(self, msg: object, log_ns: int) -> None:
-        buf = self.buf
-        if buf.n == buf.cap:
-            buf.grow()
-        i = buf.n
-        a = buf.arrays
         st = msg.header.stamp  # type: ignore[attr-defined]
-        a["stamp"][i] = st.sec * 1_000_000_000 + st.nanosec
-        a["log"][i] = log_ns
+        self._ints.extend((st.sec * 1_000_000_000 + st.nanosec, log_ns))
         w = msg.wrench  # type: ignore[attr-defined]
         f, t = w.force, w.torque
-        a["force"][i] = (f.x, f.y, f.z)
-        a["torque"][i] = (t.x, t.y, t.z)
+        self._floats.extend((f.x, f.y, f.z, t.x, t.y, t.z))
+        if len(self._ints) >= 2 * CHUNK:
+            self._flush()
         if self.frame_id is None:
             self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
-        buf.n = i + 1
+
+    def _flush(self) -> None:
+        k = len(self._ints) // 2
+        if not k:
+            return
+        buf = self.buf
+        while buf.n + k > buf.cap:
+            buf.grow()
+        a, i = buf.arrays, buf.n
+        ints = np.array(self._ints, dtype=np.int64).reshape(k, 2)
+        floats = np.array(self._floats, dtype=float).reshape(k, 6)
+        a["stamp"][i:i + k], a["log"][i:i + k] = ints[:, 0], ints[:, 1]
+        a["force"][i:i + k], a["torque"][i:i + k] = floats[:, :3], floats[:, 3:]
+        buf.n = i + k
+        self._ints.clear()
+        self._floats.clear()
 
     def finish(self) -> WrenchStream | None:
+        self._flush()
         if self.buf.n == 0:
             return None
         a = self.buf.trimmed()

@@ -85,13 +85,14 @@ def extract_from_reader(reader, request: TopicRequest, progress: Progress | None
     ts = reader.typestore
     deser = ts.deserialize_cdr if reader.is2 else ts.deserialize_ros1
     adders = {t: col.add for t, col in collectors.items()}  # type: ignore[attr-defined]
+    # One underlying bag: iterate its reader directly (AnyReader would heap-merge a single stream).
+    source = reader.readers[0].messages(connections=conns) if len(reader.readers) == 1 else reader.messages(connections=conns)
     done = 0
     try:
-        for conn, log_ns, raw in reader.messages(connections=conns):
+        for done, (conn, log_ns, raw) in enumerate(source, 1):
             if unpack is not None:
                 raw = unpack(raw)
             adders[conn.topic](deser(raw, conn.msgtype), log_ns)
-            done += 1
             if progress is not None and done % PROGRESS_EVERY == 0:
                 progress(done, expected)
     except LogError:
