@@ -72,7 +72,7 @@ def test_paper_inequality_count_with_six_edges(robot, planner):
         q = lim.q_min + (0.05 + 0.9 * rng.uniform(size=7)) * (lim.q_max - lim.q_min)
         normal = np.array([0, 0, -1.0]) if i % 2 else rng.normal(size=3)
         try:
-            if planner.limits(q, normal)[-1].n_edges == 6:
+            if planner.limits(q, normal).polygon.n_edges == 6:
                 break
         except Exception:  # noqa: BLE001 - singular directions are skipped
             continue

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from impact.plan.binding import Binding, LimitSource
+from impact.plan.binding import Binding, LimitSource, encode
 from impact.plan.discretize import zoh
 from impact.plan.mpc import Prediction
 from impact.plan.polygon import JointRows, Polygon
@@ -102,21 +102,21 @@ def evaluate(x: np.ndarray, pred: Prediction, stiffness: float, damping: float, 
 
 def substep_rows(pred: Prediction, stiffness: float, damping: float, mass: float, r: int, z_max: float,
                  zd_min: float, zd_max: float, polygon: Polygon,
-                 velocity_sources: tuple[LimitSource, LimitSource]) -> list[tuple[np.ndarray, np.ndarray, list]]:
+                 velocity_sources: tuple[LimitSource, LimitSource]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Eq. 15's bounds at ``t_i + j dt/r`` with the continuous acceleration (the safe setting)."""
     _, Zm, ZDm, ZDDm, Fm = continuous_maps(pred, stiffness, damping, mass, r)
     n = Zm.shape[-1]
     Zi, ZDi = Zm[:, 1:].reshape(-1, n), ZDm[:, 1:].reshape(-1, n)  # interior and end points
     m = Zi.shape[0]
+    pen, con = encode(Binding.PENETRATION, -1, 1), encode(Binding.CONTACT, -1, -1)
     out = [
-        (Zi, np.full(m, z_max), [LimitSource(Binding.PENETRATION, -1, 1)] * m),
-        (-Zi, np.zeros(m), [LimitSource(Binding.CONTACT, -1, -1)] * m),
-        (ZDi, np.full(m, zd_max), [velocity_sources[1]] * m),
-        (-ZDi, np.full(m, -zd_min), [velocity_sources[0]] * m),
+        (Zi, np.full(m, z_max), np.full(m, pen)),
+        (-Zi, np.zeros(m), np.full(m, con)),
+        (ZDi, np.full(m, zd_max), np.full(m, velocity_sources[1].code)),
+        (-ZDi, np.full(m, -zd_min), np.full(m, velocity_sources[0].code)),
     ]
     A, F = ZDDm.reshape(-1, n), Fm.reshape(-1, n)  # every sub-instant, the sample included
     P, p = polygon.P, polygon.p
     rows = (P[:, 0, None, None] * A[None] + P[:, 1, None, None] * F[None]).transpose(1, 0, 2).reshape(-1, n)
-    srcs = list(polygon.sources) if len(polygon.sources) == P.shape[0] else [LimitSource(Binding.NONE)] * P.shape[0]
-    out.append((rows, np.tile(p, A.shape[0]), srcs * A.shape[0]))
+    out.append((rows, np.tile(p, A.shape[0]), np.tile(polygon.codes, A.shape[0])))
     return out

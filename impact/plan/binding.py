@@ -30,6 +30,10 @@ class LimitSource:
     joint: int = -1
     side: int = 1
 
+    @property
+    def code(self) -> int:
+        return encode(self.kind, self.joint, self.side)
+
     def describe(self, joint_names: tuple[str, ...] | list[str]) -> str:
         side = "upper" if self.side > 0 else "lower"
         name = joint_names[self.joint] if 0 <= self.joint < len(joint_names) else ""
@@ -48,3 +52,13 @@ class LimitSource:
         if self.kind is Binding.CARTESIAN:
             return "Cartesian tool limit"
         return "none (infeasible)"
+
+
+def encode(kind: Binding, joint: int = -1, side: int = 1) -> int:
+    """An integer code of a limit, for arrays of constraint rows: ``kind*1000 + 2*(joint+1) + (side > 0)``."""
+    return int(kind) * 1000 + 2 * (joint + 1) + (1 if side > 0 else 0)
+
+
+def decode(code: int) -> LimitSource:
+    rest = int(code) % 1000
+    return LimitSource(Binding(int(code) // 1000), rest // 2 - 1, 1 if rest % 2 else -1)

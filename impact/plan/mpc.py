@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from impact.plan.binding import Binding, LimitSource
+from impact.plan.binding import Binding, LimitSource, encode
 from impact.plan.discretize import DiscreteModel
 from impact.plan.polygon import Polygon
 
@@ -56,15 +56,18 @@ class Prediction:
 
 @dataclass(frozen=True)
 class LinearProgram:
-    """``G x <= hv`` (rows normalised), ``A x = b``, with a limit source per row."""
+    """Eq. 15 in reduced variables ``y``: ``G y <= hv`` (rows normalised), ``x = T y``.
 
-    G: np.ndarray
+    The terminal equality ``zd_{h+1} = 0`` is eliminated by solving it for the last input,
+    so the back ends see inequalities only; ``x_0 = y_0 = zd_1``.
+    """
+
+    G: np.ndarray  # (rows, h)
     hv: np.ndarray
-    A: np.ndarray
-    b: np.ndarray
-    sources: tuple[LimitSource, ...]
-    scale: np.ndarray  # physical rhs magnitude per row, for the sensitivity of the optimum
+    codes: np.ndarray  # (rows,) int: the limit of each row (impact.plan.binding.encode)
+    T: np.ndarray  # (h+1, h): x = T y
     n_inequalities: int  # the paper's count, z_1 rows included
+    contradiction: bool = False  # a row reads 0 <= negative: infeasible before any solve
 
 
 class Eq15Structure:
@@ -112,49 +115,43 @@ def n_inequalities(horizon: int, n_edges: int) -> int:
 
 
 def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polygon: Polygon,
-             velocity_sources: tuple[LimitSource, LimitSource], extra: list[tuple[np.ndarray, np.ndarray,
-                                                                                 list[LimitSource]]] | None = None
-             ) -> LinearProgram:
-    """Constraint rows of eq. 15 (see module docstring); ``extra`` rows are appended as given."""
+             velocity_sources: tuple[LimitSource, LimitSource],
+             extra: list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None) -> LinearProgram:
+    """Constraint rows of eq. 15 (see module docstring); ``extra`` rows (G, h, codes) are appended."""
     h = pred.horizon
+    n = h + 1
     Zr = pred.Z[1:]
-    rows = [Zr, -Zr, pred.ZD, -pred.ZD]
-    rhs = [np.full(h, z_max), np.zeros(h), np.full(h + 1, zd_max), np.full(h + 1, -zd_min)]
-    src: list[LimitSource] = (
-        [LimitSource(Binding.PENETRATION, -1, 1)] * h + [LimitSource(Binding.CONTACT, -1, -1)] * h
-        + [velocity_sources[1]] * (h + 1) + [velocity_sources[0]] * (h + 1)
-    )
-    mag = [np.full(h, z_max), np.zeros(h), np.full(h + 1, abs(zd_max)), np.full(h + 1, abs(zd_min))]
     P, p = polygon.P, polygon.p
     # P [zdd_i; f_i] <= p for i = 1..h, stacked step by step
     poly = (P[:, 0, None, None] * pred.ZDD[None] + P[:, 1, None, None] * pred.F[None]).transpose(1, 0, 2)
-    rows.append(poly.reshape(-1, h + 1))
-    rhs.append(np.tile(p, h))
-    poly_sources = polygon.sources if len(polygon.sources) == P.shape[0] else (LimitSource(Binding.NONE),) * P.shape[0]
-    src += list(poly_sources) * h
-    mag.append(np.tile(np.abs(p), h))
+    rows = [Zr, -Zr, pred.ZD, -pred.ZD, poly.reshape(-1, n)]
+    rhs = [np.full(h, z_max), np.zeros(h), np.full(n, zd_max), np.full(n, -zd_min), np.tile(p, h)]
+    pen, con = encode(Binding.PENETRATION, -1, 1), encode(Binding.CONTACT, -1, -1)
+    codes = [np.full(h, pen), np.full(h, con), np.full(n, velocity_sources[1].code),
+             np.full(n, velocity_sources[0].code), np.tile(polygon.codes, h)]
     if extra:
-        for Ge, he, se in extra:
+        for Ge, he, ce in extra:
             rows.append(Ge)
             rhs.append(he)
-            src += se
-            mag.append(np.abs(he))
-    G = np.vstack(rows)
-    hv = np.concatenate(rhs)
-    norms = np.linalg.norm(G, axis=1)
-    keep = norms > 0
-    G, hv, norms = G[keep] / norms[keep, None], hv[keep] / norms[keep], norms[keep]
-    sources = tuple(s for s, kk in zip(src, keep) if kk)
-    scale = np.concatenate(mag)[keep]
-    A = pred.ZD[h:h + 1] / np.linalg.norm(pred.ZD[h])  # terminal zd_{h+1} = 0
-    return LinearProgram(G, hv, A, np.zeros(1), sources, scale, n_inequalities(h, P.shape[0]))
+            codes.append(ce)
+    G, hv, codes = np.vstack(rows), np.concatenate(rhs), np.concatenate(codes)
+    # terminal zd_{h+1} = a.x = 0  ->  x_h = -a[:h].y / a_h
+    a = pred.ZD[h]
+    T = np.vstack([np.eye(h), -a[:h] / a[h]])
+    Gy = G[:, :h] + np.outer(G[:, h], T[h])
+    norms = np.sqrt(np.einsum("ij,ij->i", Gy, Gy))
+    keep = norms > 1e-12 * norms.max()
+    contradiction = bool(np.any(hv[~keep] < -1e-12))
+    Gy, hv, codes = Gy[keep] / norms[keep, None], hv[keep] / norms[keep], codes[keep]
+    return LinearProgram(Gy, hv, codes, T, n_inequalities(h, P.shape[0]), contradiction)
 
 
-def secondary_objective(pred: Prediction, kind: str, f_des: float) -> tuple[np.ndarray, np.ndarray]:
+def secondary_objective(pred: Prediction, kind: str, f_des: float, T: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """Hessian and gradient (in ``x``) of the secondary cost, normalised, with a tiny effort term.
 
-    The force cost does not see ``u_h``, so a small effort weight (1e-8 relative) keeps the QP
-    strictly convex; the effort cost does not see ``zd_1`` (fixed by the primary), same fix.
+    The force cost does not see ``u_h``, so a small weight (1e-8 relative) on every variable keeps
+    the QP strictly convex; the effort cost does not see ``zd_1`` (fixed by the primary), same fix.
     """
     n = pred.Z.shape[1]
     if kind == "force":
@@ -163,7 +160,9 @@ def secondary_objective(pred: Prediction, kind: str, f_des: float) -> tuple[np.n
         H, g = pred.H_effort.copy(), np.zeros(n)
     else:
         raise ValueError(f"unknown secondary objective {kind!r}")
+    if T is not None:  # in the reduced variables x = T y
+        H, g = T.T @ H @ T, T.T @ g
     top = float(np.max(np.abs(np.diag(H)))) or 1.0
     H, g = H / top, g / top
-    H = H + 1e-8 * np.eye(n)
+    H = H + 1e-8 * np.eye(H.shape[0])
     return 0.5 * (H + H.T), g

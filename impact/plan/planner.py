@@ -15,7 +15,7 @@ from impact.errors import PlanError
 from impact.material import Material
 from impact.plan import solvers
 from impact.plan.between_samples import BetweenSamples, evaluate, substep_rows
-from impact.plan.binding import Binding, LimitSource
+from impact.plan.binding import Binding, LimitSource, decode
 from impact.plan.discretize import discretize
 from impact.plan.mpc import Eq15Structure, LinearProgram, Prediction, assemble, secondary_objective
 from impact.plan.polygon import Eq12Support, JointRows, Polygon, bretl_lall, direct_polygon, joint_rows
@@ -65,6 +65,18 @@ class PlanOptions:
         if self.substeps < 1 or self.evaluation_substeps < 1:
             raise PlanError("substeps must be at least 1")
         solvers.check_backend(self.solver)
+
+
+@dataclass(frozen=True)
+class ContactLimits:
+    """The material-independent part of a solve: model terms and contact-space limits."""
+
+    terms: object  # impact.robot.ContactTerms
+    velocity_bounds: tuple[float, float]  # (zd_min, zd_max), m/s
+    velocity_sources: tuple[LimitSource, LimitSource]  # the joints that set them
+    rows: JointRows  # the joint limits as half-planes in (zdd, f)
+    polygon: Polygon
+    timings: dict[str, float]
 
 
 @dataclass(frozen=True)
@@ -158,11 +170,17 @@ class Planner:
 
     # -- stages ---------------------------------------------------------------
     def limits(self, q: np.ndarray, normal: np.ndarray = DEFAULT_NORMAL, qd: np.ndarray | None = None,
-               qd0: np.ndarray | None = None, qdd0: np.ndarray | None = None):
-        """Contact-space limits at ``(q, qd)``: terms, velocity bounds (+ joints), joint rows, polygon."""
+               qd0: np.ndarray | None = None, qdd0: np.ndarray | None = None) -> "ContactLimits":
+        """Contact-space limits at ``(q, qd)`` along ``normal``: velocity bounds and the polygon.
+
+        They do not depend on the material: compute them once and pass them to :meth:`solve`
+        (``limits=``) for several materials at one configuration.
+        """
         o, robot = self.options, self.robot
+        t0 = time.perf_counter()
         q = robot.check_configuration(q)
         terms = robot.contact_terms(q, normal, qd)
+        t1 = time.perf_counter()
         lim = robot.limits
         J = terms.J
         qd0 = consistent_reference(J, qd0, "qd0")
@@ -190,18 +208,25 @@ class Planner:
             support = Eq12Support(J, terms.M, terms.h, terms.jdot_qd, lim.qdd_max, lim.tau_max, qdd0, o.force_max,
                                   lp=o.polygon_lp)
             polygon = bretl_lall(support, o.polygon_tolerance, o.polygon_max_vertices, rows=rows)
-        return terms, (zd_min, zd_max), vel_src, rows, polygon
+        t2 = time.perf_counter()
+        return ContactLimits(terms, (zd_min, zd_max), vel_src, rows, polygon,
+                             {"model_terms": t1 - t0, "polygon": t2 - t1})
 
     def solve(self, q: np.ndarray, material: Material, normal: np.ndarray = DEFAULT_NORMAL,
               qd: np.ndarray | None = None, qd0: np.ndarray | None = None,
-              qdd0: np.ndarray | None = None) -> PlanResult:
-        """Maximum safe pre-impact velocity at ``q`` (rad) for ``material`` along ``normal``."""
+              qdd0: np.ndarray | None = None, limits: "ContactLimits | None" = None) -> PlanResult:
+        """Maximum safe pre-impact velocity at ``q`` (rad) for ``material`` along ``normal``.
+
+        ``limits`` (from :meth:`limits` at the same ``q``, ``normal``, ``qd``) skips their computation.
+        """
         o = self.options
         clock = time.perf_counter
         t0 = clock()
-        terms, (zd_min, zd_max), vel_src, rows, polygon = self.limits(q, normal, qd, qd0, qdd0)
+        cl = limits if limits is not None else self.limits(q, normal, qd, qd0, qdd0)
+        terms, (zd_min, zd_max), vel_src, rows, polygon = cl.terms, cl.velocity_bounds, cl.velocity_sources, \
+            cl.rows, cl.polygon
         t1 = clock()
-        timings = {"limits": t1 - t0}
+        timings = dict(cl.timings) if limits is None else {"model_terms": 0.0, "polygon": 0.0}
         m = terms.effective_mass
         k, d, z_max = material.stiffness, material.damping, material.max_penetration
 
@@ -221,30 +246,31 @@ class Planner:
         lp = assemble(pred, z_max, zd_min, zd_max, polygon, vel_src, extra)
         t2 = clock()
         timings["assembly"] = t2 - t1
-        x, z_dual = self._primary(lp)
+        y, z_dual = (None, None) if lp.contradiction else self._primary(lp)
         t3 = clock()
         timings["lp"] = t3 - t2
-        if x is None:
+        if y is None:
             return infeasible(_infeasible_reason(rows, terms, self.robot, o), lp.n_inequalities)
 
         if o.between_samples == "tighten":
-            x, z_dual, lp = self._tighten(x, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows)
-            if x is None:
+            y, z_dual, lp = self._tighten(y, lp, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows)
+            if y is None:
                 return infeasible("no plan keeps the limits between samples after tightening", lp.n_inequalities)
 
-        v = float(max(0.0, x[0]))
-        if v <= 1e-12:
+        v = float(y[0])
+        if v <= 1e-12:  # zd_1 = 0 is the optimum (round-off may leave -1e-15)
             v = 0.0
         binding, detail, sens = (Binding.NONE, "", {})
         if o.binding:
-            binding, detail, sens = _binding(lp, x, z_dual, self.robot.joint_names)
+            binding, detail, sens = _binding(lp, y, z_dual, self.robot.joint_names)
         t4 = clock()
         timings["binding"] = t4 - t3
-        x_plan = x
+        y_plan = y
         if o.secondary != "none":
-            x2 = self._secondary(lp, pred, x[0])
-            if x2 is not None:
-                x_plan = x2
+            y2 = self._secondary(lp, pred, y[0])
+            if y2 is not None:
+                y_plan = y2
+        x_plan = lp.T @ y_plan
         t5 = clock()
         timings["qp"] = t5 - t4
         between = None
@@ -253,54 +279,50 @@ class Planner:
                                o.evaluation_substeps)
         timings["between"] = clock() - t5
         timings["total"] = clock() - t0
-        return PlanResult(v, "optimal", "", binding, detail, m, polygon, _trajectory(pred, x_plan, k, d),
+        return PlanResult(v, "optimal", "", binding, detail, m, polygon, _trajectory(pred, x_plan),
                           (zd_min, zd_max), lp.n_inequalities, self._used, material, between, timings, sens)
 
     # -- the two optimisations -------------------------------------------------
-    def _checked(self, lp: LinearProgram, sol: solvers.Solved) -> bool:
-        if not sol.found:
-            return False
-        tol = self.options.feasibility_tolerance
-        viol = max(float(np.max(lp.G @ sol.x - lp.hv, initial=0.0)), float(np.max(np.abs(lp.A @ sol.x - lp.b))))
-        return viol <= tol
+    def _violation(self, G: np.ndarray, hv: np.ndarray, y: np.ndarray) -> float:
+        return float(np.max(G @ y - hv, initial=0.0))
 
     def _primary(self, lp: LinearProgram) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """``max zd_1`` (an LP); a refused or failed answer is re-solved with HiGHS before giving up."""
-        n = lp.G.shape[1]
-        c = np.zeros(n)
+        """``max zd_1`` (an LP); an answer that is refused (violates a row by more than the
+        feasibility tolerance) or a failure is re-solved with HiGHS before giving up."""
+        c = np.zeros(lp.G.shape[1])
         c[0] = -1.0
-        sol = solvers.solve(None, c, lp.G, lp.hv, lp.A, lp.b, solver=self.options.solver)
+        tol = self.options.feasibility_tolerance
+        sol = solvers.solve(None, c, lp.G, lp.hv, solver=self.options.solver)
         self._used = self.options.solver
-        if not self._checked(lp, sol) and self.options.solver != "highs":
-            sol = solvers.solve(None, c, lp.G, lp.hv, lp.A, lp.b, solver="highs")
-            self._used = f"{self.options.solver} refused, highs"
-        if not self._checked(lp, sol):
+        if (not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol) and self.options.solver != "highs":
+            sol = solvers.solve(None, c, lp.G, lp.hv, solver="highs")
+            self._used = f"{self.options.solver} (confirmed by highs)"
+        if not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol:
             return None, None
         return sol.x, sol.z
 
     def _secondary(self, lp: LinearProgram, pred: Prediction, v: float) -> np.ndarray | None:
         """Lexicographic step: keep ``zd_1 >= v - optimum_tolerance``, minimise the secondary cost."""
         o = self.options
-        H, g = secondary_objective(pred, o.secondary, o.f_des)
+        H, g = secondary_objective(pred, o.secondary, o.f_des, lp.T)
         row = np.zeros((1, lp.G.shape[1]))
         row[0, 0] = -1.0
         G = np.vstack([lp.G, row])
         hv = np.concatenate([lp.hv, [-(v - o.optimum_tolerance)]])
-        sol = solvers.solve(H, g, G, hv, lp.A, lp.b, solver=o.solver)
+        sol = solvers.solve(H, g, G, hv, solver=o.solver)
         if not sol.found and o.solver == "highs":
-            sol = solvers.solve(H, g, G, hv, lp.A, lp.b, solver="piqp")
+            sol = solvers.solve(H, g, G, hv, solver="piqp")
         if not sol.found:
             return None
-        viol = max(float(np.max(G @ sol.x - hv)), float(np.max(np.abs(lp.A @ sol.x - lp.b))))
-        return sol.x if viol <= o.feasibility_tolerance else None
+        return sol.x if self._violation(G, hv, sol.x) <= o.feasibility_tolerance else None
 
-    def _tighten(self, x, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows, rounds: int = 4):
+    def _tighten(self, y, lp, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows, rounds: int = 4):
         """Shrink the bounds by the excess measured between samples, re-solve, until none is left."""
         o = self.options
         zm, lo, hi, p = z_max, zd_min, zd_max, polygon.p.copy()
-        lp = None
+        z_dual = None
         for _ in range(rounds):
-            ev = evaluate(x, pred, k, d, m, z_max, zd_min, zd_max, rows, self.robot.joint_names, o.substeps)
+            ev = evaluate(lp.T @ y, pred, k, d, m, z_max, zd_min, zd_max, rows, self.robot.joint_names, o.substeps)
             if ev.safe:
                 break
             zm = max(0.0, zm - ev.excess["penetration z_max (m)"])
@@ -308,48 +330,47 @@ class Planner:
             lo = min(0.0, lo + ev.excess["velocity zd_min (m/s)"])
             # polygon: push each edge in by the worst distance of the continuous (zdd, f) outside it
             X = np.stack([ev.zdd, ev.f], axis=1)
-            p = np.minimum(p, p - np.maximum(0.0, (X @ polygon.P.T - polygon.p).max(axis=0)))
-            tight = replace(polygon, p=p)
-            lp = assemble(pred, zm, lo, hi, tight, vel_src)
-            x, _ = self._primary(lp)
-            if x is None:
+            p = p - np.maximum(0.0, (X @ polygon.P.T - polygon.p).max(axis=0))
+            lp = assemble(pred, zm, lo, hi, replace(polygon, p=p), vel_src)
+            y, z_dual = self._primary(lp)
+            if y is None:
                 return None, None, lp
-        lp = lp or assemble(pred, z_max, zd_min, zd_max, polygon, vel_src)
-        return x, self._primary(lp)[1], lp
+        if z_dual is None:
+            y, z_dual = self._primary(lp)
+        return y, z_dual, lp
 
 
-def _trajectory(pred: Prediction, x: np.ndarray, k: float, d: float) -> Trajectory:
+def _trajectory(pred: Prediction, x: np.ndarray) -> Trajectory:
     h = pred.horizon
-    z, zd = pred.Z @ x, pred.ZD @ x
-    return Trajectory(t=np.arange(h + 1) * pred.dt, z=z, zd=zd, zdd=pred.ZDD @ x, f=pred.F @ x, u=pred.inputs(x))
+    return Trajectory(t=np.arange(h + 1) * pred.dt, z=pred.Z @ x, zd=pred.ZD @ x, zdd=pred.ZDD @ x, f=pred.F @ x,
+                      u=pred.inputs(x))
 
 
-def _binding(lp: LinearProgram, x: np.ndarray, z: np.ndarray | None, joint_names) -> tuple[Binding, str, dict]:
+def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names) -> tuple[Binding, str, dict]:
     """The limit with the largest summed multiplier of ``max zd_1`` (rows normalised in m/s units)."""
     if z is None or z.shape[0] != lp.G.shape[0]:
-        z = _multipliers(lp, x)
-    totals: dict[LimitSource, float] = {}
-    for src, lam in zip(lp.sources, np.maximum(z, 0.0)):
-        if lam > 0:
-            totals[src] = totals.get(src, 0.0) + float(lam)
-    if not totals:
+        z = _multipliers(lp, y)
+    lam = np.maximum(z, 0.0)
+    if not np.any(lam > 0):
         return Binding.NONE, "", {}
-    best = max(totals, key=totals.get)
-    sens = {s.describe(joint_names): v for s, v in sorted(totals.items(), key=lambda kv: -kv[1])}
+    codes, inverse = np.unique(lp.codes, return_inverse=True)
+    totals = np.bincount(inverse, weights=lam, minlength=codes.size)
+    order = np.argsort(-totals)
+    best = decode(codes[order[0]])
+    sens = {decode(codes[i]).describe(joint_names): float(totals[i]) for i in order if totals[i] > 0}
     return best.kind, best.describe(joint_names), sens
 
 
-def _multipliers(lp: LinearProgram, x: np.ndarray) -> np.ndarray:
+def _multipliers(lp: LinearProgram, y: np.ndarray) -> np.ndarray:
     """KKT multipliers of the active rows by non-negative least squares (when a back end gives none)."""
     from scipy.optimize import nnls
 
-    act = np.flatnonzero(lp.G @ x - lp.hv >= -1e-8)
+    act = np.flatnonzero(lp.G @ y - lp.hv >= -1e-8)
     c = np.zeros(lp.G.shape[1])
-    c[0] = 1.0  # gradient of zd_1 = G_act^T lam + A^T y
-    Mat = np.hstack([lp.G[act].T, lp.A.T, -lp.A.T])
-    sol, _ = nnls(Mat, c)
+    c[0] = 1.0  # gradient of zd_1 = G_act^T lam
+    sol, _ = nnls(lp.G[act].T, c)
     z = np.zeros(lp.G.shape[0])
-    z[act] = sol[:act.size]
+    z[act] = sol
     return z
 
 
@@ -362,7 +383,7 @@ def _empty_polygon_reason(terms, robot) -> str:
 
 
 def _infeasible_reason(rows: JointRows, terms, robot, o: PlanOptions) -> str:
-    rest = rows.G @ np.zeros(2) - rows.g  # zdd = 0, f = 0: holding still, no contact force
+    rest = -rows.g  # zdd = 0, f = 0: holding still, no contact force
     bad = [rows.sources[i].describe(robot.joint_names) for i in np.flatnonzero(rest > 1e-9)]
     if bad:
         return "the arm cannot even be held still without contact force: " + ", ".join(sorted(set(bad)))

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from impact.plan.binding import Binding, LimitSource
+from impact.plan.binding import Binding, LimitSource, decode, encode
 from impact.plan.velocity_bounds import nullspace_projector, pinv_row
 
 FEAS_TOL = 1e-9  # scaled units: rows have unit norm on axes of unit extent
@@ -36,7 +36,11 @@ class JointRows:
 
     G: np.ndarray  # (m, 2)
     g: np.ndarray  # (m,)
-    sources: tuple[LimitSource, ...]
+    codes: np.ndarray  # (m,) int: impact.plan.binding.encode of each row's limit
+
+    @property
+    def sources(self) -> tuple[LimitSource, ...]:
+        return tuple(decode(c) for c in self.codes)
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,13 @@ class Polygon:
         return self.vertices.shape[0] == 0
 
     @property
+    def codes(self) -> np.ndarray:
+        """The limit behind each half-plane as integer codes (impact.plan.binding.encode)."""
+        if len(self.sources) != self.P.shape[0]:
+            return np.full(self.P.shape[0], encode(Binding.NONE))
+        return np.array([s.code for s in self.sources], dtype=np.int64)
+
+    @property
     def n_edges(self) -> int:
         return int(self.P.shape[0])
 
@@ -70,42 +81,44 @@ class Polygon:
         return bool(np.all(r <= tol))
 
 
+_ACC, _TAU = int(Binding.ACCELERATION), int(Binding.TORQUE)
+
+
 def joint_rows(J: np.ndarray, M: np.ndarray, h: np.ndarray, jdot_qd: float, qdd_max: np.ndarray,
                tau_max: np.ndarray, qdd0: np.ndarray | None = None, f_max: float | None = None,
                zdd_abs_max: float | None = None) -> JointRows:
-    """Every limit of eq. 12 written in ``(zdd, f)`` with ``qdd = qdd0 + pinv(J)(zdd - Jdot qd)``."""
+    """Every limit of eq. 12 written in ``(zdd, f)`` with ``qdd = qdd0 + pinv(J)(zdd - Jdot qd)``.
+
+    Rows, per joint ``j``: acceleration ``+-c_j zdd <= qdd_max_j -+ (qdd0_j - c_j Jdot qd)``;
+    torque ``+-(Mc_j zdd + J_j f) <= tau_max_j -+ (h_j + (M qdd0)_j - Mc_j Jdot qd)``; then
+    ``f >= 0``, optionally ``f <= f_max`` and ``|zdd - Jdot qd| <= zdd_abs_max`` (Cartesian).
+    """
     n = J.size
-    qdd0 = np.zeros(n) if qdd0 is None else qdd0
     c = pinv_row(J)  # dqdd / dzdd
     Mc = M @ c
-    Mq0 = M @ qdd0
-    G, g, src = [], [], []
-    for j in range(n):  # joint accelerations: -qdd_max <= qdd0 + c (zdd - jdot) <= qdd_max
-        G += [[c[j], 0.0], [-c[j], 0.0]]
-        g += [qdd_max[j] - qdd0[j] + c[j] * jdot_qd, qdd_max[j] + qdd0[j] - c[j] * jdot_qd]
-        src += [LimitSource(Binding.ACCELERATION, j, 1), LimitSource(Binding.ACCELERATION, j, -1)]
-    for j in range(n):  # torques: tau = M qdd + h + J^T f within +-tau_max
-        base = h[j] + Mq0[j] - Mc[j] * jdot_qd
-        G += [[Mc[j], J[j]], [-Mc[j], -J[j]]]
-        g += [tau_max[j] - base, tau_max[j] + base]
-        src += [LimitSource(Binding.TORQUE, j, 1), LimitSource(Binding.TORQUE, j, -1)]
-    G.append([0.0, -1.0])  # unilateral contact f >= 0
-    g.append(0.0)
-    src.append(LimitSource(Binding.CONTACT, -1, -1))
+    acc0 = -c * jdot_qd if qdd0 is None else qdd0 - c * jdot_qd  # qdd at zdd = 0
+    tau0 = h + M @ acc0  # torque at zdd = 0, f = 0
+    z = np.zeros(n)
+    G = [np.column_stack([c, z]), np.column_stack([-c, z]), np.column_stack([Mc, J]), np.column_stack([-Mc, -J]),
+         np.array([[0.0, -1.0]])]
+    g = [qdd_max - acc0, qdd_max + acc0, tau_max - tau0, tau_max + tau0, np.zeros(1)]
+    j = np.arange(n)
+    codes = [_ACC * 1000 + 2 * (j + 1) + 1, _ACC * 1000 + 2 * (j + 1), _TAU * 1000 + 2 * (j + 1) + 1,
+             _TAU * 1000 + 2 * (j + 1), np.array([encode(Binding.CONTACT, -1, -1)])]
     if f_max is not None:
-        G.append([0.0, 1.0])
-        g.append(float(f_max))
-        src.append(LimitSource(Binding.FORCE, -1, 1))
+        G.append(np.array([[0.0, 1.0]]))
+        g.append(np.array([float(f_max)]))
+        codes.append(np.array([encode(Binding.FORCE, -1, 1)]))
     if zdd_abs_max is not None:
-        G += [[1.0, 0.0], [-1.0, 0.0]]
-        g += [zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd]
-        src += [LimitSource(Binding.CARTESIAN, -1, 1), LimitSource(Binding.CARTESIAN, -1, -1)]
-    G, g = np.array(G, dtype=float), np.array(g, dtype=float)
+        G.append(np.array([[1.0, 0.0], [-1.0, 0.0]]))
+        g.append(np.array([zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd]))
+        codes.append(np.array([encode(Binding.CARTESIAN, -1, 1), encode(Binding.CARTESIAN, -1, -1)]))
+    G, g, codes = np.vstack(G), np.concatenate(g), np.concatenate(codes)
     # A joint that does not move with zdd or f (J_j = 0 and no inertial coupling) gives a row
     # 0 <= g_j: drop it when it holds; keep it (the set is empty) when it does not.
-    norms = np.linalg.norm(G, axis=1)
+    norms = np.abs(G).sum(axis=1)
     keep = (norms > 1e-12 * norms.max()) | (g < 0)
-    return JointRows(G[keep], g[keep], tuple(s for s, kk in zip(src, keep) if kk))
+    return JointRows(G[keep], g[keep], codes[keep])
 
 
 def _row_scale(rows: JointRows) -> np.ndarray:
@@ -126,26 +139,34 @@ def _order_ccw(points: np.ndarray) -> np.ndarray:
     return points[np.argsort(ang)]
 
 
-def _dedupe(points: np.ndarray, tol: float) -> np.ndarray:
-    keep: list[np.ndarray] = []
-    for pt in points:
-        if all(np.max(np.abs(pt - k)) > tol for k in keep):
-            keep.append(pt)
-    return np.array(keep).reshape(-1, 2)
+def _unique_ccw(points: np.ndarray, tol: float) -> np.ndarray:
+    """Points of a convex set's boundary, counter-clockwise, near-duplicates merged."""
+    if points.shape[0] == 0:
+        return points
+    y = _order_ccw(points)
+    keep = np.ones(y.shape[0], dtype=bool)
+    keep[1:] = np.max(np.abs(np.diff(y, axis=0)), axis=1) > tol
+    y = y[keep]
+    if y.shape[0] > 1 and np.max(np.abs(y[-1] - y[0])) <= tol:
+        y = y[:-1]
+    if y.shape[0] >= 3:  # duplicates that the angular order did not put side by side
+        D = np.max(np.abs(y[:, None] - y[None]), axis=2) + np.tril(np.full((y.shape[0],) * 2, np.inf))
+        y = y[~np.any(D <= tol, axis=0)]
+    return y
+
+
+def _edge_codes(vertices: np.ndarray, rows: JointRows, scale: np.ndarray) -> np.ndarray:
+    """For each edge (v_i, v_{i+1}), the joint row whose boundary line holds both ends."""
+    Gs = rows.G * scale
+    norms = np.sqrt(np.einsum("ij,ij->i", Gs, Gs))
+    norms[norms == 0] = 1.0
+    res = np.abs(vertices @ rows.G.T - rows.g) / norms  # (k, m) distance in scaled units
+    both = np.maximum(res, np.roll(res, -1, axis=0))
+    return rows.codes[np.argmin(both, axis=1)]
 
 
 def _edge_sources(vertices: np.ndarray, rows: JointRows, scale: np.ndarray) -> list[LimitSource]:
-    """For each edge (v_i, v_{i+1}), the joint row whose boundary line holds both ends."""
-    Gs = rows.G * scale
-    norms = np.linalg.norm(Gs, axis=1)
-    norms[norms == 0] = 1.0
-    res = np.abs(vertices @ rows.G.T - rows.g) / norms  # (k, m) distance in scaled units
-    k = vertices.shape[0]
-    out = []
-    for i in range(k):
-        both = np.maximum(res[i], res[(i + 1) % k])
-        out.append(rows.sources[int(np.argmin(both))])
-    return out
+    return [decode(c) for c in _edge_codes(vertices, rows, scale)]
 
 
 def _halfplanes_of(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,29 +179,42 @@ def _halfplanes_of(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return P, p
 
 
+def _reduce_parallel(Gs: np.ndarray, gs: np.ndarray) -> np.ndarray:
+    """Indices of the rows to keep: of rows with the same unit normal only the tightest matters."""
+    key = np.round(np.arctan2(Gs[:, 1], Gs[:, 0]) * 1e9).astype(np.int64)
+    order = np.lexsort((gs, key))
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    return order[first]
+
+
 def direct_polygon(rows: JointRows) -> Polygon:
-    """Exact polygon from the joint rows (valid for ``qdd0 = 0``, and any ``qdd0`` in the null space)."""
+    """Exact polygon from the joint rows (valid for ``qdd0 = 0``, and any ``qdd0`` in the null space).
+
+    Feasible pairwise intersections of the rows' boundary lines are the vertices (a feasible
+    crossing of two non-parallel boundary lines cannot lie inside an edge).
+    """
     scale = _row_scale(rows)
     Gs = rows.G * scale
-    norms = np.linalg.norm(Gs, axis=1)
+    norms = np.sqrt(np.einsum("ij,ij->i", Gs, Gs))
+    empty = Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), (), "direct", 0.0, tuple(scale))
     if np.any(norms == 0):  # a violated row without direction: nothing is feasible
-        return Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), (), "direct", 0.0, tuple(scale))
+        return empty
     Gs, gs = Gs / norms[:, None], rows.g / norms
-    m = Gs.shape[0]
+    idx = _reduce_parallel(Gs, gs)
+    Gr, gr = Gs[idx], gs[idx]
+    m = Gr.shape[0]
     i, j = np.triu_indices(m, 1)
-    det = Gs[i, 0] * Gs[j, 1] - Gs[i, 1] * Gs[j, 0]
+    det = Gr[i, 0] * Gr[j, 1] - Gr[i, 1] * Gr[j, 0]
     ok = np.abs(det) > 1e-12
     i, j, det = i[ok], j[ok], det[ok]
-    y = np.column_stack([(gs[i] * Gs[j, 1] - gs[j] * Gs[i, 1]) / det, (Gs[i, 0] * gs[j] - Gs[j, 0] * gs[i]) / det])
-    feasible = np.all(y @ Gs.T - gs <= FEAS_TOL * np.maximum(1.0, np.abs(gs)), axis=1)
-    y = y[feasible]
+    y = np.column_stack([(gr[i] * Gr[j, 1] - gr[j] * Gr[i, 1]) / det, (Gr[i, 0] * gr[j] - Gr[j, 0] * gr[i]) / det])
+    feasible = np.all(y @ Gr.T - gr <= FEAS_TOL * np.maximum(1.0, np.abs(gr)), axis=1)
+    y = _unique_ccw(y[feasible], 1e-9)
     if y.shape[0] == 0:
-        return Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), (), "direct", 0.0, tuple(scale))
-    y = _dedupe(y, 1e-9)
+        return empty
     if y.shape[0] < 3:  # a point or a segment: keep every row, exact and safe
         return Polygon(y * scale, rows.G.copy(), rows.g.copy(), rows.sources, "direct", 0.0, tuple(scale))
-    y = _order_ccw(y)
-    # drop points that lie on an edge between neighbours (collinear within tolerance)
     y = _drop_collinear(y)
     vertices = y * scale
     P, p = _halfplanes_of(vertices)
@@ -188,17 +222,15 @@ def direct_polygon(rows: JointRows) -> Polygon:
 
 
 def _drop_collinear(y: np.ndarray, tol: float = 1e-10) -> np.ndarray:
-    changed = True
-    while changed and y.shape[0] > 3:
-        changed = False
-        k = y.shape[0]
-        for i in range(k):
-            a, b, c = y[i - 1], y[i], y[(i + 1) % k]
-            cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-            if abs(cross) <= tol * max(1.0, np.linalg.norm(c - a)):
-                y = np.delete(y, i, axis=0)
-                changed = True
-                break
+    """Remove vertices that lie on the segment between their neighbours (rare; a safeguard)."""
+    while y.shape[0] > 3:
+        a, c = np.roll(y, 1, axis=0), np.roll(y, -1, axis=0)
+        cross = (y[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (y[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        length = np.maximum(1.0, np.max(np.abs(c - a), axis=1))
+        bad = np.flatnonzero(np.abs(cross) <= tol * length)
+        if bad.size == 0:
+            break
+        y = np.delete(y, bad[0], axis=0)
     return y
 
 
