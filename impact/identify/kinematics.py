@@ -2,6 +2,12 @@
 
 Option (b): ``p = FK(q)``, ``pdot = J_p(q) qd``. Option (c): the tool force from
 the external joint torques, ``F = pinv(J_p^T) tau_ext`` (paper Sec. V-A).
+
+For a serial chain of revolute joints, :class:`BatchKinematics` evaluates the
+forward kinematics of many samples at once with numpy, from the placements
+and axes of the Pinocchio model (``T = prod_i M_i Rot(a_i, q_i)``,
+``J_p qd = sum_i qd_i a_i x (p - o_i)``, axes and origins in the base frame);
+other models fall back to Pinocchio sample by sample.
 """
 from __future__ import annotations
 
@@ -10,11 +16,104 @@ import pinocchio as pin
 
 from impact.robot import RobotModel
 
+_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+
+
+def _rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations by ``angle`` about the unit ``axis`` (Rodrigues)."""
+    x, y, z = axis
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+class BatchKinematics:
+    """Vectorised forward kinematics of a chain of revolute joints (None when not such a chain)."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        model = robot.model
+        self.placements = []
+        self.axes = []
+        for i in range(1, model.njoints):
+            joint = model.joints[i]
+            name = joint.shortname()
+            if model.parents[i] != i - 1 or joint.nq != 1:
+                raise ValueError("not a serial chain of one-dof joints")
+            if name in _AXES:
+                axis = np.array(_AXES[name])
+            elif name == "JointModelRevoluteUnaligned":
+                axis = np.asarray(joint.extract().axis, dtype=float)
+            else:
+                raise ValueError(f"joint type {name} is not revolute")
+            M = model.jointPlacements[i]
+            self.placements.append((M.rotation.copy(), M.translation.copy()))
+            self.axes.append(axis / np.linalg.norm(axis))
+        self.idx_q = [model.joints[i].idx_q for i in range(1, model.njoints)]
+        self.frame_parent = model.frames[robot.tool_id].parentJoint
+        if self.frame_parent != model.njoints - 1:
+            raise ValueError("the tool frame is not on the last joint")
+        fp = model.frames[robot.tool_id].placement
+        self.tool = (fp.rotation.copy(), fp.translation.copy())
+
+    def frames(self, q: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, np.ndarray]:
+        """Joint axes and origins in the base frame (per joint, (N, 3)), tool rotation and position."""
+        n = len(q)
+        R = np.broadcast_to(np.eye(3), (n, 3, 3))
+        p = np.zeros((n, 3))
+        axes, origins = [], []
+        for (Mr, Mt), axis, iq in zip(self.placements, self.axes, self.idx_q):
+            p = p + R @ Mt  # joint origin
+            R = R @ Mr
+            axes.append(R @ axis)
+            origins.append(p)
+            R = R @ _rotations(axis, q[:, iq])
+        Tr, Tt = self.tool
+        return axes, origins, R @ Tr, p + R @ Tt
+
+    def motion(self, q: np.ndarray, qd: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Tool positions (N, 3), velocities ``J_p qd`` (N, 3) and rotations (N, 3, 3)."""
+        axes, origins, R_tool, p_tool = self.frames(q)
+        vel = None
+        if qd is not None:
+            vel = np.zeros_like(p_tool)
+            for a, o, iq in zip(axes, origins, self.idx_q):
+                vel += qd[:, iq, None] * np.cross(a, p_tool - o)
+        return p_tool, vel, R_tool
+
+
+def _batch(robot: RobotModel) -> BatchKinematics | None:
+    try:
+        return BatchKinematics(robot)
+    except ValueError:
+        return None
+
 
 def tool_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,
-                rotation_frame: int | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+                rotation_frame: int | None = None, chunk: int = 20000
+                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """Tool positions (N, 3) m, velocities ``J_p qd`` (N, 3) m/s, and rotations (N, 3, 3)
     of the frame ``rotation_frame`` (a model frame id), all in the base frame."""
+    batch = _batch(robot) if rotation_frame in (None, robot.tool_id) else None
+    if batch is not None:
+        n = len(q)
+        pos = np.empty((n, 3))
+        vel = np.empty((n, 3)) if qd is not None else None
+        rot = np.empty((n, 3, 3)) if rotation_frame is not None else None
+        for s in range(0, n, chunk):  # bounded temporaries
+            sl = slice(s, s + chunk)
+            p, v, R = batch.motion(q[sl], None if qd is None else qd[sl])
+            pos[sl] = p
+            if vel is not None:
+                vel[sl] = v
+            if rot is not None:
+                rot[sl] = R
+        return pos, vel, rot
+    return tool_motion_pinocchio(robot, q, qd, rotation_frame)
+
+
+def tool_motion_pinocchio(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,
+                          rotation_frame: int | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """The same as :func:`tool_motion`, one sample at a time with Pinocchio."""
     model, data, tool = robot.model, robot.model.createData(), robot.tool_id
     n = len(q)
     pos = np.empty((n, 3))
@@ -35,10 +134,16 @@ def tool_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,
 
 def force_from_torques(robot: RobotModel, q: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
     """``F = pinv(J_p^T) tau_ext`` (N, 3): the tool force that explains the external torques."""
-    model, data, tool = robot.model, robot.model.createData(), robot.tool_id
+    batch = _batch(robot)
     n = len(q)
     JT = np.empty((n, q.shape[1], 3))
-    for i in range(n):
-        J = pin.computeFrameJacobian(model, data, q[i], tool, pin.LOCAL_WORLD_ALIGNED)
-        JT[i] = J[:3].T
+    if batch is not None:
+        axes, origins, _, p_tool = batch.frames(q)
+        for a, o, iq in zip(axes, origins, batch.idx_q):
+            JT[:, iq, :] = np.cross(a, p_tool - o)  # column iq of J_p
+    else:
+        model, data, tool = robot.model, robot.model.createData(), robot.tool_id
+        for i in range(n):
+            J = pin.computeFrameJacobian(model, data, q[i], tool, pin.LOCAL_WORLD_ALIGNED)
+            JT[i] = J[:3].T
     return np.einsum("nij,nj->ni", np.linalg.pinv(JT), tau_ext)

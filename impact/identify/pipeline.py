@@ -520,6 +520,10 @@ def _wrench_frame_kind(w: WrenchStream, method: str, robot, pose: PoseStream | N
         return "base"
     fid = w.frame_id
     if method == "joints" and robot is not None and fid and robot.model.existFrame(fid):
+        frame = robot.model.frames[robot.model.getFrameId(fid)]
+        if frame.parentJoint == 0 and np.allclose(frame.placement.rotation, np.eye(3)):
+            notes.append(f"force in frame {fid}, the robot's base frame")
+            return "base"
         notes.append(f"force in frame {fid}, rotated to the base frame with the robot model")
         return f"frame:{fid}"
     if method == "pose" and pose is not None:
