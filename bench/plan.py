@@ -40,13 +40,15 @@ def cases(robot: RobotModel, n: int, seed: int = 0):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=1000, help="random configurations (default 1000)")
-    ap.add_argument("--solvers", default="daqp,piqp,highs", help="back ends to compare")
+    ap.add_argument("--solvers", default="daqp,daqp-qpsolvers,piqp,highs",
+                    help="back ends to compare (daqp-qpsolvers: DAQP through qpsolvers' interface)")
     ap.add_argument("--highs-n", type=int, default=100, help="configurations for HiGHS (slow; default 100)")
     ap.add_argument("--secondary", default="force", help="force | effort | none")
     args = ap.parse_args()
     robot = RobotModel()
     names = args.solvers.split(",")
-    planners = {s: Planner(robot, PlanOptions(solver=s, secondary=args.secondary)) for s in names}
+    planners = {s: Planner(robot, PlanOptions(solver=s.split("-")[0], via_qpsolvers=s.endswith("-qpsolvers"),
+                                              secondary=args.secondary)) for s in names}
     todo = cases(robot, args.n)
     for s, p in planners.items():  # warm up (imports, first calls)
         for q, mat in todo[:5]:

@@ -40,9 +40,6 @@ class Prediction:
     ZD: np.ndarray  # (h+1, h+1): zd_1..zd_{h+1}
     ZDD: np.ndarray  # (h, h+1): discrete zdd_1..zdd_h
     F: np.ndarray  # (h, h+1): f_1..f_h
-    H_force: np.ndarray  # (h+1, h+1) Hessian of sum (f_des - f_i)^2 per unit f_des^0
-    g_force: np.ndarray  # (h+1,) gradient of it per unit f_des
-    H_effort: np.ndarray  # (h+1, h+1) Hessian of sum u_i^2
     dt: float
 
     @property
@@ -80,33 +77,52 @@ class Eq15Structure:
         par = ca.SX.sym("par", 9)  # [A (column-major), B, k, d, dt]: one vector, one call
         A, B = ca.reshape(par[0:4], 2, 2), par[4:6]
         k, d, dt = par[6], par[7], par[8]
-        n = h + 1
-        # Every quantity is linear in x: propagate its row map (no symbolic Jacobian needed).
-        S = ca.SX.zeros(2, n)
+        # The model is time-invariant, so every map is Toeplitz in the inputs: casadi propagates
+        # the response to zd_1 (column 0) and to the first input x_1 = dt u_1 (column 1); the
+        # other columns are shifted copies of column 1, laid out by index arrays in predict().
+        S = ca.SX.zeros(2, 2)
         S[1, 0] = 1  # s_1 = [0, zd_1]: contact happens now
         Z, ZD, ZDD, F = [S[0, :]], [S[1, :]], [], []
         for i in range(h):
-            U = ca.SX.zeros(1, n)
-            U[0, i + 1] = 1 / dt  # u_i = x_{i+1} / dt
+            U = ca.SX.zeros(1, 2)
+            if i == 0:
+                U[0, 1] = 1 / dt  # u_1 = x_1 / dt
             S_next = ca.mtimes(A, S) + ca.mtimes(B, U)  # eq. 5
             ZDD.append((S_next[1, :] - S[1, :]) / dt)  # eq. 6: C s_i + D u_i
             F.append(k * S[0, :] + d * S[1, :])  # eq. 2, spec signs
             S = S_next
             Z.append(S[0, :])
             ZD.append(S[1, :])
-        # one dense output [Z; ZD; ZDD; F], (4h + 2) x (h + 1)
-        self._fn = ca.Function("eq15_prediction", [par], [ca.densify(ca.vertcat(*Z, *ZD, *ZDD, *F))],
-                               ["par"], ["maps"])
+        self._fn = ca.Function("eq15_responses", [par], [ca.densify(ca.vertcat(*Z, *ZD, *ZDD, *F))],
+                               ["par"], ["responses"])
+        self._layout = {n_rows: _toeplitz_index(n_rows, h) for n_rows in (h, h + 1)}
 
     def predict(self, model: DiscreteModel, stiffness: float, damping: float) -> Prediction:
         h, dt = self.horizon, model.dt
         par = np.concatenate([model.A.ravel(order="F"), model.B, [stiffness, damping, dt]])
-        maps = self._fn(par).full()
-        Z, ZD, ZDD, F = maps[:h + 1], maps[h + 1:2 * h + 2], maps[2 * h + 2:3 * h + 2], maps[3 * h + 2:]
-        H_force = 2.0 * F.T @ F  # sum (f_des - f_i)^2 = f_des^2 h - 2 f_des 1'F x + x'F'F x
-        g_force = -2.0 * F.sum(axis=0)
-        H_effort = np.diag(np.r_[0.0, np.full(h, 2.0 / dt**2)])  # sum u_i^2, u_i = x_{i+1}/dt
-        return Prediction(Z, ZD, ZDD, F, H_force, g_force, H_effort, dt)
+        r = np.array(self._fn(par))  # (4h + 2, 2): responses to zd_1 and to x_1
+        n1 = h + 1
+        Z = self._maps(r[:n1])
+        ZD = self._maps(r[n1:2 * n1])
+        ZDD = self._maps(r[2 * n1:2 * n1 + h])
+        F = self._maps(r[2 * n1 + h:])
+        return Prediction(Z, ZD, ZDD, F, dt)
+
+    def _maps(self, resp: np.ndarray) -> np.ndarray:
+        """The (rows, h+1) map: column 0 the zd_1 response, column j the x_1 response delayed by j-1."""
+        idx = self._layout[resp.shape[0]]
+        padded = np.concatenate((np.zeros(1), resp[:, 1]))
+        out = padded[idx]
+        out[:, 0] = resp[:, 0]
+        return out
+
+
+def _toeplitz_index(n_rows: int, h: int) -> np.ndarray:
+    """Index into ``[0, r_1(0), r_1(1), ...]`` for entry (i, j): ``r_1(i - j + 1)`` if ``i >= j - 1`` ... else 0."""
+    i = np.arange(n_rows)[:, None]
+    j = np.arange(h + 1)[None, :]
+    lag = i - (j - 1)  # the response to x_j at row i is r_1 at row i - (j - 1)
+    return np.where((j >= 1) & (lag >= 0), lag + 1, 0)
 
 
 def n_inequalities(horizon: int, n_edges: int) -> int:
@@ -154,10 +170,10 @@ def secondary_objective(pred: Prediction, kind: str, f_des: float, T: np.ndarray
     the QP strictly convex; the effort cost does not see ``zd_1`` (fixed by the primary), same fix.
     """
     n = pred.Z.shape[1]
-    if kind == "force":
-        H, g = pred.H_force.copy(), pred.g_force * f_des
-    elif kind == "effort":
-        H, g = pred.H_effort.copy(), np.zeros(n)
+    if kind == "force":  # sum (f_des - f_i)^2 = f_des^2 h - 2 f_des 1'F x + x'F'F x
+        H, g = 2.0 * pred.F.T @ pred.F, -2.0 * f_des * pred.F.sum(axis=0)
+    elif kind == "effort":  # sum u_i^2 with u_i = x_{i+1} / dt
+        H, g = np.diag(np.r_[0.0, np.full(n - 1, 2.0 / pred.dt**2)]), np.zeros(n)
     else:
         raise ValueError(f"unknown secondary objective {kind!r}")
     if T is not None:  # in the reduced variables x = T y

@@ -37,6 +37,7 @@ class PlanOptions:
     secondary: str = "force"  # "force": min sum (f_des - f_i)^2 | "effort": min sum u_i^2 | "none"
     force_max: float | None = None  # N, optional bound f <= f_max in the polygon
     solver: str = "daqp"  # qpsolvers back end: "daqp" | "piqp" | "highs"
+    via_qpsolvers: bool = False  # daqp: through qpsolvers' interface instead of the direct call (same answer)
     between_samples: str = "off"  # "off" | "report" (evaluate) | "fine" (constrain sub-samples) | "tighten"
     substeps: int = 10  # sub-samples per step for "fine"/"tighten"
     evaluation_substeps: int = 50  # points per step of the continuous-time evaluation
@@ -183,8 +184,8 @@ class Planner:
         t1 = time.perf_counter()
         lim = robot.limits
         J = terms.J
-        qd0 = consistent_reference(J, qd0, "qd0")
-        qdd0 = consistent_reference(J, qdd0, "qdd0")
+        qd0 = None if qd0 is None else consistent_reference(J, qd0, "qd0")
+        qdd0 = None if qdd0 is None else consistent_reference(J, qdd0, "qdd0")
         zd_min, zd_max, j_lo, j_hi = interval_bounds(J, lim.qd_max, qd0)
         vel_src = (LimitSource(Binding.VELOCITY, j_lo, -1), LimitSource(Binding.VELOCITY, j_hi, 1))
         zdd_abs = None
@@ -292,7 +293,7 @@ class Planner:
         c = np.zeros(lp.G.shape[1])
         c[0] = -1.0
         tol = self.options.feasibility_tolerance
-        sol = solvers.solve(None, c, lp.G, lp.hv, solver=self.options.solver)
+        sol = solvers.solve(None, c, lp.G, lp.hv, solver=self.options.solver, via_qpsolvers=self.options.via_qpsolvers)
         self._used = self.options.solver
         if (not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol) and self.options.solver != "highs":
             sol = solvers.solve(None, c, lp.G, lp.hv, solver="highs")
@@ -309,7 +310,7 @@ class Planner:
         row[0, 0] = -1.0
         G = np.vstack([lp.G, row])
         hv = np.concatenate([lp.hv, [-(v - o.optimum_tolerance)]])
-        sol = solvers.solve(H, g, G, hv, solver=o.solver)
+        sol = solvers.solve(H, g, G, hv, solver=o.solver, via_qpsolvers=o.via_qpsolvers)
         if not sol.found and o.solver == "highs":
             sol = solvers.solve(H, g, G, hv, solver="piqp")
         if not sol.found:
@@ -351,13 +352,13 @@ def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names
     if z is None or z.shape[0] != lp.G.shape[0]:
         z = _multipliers(lp, y)
     lam = np.maximum(z, 0.0)
-    if not np.any(lam > 0):
+    totals = np.bincount(lp.codes, weights=lam)  # codes are small integers (binding.encode)
+    if not np.any(totals > 0):
         return Binding.NONE, "", {}
-    codes, inverse = np.unique(lp.codes, return_inverse=True)
-    totals = np.bincount(inverse, weights=lam, minlength=codes.size)
-    order = np.argsort(-totals)
-    best = decode(codes[order[0]])
-    sens = {decode(codes[i]).describe(joint_names): float(totals[i]) for i in order if totals[i] > 0}
+    hit = np.flatnonzero(totals > 0)
+    hit = hit[np.argsort(-totals[hit])]
+    best = decode(hit[0])
+    sens = {decode(c).describe(joint_names): float(totals[c]) for c in hit}
     return best.kind, best.describe(joint_names), sens
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -50,23 +51,22 @@ class Polygon:
     vertices: np.ndarray  # (k, 2)
     P: np.ndarray  # (e, 2)
     p: np.ndarray  # (e,)
-    sources: tuple[LimitSource, ...] = ()  # the joint limit behind each half-plane
+    codes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # limit of each half-plane
     method: str = "direct"
     area_gap: float = 0.0  # outer minus inner area on scaled axes (0: exact)
     scale: tuple[float, float] = (1.0, 1.0)  # (m/s^2, N) used to scale the axes
     queries: int = 0  # LPs solved (Bretl-Lall)
-    extra: dict = field(default_factory=dict)
+
+    @property
+    def sources(self) -> tuple[LimitSource, ...]:
+        """The joint limit behind each half-plane (decoded from :attr:`codes`)."""
+        if self.codes.shape[0] != self.P.shape[0]:
+            return (LimitSource(Binding.NONE),) * self.P.shape[0]
+        return tuple(decode(c) for c in self.codes)
 
     @property
     def empty(self) -> bool:
         return self.vertices.shape[0] == 0
-
-    @property
-    def codes(self) -> np.ndarray:
-        """The limit behind each half-plane as integer codes (impact.plan.binding.encode)."""
-        if len(self.sources) != self.P.shape[0]:
-            return np.full(self.P.shape[0], encode(Binding.NONE))
-        return np.array([s.code for s in self.sources], dtype=np.int64)
 
     @property
     def n_edges(self) -> int:
@@ -94,31 +94,51 @@ def joint_rows(J: np.ndarray, M: np.ndarray, h: np.ndarray, jdot_qd: float, qdd_
     ``f >= 0``, optionally ``f <= f_max`` and ``|zdd - Jdot qd| <= zdd_abs_max`` (Cartesian).
     """
     n = J.size
-    c = pinv_row(J)  # dqdd / dzdd
+    c = J / float(J @ J)  # pinv(J) = dqdd / dzdd
     Mc = M @ c
     acc0 = -c * jdot_qd if qdd0 is None else qdd0 - c * jdot_qd  # qdd at zdd = 0
     tau0 = h + M @ acc0  # torque at zdd = 0, f = 0
-    z = np.zeros(n)
-    G = [np.column_stack([c, z]), np.column_stack([-c, z]), np.column_stack([Mc, J]), np.column_stack([-Mc, -J]),
-         np.array([[0.0, -1.0]])]
-    g = [qdd_max - acc0, qdd_max + acc0, tau_max - tau0, tau_max + tau0, np.zeros(1)]
-    j = np.arange(n)
-    codes = [_ACC * 1000 + 2 * (j + 1) + 1, _ACC * 1000 + 2 * (j + 1), _TAU * 1000 + 2 * (j + 1) + 1,
-             _TAU * 1000 + 2 * (j + 1), np.array([encode(Binding.CONTACT, -1, -1)])]
+    extra = (f_max is not None) + 2 * (zdd_abs_max is not None)
+    m = 4 * n + 1 + (f_max is not None) + 2 * (zdd_abs_max is not None)
+    G = np.zeros((m, 2))
+    g = np.empty(m)
+    G[:n, 0], G[n:2 * n, 0] = c, -c
+    G[2 * n:3 * n, 0], G[2 * n:3 * n, 1] = Mc, J
+    G[3 * n:4 * n, 0], G[3 * n:4 * n, 1] = -Mc, -J
+    G[4 * n, 1] = -1.0  # unilateral contact f >= 0
+    g[:n], g[n:2 * n] = qdd_max - acc0, qdd_max + acc0
+    g[2 * n:3 * n], g[3 * n:4 * n] = tau_max - tau0, tau_max + tau0
+    g[4 * n] = 0.0
+    r = 4 * n + 1
     if f_max is not None:
-        G.append(np.array([[0.0, 1.0]]))
-        g.append(np.array([float(f_max)]))
-        codes.append(np.array([encode(Binding.FORCE, -1, 1)]))
+        G[r, 1], g[r] = 1.0, float(f_max)
+        r += 1
     if zdd_abs_max is not None:
-        G.append(np.array([[1.0, 0.0], [-1.0, 0.0]]))
-        g.append(np.array([zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd]))
-        codes.append(np.array([encode(Binding.CARTESIAN, -1, 1), encode(Binding.CARTESIAN, -1, -1)]))
-    G, g, codes = np.vstack(G), np.concatenate(g), np.concatenate(codes)
+        G[r, 0], G[r + 1, 0] = 1.0, -1.0
+        g[r], g[r + 1] = zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd
+    codes = _row_codes(n, extra)
     # A joint that does not move with zdd or f (J_j = 0 and no inertial coupling) gives a row
     # 0 <= g_j: drop it when it holds; keep it (the set is empty) when it does not.
-    norms = np.abs(G).sum(axis=1)
+    norms = np.abs(G[:, 0]) + np.abs(G[:, 1])
     keep = (norms > 1e-12 * norms.max()) | (g < 0)
+    if keep.all():
+        return JointRows(G, g, codes)
     return JointRows(G[keep], g[keep], codes[keep])
+
+
+@lru_cache(maxsize=16)
+def _row_codes(n: int, extra: int) -> np.ndarray:
+    """The limit codes of :func:`joint_rows`' rows (read-only, shared)."""
+    j = np.arange(n)
+    parts = [_ACC * 1000 + 2 * (j + 1) + 1, _ACC * 1000 + 2 * (j + 1), _TAU * 1000 + 2 * (j + 1) + 1,
+             _TAU * 1000 + 2 * (j + 1), [encode(Binding.CONTACT, -1, -1)]]
+    if extra & 1:
+        parts.append([encode(Binding.FORCE, -1, 1)])
+    if extra & 2:
+        parts.append([encode(Binding.CARTESIAN, -1, 1), encode(Binding.CARTESIAN, -1, -1)])
+    codes = np.concatenate(parts).astype(np.int64)
+    codes.setflags(write=False)
+    return codes
 
 
 def _row_scale(rows: JointRows) -> np.ndarray:
@@ -126,10 +146,11 @@ def _row_scale(rows: JointRows) -> np.ndarray:
     G, g = rows.G, rows.g
     out = np.ones(2)
     for axis in (0, 1):
-        use = np.abs(G[:, axis]) > 1e-12 * np.max(np.abs(G[:, axis]) + 1e-300)
-        vals = np.abs(g[use] / G[use, axis])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vals = np.abs(g / G[:, axis])
         vals = vals[np.isfinite(vals) & (vals > 1e-9)]
-        out[axis] = float(np.min(vals)) if vals.size else 1.0
+        if vals.size:
+            out[axis] = float(np.min(vals))
     return out
 
 
@@ -139,92 +160,89 @@ def _order_ccw(points: np.ndarray) -> np.ndarray:
     return points[np.argsort(ang)]
 
 
-def _unique_ccw(points: np.ndarray, tol: float) -> np.ndarray:
-    """Points of a convex set's boundary, counter-clockwise, near-duplicates merged."""
-    if points.shape[0] == 0:
-        return points
-    y = _order_ccw(points)
-    keep = np.ones(y.shape[0], dtype=bool)
-    keep[1:] = np.max(np.abs(np.diff(y, axis=0)), axis=1) > tol
-    y = y[keep]
-    if y.shape[0] > 1 and np.max(np.abs(y[-1] - y[0])) <= tol:
-        y = y[:-1]
-    if y.shape[0] >= 3:  # duplicates that the angular order did not put side by side
-        D = np.max(np.abs(y[:, None] - y[None]), axis=2) + np.tril(np.full((y.shape[0],) * 2, np.inf))
-        y = y[~np.any(D <= tol, axis=0)]
-    return y
-
-
 def _edge_codes(vertices: np.ndarray, rows: JointRows, scale: np.ndarray) -> np.ndarray:
     """For each edge (v_i, v_{i+1}), the joint row whose boundary line holds both ends."""
     Gs = rows.G * scale
     norms = np.sqrt(np.einsum("ij,ij->i", Gs, Gs))
     norms[norms == 0] = 1.0
     res = np.abs(vertices @ rows.G.T - rows.g) / norms  # (k, m) distance in scaled units
-    both = np.maximum(res, np.roll(res, -1, axis=0))
+    both = np.maximum(res, np.concatenate((res[1:], res[:1])))
     return rows.codes[np.argmin(both, axis=1)]
-
-
-def _edge_sources(vertices: np.ndarray, rows: JointRows, scale: np.ndarray) -> list[LimitSource]:
-    return [decode(c) for c in _edge_codes(vertices, rows, scale)]
 
 
 def _halfplanes_of(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes of a CCW convex polygon: outward normal of edge a->b is (dy, -dx)."""
     a = vertices
-    b = np.roll(vertices, -1, axis=0)
+    b = np.concatenate((vertices[1:], vertices[:1]))
     d = b - a
     P = np.column_stack([d[:, 1], -d[:, 0]])
     p = np.einsum("ij,ij->i", P, a)
     return P, p
 
 
-def _reduce_parallel(Gs: np.ndarray, gs: np.ndarray) -> np.ndarray:
-    """Indices of the rows to keep: of rows with the same unit normal only the tightest matters."""
-    key = np.round(np.arctan2(Gs[:, 1], Gs[:, 0]) * 1e9).astype(np.int64)
-    order = np.lexsort((gs, key))
-    first = np.ones(order.size, dtype=bool)
-    first[1:] = key[order][1:] != key[order][:-1]
-    return order[first]
+def _empty(method: str = "direct") -> Polygon:
+    return Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64), method)
 
 
 def direct_polygon(rows: JointRows) -> Polygon:
     """Exact polygon from the joint rows (valid for ``qdd0 = 0``, and any ``qdd0`` in the null space).
 
-    Feasible pairwise intersections of the rows' boundary lines are the vertices (a feasible
-    crossing of two non-parallel boundary lines cannot lie inside an edge).
+    Rows whose normal is ``(+-1, 0)`` (the joint accelerations) reduce to the tightest two;
+    the feasible pairwise crossings of the remaining boundary lines are the vertices (a
+    feasible crossing of two non-parallel boundary lines cannot lie inside an edge).
+    Tolerances are relative, on rows of unit norm with the axes scaled by the tightest
+    single-row bounds on ``|zdd|`` and ``f``.
     """
+    G, g = rows.G, rows.g
+    vertical = G[:, 1] == 0.0
     scale = _row_scale(rows)
-    Gs = rows.G * scale
+    Gs = G * scale
     norms = np.sqrt(np.einsum("ij,ij->i", Gs, Gs))
-    empty = Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), (), "direct", 0.0, tuple(scale))
     if np.any(norms == 0):  # a violated row without direction: nothing is feasible
-        return empty
-    Gs, gs = Gs / norms[:, None], rows.g / norms
-    idx = _reduce_parallel(Gs, gs)
+        return _empty()
+    Gs, gs = Gs / norms[:, None], g / norms
+    # keep the tightest row of each direction among the vertical ones (the seven joints' accelerations)
+    idx = np.flatnonzero(~vertical)
+    if vertical.any():
+        up, down = vertical & (Gs[:, 0] > 0), vertical & (Gs[:, 0] < 0)
+        tight = [int(np.flatnonzero(side)[np.argmin(gs[side])]) for side in (up, down) if side.any()]
+        idx = np.concatenate((idx, tight))
     Gr, gr = Gs[idx], gs[idx]
-    m = Gr.shape[0]
-    i, j = np.triu_indices(m, 1)
+    i, j = _pairs(idx.size)
     det = Gr[i, 0] * Gr[j, 1] - Gr[i, 1] * Gr[j, 0]
     ok = np.abs(det) > 1e-12
     i, j, det = i[ok], j[ok], det[ok]
     y = np.column_stack([(gr[i] * Gr[j, 1] - gr[j] * Gr[i, 1]) / det, (Gr[i, 0] * gr[j] - Gr[j, 0] * gr[i]) / det])
-    feasible = np.all(y @ Gr.T - gr <= FEAS_TOL * np.maximum(1.0, np.abs(gr)), axis=1)
-    y = _unique_ccw(y[feasible], 1e-9)
+    y = y[np.all(y @ Gr.T - gr <= FEAS_TOL * np.maximum(1.0, np.abs(gr)), axis=1)]
     if y.shape[0] == 0:
-        return empty
+        return _empty()
+    y = _order_ccw(y)
+    keep = np.ones(y.shape[0], dtype=bool)  # merge near-duplicates (several lines through a vertex)
+    keep[1:] = np.max(np.abs(y[1:] - y[:-1]), axis=1) > 1e-9
+    y = y[keep]
+    if y.shape[0] > 1 and np.max(np.abs(y[-1] - y[0])) <= 1e-9:
+        y = y[:-1]
     if y.shape[0] < 3:  # a point or a segment: keep every row, exact and safe
-        return Polygon(y * scale, rows.G.copy(), rows.g.copy(), rows.sources, "direct", 0.0, tuple(scale))
+        return Polygon(y * scale, G.copy(), g.copy(), rows.codes.copy(), "direct", 0.0, tuple(scale))
     y = _drop_collinear(y)
     vertices = y * scale
     P, p = _halfplanes_of(vertices)
-    return Polygon(vertices, P, p, tuple(_edge_sources(vertices, rows, scale)), "direct", 0.0, tuple(scale))
+    return Polygon(vertices, P, p, _edge_codes(vertices, rows, scale), "direct", 0.0, tuple(scale))
+
+
+@lru_cache(maxsize=64)
+def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.triu_indices(m, 1)``, cached (read-only arrays, the same for every solve)."""
+    i, j = np.triu_indices(m, 1)
+    i.setflags(write=False)
+    j.setflags(write=False)
+    return i, j
 
 
 def _drop_collinear(y: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     """Remove vertices that lie on the segment between their neighbours (rare; a safeguard)."""
     while y.shape[0] > 3:
-        a, c = np.roll(y, 1, axis=0), np.roll(y, -1, axis=0)
+        a, c = np.concatenate((y[-1:], y[:-1])), np.concatenate((y[1:], y[:1]))
         cross = (y[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (y[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
         length = np.maximum(1.0, np.max(np.abs(c - a), axis=1))
         bad = np.flatnonzero(np.abs(cross) <= tol * length)
@@ -319,7 +337,7 @@ def bretl_lall(support: Support, area_tol: float = 1e-6, max_vertices: int | Non
     for w in axes:
         x = support(w)
         if x is None:
-            return Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), (), "bretl-lall", 0.0, (1.0, 1.0), 1)
+            return _empty("bretl-lall")
         found.append(x)
     F = np.array(found)
     scale = np.array([max(F[0, 0] - F[2, 0], 1e-9), max(F[1, 1] - F[3, 1], 1e-9)])
@@ -380,7 +398,8 @@ def bretl_lall(support: Support, area_tol: float = 1e-6, max_vertices: int | Non
     if vertices.shape[0] < 3:
         if rows is None:
             raise ValueError("a degenerate polygon needs the joint rows to be written as half-planes")
-        return Polygon(vertices, rows.G.copy(), rows.g.copy(), rows.sources, "bretl-lall", 0.0, tuple(scale), queries)
+        return Polygon(vertices, rows.G.copy(), rows.g.copy(), rows.codes.copy(), "bretl-lall", 0.0, tuple(scale),
+                       queries)
     P, p = _halfplanes_of(vertices)
-    sources = tuple(_edge_sources(vertices, rows, scale)) if rows is not None else ()
-    return Polygon(vertices, P, p, sources, "bretl-lall", total, tuple(scale), queries)
+    codes = _edge_codes(vertices, rows, scale) if rows is not None else np.zeros(0, dtype=np.int64)
+    return Polygon(vertices, P, p, codes, "bretl-lall", total, tuple(scale), queries)

@@ -77,11 +77,19 @@ def check_backend(name: str) -> str:
 
 def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray | None = None,
           b: np.ndarray | None = None, lb: np.ndarray | None = None, ub: np.ndarray | None = None,
-          solver: str = "daqp") -> Solved:
-    """``min 1/2 x'Hx + g'x`` s.t. ``G x <= h``, ``A x = b``, ``lb <= x <= ub`` (``H=None``: an LP)."""
+          solver: str = "daqp", via_qpsolvers: bool = False) -> Solved:
+    """``min 1/2 x'Hx + g'x`` s.t. ``G x <= h``, ``A x = b``, ``lb <= x <= ub`` (``H=None``: an LP).
+
+    An inequality-only problem for ``daqp`` goes straight to ``daqp.solve`` with the very
+    arrays that qpsolvers' DAQP interface would build (one-sided rows, lower bounds -1e30)
+    and the same settings, which saves about 30 us per call; ``via_qpsolvers=True`` takes
+    the qpsolvers route (the benchmark compares both).
+    """
+    check_backend(solver)
+    if solver == "daqp" and not via_qpsolvers and A is None and lb is None and ub is None:
+        return _daqp_direct(H, g, G, h)
     from qpsolvers import Problem, solve_problem
 
-    check_backend(solver)
     n = g.size
     P = np.zeros((n, n)) if H is None else H
     if solver == "highs":
@@ -102,6 +110,21 @@ def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: 
     z = None if sol.z is None else np.asarray(sol.z, float)
     y = None if sol.y is None else np.asarray(sol.y, float)
     return Solved(np.asarray(sol.x, float), z, y, True)
+
+
+def _daqp_direct(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray) -> Solved:
+    from ctypes import c_int
+
+    import daqp
+
+    m, n = G.shape
+    P = np.zeros((n, n)) if H is None else np.ascontiguousarray(H, dtype=float)
+    x, _, exitflag, info = daqp.solve(P, np.ascontiguousarray(g, dtype=float), np.ascontiguousarray(G, dtype=float),
+                                      np.ascontiguousarray(h, dtype=float), np.full(m, -1e30), np.zeros(m, dtype=c_int),
+                                      **_SETTINGS["daqp"])
+    if exitflag <= 0 or not np.all(np.isfinite(x)):
+        return Solved(None, None, None, False)
+    return Solved(np.asarray(x, float), np.asarray(info["lam"], float), None, True)
 
 
 def solve_lp(c: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray | None = None, b: np.ndarray | None = None,
