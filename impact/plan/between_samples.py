@@ -91,7 +91,8 @@ def evaluate(x: np.ndarray, pred: Prediction, stiffness: float, damping: float, 
                 Binding.FORCE: "N", Binding.CARTESIAN: "m/s^2"}.get(src.kind, "")
         key = f"{src.describe(joint_names)} ({unit})"
         excess[key] = max(excess.get(key, 0.0), float(max(0.0, worst_row[j])))
-        magnitude[key] = max(abs(rows.g[j]), float(np.linalg.norm(rows.G[j])) * 1e-3, 1e-9)
+        # relative to the limit's own size; rows whose bound is ~0 (f >= 0) are measured per unit (1 N)
+        magnitude[key] = max(abs(rows.g[j]), 1.0)
     rel = {k: v / magnitude[k] for k, v in excess.items()}
     worst = max(rel, key=rel.get)
     worst_rel = rel[worst]
