@@ -8,7 +8,7 @@ from scipy.optimize import linprog
 
 from impact.errors import ModelError, PlanError
 from impact.plan.discretize import discretize, zoh
-from impact.plan.polygon import Eq12Support, bretl_lall, direct_polygon, joint_rows
+from impact.plan.polygon import Eq12Support, bretl_lall, direct_polygon, joint_rows, polygon_by_crossings
 from impact.plan.velocity_bounds import (
     interval_bounds,
     nullspace_projector,
@@ -111,6 +111,27 @@ def test_bretl_lall_equals_direct_polygon(robot, lp):
         # every vertex satisfies every joint row; the half-planes hold every vertex
         assert np.all(direct.vertices @ rows.G.T - rows.g <= 1e-7 * (1 + np.abs(rows.g)))
         assert direct.contains(bl.vertices, 1e-7) and bl.contains(direct.vertices, 1e-7)
+
+
+def test_clipping_equals_crossings(robot):
+    """The two direct constructions (box clipping, pairwise crossings) give one polygon, edge by edge."""
+    lim = robot.limits
+    n_checked = 0
+    for i, t in enumerate(random_terms(robot, 300, 18, qd=True)):
+        f_max = [None, 80.0, 5.0][i % 3]
+        for scale in (1.0, 0.3):  # weak torques make thin or empty polygons
+            rows = joint_rows(t.J, t.M, t.h, t.jdot_qd, lim.qdd_max, lim.tau_max * scale, None, f_max)
+            a, b = direct_polygon(rows), polygon_by_crossings(rows)
+            assert a.empty == b.empty
+            if a.empty:
+                continue
+            n_checked += 1
+            assert a.vertices.shape == b.vertices.shape
+            shift = int(np.argmin(np.linalg.norm(b.vertices - a.vertices[0], axis=1)))
+            bv, bc = np.roll(b.vertices, -shift, axis=0), np.roll(b.codes, -shift)
+            assert np.allclose(a.vertices, bv, rtol=1e-9, atol=1e-9 * np.abs(bv).max())
+            assert np.array_equal(a.codes, bc)
+    assert n_checked > 300
 
 
 def test_bretl_lall_with_six_vertices_is_inner(robot):

@@ -136,30 +136,47 @@ def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polyg
     """Constraint rows of eq. 15 (see module docstring); ``extra`` rows (G, h, codes) are appended."""
     h = pred.horizon
     n = h + 1
-    Zr = pred.Z[1:]
     P, p = polygon.P, polygon.p
+    e = P.shape[0]
+    n_extra = sum(Ge.shape[0] for Ge, _, _ in extra) if extra else 0
+    rows = 4 * h + 2 + e * h + n_extra
+    G = np.empty((rows, n))
+    hv = np.empty(rows)
+    codes = np.empty(rows, dtype=np.int64)
+    Zr = pred.Z[1:]
+    G[:h], G[h:2 * h] = Zr, -Zr  # 0 <= z_i <= z_max, i = 2..h+1 (z_1 = 0 identically)
+    G[2 * h:3 * h + 1], G[3 * h + 1:4 * h + 2] = pred.ZD, -pred.ZD  # zd_min <= zd_i <= zd_max
+    hv[:h], hv[h:2 * h], hv[2 * h:3 * h + 1], hv[3 * h + 1:4 * h + 2] = z_max, 0.0, zd_max, -zd_min
+    codes[:h], codes[h:2 * h] = _PEN, _CON
+    codes[2 * h:3 * h + 1], codes[3 * h + 1:4 * h + 2] = velocity_sources[1].code, velocity_sources[0].code
+    r = 4 * h + 2
     # P [zdd_i; f_i] <= p for i = 1..h, stacked step by step
-    poly = (P[:, 0, None, None] * pred.ZDD[None] + P[:, 1, None, None] * pred.F[None]).transpose(1, 0, 2)
-    rows = [Zr, -Zr, pred.ZD, -pred.ZD, poly.reshape(-1, n)]
-    rhs = [np.full(h, z_max), np.zeros(h), np.full(n, zd_max), np.full(n, -zd_min), np.tile(p, h)]
-    pen, con = encode(Binding.PENETRATION, -1, 1), encode(Binding.CONTACT, -1, -1)
-    codes = [np.full(h, pen), np.full(h, con), np.full(n, velocity_sources[1].code),
-             np.full(n, velocity_sources[0].code), np.tile(polygon.codes, h)]
+    G[r:r + e * h] = (P[:, 0, None, None] * pred.ZDD[None] + P[:, 1, None, None] * pred.F[None]).transpose(
+        1, 0, 2).reshape(-1, n)
+    hv[r:r + e * h] = np.tile(p, h)
+    codes[r:r + e * h] = np.tile(polygon.codes, h)
+    r += e * h
     if extra:
         for Ge, he, ce in extra:
-            rows.append(Ge)
-            rhs.append(he)
-            codes.append(ce)
-    G, hv, codes = np.vstack(rows), np.concatenate(rhs), np.concatenate(codes)
+            G[r:r + Ge.shape[0]], hv[r:r + Ge.shape[0]], codes[r:r + Ge.shape[0]] = Ge, he, ce
+            r += Ge.shape[0]
     # terminal zd_{h+1} = a.x = 0  ->  x_h = -a[:h].y / a_h
     a = pred.ZD[h]
-    T = np.vstack([np.eye(h), -a[:h] / a[h]])
-    Gy = G[:, :h] + np.outer(G[:, h], T[h])
+    t_last = -a[:h] / a[h]
+    Gy = G[:, :h] + np.outer(G[:, h], t_last)
     norms = np.sqrt(np.einsum("ij,ij->i", Gy, Gy))
-    keep = norms > 1e-12 * norms.max()
-    contradiction = bool(np.any(hv[~keep] < -1e-12))
-    Gy, hv, codes = Gy[keep] / norms[keep, None], hv[keep] / norms[keep], codes[keep]
-    return LinearProgram(Gy, hv, codes, T, n_inequalities(h, P.shape[0]), contradiction)
+    contradiction = False
+    if norms.min() <= 1e-12 * norms.max():
+        keep = norms > 1e-12 * norms.max()
+        contradiction = bool(np.any(hv[~keep] < -1e-12))
+        Gy, hv, codes, norms = Gy[keep], hv[keep], codes[keep], norms[keep]
+    T = np.empty((n, h))
+    T[:h] = np.eye(h)
+    T[h] = t_last
+    return LinearProgram(Gy / norms[:, None], hv / norms, codes, T, n_inequalities(h, e), contradiction)
+
+
+_PEN, _CON = encode(Binding.PENETRATION, -1, 1), encode(Binding.CONTACT, -1, -1)
 
 
 def secondary_objective(pred: Prediction, kind: str, f_des: float, T: np.ndarray | None = None

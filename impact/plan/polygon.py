@@ -23,6 +23,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+import math
+
 import numpy as np
 
 from impact.plan.binding import Binding, LimitSource, decode, encode
@@ -184,8 +186,8 @@ def _empty(method: str = "direct") -> Polygon:
     return Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64), method)
 
 
-def direct_polygon(rows: JointRows) -> Polygon:
-    """Exact polygon from the joint rows (valid for ``qdd0 = 0``, and any ``qdd0`` in the null space).
+def polygon_by_crossings(rows: JointRows) -> Polygon:
+    """Exact polygon from the joint rows by their pairwise crossings (vectorised; a second construction).
 
     Rows whose normal is ``(+-1, 0)`` (the joint accelerations) reduce to the tightest two;
     the feasible pairwise crossings of the remaining boundary lines are the vertices (a
@@ -227,7 +229,86 @@ def direct_polygon(rows: JointRows) -> Polygon:
     y = _drop_collinear(y)
     vertices = y * scale
     P, p = _halfplanes_of(vertices)
-    return Polygon(vertices, P, p, _edge_codes(vertices, rows, scale), "direct", 0.0, tuple(scale))
+    return Polygon(vertices, P, p, _edge_codes(vertices, rows, scale), "crossings", 0.0, tuple(scale))
+
+
+def direct_polygon(rows: JointRows) -> Polygon:
+    """Exact polygon from the joint rows (valid for ``qdd0 = 0``, and any ``qdd0`` in the null space).
+
+    The vertical rows (joint and Cartesian accelerations) and ``f >= 0`` give a box
+    ``[zdd_lo, zdd_hi] x [0, F]`` (``F`` above any force the rows allow over that strip);
+    the box is clipped by every other row in turn (Sutherland-Hodgman on a convex polygon),
+    and each edge keeps the limit that made it. Plain Python floats: on ~15 rows this is
+    several times faster than array code. Tests compare it with :func:`polygon_by_crossings`
+    and with the Bretl-Lall projection.
+    """
+    G, g, codes = rows.G.tolist(), rows.g.tolist(), rows.codes.tolist()
+    lo, hi, lo_code, hi_code = -math.inf, math.inf, 0, 0
+    f_lo, f_lo_code = -math.inf, 0
+    others = []
+    for (a, b), gi, ci in zip(G, g, codes):
+        if b == 0.0:
+            if a > 0.0 and gi / a < hi:
+                hi, hi_code = gi / a, ci
+            elif a < 0.0 and gi / a > lo:
+                lo, lo_code = gi / a, ci
+            elif a == 0.0 and gi < 0.0:
+                return _empty()
+        elif a == 0.0 and b < 0.0 and gi / b > f_lo:
+            f_lo, f_lo_code = gi / b, ci
+        else:
+            others.append((a, b, gi, ci))
+    if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(f_lo)) or lo > hi:
+        return _empty() if lo > hi else polygon_by_crossings(rows)
+    width = max(abs(lo), abs(hi), 1e-12)
+    # the smallest upper bound on f that one row gives over the strip, pushed up so it is cut away
+    f_top = math.inf
+    for a, b, gi, _ in others:
+        if b > 0.0:
+            f_top = min(f_top, (gi + abs(a) * width) / b)
+    if not math.isfinite(f_top):
+        return polygon_by_crossings(rows)
+    if f_top < f_lo:
+        return _empty()
+    f_top = f_top + 0.5 * (f_top - f_lo) + 1.0
+    V = [(lo, f_lo), (hi, f_lo), (hi, f_top), (lo, f_top)]
+    L = [f_lo_code, hi_code, 0, lo_code]  # edge k joins V[k] and V[k+1]
+    for a, b, gi, ci in others:
+        tol = 1e-12 * (abs(gi) + abs(a) * width + abs(b) * f_top)
+        d = [a * x + b * y - gi for x, y in V]
+        if max(d) <= tol:
+            continue
+        k = len(V)
+        NV, NL = [], []
+        for i in range(k):
+            j = (i + 1) % k
+            di, dj = d[i], d[j]
+            if di <= tol:
+                NV.append(V[i])
+                NL.append(L[i])
+                if dj > tol and di < -tol:
+                    t = di / (di - dj)
+                    NV.append((V[i][0] + t * (V[j][0] - V[i][0]), V[i][1] + t * (V[j][1] - V[i][1])))
+                    NL.append(ci)
+                elif dj > tol:  # V[i] on the line: the clipped boundary leaves from here
+                    NL[-1] = ci
+            elif dj < -tol:
+                t = di / (di - dj)
+                NV.append((V[i][0] + t * (V[j][0] - V[i][0]), V[i][1] + t * (V[j][1] - V[i][1])))
+                NL.append(L[i])
+        V, L = NV, NL
+        if len(V) < 3:
+            break
+    if len(V) < 3:
+        return polygon_by_crossings(rows)  # a point, a segment or nothing: the careful path decides
+    vertices = np.array(V)
+    P, p = _halfplanes_of(vertices)
+    scale = (max(hi - lo, 1e-9), max(float(vertices[:, 1].max()) - f_lo, 1e-9))
+    keep = np.hypot(P[:, 0] / scale[1], P[:, 1] / scale[0]) > 1e-12  # drop zero-length edges
+    if not keep.all():
+        vertices, L = vertices[keep], [c for c, kk in zip(L, keep) if kk]
+        P, p = _halfplanes_of(vertices)
+    return Polygon(vertices, P, p, np.array(L, dtype=np.int64), "direct", 0.0, scale)
 
 
 @lru_cache(maxsize=64)
