@@ -6,6 +6,7 @@ is done in float32 in exactly the same order as the C++ reader
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -192,9 +193,62 @@ class Table:
         return LookupResult(value, status)
 
     def lookup_one(self, point: Sequence[float], channel: str = "v_safe") -> PointResult:
-        """Scalar convenience: one query, answered by the same code path as :meth:`lookup`."""
-        r = self.lookup(np.asarray(point, dtype=np.float64).reshape(1, -1), channel)
-        return PointResult(float(r.value[0]), Status(int(r.status[0])))
+        """One query (the 1 kHz runtime's call): the same arithmetic as :meth:`lookup`, bit for bit.
+
+        A scalar path without the vectorised overhead: the cell index and the
+        weights in float64 Python floats (rounded to float32 as the arrays are),
+        the multilinear reduction on float32 scalars in the same order as
+        :meth:`_lookup_chunk` (IEEE single operations either way).
+        """
+        spec = self._float_channel(channel)
+        plan = self.__dict__.get("_one_plan")
+        if plan is None:  # per-axis constants as plain Python numbers, built on the first call
+            plan = tuple((0 if ax.kind == AxisKind.DISCRETE else 1 if ax.count == 1 else 2, float(ax.min),
+                          float(ax.max), int(ax.count), int(self._strides[a])) for a, ax in enumerate(self.axes))
+            self.__dict__["_one_plan"] = plan
+        if len(point) != len(plan):
+            raise TableError(f"{self.source}: a lookup point needs {len(plan)} coordinates "
+                             f"(axes {[a.name for a in self.axes]}), got {len(point)}")
+        ok, out_of_range, not_finite, bad_index = (int(Status.OK), int(Status.OUT_OF_RANGE),
+                                                   int(Status.NOT_FINITE), int(Status.BAD_INDEX))
+        qstatus = ok
+        base = 0
+        ts: list[float] = []  # weights of the interpolated axes, in axis order (float64, cast below)
+        for (kind, lo, hi, count, stride), x in zip(plan, point):
+            xa = float(x)
+            finite = math.isfinite(xa)
+            if kind == 0:  # discrete: an integer node index
+                valid = finite and 0.0 <= xa <= count - 1 and xa == math.floor(xa)
+                code = (ok if valid else bad_index) if finite else not_finite
+                i0 = xa if valid else 0.0
+            elif kind == 1:  # a single node
+                valid = xa == lo
+                code = (ok if valid else out_of_range) if finite else not_finite
+                i0 = 0.0
+            else:
+                valid = lo <= xa <= hi
+                code = (ok if valid else out_of_range) if finite else not_finite
+                u = ((xa if valid else lo) - lo) / (hi - lo) * float(count - 1)
+                i0 = min(max(float(math.floor(u)), 0.0), float(count - 2))
+                ts.append(u - i0)
+            if code > qstatus:
+                qstatus = code
+            base += int(i0) * stride
+        corners = self._flat[spec.name][base + self._corner_offsets]  # (2**m,) float32
+        one = np.float32(1.0)
+        v = list(corners)  # float32 scalars
+        weights = list(np.array(ts, dtype=np.float32)) if ts else []
+        for t in reversed(weights):  # last interpolated axis first: pairs differ in the lowest bit
+            v = [(one - t) * v[i] + t * v[i + 1] for i in range(0, len(v), 2)]
+        value = v[0]
+        if spec.name == "v_safe" and value == value:  # (a NaN corner makes the whole value NaN either way)
+            top = max(corners.tolist())
+            value = value if value < top else np.minimum(value, corners.max())
+            value = value - self._margin32
+            if not value > 0.0:
+                value = np.maximum(np.float32(0.0), value)
+        status = qstatus if qstatus != ok else int(self._cell_status[base])
+        return PointResult(float(value) if status == ok else 0.0, Status(status))
 
     def _float_channel(self, name: str) -> Channel:
         for c in self.channels:
