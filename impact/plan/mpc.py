@@ -95,26 +95,23 @@ class Eq15Structure:
             ZD.append(S[1, :])
         self._fn = ca.Function("eq15_responses", [par], [ca.densify(ca.vertcat(*Z, *ZD, *ZDD, *F))],
                                ["par"], ["responses"])
-        self._layout = {n_rows: _toeplitz_index(n_rows, h) for n_rows in (h, h + 1)}
+        blocks, offset = [], 0
+        for n_rows in (h + 1, h + 1, h, h):  # z, zd, zdd, f
+            idx = _toeplitz_index(n_rows, h)
+            blocks.append(np.where(idx > 0, idx + offset, 0))
+            offset += n_rows
+        self._index = np.vstack(blocks)
 
     def predict(self, model: DiscreteModel, stiffness: float, damping: float) -> Prediction:
         h, dt = self.horizon, model.dt
         par = np.concatenate([model.A.ravel(order="F"), model.B, [stiffness, damping, dt]])
         r = np.array(self._fn(par))  # (4h + 2, 2): responses to zd_1 and to x_1
+        # one gather lays out all four Toeplitz maps: column 0 the zd_1 response, column j the
+        # x_1 response delayed by j - 1 (index 0 of the padded vector is a zero)
+        maps = np.concatenate((np.zeros(1), r[:, 1]))[self._index]
+        maps[:, 0] = r[:, 0]
         n1 = h + 1
-        Z = self._maps(r[:n1])
-        ZD = self._maps(r[n1:2 * n1])
-        ZDD = self._maps(r[2 * n1:2 * n1 + h])
-        F = self._maps(r[2 * n1 + h:])
-        return Prediction(Z, ZD, ZDD, F, dt)
-
-    def _maps(self, resp: np.ndarray) -> np.ndarray:
-        """The (rows, h+1) map: column 0 the zd_1 response, column j the x_1 response delayed by j-1."""
-        idx = self._layout[resp.shape[0]]
-        padded = np.concatenate((np.zeros(1), resp[:, 1]))
-        out = padded[idx]
-        out[:, 0] = resp[:, 0]
-        return out
+        return Prediction(maps[:n1], maps[n1:2 * n1], maps[2 * n1:2 * n1 + h], maps[2 * n1 + h:], dt)
 
 
 def _toeplitz_index(n_rows: int, h: int) -> np.ndarray:
@@ -151,8 +148,7 @@ def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polyg
     codes[2 * h:3 * h + 1], codes[3 * h + 1:4 * h + 2] = velocity_sources[1].code, velocity_sources[0].code
     r = 4 * h + 2
     # P [zdd_i; f_i] <= p for i = 1..h, stacked step by step
-    G[r:r + e * h] = (P[:, 0, None, None] * pred.ZDD[None] + P[:, 1, None, None] * pred.F[None]).transpose(
-        1, 0, 2).reshape(-1, n)
+    G[r:r + e * h] = np.matmul(P, np.stack((pred.ZDD, pred.F), axis=1)).reshape(-1, n)  # (h, e, n) -> rows
     hv[r:r + e * h] = np.tile(p, h)
     codes[r:r + e * h] = np.tile(polygon.codes, h)
     r += e * h

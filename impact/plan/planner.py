@@ -110,7 +110,7 @@ class PlanResult:
     material: Material | None = None
     between: BetweenSamples | None = None
     timings: dict[str, float] = field(default_factory=dict)  # s, per stage
-    sensitivities: dict[str, float] = field(default_factory=dict)  # limit -> summed LP multiplier
+    sensitivities: dict[str, float] = field(default_factory=dict)  # up to 4 limits -> summed LP multiplier
 
     def to_dict(self) -> dict:
         """Plain-data view (for --json and tables)."""
@@ -358,7 +358,7 @@ def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names
     hit = np.flatnonzero(totals > 0)
     hit = hit[np.argsort(-totals[hit])]
     best = decode(hit[0])
-    sens = {decode(c).describe(joint_names): float(totals[c]) for c in hit}
+    sens = {decode(c).describe(joint_names): float(totals[c]) for c in hit[:4]}  # the four largest
     return best.kind, best.describe(joint_names), sens
 
 
