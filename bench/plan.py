@@ -55,11 +55,14 @@ def main() -> None:
             p.solve(q, mat)
     times = {s: {k: [] for k in STAGES} for s in names}
     v = {s: [] for s in names}
+    cpu = {s: [] for s in names}
     for i, (q, mat) in enumerate(todo):
         for s in names:
             if s == "highs" and i >= args.highs_n:
                 continue
+            c0 = time.process_time()
             res = planners[s].solve(q, mat)
+            cpu[s].append(time.process_time() - c0)
             for k in STAGES:
                 times[s][k].append(res.timings.get(k, 0.0))
             v[s].append(res.v_max)
@@ -69,11 +72,15 @@ def main() -> None:
     for k in STAGES:
         print(f"{k:<14}" + "".join(f"{1e6 * np.median(times[s][k]):12.1f}" for s in names))
     print(f"{'p90 total':<14}" + "".join(f"{1e6 * np.percentile(times[s]['total'], 90):12.1f}" for s in names))
+    print(f"{'CPU total':<14}" + "".join(f"{1e6 * np.median(cpu[s]):12.1f}" for s in names))
     print(f"{'n solves':<14}" + "".join(f"{len(times[s]['total']):12d}" for s in names))
+    print("(stages: wall-clock perf_counter inside solve; CPU total: process_time of the whole call, which a busy"
+          " shared machine inflates less; process_time ticks are coarse, the median is what counts)")
     for s in names:
         med = np.median(times[s]["total"]) * 1e3
-        print(f"{s}: median full solve {med:.3f} ms = {med / 1.0:.2f} x the 1 ms budget, "
-              f"{med / 0.25:.2f} x the 0.25 ms goal")
+        med_cpu = np.median(cpu[s]) * 1e3
+        print(f"{s}: median full solve {med:.3f} ms wall ({med_cpu:.3f} ms CPU) = {med / 1.0:.2f} x the 1 ms budget "
+              f"({med_cpu:.2f} x by CPU), {med / 0.25:.2f} x the 0.25 ms goal")
     ref = names[0]
     for s in names[1:]:
         m = min(len(v[s]), len(v[ref]))

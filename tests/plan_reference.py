@@ -39,7 +39,9 @@ def state_maps(A: np.ndarray, B: np.ndarray, h: int) -> np.ndarray:
     return S
 
 
-def reference_lp(J, M, hvec, limits, k, d, z_max, h=20, dt=0.025, f_max=None, tau_scale=1.0) -> ReferencePlan:
+def reference_lp(J, M, hvec, limits, k, d, z_max, h=20, dt=0.025, f_max=None, tau_scale=1.0,
+                 jdot_qd=0.0) -> ReferencePlan:
+    """max zd_1 with every joint row at every step; ``qdd = pinv(J) (zdd - Jdot qd)``."""
     m = 1.0 / (J @ np.linalg.solve(M, J))
     A, B = discrete(k, d, m, dt)
     S = state_maps(A, B, h)
@@ -58,9 +60,11 @@ def reference_lp(J, M, hvec, limits, k, d, z_max, h=20, dt=0.025, f_max=None, ta
     tau_max = limits.tau_max * tau_scale
     for j in range(J.size):
         both(c[j] * zd, np.full(n, -limits.qd_max[j]), np.full(n, limits.qd_max[j]))
-        both(c[j] * zdd, np.full(h, -limits.qdd_max[j]), np.full(h, limits.qdd_max[j]))
-        tau = (M @ c)[j] * zdd + J[j] * f  # + hvec[j]
-        both(tau, np.full(h, -tau_max[j] - hvec[j]), np.full(h, tau_max[j] - hvec[j]))
+        shift = c[j] * jdot_qd  # qdd_j = c_j zdd - c_j Jdot qd
+        both(c[j] * zdd, np.full(h, -limits.qdd_max[j] + shift), np.full(h, limits.qdd_max[j] + shift))
+        tau = (M @ c)[j] * zdd + J[j] * f  # + hvec[j] - (M c)_j Jdot qd
+        t0 = hvec[j] - (M @ c)[j] * jdot_qd
+        both(tau, np.full(h, -tau_max[j] - t0), np.full(h, tau_max[j] - t0))
     rows.append(-f)
     rhs.append(np.zeros(h))
     if f_max is not None:

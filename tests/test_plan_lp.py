@@ -86,3 +86,27 @@ def test_planned_trajectory_keeps_every_constraint(robot, cases):
         assert res.trajectory.zd[0] >= res.v_max - 2e-7
     for key, v in worst.items():
         assert v <= 1e-6, (key, v)
+
+
+def test_with_current_joint_velocity(robot):
+    """qd != 0: Coriolis terms in h and Jdot qd in the polygon, against the independent LP."""
+    rng = np.random.default_rng(11)
+    lim = robot.limits
+    planner = Planner(robot, PlanOptions(secondary="none"))
+    n = 0
+    while n < 40:
+        q = lim.q_min + (0.05 + 0.9 * rng.uniform(size=7)) * (lim.q_max - lim.q_min)
+        qd = rng.normal(size=7) * 0.6
+        mat = Material("m", 10 ** rng.uniform(2, 4), rng.uniform(0, 50), 10 ** rng.uniform(-3, -1.3))
+        try:
+            t = robot.contact_terms(q, [0, 0, -1.0], qd)
+        except ModelError:
+            continue
+        assert t.jdot_qd != 0.0
+        ref = reference_lp(t.J, t.M, t.h, lim, mat.stiffness, mat.damping, mat.max_penetration, jdot_qd=t.jdot_qd)
+        res = planner.solve(q, mat, qd=qd)
+        if ref.status == 2:
+            assert res.status == "infeasible"
+        else:
+            assert abs(res.v_max - max(ref.v, 0.0)) <= 1e-6 * max(abs(ref.v), 1e-3), (res.v_max, ref.v)
+        n += 1
