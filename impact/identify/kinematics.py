@@ -27,6 +27,21 @@ def _rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
+def _rotate(R: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """``R @ Rot(axis, angle)`` for stacks; column arithmetic when the axis is x, y or z."""
+    k = int(np.argmax(np.abs(axis)))
+    if abs(axis[k]) != 1.0:
+        return R @ _rotations(axis, angle)
+    i, j = [(1, 2), (2, 0), (0, 1)][k]  # Rot_k mixes columns i and j
+    s = np.sign(axis[k]) * np.sin(angle)[:, None]
+    c = np.cos(angle)[:, None]
+    out = np.empty((len(angle), 3, 3))
+    out[:, :, k] = R[:, :, k]
+    out[:, :, i] = c * R[:, :, i] + s * R[:, :, j]
+    out[:, :, j] = c * R[:, :, j] - s * R[:, :, i]
+    return out
+
+
 class BatchKinematics:
     """Vectorised forward kinematics of a chain of revolute joints (None when not such a chain)."""
 
@@ -66,7 +81,7 @@ class BatchKinematics:
             R = R @ Mr
             axes.append(R @ axis)
             origins.append(p)
-            R = R @ _rotations(axis, q[:, iq])
+            R = _rotate(R, axis, q[:, iq])
         Tr, Tt = self.tool
         return axes, origins, R @ Tr, p + R @ Tt
 
