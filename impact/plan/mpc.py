@@ -105,7 +105,8 @@ class Eq15Structure:
     def predict(self, model: DiscreteModel, stiffness: float, damping: float) -> Prediction:
         h, dt = self.horizon, model.dt
         par = np.concatenate([model.A.ravel(order="F"), model.B, [stiffness, damping, dt]])
-        r = np.array(self._fn(par))  # (4h + 2, 2): responses to zd_1 and to x_1
+        # (4h + 2, 2): responses to zd_1 and to x_1 (dense, column-major nonzeros: faster than DM.full())
+        r = np.array(self._fn(par).nonzeros()).reshape(2, -1).T
         # one gather lays out all four Toeplitz maps: column 0 the zd_1 response, column j the
         # x_1 response delayed by j - 1 (index 0 of the padded vector is a zero)
         maps = np.concatenate((np.zeros(1), r[:, 1]))[self._index]
