@@ -135,8 +135,8 @@ def impact_command(
     from impact.sim.baseline import guarded_speed_from_planner, guarded_speed_from_table
     from impact.sim.closed_loop import ControllerConfig, ImpactController, PlannerSpeedLimit, TableSpeedLimit
     from impact.sim.contact import KelvinVoigtBlock
-    from impact.sim.experiment import (Sensing, approach_path, approach_start, corridor_problem, run_impact,
-                                       signals_table, write_run_log)
+    from impact.sim.experiment import (NodePosture, Sensing, corridor_problem, planned_approach, posture_gap,
+                                       run_impact, self_motion, signals_table, table_plan_options, write_run_log)
     from impact.logs.writers import FORMATS
 
     if log_format not in FORMATS:
@@ -148,14 +148,16 @@ def impact_command(
     table, planned, label = _planned(table_path, material_path, label)
     n = parse_vector(normal, 3, "--normal")
     p_contact = parse_vector(contact, 3, "--contact")
-    planner = Planner(robot, PlanOptions(f_des=f_des))
+    # in table mode: the table's own node placement and planner settings (as its nodes were computed)
+    posture = NodePosture.of_table(table) if table is not None else NodePosture()
+    planner = Planner(robot, table_plan_options(table) if table is not None else PlanOptions(f_des=f_des))
     k_true = (planned.stiffness if true_stiffness is None else true_stiffness) * stiffness_scale
     d_true = planned.damping if true_damping is None else true_damping
     block = KelvinVoigtBlock(k_true, d_true, surface=p_contact, normal=n)
-    q_start, q_contact = approach_start(robot, p_contact, n, height)
+    q_start, q_contact, path = planned_approach(robot, p_contact, n, height, posture=posture)
     if table is not None:
         limit = TableSpeedLimit(table, planned, label)
-        problem = corridor_problem(robot, limit, approach_path(robot, p_contact, n, height), every=10)
+        problem = corridor_problem(robot, limit, path.q, every=10)
         if problem:
             raise InputError(problem)
         source = f"table {table.source} (material {label})"
@@ -168,18 +170,32 @@ def impact_command(
                       f"safe speed from {source}; true material k = {k_true:g} N/m, d = {d_true:g} N s/m",
                       highlight=False)
     with err_console.status("simulating the impact-aware run (1 kHz)"):
-        run = run_impact(robot, q_start, block, ImpactController(robot, n, limit, planned, config), planned.max_penetration,
+        run = run_impact(robot, q_start, block, ImpactController(robot, n, limit, planned, config, posture_path=path),
+                         planned.max_penetration,
                          duration=duration, settle_after_contact=settle, sensing=sensing,
                          strict_acceleration=strict_acceleration)
     result: dict[str, Any] = {"run": run.summary(), "speed_source": source}
     optimum = None
     if run.touch_index is not None:
-        plan_at_contact = planner.solve(run.q[run.touch_index], planned, n)
+        from impact.plan import plan_robust
+
+        q_touch, qd_touch = run.q[run.touch_index], run.qd[run.touch_index]
+        plan_at_contact = planner.solve(q_touch, planned, n)
         optimum = plan_at_contact.v_max
         result["planner_optimum_at_contact_m_s"] = optimum
         result["planner_binding_at_contact"] = plan_at_contact.binding_detail
         if run.pre_impact_velocity is not None and optimum > 0:
             result["pre_impact_over_optimum"] = run.pre_impact_velocity / optimum
+        # the self-motion N qd at the touch: the planner (and every table node) assumes qd0 = N qd = 0
+        result["self_motion_at_contact_rad_s"] = self_motion(robot, q_touch, qd_touch, n)
+        if table is not None:
+            if table.metadata.get("spec", {}).get("robust"):
+                robust_optimum = plan_robust(planner, q_touch, planned, normal=n)[0].v_max
+                result["robust_optimum_at_contact_m_s"] = robust_optimum
+                if run.pre_impact_velocity is not None and robust_optimum > 0:
+                    result["pre_impact_over_robust_optimum"] = run.pre_impact_velocity / robust_optimum
+            # the configuration at the touch against the table's node configuration at that tool position
+            result["posture_at_contact"] = posture_gap(robot, q_touch, n, posture)
     else:
         plan_at_contact = None
     base_run = None
@@ -197,7 +213,8 @@ def impact_command(
             guard = guarded_speed_from_planner(planner, q_contact, [planned, *presets], n)
         with err_console.status(f"simulating the baseline at {guard.value:.3f} m/s"):
             base_run = run_impact(robot, q_start, block,
-                                  ImpactController(robot, n, guard.speed_limit(), planned, config),
+                                  ImpactController(robot, n, guard.speed_limit(), planned, config,
+                                                   posture_path=path),
                                   planned.max_penetration, duration=max(duration, 3.0 * height / guard.value + 2.0),
                                   settle_after_contact=settle, sensing=sensing,
                                   strict_acceleration=strict_acceleration)
@@ -234,6 +251,15 @@ def impact_command(
         f"{_fmt(optimum, '.4f', ' m/s')}"
         + (f" (ratio {result['pre_impact_over_optimum']:.3f})" if "pre_impact_over_optimum" in result else ""),
         highlight=False)
+    if "posture_at_contact" in result and "joint_distance_rad" in result["posture_at_contact"]:
+        g = result["posture_at_contact"]
+        err_console.print(
+            f"configuration at the touch vs the table's node configuration there: {g['joint_distance_rad']:.2e} rad "
+            f"(largest joint {g['joint_max_rad']:.2e} rad); self-motion |N qd| "
+            f"{result['self_motion_at_contact_rad_s']:.2e} rad/s"
+            + (f"; robust optimum {result['robust_optimum_at_contact_m_s']:.4f} m/s (ratio "
+               f"{result['pre_impact_over_robust_optimum']:.3f})" if "pre_impact_over_robust_optimum" in result
+               else ""), highlight=False)
     err_console.print(
         f"penetration peak {s['max_penetration_m'] * 1e3:.1f} mm of {s['allowed_penetration_m'] * 1e3:.1f} mm; "
         f"force {s['final_force_n']:.1f} N (reference {_fmt(s['force_reference_n'], '.1f', ' N')}), steady from "

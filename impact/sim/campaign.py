@@ -197,8 +197,9 @@ def draw_cases(robot, table, planned: Material, cfg: CampaignConfig, label: str 
                ) -> tuple[list[Case], int]:
     """``runs`` cases whose start pose is valid and whose approach the table covers; and the redraw count."""
     from impact.sim.closed_loop import TableSpeedLimit
-    from impact.sim.experiment import approach_path, corridor_problem
+    from impact.sim.experiment import NodePosture, approach_path, corridor_problem
 
+    posture = NodePosture.of_table(table)
     rng = np.random.default_rng(cfg.seed)
     box = _position_box(table)
     normal = np.asarray(cfg.normal, dtype=float)
@@ -210,7 +211,7 @@ def draw_cases(robot, table, planned: Material, cfg: CampaignConfig, label: str 
             p = np.array([rng.uniform(lo + cfg.edge, hi - cfg.edge) for lo, hi in box])
             height = float(rng.uniform(*cfg.height_range))
             try:
-                path = approach_path(robot, p, normal, height)
+                path = approach_path(robot, p, normal, height, posture=posture)
                 robot.check_configuration(path[-1])
             except ImpactError:
                 redraws += 1
@@ -253,13 +254,14 @@ def simulate_case(robot, table, planned: Material, case: Case, cfg: CampaignConf
     """Simulate one drawn case with the table's speed limit."""
     from impact.sim.closed_loop import ControllerConfig, ImpactController, TableSpeedLimit
     from impact.sim.contact import KelvinVoigtBlock
-    from impact.sim.experiment import Sensing, approach_start, run_impact
+    from impact.sim.experiment import NodePosture, Sensing, planned_approach, posture_gap, run_impact, self_motion
 
     normal = np.asarray(cfg.normal, dtype=float)
+    posture = NodePosture.of_table(table)
     try:
-        q_start, _ = approach_start(robot, np.asarray(case.contact_position), normal, case.height)
+        q_start, _, path = planned_approach(robot, np.asarray(case.contact_position), normal, case.height, posture)
         controller = ImpactController(robot, normal, TableSpeedLimit(table, planned, label), planned,
-                                      ControllerConfig(f_des=case.f_des))
+                                      ControllerConfig(f_des=case.f_des), posture_path=path)
         block = KelvinVoigtBlock(case.stiffness, case.damping, surface=np.asarray(case.contact_position),
                                  normal=normal)
         sensing = Sensing(seed=case.seed) if cfg.sensor_noise else Sensing.ideal()

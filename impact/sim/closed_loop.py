@@ -21,8 +21,16 @@ One control cycle (:meth:`ImpactController.command`), from measured ``q``,
    allowed ``z_max``), so that a softer material than planned does not push the
    tool beyond ``z_max`` while it looks for its force.
 4. Secondary task: the self-motion reference ``qd0 = qdd0 = 0`` (paper,
-   eqs. 7-8), enforced as ``N qdd = -K_0 N qd`` so that drift dies out.
-   Joint acceleration ``qdd* = J+ (zdd* - Jdot qd) - K_0 N qd``.
+   eqs. 7-8), held exactly: ``d/dt (N qd) = -K_0 N qd``, i.e.
+   ``N qdd = -Ndot qd - K_0 N qd``, and since ``N J+ = 0`` this is
+   ``N qdd = N Jdot^T zd / (J J^T) - K_0 N qd``. Joint acceleration
+   ``qdd* = J+ (zdd* - Jdot qd) + N Jdot^T zd / (J J^T) - K_0 N qd``. The
+   ``Ndot qd`` feed-forward (which the spec's ``Ndot qd ~ 0`` drops) keeps the
+   arm on the self-motion-free path ``dq/dz = J+`` that the start pose was
+   integrated along, so it arrives in the table node's configuration.
+   With a planned :class:`PosturePath` the self-motion is also pulled onto
+   it, ``+ N K_p (q_path(z) - q)``: noise and model error otherwise let the
+   posture wander along the self-motion (2-5 cm of drift over 0.46 m).
 5. Limits inside the controller (like a QP controller's constraints): ``zdd*``
    is clipped to the interval where every joint's ``qdd*`` and
    ``tau = M qdd* + h + J^T f`` stay inside a margin of their limits.
@@ -165,6 +173,8 @@ class ControllerConfig:
     penetration_soft: float = 0.8  # fraction of z_max where the force reference starts to yield
     yield_stiffness_factor: float = 3.0  # virtual spring beyond z_soft, in units of the planned k
     rate_limit: bool = True  # libfranka-style torque-rate limiter on the command
+    null_feedforward: bool = True  # add N Jdot^T zd / (J J^T) so N qd stays 0 (the path dq/dz = J+ exactly)
+    posture_gain: float = 100.0  # K_p of the self-motion pull onto the planned path's posture, 1/s^2
 
     def __post_init__(self) -> None:
         if self.f_des < 0 or not math.isfinite(self.f_des):
@@ -198,6 +208,16 @@ class Command:
     limit_status: str  # the speed limit's status ("ok" or why it is zero)
 
 
+def contact_jacobian_rate(robot: RobotModel, q: np.ndarray, qd: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """``Jdot = n^T dJ_p/dt`` (1 x n, flat) at ``(q, qd)``: Pinocchio's frame Jacobian time variation."""
+    import pinocchio as pin
+
+    pin.computeJointJacobiansTimeVariation(robot.model, robot.data, np.asarray(q, float), np.asarray(qd, float))
+    pin.updateFramePlacements(robot.model, robot.data)
+    dJ = pin.getFrameJacobianTimeVariation(robot.model, robot.data, robot.tool_id, pin.LOCAL_WORLD_ALIGNED)
+    return normal @ dJ[:3]
+
+
 def interval_of_rows(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
     """Scalar ``x`` with ``lo <= a x + b <= hi`` for every row (may return an empty interval lo > hi)."""
     x_lo, x_hi = -math.inf, math.inf
@@ -211,12 +231,36 @@ def interval_of_rows(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarra
     return x_lo, x_hi
 
 
+@dataclass(frozen=True)
+class PosturePath:
+    """The planned approach in joint space: row ``k`` is the configuration ``k * step`` m before the contact.
+
+    Built by :func:`impact.sim.experiment.approach_path` (the path ``dq/dz = J+`` up from the
+    table node's configuration at the contact point). :meth:`at` gives the path's posture at
+    the tool's current distance to the contact along ``n`` (clamped to the path's ends).
+    """
+
+    q: np.ndarray  # (K, n) rad
+    contact_position: np.ndarray  # (3,) m
+    normal: np.ndarray  # (3,)
+    step: float  # m between rows
+
+    def at(self, position: np.ndarray) -> np.ndarray:
+        s = float(self.normal @ (self.contact_position - position)) / self.step  # rows still to go
+        s = min(max(s, 0.0), float(len(self.q) - 1))
+        k = min(int(s), len(self.q) - 2)
+        w = s - k
+        return (1.0 - w) * self.q[k] + w * self.q[k + 1]
+
+
 class ImpactController:
     """Task-space velocity control along ``n`` until contact, then admittance force control."""
 
     def __init__(self, robot: RobotModel, normal: np.ndarray, speed_limit: SpeedLimit, planned: Material,
-                 config: ControllerConfig = ControllerConfig(), dt: float = 1e-3) -> None:
+                 config: ControllerConfig = ControllerConfig(), dt: float = 1e-3,
+                 posture_path: PosturePath | None = None) -> None:
         self.robot = robot
+        self.posture_path = posture_path
         self.normal = unit(normal)
         self.speed_limit = speed_limit
         self.planned = planned
@@ -281,6 +325,12 @@ class ImpactController:
         zd = float(J @ qd)
         null_qd = qd - J_pinv * zd
         qdd_null = -c.null_gain * null_qd  # N qdd = qdd0 - K_0 N qd, qdd0 = 0 (eq. 8)
+        if c.null_feedforward and zd != 0.0:  # - N Ndot qd = N Jdot^T zd / (J J^T): keeps d/dt (N qd) = 0
+            w = contact_jacobian_rate(self.robot, q, qd, self.normal) * (zd / float(J @ J))
+            qdd_null = qdd_null + (w - J_pinv * float(J @ w))
+        if self.posture_path is not None and c.posture_gain > 0.0:  # pull the self-motion onto the planned path
+            e = c.posture_gain * (self.posture_path.at(terms.position) - q)
+            qdd_null = qdd_null + (e - J_pinv * float(J @ e))
         # qdd* = J+ (zdd* - Jdot qd) + qdd_null, so each row is (J+)_i zdd* + b_i
         b_qdd = qdd_null - J_pinv * terms.jdot_qd
         MJ = M @ J_pinv

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from impact.errors import InputError, ModelError
+from impact.errors import ImpactError, InputError, ModelError
 from impact.robot.model import READY_POSE, RobotModel, unit
 from impact.sim.closed_loop import Command, ImpactController, Phase
 from impact.sim.contact import KelvinVoigtBlock
@@ -48,13 +48,73 @@ class Sensing:
         return Sensing(0.0, 0.0, 0.0, 1000.0, 0)
 
 
+@dataclass(frozen=True)
+class NodePosture:
+    """How a table places its nodes: IK toward ``q_ref`` with these options (``configuration.*`` of its spec)."""
+
+    q_ref: tuple[float, ...] = tuple(float(v) for v in READY_POSE)
+    tolerance: float = 1e-6  # m and rad
+    posture_gain: float = 0.5  # null-space step toward q_ref per IK iteration
+
+    @staticmethod
+    def of_table(table) -> "NodePosture":
+        """The node placement recorded in a table's metadata (its grid spec)."""
+        spec = table.metadata.get("spec", {})
+        if spec.get("mode", "position") != "position":
+            raise InputError(f"{table.source} is a joint-space table (mode {spec.get('mode')!r}); the closed-loop "
+                             "experiment looks tables up by tool position")
+        return NodePosture(tuple(float(v) for v in spec.get("q_ref", READY_POSE)),
+                           float(spec.get("ik_tolerance", 1e-6)), float(spec.get("ik_posture_gain", 0.5)))
+
+    def configuration(self, robot: RobotModel, position: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """The node configuration at ``position`` (m): exactly the call the table build makes."""
+        return robot.inverse_kinematics(np.asarray(position, dtype=float), unit(normal), q_ref=np.array(self.q_ref),
+                                        tol=self.tolerance, posture_gain=self.posture_gain)
+
+
+def posture_gap(robot: RobotModel, q: np.ndarray, normal: np.ndarray, posture: NodePosture) -> dict:
+    """How far ``q`` is from the table's node configuration at the same tool position.
+
+    ``joint_distance_rad`` is the Euclidean joint-space distance, ``joint_max_rad`` the largest
+    single joint's; ``effective_mass_kg`` of both (the mass the planner assumed and the true one).
+    """
+    p = robot.tool_position(q)
+    try:
+        q_node = posture.configuration(robot, p, normal)
+    except ImpactError as exc:
+        return {"position_m": p.tolist(), "error": str(exc)}
+    d = np.asarray(q, dtype=float) - q_node
+    return {"position_m": p.tolist(), "joint_distance_rad": float(np.linalg.norm(d)),
+            "joint_max_rad": float(np.max(np.abs(d))),
+            "effective_mass_kg": float(robot.effective_mass(q, normal)),
+            "node_effective_mass_kg": float(robot.effective_mass(q_node, normal))}
+
+
+def self_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray, normal: np.ndarray) -> float:
+    """``|N qd|`` (rad/s): the joint velocity outside the task direction, ``N = I - J+ J`` (spec)."""
+    J = robot.contact_jacobian(q, normal)
+    qd = np.asarray(qd, dtype=float)
+    return float(np.linalg.norm(qd - J * (float(J @ qd) / float(J @ J))))
+
+
+def table_plan_options(table):
+    """The planner settings a table was built with (its grid spec), for comparisons at its nodes."""
+    from impact.plan import PlanOptions
+
+    spec = table.metadata.get("spec", {})
+    return PlanOptions(horizon=int(spec.get("horizon", 20)), dt=float(spec.get("dt", 0.025)),
+                       f_des=float(spec.get("force", 60.0)), secondary="none", force_max=spec.get("force_max"),
+                       solver=str(spec.get("solver", "daqp")), between_samples=str(spec.get("between_samples", "off")))
+
+
 def approach_path(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,
                   height: float = PAPER_START_HEIGHT, q_ref: np.ndarray | None = None,
-                  step: float = 1e-3) -> np.ndarray:
+                  step: float = 1e-3, posture: NodePosture | None = None) -> np.ndarray:
     """Configurations from the contact pose (row 0) up to the start ``height`` m above (last row).
 
     The contact pose is the robot model's IK at ``contact_position`` (approach axis
-    along ``n``, redundancy toward ``q_ref``, as a table's nodes are placed). The
+    along ``n``, redundancy toward ``q_ref``), placed exactly as a table's node when
+    ``posture`` (:meth:`NodePosture.of_table`) is given. The
     path is the one the controller follows with ``qd0 = 0``:
     ``dq/dz = J+ = J^T / (J J^T)`` per metre along ``n``, integrated backwards
     (midpoint rule, ``step`` m); one row per ``step``.
@@ -62,8 +122,9 @@ def approach_path(robot: RobotModel, contact_position: np.ndarray, normal: np.nd
     n = unit(normal)
     if not height >= 0:
         raise InputError(f"start height {height} m must be zero or positive")
-    q = robot.inverse_kinematics(np.asarray(contact_position, dtype=float), n,
-                                 READY_POSE if q_ref is None else q_ref)
+    if posture is None:
+        posture = NodePosture() if q_ref is None else NodePosture(tuple(float(v) for v in q_ref))
+    q = posture.configuration(robot, contact_position, n)
     steps = max(1, int(math.ceil(height / step)))
     h = height / steps
 
@@ -81,9 +142,9 @@ def approach_path(robot: RobotModel, contact_position: np.ndarray, normal: np.nd
 
 def approach_start(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,
                    height: float = PAPER_START_HEIGHT, q_ref: np.ndarray | None = None,
-                   step: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+                   step: float = 1e-3, posture: NodePosture | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(q_start, q_contact)``: the contact pose by IK and the start ``height`` m back along the path."""
-    path = approach_path(robot, contact_position, normal, height, q_ref, step)
+    path = approach_path(robot, contact_position, normal, height, q_ref, step, posture)
     q = path[-1]
     try:
         robot.check_configuration(q)
@@ -91,6 +152,22 @@ def approach_start(robot: RobotModel, contact_position: np.ndarray, normal: np.n
         raise ModelError(f"the start {height} m above {np.round(contact_position, 3).tolist()} leaves the joint "
                          f"limits ({exc}); choose a lower start or another contact point") from None
     return q, path[0]
+
+
+def planned_approach(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,
+                     height: float = PAPER_START_HEIGHT, posture: NodePosture | None = None, step: float = 1e-3):
+    """``(q_start, q_contact, path)``: :func:`approach_start` and the path as a controller posture reference."""
+    from impact.sim.closed_loop import PosturePath
+
+    path = approach_path(robot, contact_position, normal, height, step=step, posture=posture)
+    try:
+        robot.check_configuration(path[-1])
+    except ModelError as exc:
+        raise ModelError(f"the start {height} m above {np.round(contact_position, 3).tolist()} leaves the joint "
+                         f"limits ({exc}); choose a lower start or another contact point") from None
+    steps = len(path) - 1
+    return path[-1], path[0], PosturePath(path, np.asarray(contact_position, dtype=float), unit(normal),
+                                          height / steps if steps else step)
 
 
 def corridor_problem(robot: RobotModel, speed_limit, path: np.ndarray, every: int = 10,
