@@ -185,14 +185,14 @@ def secondary_objective(pred: Prediction, kind: str, f_des: float, T: np.ndarray
     """
     n = pred.Z.shape[1]
     if kind == "force":  # sum (f_des - f_i)^2 = f_des^2 h - 2 f_des 1'F x + x'F'F x
-        H, g = 2.0 * pred.F.T @ pred.F, -2.0 * f_des * pred.F.sum(axis=0)
+        Fy = pred.F if T is None else pred.F @ T  # in the reduced variables x = T y
+        H, g = 2.0 * Fy.T @ Fy, -2.0 * f_des * Fy.sum(axis=0)
     elif kind == "effort":  # sum u_i^2 with u_i = x_{i+1} / dt
-        H, g = np.diag(np.r_[0.0, np.full(n - 1, 2.0 / pred.dt**2)]), np.zeros(n)
+        W = np.r_[0.0, np.full(n - 1, 2.0 / pred.dt**2)]
+        H, g = (np.diag(W) if T is None else (T.T * W) @ T), np.zeros(n if T is None else T.shape[1])
     else:
         raise ValueError(f"unknown secondary objective {kind!r}")
-    if T is not None:  # in the reduced variables x = T y
-        H, g = T.T @ H @ T, T.T @ g
-    top = float(np.max(np.abs(np.diag(H)))) or 1.0
+    top = float(np.max(np.abs(np.diagonal(H)))) or 1.0
     H, g = H / top, g / top
-    H = H + 1e-8 * np.eye(H.shape[0])
-    return 0.5 * (H + H.T), g
+    H.flat[::H.shape[0] + 1] += 1e-8
+    return H, g

@@ -306,10 +306,13 @@ class Planner:
         """Lexicographic step: keep ``zd_1 >= v - optimum_tolerance``, minimise the secondary cost."""
         o = self.options
         H, g = secondary_objective(pred, o.secondary, o.f_des, lp.T)
-        row = np.zeros((1, lp.G.shape[1]))
-        row[0, 0] = -1.0
-        G = np.vstack([lp.G, row])
-        hv = np.concatenate([lp.hv, [-(v - o.optimum_tolerance)]])
+        G = np.empty((lp.G.shape[0] + 1, lp.G.shape[1]))
+        G[:-1] = lp.G
+        G[-1] = 0.0
+        G[-1, 0] = -1.0  # -zd_1 <= -(v - tol)
+        hv = np.empty(G.shape[0])
+        hv[:-1] = lp.hv
+        hv[-1] = -(v - o.optimum_tolerance)
         sol = solvers.solve(H, g, G, hv, solver=o.solver, via_qpsolvers=o.via_qpsolvers)
         if not sol.found and o.solver == "highs":
             sol = solvers.solve(H, g, G, hv, solver="piqp")
