@@ -37,6 +37,18 @@ def cases(robot: RobotModel, n: int, seed: int = 0):
     return out
 
 
+def reference_workload_us() -> float:
+    """Median time of a fixed small numpy workload (100 products of 20 x 20 matrices): a load gauge."""
+    A = np.random.default_rng(1).normal(size=(20, 20))
+    out = []
+    for _ in range(50):
+        t = time.perf_counter()
+        for _ in range(100):
+            A @ A
+        out.append(time.perf_counter() - t)
+    return 1e6 * float(np.median(out))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=1000, help="random configurations (default 1000)")
@@ -50,6 +62,7 @@ def main() -> None:
     planners = {s: Planner(robot, PlanOptions(solver=s.split("-")[0], via_qpsolvers=s.endswith("-qpsolvers"),
                                               secondary=args.secondary)) for s in names}
     todo = cases(robot, args.n)
+    gauge_before = reference_workload_us()
     for s, p in planners.items():  # warm up (imports, first calls)
         for q, mat in todo[:5]:
             p.solve(q, mat)
@@ -81,6 +94,8 @@ def main() -> None:
         med_cpu = np.median(cpu[s]) * 1e3
         print(f"{s}: median full solve {med:.3f} ms wall ({med_cpu:.3f} ms CPU) = {med / 1.0:.2f} x the 1 ms budget "
               f"({med_cpu:.2f} x by CPU), {med / 0.25:.2f} x the 0.25 ms goal")
+    print(f"load gauge (100 products of 20 x 20 matrices): {gauge_before:.0f} us before, "
+          f"{reference_workload_us():.0f} us after (compare between runs: higher means a busier machine)")
     ref = names[0]
     for s in names[1:]:
         m = min(len(v[s]), len(v[ref]))
