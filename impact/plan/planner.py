@@ -354,14 +354,15 @@ def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names
     """The limit with the largest summed multiplier of ``max zd_1`` (rows normalised in m/s units)."""
     if z is None or z.shape[0] != lp.G.shape[0]:
         z = _multipliers(lp, y)
-    lam = np.maximum(z, 0.0)
-    totals = np.bincount(lp.codes, weights=lam)  # codes are small integers (binding.encode)
-    if not np.any(totals > 0):
+    active = np.flatnonzero(z > 0.0)
+    totals: dict[int, float] = {}
+    for code, lam in zip(lp.codes[active].tolist(), z[active].tolist()):
+        totals[code] = totals.get(code, 0.0) + lam
+    if not totals:
         return Binding.NONE, "", {}
-    hit = np.flatnonzero(totals > 0)
-    hit = hit[np.argsort(-totals[hit])]
-    best = decode(hit[0])
-    sens = {decode(c).describe(joint_names): float(totals[c]) for c in hit[:4]}  # the four largest
+    ranked = sorted(totals, key=totals.get, reverse=True)
+    best = decode(ranked[0])
+    sens = {decode(c).describe(joint_names): totals[c] for c in ranked[:4]}  # the four largest
     return best.kind, best.describe(joint_names), sens
 
 
