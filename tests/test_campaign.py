@@ -54,6 +54,8 @@ def test_short_campaign_inside_the_intervals_has_no_violation(table_path):
         # every run hit at (not above) the table's speed there, and stayed within every limit
         assert o.pre_impact_velocity <= o.v_limit_at_contact * 1.005
         assert max(o.report.largest()[k] for k in ("qd", "qdd", "tau", "tau_rate", "penetration")) <= 1.0 + 1e-9
+        # it touched in the table node's configuration at the touch point, moving along J+ (N qd ~ 0)
+        assert o.posture_gap_rad < 1e-2 and o.self_motion_rad_s < 0.05
     # the campaign's largest ratios are the maxima over its runs
     for key in ("qd", "tau", "penetration"):
         assert d[key] == pytest.approx(max(o.report.largest()[key] for o in report.outcomes))
@@ -77,3 +79,25 @@ def test_campaign_cli_refuses_a_table_without_position_axes(tmp_path, cli):
     res = cli("simulate", "campaign", "--table", str(bad), "--n", "1")
     assert res.exit_code == 2
     assert "Traceback" not in res.stderr
+
+
+def test_node_posture_and_planner_settings_come_from_the_table(table_path, robot):
+    from impact.plan import plan_robust
+    from impact.plan import Planner
+    from impact.sim.experiment import NodePosture, table_plan_options
+    from impact.tables import Table
+
+    table = Table.open(table_path)
+    spec = table.metadata["spec"]
+    posture = NodePosture.of_table(table)
+    assert posture.q_ref == pytest.approx(spec["q_ref"]) and posture.posture_gain == spec["ik_posture_gain"]
+    options = table_plan_options(table)
+    assert (options.horizon, options.dt, options.f_des, options.solver) == \
+        (spec["horizon"], spec["dt"], spec["force"], spec["solver"])
+    # a node of the table, recomputed: the same configuration and (robust) optimum as its stored v_max
+    ix, iy, iz = 1, 0, 1
+    axes = table.axes
+    p = np.array([axes[0].min + ix * (axes[0].max - axes[0].min), axes[1].min, axes[2].max])
+    q = posture.configuration(robot, p, np.array(spec["normal"]))
+    v = plan_robust(Planner(robot, options), q, DICE, normal=np.array(spec["normal"]))[0].v_max
+    assert float(table.channel("v_max")[ix, iy, iz, 0]) == pytest.approx(v, rel=1e-5)

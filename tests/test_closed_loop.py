@@ -211,3 +211,52 @@ def test_impact_cli_json_figure_and_errors(cli, tmp_path):
     assert again.exit_code == 2 and "exists" in again.stderr  # no overwrite without --force
     none = cli("simulate", "impact")
     assert none.exit_code == 2 and "--table" in none.stderr and "Traceback" not in none.stderr
+
+
+# -- arriving in the table node's configuration ------------------------------------
+def test_jacobian_rate_matches_finite_differences(robot):
+    from impact.sim.closed_loop import contact_jacobian_rate
+
+    rng = np.random.default_rng(5)
+    q = approach_path(robot, CONTACT, N, height=0.05)[-1]
+    qd = rng.normal(0.0, 0.5, 7)
+    h = 1e-6
+    fd = (robot.contact_jacobian(q + h * qd, N) - robot.contact_jacobian(q - h * qd, N)) / (2 * h)
+    np.testing.assert_allclose(contact_jacobian_rate(robot, q, qd, N), fd, atol=1e-7)
+
+
+def test_approach_arrives_in_the_node_configuration_with_no_self_motion(robot):
+    """With the Ndot qd feed-forward and the pull onto the planned path, the touch happens in the IK node's
+    configuration at the touch point (independently recomputed), with N qd ~ 0; without them it drifts."""
+    from impact.sim.experiment import NodePosture, planned_approach, posture_gap, self_motion
+
+    posture = NodePosture()
+    q_start, q_contact, path = planned_approach(robot, CONTACT, N, 0.25, posture)
+    gaps = {}
+    for name, config, ref in (("held", ControllerConfig(f_des=30.0), path),
+                              ("free", ControllerConfig(f_des=30.0, null_feedforward=False, posture_gain=0.0), None)):
+        block = KelvinVoigtBlock(DICE.stiffness, DICE.damping, surface=CONTACT, normal=N)
+        ctl = ImpactController(robot, N, FixedSpeedLimit(0.6), DICE, config, posture_path=ref)
+        run = run_impact(robot, q_start, block, ctl, DICE.max_penetration, duration=1.2, settle_after_contact=0.05,
+                         sensing=Sensing(seed=3))
+        i = run.touch_index
+        gap = posture_gap(robot, run.q[i], N, posture)
+        # the recomputed node configuration is the IK solution at the touch position
+        q_node = robot.inverse_kinematics(np.array(gap["position_m"]), N, tol=1e-6, posture_gain=0.5)
+        assert np.linalg.norm(run.q[i] - q_node) == pytest.approx(gap["joint_distance_rad"], abs=1e-5)
+        gaps[name] = gap["joint_distance_rad"]
+        if name == "held":
+            assert self_motion(robot, run.q[i], run.qd[i], N) < 0.02  # rad/s, against ~1 rad/s of joint speed
+            assert gap["effective_mass_kg"] == pytest.approx(gap["node_effective_mass_kg"], rel=0.01)
+    assert gaps["held"] < 3e-3
+    assert gaps["free"] > 2.0 * gaps["held"]
+
+
+def test_posture_path_interpolates_its_rows(robot):
+    from impact.sim.experiment import planned_approach
+
+    _, q_contact, path = planned_approach(robot, CONTACT, N, 0.01)
+    np.testing.assert_allclose(path.at(CONTACT), q_contact)
+    np.testing.assert_allclose(path.at(CONTACT + 0.5 * path.step * N * -1.0), 0.5 * (path.q[0] + path.q[1]))
+    np.testing.assert_allclose(path.at(CONTACT + N), q_contact)  # inside the material: the contact posture
+    np.testing.assert_allclose(path.at(CONTACT - 5.0 * N), path.q[-1])  # above the start: the start posture

@@ -90,6 +90,8 @@ class RunOutcome:
     v_limit_at_contact: float | None = None
     max_penetration: float | None = None
     error: str | None = None
+    posture_gap_rad: float | None = None  # |q - q_node| at the touch (the table's node configuration there)
+    self_motion_rad_s: float | None = None  # |N qd| at the touch (the table assumes 0)
 
     @property
     def violated(self) -> bool:
@@ -99,7 +101,8 @@ class RunOutcome:
     def to_dict(self) -> dict:
         out = {"case": asdict(self.case), "contact_time_s": self.contact_time,
                "pre_impact_velocity_m_s": self.pre_impact_velocity, "v_limit_at_contact_m_s": self.v_limit_at_contact,
-               "max_penetration_m": self.max_penetration, "violated": self.violated, "error": self.error}
+               "max_penetration_m": self.max_penetration, "violated": self.violated, "error": self.error,
+               "posture_gap_rad": self.posture_gap_rad, "self_motion_rad_s": self.self_motion_rad_s}
         if self.report is not None:
             out["largest"] = self.report.largest()
             out["violations"] = self.report.violations
@@ -152,6 +155,10 @@ class CampaignReport:
             "runs_physical_acceleration_above_limit": len(physical),
             "pre_impact_over_limit_max": max((o.pre_impact_velocity / o.v_limit_at_contact - 1.0 for o in contacts
                                               if o.v_limit_at_contact), default=None),
+            "posture_gap_max_rad": max((o.posture_gap_rad for o in contacts if o.posture_gap_rad is not None),
+                                       default=None),
+            "self_motion_max_rad_s": max((o.self_motion_rad_s for o in contacts if o.self_motion_rad_s is not None),
+                                         default=None),
             "materials": self.config.materials,
             "shift": self.config.shift if self.config.materials == "shifted" else 0.0,
             "planned_material": {"name": self.planned.name, "stiffness": self.planned.stiffness,
@@ -270,8 +277,13 @@ def simulate_case(robot, table, planned: Material, case: Case, cfg: CampaignConf
                          strict_acceleration=cfg.strict_acceleration)
     except ImpactError as exc:
         return RunOutcome(case, None, error=str(exc))
+    gap = motion = None
+    i = run.touch_index
+    if i is not None:
+        gap = posture_gap(robot, run.q[i], normal, posture).get("joint_distance_rad")
+        motion = self_motion(robot, run.q[i], run.qd[i], normal)
     return RunOutcome(case, run.limits, run.contact_time, run.pre_impact_velocity, run.v_limit_at_contact,
-                      float(np.max(run.z, initial=0.0)))
+                      float(np.max(run.z, initial=0.0)), posture_gap_rad=gap, self_motion_rad_s=motion)
 
 
 def run_campaign(robot_args: dict, table_path: Path | str, planned: Material, cfg: CampaignConfig,
