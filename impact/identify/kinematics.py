@@ -104,19 +104,23 @@ def _batch(robot: RobotModel) -> BatchKinematics | None:
 
 
 def tool_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,
-                rotation_frame: int | None = None, chunk: int = 20000
+                rotation_frame: int | None = None, chunk: int = 20000, rows: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """Tool positions (N, 3) m, velocities ``J_p qd`` (N, 3) m/s, and rotations (N, 3, 3)
-    of the frame ``rotation_frame`` (a model frame id), all in the base frame."""
+    of the frame ``rotation_frame`` (a model frame id), all in the base frame; at the samples
+    ``rows`` of ``q`` and ``qd`` when given (taken chunk by chunk: no full copies)."""
     batch = _batch(robot) if rotation_frame in (None, robot.tool_id) else None
+    if batch is None and rows is not None:
+        return tool_motion_pinocchio(robot, q[rows], None if qd is None else qd[rows], rotation_frame)
     if batch is not None:
-        n = len(q)
+        n = len(q) if rows is None else len(rows)
         pos = np.empty((n, 3))
         vel = np.empty((n, 3)) if qd is not None else None
         rot = np.empty((n, 3, 3)) if rotation_frame is not None else None
         for s in range(0, n, chunk):  # bounded temporaries
             sl = slice(s, s + chunk)
-            p, v, R = batch.motion(q[sl], None if qd is None else qd[sl])
+            src = sl if rows is None else rows[sl]
+            p, v, R = batch.motion(q[src], None if qd is None else qd[src])
             pos[sl] = p
             if vel is not None:
                 vel[sl] = v

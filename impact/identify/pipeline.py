@@ -275,8 +275,10 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     if valid.sum() < 2:
         raise LogError(f"the force and kinematic streams do not overlap in time ({clock} clock)")
     idx_valid = np.flatnonzero(valid)
-    Fv = F[idx_valid]
-    tv = t[idx_valid]
+    if len(idx_valid) == len(t):
+        Fv, tv = F, t  # no copies when every sample has a force
+    else:
+        Fv, tv = F[idx_valid], t[idx_valid]
 
     # -- bias and rough contact (frame-free: |F - b|) --------------------
     if opt.force_bias is not None:
@@ -287,6 +289,7 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     else:
         bias = C.estimate_bias(Fv, opt.threshold)
     Fc = Fv - bias.force
+    del F
     mag = np.linalg.norm(Fc, axis=1)
     dt_med = float(np.median(np.diff(tv)))
     breaks = TB.gap_breaks(tv)
@@ -548,8 +551,7 @@ def _kinematics(method: str, robot, kin: Stream, rows: np.ndarray, t: np.ndarray
         rot_frame = None
         if frame_kind.startswith("frame:"):
             rot_frame = robot.model.getFrameId(frame_kind[6:])
-        qd = j.velocity[rows] if j.velocity is not None else None
-        pos, vel, rot = tool_motion(robot, j.position[rows], qd, rot_frame)
+        pos, vel, rot = tool_motion(robot, j.position, j.velocity, rot_frame, rows=rows)
         if vel is None:
             notes.append(f"{j.topic} has no velocities: tool velocity from differentiated positions")
             vel = np.concatenate([_savgol_velocity(p, tt) for p, tt in
