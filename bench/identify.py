@@ -93,14 +93,14 @@ def run_bare(path: Path) -> dict:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     n = 0
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
         deser = r.typestore.deserialize_cdr
         for conn, _t, raw in r.messages():
             deser(raw, conn.msgtype)
             n += 1
-    return {"seconds": time.perf_counter() - t0, "messages": n}
+    return {"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0, "messages": n}
 
 
 def run_identify(path: Path) -> dict:
@@ -111,16 +111,16 @@ def run_identify(path: Path) -> dict:
     from impact.cli.app import main
 
     out, err = io.StringIO(), io.StringIO()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with redirect_stdout(out), redirect_stderr(err):
         try:
             main(["identify", str(path), "--json"])
         except SystemExit as exc:
             if exc.code:
                 raise RuntimeError(err.getvalue()) from None
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     doc = json.loads(out.getvalue())
-    return {"seconds": seconds, "messages": doc["provenance"]["messages_read"], "stiffness": doc["stiffness"],
+    return {"seconds": seconds, "cpu_seconds": cpu, "messages": doc["provenance"]["messages_read"], "stiffness": doc["stiffness"],
             "damping": doc["damping"], "samples": doc["fit"]["samples"]}
 
 
@@ -178,16 +178,20 @@ def main() -> None:
     bare = min(bares, key=lambda r: r["seconds"])
     ident = min(idents, key=lambda r: r["seconds"])
     ratio = ident["seconds"] / bare["seconds"]
-    bare_runs = ", ".join(f"{r['seconds']:.1f}" for r in bares)
-    ident_runs = ", ".join(f"{r['seconds']:.1f}" for r in idents)
-    print(f"runs (s): bare {bare_runs}; identify {ident_runs}")
+    def runs(rs: list[dict]) -> str:
+        return ", ".join(f"{r['seconds']:.1f} ({r['cpu_seconds']:.1f} cpu)" for r in rs)
+
+    print(f"runs, wall s (cpu s): bare {runs(bares)}; identify {runs(idents)}")
+    cpu_ratio = min(r["cpu_seconds"] for r in idents) / min(r["cpu_seconds"] for r in bares)
     print(f"bare rosbags loop : {bare['messages']:>9d} msgs in {bare['seconds']:7.2f} s = "
           f"{bare['messages'] / bare['seconds']:9.0f} msg/s, peak RSS {bare['maxrss_mb']:.0f} MB")
     print(f"impact identify   : {ident['messages']:>9d} msgs in {ident['seconds']:7.2f} s = "
           f"{ident['messages'] / ident['seconds']:9.0f} msg/s, peak RSS {ident['maxrss_mb']:.0f} MB "
           f"(k = {ident['stiffness']:.1f} / {truth['stiffness']:g} N/m, d = {ident['damping']:.2f} / "
           f"{truth['damping']:g} N s/m, {ident['samples']} contact samples)")
-    print(f"ratio identify / bare = {ratio:.2f}  (goal <= 1.3: {'met' if ratio <= 1.3 else 'NOT met'})")
+    print(f"ratio identify / bare = {ratio:.2f} wall, {cpu_ratio:.2f} cpu  "
+          f"(goal <= 1.3: {'met' if ratio <= 1.3 else 'NOT met'} on wall time; the machine is shared, "
+          "so cpu time is the steadier measure)")
     ident_short = child("identify", short)
     grow = ident["maxrss_mb"] - ident_short["maxrss_mb"]
     arrays = array_mb(ident["messages"]) - array_mb(ident_short["messages"])
