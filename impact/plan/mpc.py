@@ -23,6 +23,7 @@ are not passed to the solvers.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -93,24 +94,38 @@ class Eq15Structure:
             S = S_next
             Z.append(S[0, :])
             ZD.append(S[1, :])
-        self._fn = ca.Function("eq15_responses", [par], [ca.densify(ca.vertcat(*Z, *ZD, *ZDD, *F))],
+        # Output: [response to zd_1 (4h + 2); 0; response to x_1 (4h + 2)] - the zero pads the
+        # Toeplitz gather below. Evaluated through casadi's numeric buffers (fixed input/output
+        # arrays, no DM conversion per call): the symbolic maps are the same casadi Function.
+        R = ca.densify(ca.vertcat(*Z, *ZD, *ZDD, *F))
+        self._fn = ca.Function("eq15_responses", [par], [ca.densify(ca.vertcat(R[:, 0], ca.SX.zeros(1), R[:, 1]))],
                                ["par"], ["responses"])
-        blocks, offset = [], 0
+        self._par = np.zeros(9)
+        self._out = np.zeros(2 * (4 * h + 2) + 1)
+        self._buffer, self._eval = self._fn.buffer()
+        self._buffer.set_arg(0, memoryview(self._par))
+        self._buffer.set_res(0, memoryview(self._out))
+        pad, blocks, offset = 4 * h + 2, [], 0  # index of the zero in the output
         for n_rows in (h + 1, h + 1, h, h):  # z, zd, zdd, f
             idx = _toeplitz_index(n_rows, h)
-            blocks.append(np.where(idx > 0, idx + offset, 0))
+            block = np.where(idx > 0, idx + offset, 0) + pad  # column j >= 1: x_1 response, delayed
+            block[:, 0] = offset + np.arange(n_rows)  # column 0: the zd_1 response
+            blocks.append(block)
             offset += n_rows
         self._index = np.vstack(blocks)
 
+    def __getstate__(self) -> dict:  # casadi buffers do not pickle: rebuild
+        return {"horizon": self.horizon}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["horizon"])
+
     def predict(self, model: DiscreteModel, stiffness: float, damping: float) -> Prediction:
-        h, dt = self.horizon, model.dt
-        par = np.concatenate([model.A.ravel(order="F"), model.B, [stiffness, damping, dt]])
-        # (4h + 2, 2): responses to zd_1 and to x_1 (dense, column-major nonzeros: faster than DM.full())
-        r = np.array(self._fn(par).nonzeros()).reshape(2, -1).T
-        # one gather lays out all four Toeplitz maps: column 0 the zd_1 response, column j the
-        # x_1 response delayed by j - 1 (index 0 of the padded vector is a zero)
-        maps = np.concatenate((np.zeros(1), r[:, 1]))[self._index]
-        maps[:, 0] = r[:, 0]
+        h, dt, A, B = self.horizon, model.dt, model.A, model.B
+        self._par[:] = (A[0, 0], A[1, 0], A[0, 1], A[1, 1], B[0], B[1], stiffness, damping, dt)
+        self._eval()  # fills self._out from self._par
+        # one gather lays out all four Toeplitz maps (h+1 + h+1 + h + h rows, h+1 columns)
+        maps = self._out[self._index]
         n1 = h + 1
         return Prediction(maps[:n1], maps[n1:2 * n1], maps[2 * n1:2 * n1 + h], maps[2 * n1 + h:], dt)
 
@@ -131,46 +146,59 @@ def n_inequalities(horizon: int, n_edges: int) -> int:
 def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polygon: Polygon,
              velocity_sources: tuple[LimitSource, LimitSource],
              extra: list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None) -> LinearProgram:
-    """Constraint rows of eq. 15 (see module docstring); ``extra`` rows (G, h, codes) are appended."""
+    """Constraint rows of eq. 15 (see module docstring); ``extra`` rows (G, h, codes) are appended.
+
+    The terminal equality ``zd_{h+1} = a.x = 0`` is solved for the last input,
+    ``x_h = t.y`` with ``t = -a[:h] / a_h``, so every row ``r.x`` becomes ``r[:h] + r_h t``;
+    the bounds on ``zd_{h+1}`` itself then read ``0 <= zd_max`` and ``0 <= -zd_min`` (rows of
+    zero norm, true: the caller checks ``zd_min <= 0 <= zd_max``) and are left out. Each row
+    is scaled to unit norm; a row ``-r`` shares the norm of ``r``.
+    """
     h = pred.horizon
-    n = h + 1
     P, p = polygon.P, polygon.p
     e = P.shape[0]
-    n_extra = sum(Ge.shape[0] for Ge, _, _ in extra) if extra else 0
-    rows = 4 * h + 2 + e * h + n_extra
-    G = np.empty((rows, n))
-    hv = np.empty(rows)
-    codes = np.empty(rows, dtype=np.int64)
-    Zr = pred.Z[1:]
-    G[:h], G[h:2 * h] = Zr, -Zr  # 0 <= z_i <= z_max, i = 2..h+1 (z_1 = 0 identically)
-    G[2 * h:3 * h + 1], G[3 * h + 1:4 * h + 2] = pred.ZD, -pred.ZD  # zd_min <= zd_i <= zd_max
-    hv[:h], hv[h:2 * h], hv[2 * h:3 * h + 1], hv[3 * h + 1:4 * h + 2] = z_max, 0.0, zd_max, -zd_min
-    codes[:h], codes[h:2 * h] = _PEN, _CON
-    codes[2 * h:3 * h + 1], codes[3 * h + 1:4 * h + 2] = velocity_sources[1].code, velocity_sources[0].code
-    r = 4 * h + 2
-    # P [zdd_i; f_i] <= p for i = 1..h, stacked step by step
-    G[r:r + e * h] = np.matmul(P, np.stack((pred.ZDD, pred.F), axis=1)).reshape(-1, n)  # (h, e, n) -> rows
-    hv[r:r + e * h] = np.tile(p, h)
-    codes[r:r + e * h] = np.tile(polygon.codes, h)
-    r += e * h
-    if extra:
-        for Ge, he, ce in extra:
-            G[r:r + Ge.shape[0]], hv[r:r + Ge.shape[0]], codes[r:r + Ge.shape[0]] = Ge, he, ce
-            r += Ge.shape[0]
-    # terminal zd_{h+1} = a.x = 0  ->  x_h = -a[:h].y / a_h
     a = pred.ZD[h]
     t_last = -a[:h] / a[h]
-    Gy = G[:, :h] + np.outer(G[:, h], t_last)
-    norms = np.sqrt(np.einsum("ij,ij->i", Gy, Gy))
+
+    def reduced(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # rows in y, and their norms
+        Ry = R[:, :h] + np.outer(R[:, h], t_last)
+        return Ry, np.sqrt(np.einsum("ij,ij->i", Ry, Ry))
+
+    # 0 <= z_i <= z_max, i = 2..h+1 (z_1 = 0 identically); zd_min <= zd_i <= zd_max, i = 1..h
+    Zy, nz = reduced(pred.Z[1:])
+    ZDy, nzd = reduced(pred.ZD[:h])
+    # P [zdd_i; f_i] <= p for i = 1..h, stacked step by step: (h, e, h+1) -> rows
+    Py, npoly = reduced(np.matmul(P, np.stack((pred.ZDD, pred.F), axis=1)).reshape(-1, h + 1))
+    blocks = [Zy, -Zy, ZDy, -ZDy, Py]
+    hv_blocks = [np.full(h, z_max), np.zeros(h), np.full(h, zd_max), np.full(h, -zd_min), np.tile(p, h)]
+    code_blocks = [_fixed_codes(h, velocity_sources[1].code, velocity_sources[0].code), np.tile(polygon.codes, h)]
+    norm_blocks = [nz, nz, nzd, nzd, npoly]
+    for Ge, he, ce in extra or ():
+        Gy, ne = reduced(Ge)
+        blocks.append(Gy)
+        hv_blocks.append(he)
+        code_blocks.append(ce)
+        norm_blocks.append(ne)
+    G, hv, codes = np.concatenate(blocks), np.concatenate(hv_blocks), np.concatenate(code_blocks)
+    norms = np.concatenate(norm_blocks)
     contradiction = False
-    if norms.min() <= 1e-12 * norms.max():
-        keep = norms > 1e-12 * norms.max()
+    top = norms.max()
+    if norms.min() <= 1e-12 * top:  # a row without direction: true (dropped) or a contradiction
+        keep = norms > 1e-12 * top
         contradiction = bool(np.any(hv[~keep] < -1e-12))
-        Gy, hv, codes, norms = Gy[keep], hv[keep], codes[keep], norms[keep]
-    T = np.empty((n, h))
-    T[:h] = np.eye(h)
+        G, hv, codes, norms = G[keep], hv[keep], codes[keep], norms[keep]
+    T = np.eye(h + 1, h)
     T[h] = t_last
-    return LinearProgram(Gy / norms[:, None], hv / norms, codes, T, n_inequalities(h, e), contradiction)
+    return LinearProgram(G / norms[:, None], hv / norms, codes, T, n_inequalities(h, e), contradiction)
+
+
+@lru_cache(maxsize=64)
+def _fixed_codes(h: int, upper_velocity: int, lower_velocity: int) -> np.ndarray:
+    """Limit codes of the penetration, contact and velocity rows (read-only, shared)."""
+    codes = np.concatenate((np.full(h, _PEN), np.full(h, _CON), np.full(h, upper_velocity),
+                            np.full(h, lower_velocity))).astype(np.int64)
+    codes.setflags(write=False)
+    return codes
 
 
 _PEN, _CON = encode(Binding.PENETRATION, -1, 1), encode(Binding.CONTACT, -1, -1)

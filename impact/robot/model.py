@@ -9,6 +9,7 @@ process or thread, and none is shared.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -42,8 +43,8 @@ def panda_urdf_path() -> Path:
 def unit(v: np.ndarray | list[float], what: str = "normal") -> np.ndarray:
     """``v`` scaled to unit length; a ModelError for a zero or non-finite vector."""
     v = np.asarray(v, dtype=float).reshape(3)
-    norm = float(np.linalg.norm(v))
-    if not np.isfinite(norm) or norm < 1e-12:
+    norm = math.sqrt(float(v.dot(v)))  # what np.linalg.norm computes, without its overhead
+    if not math.isfinite(norm) or norm < 1e-12:
         raise ModelError(f"the {what} {v.tolist()} has no direction; give a non-zero 3-vector")
     return v / norm
 
@@ -104,6 +105,7 @@ class RobotModel:
             self._add_payload(payload)
         self.data = self.model.createData()
         self.nq = self.model.nq
+        self._upper = np.triu(np.ones((self.nq, self.nq), dtype=bool))  # mask of CRBA's filled triangle
 
     # -- construction -------------------------------------------------------
     @staticmethod
@@ -212,25 +214,27 @@ class RobotModel:
         return float(1.0 / (J @ np.linalg.solve(M, J)))
 
     def contact_terms(self, q: np.ndarray, normal: np.ndarray, qd: np.ndarray | None = None) -> ContactTerms:
-        """Model terms at ``(q, qd)`` along ``normal``, computed in one pass."""
+        """Model terms at ``(q, qd)`` along ``normal``, computed in one pass.
+
+        Hot path of the planner: one Pinocchio pass (CRBA, RNEA, Jacobians) and the symmetric
+        ``M`` from CRBA's upper triangle by one masked select. (Pinocchio's sparse Cholesky
+        solve would be ~4 us faster than ``np.linalg.solve`` but changes ``m`` in the last
+        bits, which moves the near-flat secondary QP's plan by up to ~5e-6 relative.)
+        """
         q = np.asarray(q, dtype=float)
+        moving = qd is not None and bool(np.asarray(qd).any())
         qd = np.zeros(self.nq) if qd is None else np.asarray(qd, dtype=float)
         n = unit(normal)
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, qd)
         pin.updateFramePlacements(model, data)
-        J6 = pin.getFrameJacobian(model, data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)
-        J = n @ J6[:3]
-        M = np.triu(data.M) + np.triu(data.M, 1).T
+        J = n.dot(pin.getFrameJacobian(model, data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)[:3])
+        M = np.where(self._upper, data.M, data.M.T)  # CRBA fills the upper triangle
         h = data.nle.copy()
         position = data.oMf[self.tool_id].translation.copy()
-        if np.any(qd):
-            jdot_qd = float(n @ self.tool_bias_acceleration(q, qd))
-        else:
-            jdot_qd = 0.0
-        Minv_J = np.linalg.solve(M, J)
-        jmj = float(J @ Minv_J)
-        if jmj <= 1e-12 or float(np.linalg.norm(J)) < 1e-9:
+        jdot_qd = float(n.dot(self.tool_bias_acceleration(q, qd))) if moving else 0.0
+        jmj = float(J @ np.linalg.solve(M, J))  # J M^-1 J^T
+        if jmj <= 1e-12 or float(J.dot(J)) < 1e-18:
             raise ModelError(
                 f"the tool cannot move along n = {n.round(4).tolist()} at this configuration (singular contact Jacobian); "
                 "choose another pose or normal"
