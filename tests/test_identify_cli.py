@@ -225,3 +225,29 @@ def test_pose_and_wrench_only_needs_no_robot_model(cli, tmp_path):
     assert doc["fit"]["method"] == "pose"
     assert doc["stiffness"] == pytest.approx(1000.0, rel=0.02)
     assert doc["damping"] == pytest.approx(20.0, rel=0.03)
+
+
+def test_backwards_duplicate_and_gapped_stamps_are_handled_and_counted(cli, tmp_path):
+    df = pd.read_csv(CSV)
+    w_rows = np.flatnonzero((df["stream"] == "wrench").to_numpy())
+    dup = df.iloc[w_rows[100:110]]  # ten repeated wrench samples
+    j_rows = np.flatnonzero((df["stream"] == "joint").to_numpy())
+    swapped = df.copy()
+    for a in j_rows[200:260:20]:  # three joint samples out of order
+        b = j_rows[np.searchsorted(j_rows, a) + 1]
+        swapped.iloc[[a, b]] = swapped.iloc[[b, a]].to_numpy()
+    t = swapped["time_s"].to_numpy()
+    gap = (t > 2.0) & (t < 2.05)  # 50 ms of nothing in every stream
+    edited = pd.concat([swapped[~gap], dup], ignore_index=True)
+    path = tmp_path / "messy.csv"
+    edited.to_csv(path, index=False)
+    r = cli("identify", str(path), "--json")
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    tb = {x["topic"]: x for x in doc["fit"]["time_base"]}
+    assert tb["wrench"]["duplicates"] == 10
+    assert tb["joint"]["backwards"] >= 3
+    assert tb["joint"]["gaps"] == 1 and tb["wrench"]["gaps"] == 1
+    assert tb["joint"]["largest_gap_s"] == pytest.approx(0.052, abs=0.003)
+    assert doc["stiffness"] == pytest.approx(1000.0, rel=0.02)
+    assert any("repeated stamps" in n for n in doc["fit"]["notes"])

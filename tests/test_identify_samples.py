@@ -98,3 +98,23 @@ def test_three_ways_agree(robot):
     ks = {m: identify_log(log, lambda: robot, IdentifyOptions(method=m)).stiffness for m in ("pose", "joints", "torques")}
     for k in ks.values():
         assert k == pytest.approx(1000.0, rel=0.02)
+
+
+def test_material_without_damping_gives_d_zero_or_small(robot, tmp_path):
+    """A purely elastic material (d = 0): a slightly negative, insignificant damping estimate
+    is refitted with d = 0 and said so; k stays within 2 %."""
+    from impact.logs.writers import write_log
+    from impact.sim.learning import ProcedureConfig, simulate_learning
+    from impact.sim.pairs import contact_pair
+    from impact.sim.sensors import SensorConfig
+
+    pair = contact_pair("custom", stiffness=1500.0, damping=0.0, max_penetration=0.03)
+    log = simulate_learning(robot, pair, ProcedureConfig(impact_velocities=(0.2, 0.3)), SensorConfig(seed=23))
+    path = tmp_path / "elastic.csv"
+    write_log(log, path, "csv")
+    res = identify_log(read_log([path]), lambda: robot, IdentifyOptions())
+    assert res.stiffness == pytest.approx(1500.0, rel=0.02)
+    # with this seed the free estimate is slightly negative (-0.05 N s/m, interval across 0)
+    assert res.damping == 0.0
+    assert any("negative but not significantly" in w for w in res.warnings)
+    assert res.stats.damping_ci95[0] < 0.0 < res.stats.damping_ci95[1]
