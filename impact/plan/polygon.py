@@ -98,31 +98,36 @@ def joint_rows(J: np.ndarray, M: np.ndarray, h: np.ndarray, jdot_qd: float, qdd_
     n = J.size
     c = J / float(J @ J)  # pinv(J) = dqdd / dzdd
     Mc = M @ c
-    acc0 = -c * jdot_qd if qdd0 is None else qdd0 - c * jdot_qd  # qdd at zdd = 0
-    tau0 = h + M @ acc0  # torque at zdd = 0, f = 0
     extra = (f_max is not None) + 2 * (zdd_abs_max is not None)
-    m = 4 * n + 1 + (f_max is not None) + 2 * (zdd_abs_max is not None)
-    G = np.zeros((m, 2))
-    g = np.empty(m)
-    G[:n, 0], G[n:2 * n, 0] = c, -c
-    G[2 * n:3 * n, 0], G[2 * n:3 * n, 1] = Mc, J
-    G[3 * n:4 * n, 0], G[3 * n:4 * n, 1] = -Mc, -J
-    G[4 * n, 1] = -1.0  # unilateral contact f >= 0
-    g[:n], g[n:2 * n] = qdd_max - acc0, qdd_max + acc0
-    g[2 * n:3 * n], g[3 * n:4 * n] = tau_max - tau0, tau_max + tau0
-    g[4 * n] = 0.0
-    r = 4 * n + 1
+    if qdd0 is None and jdot_qd == 0.0:  # qdd = 0 and tau = h at zdd = 0, f = 0
+        acc_lo = acc_hi = qdd_max
+        tau_lo, tau_hi = tau_max - h, tau_max + h
+    else:
+        acc0 = -c * jdot_qd if qdd0 is None else qdd0 - c * jdot_qd  # qdd at zdd = 0
+        tau0 = h + M @ acc0  # torque at zdd = 0, f = 0
+        acc_lo, acc_hi = qdd_max - acc0, qdd_max + acc0
+        tau_lo, tau_hi = tau_max - tau0, tau_max + tau0
+    # the rows after the joints' (f >= 0, then optional f <= f_max and |zdd - Jdot qd| <= zdd_abs_max)
+    tail_a, tail_b, tail_g = [0.0], [-1.0], [0.0]  # unilateral contact f >= 0
     if f_max is not None:
-        G[r, 1], g[r] = 1.0, float(f_max)
-        r += 1
+        tail_a += [0.0]
+        tail_b += [1.0]
+        tail_g += [float(f_max)]
     if zdd_abs_max is not None:
-        G[r, 0], G[r + 1, 0] = 1.0, -1.0
-        g[r], g[r + 1] = zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd
+        tail_a += [1.0, -1.0]
+        tail_b += [0.0, 0.0]
+        tail_g += [zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd]
+    zero = np.zeros(n)
+    G = np.stack((np.concatenate((c, -c, Mc, -Mc, tail_a)), np.concatenate((zero, zero, J, -J, tail_b))), axis=1)
+    g = np.concatenate((acc_lo, acc_hi, tau_lo, tau_hi, tail_g))
     codes = _row_codes(n, extra)
     # A joint that does not move with zdd or f (J_j = 0 and no inertial coupling) gives a row
     # 0 <= g_j: drop it when it holds; keep it (the set is empty) when it does not.
-    norms = np.abs(G[:, 0]) + np.abs(G[:, 1])
-    keep = (norms > 1e-12 * norms.max()) | (g < 0)
+    norms = np.abs(G).sum(axis=1)
+    top = norms.max()
+    if norms.min() > 1e-12 * top:
+        return JointRows(G, g, codes)
+    keep = (norms > 1e-12 * top) | (g < 0)
     if keep.all():
         return JointRows(G, g, codes)
     return JointRows(G[keep], g[keep], codes[keep])
@@ -273,7 +278,7 @@ def direct_polygon(rows: JointRows) -> Polygon:
     f_top = f_top + 0.5 * (f_top - f_lo) + 1.0
     V = [(lo, f_lo), (hi, f_lo), (hi, f_top), (lo, f_top)]
     L = [f_lo_code, hi_code, 0, lo_code]  # edge k joins V[k] and V[k+1]
-    for a, b, gi, ci in others:
+    for a, b, gi, ci in _cutting_box(others, lo, hi, f_lo, f_top, width):
         tol = 1e-12 * (abs(gi) + abs(a) * width + abs(b) * f_top)
         d = [a * x + b * y - gi for x, y in V]
         if max(d) <= tol:
@@ -301,14 +306,36 @@ def direct_polygon(rows: JointRows) -> Polygon:
             break
     if len(V) < 3:
         return polygon_by_crossings(rows)  # a point, a segment or nothing: the careful path decides
-    vertices = np.array(V)
-    P, p = _halfplanes_of(vertices)
-    scale = (max(hi - lo, 1e-9), max(float(vertices[:, 1].max()) - f_lo, 1e-9))
-    keep = np.hypot(P[:, 0] / scale[1], P[:, 1] / scale[0]) > 1e-12  # drop zero-length edges
-    if not keep.all():
-        vertices, L = vertices[keep], [c for c, kk in zip(L, keep) if kk]
-        P, p = _halfplanes_of(vertices)
-    return Polygon(vertices, P, p, np.array(L, dtype=np.int64), "direct", 0.0, scale)
+    scale = (max(hi - lo, 1e-9), max(max(y for _, y in V) - f_lo, 1e-9))
+    P = _edge_normals(V)
+    keep = [math.hypot(a / scale[1], b / scale[0]) > 1e-12 for a, b in P]  # drop zero-length edges
+    if not all(keep):
+        V, L = [v for v, kk in zip(V, keep) if kk], [c for c, kk in zip(L, keep) if kk]
+        P = _edge_normals(V)
+    # half-planes of the CCW polygon: outward normal (dy, -dx) of edge a -> b, offset P . a
+    p = [a * x + b * y for (a, b), (x, y) in zip(P, V)]
+    return Polygon(np.array(V), np.array(P), np.array(p), np.array(L, dtype=np.int64), "direct", 0.0, scale)
+
+
+def _edge_normals(V: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Outward normals ``(dy, -dx)`` of the edges ``V[k] -> V[k+1]`` of a CCW polygon (plain floats)."""
+    return [(y1 - y0, -(x1 - x0)) for (x0, y0), (x1, y1) in zip(V, V[1:] + V[:1])]
+
+
+def _cutting_box(others: list[tuple[float, float, float, int]], lo: float, hi: float, f_lo: float, f_top: float,
+                 width: float) -> list[tuple[float, float, float, int]]:
+    """The rows (in their order) that may cut the box ``[lo, hi] x [f_lo, f_top]``, found in one array pass.
+
+    A row whose largest residual over the box corners is at most half the clipping tolerance of
+    :func:`direct_polygon` cannot cut any polygon inside the box (clipped vertices stay in it up
+    to round-off far below that margin), so the clipping loop would skip it anyway.
+    """
+    if len(others) < 4:
+        return others
+    a, b, g, _ = np.array(others).T
+    tol = 1e-12 * (np.abs(g) + np.abs(a) * width + np.abs(b) * f_top)
+    worst = np.maximum(a * lo, a * hi) + np.maximum(b * f_lo, b * f_top) - g  # max over the four corners
+    return [row for row, cut in zip(others, (worst > 0.5 * tol).tolist()) if cut]
 
 
 @lru_cache(maxsize=64)
