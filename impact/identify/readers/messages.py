@@ -131,6 +131,7 @@ class JointCollector:
         self._last_names: list[str] | None = None
         self._perm: np.ndarray | None = None  # message index of each stream joint, -1 when absent
         self._identity = True
+        self._fast = False  # the joints arrive in the stream's order and only position/velocity are kept
         self.frame_id = ""
         self.skipped = 0
         self._ints: list[int] = []  # pending chunk: (stamp, log) pairs and position/velocity rows
@@ -150,6 +151,7 @@ class JointCollector:
         self._perm = np.array([index.get(name, -1) for name in self.names], dtype=int)
         self._identity = list(names) == self.names
         self._last_names = list(names)
+        self._fast = self._identity and self.fields == ("position", "velocity")
 
     def add(self, msg: object, log_ns: int) -> None:
         names = msg.name  # type: ignore[attr-defined]
@@ -161,14 +163,9 @@ class JointCollector:
                 self._start(list(names))
                 self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
             self._remap(list(names))
-        buf = self.buf
-        assert buf is not None and self._perm is not None
-        if not self._identity and np.all(self._perm < 0):
-            self.skipped += 1  # another joint group published on the same topic
-            return
         st = msg.header.stamp  # type: ignore[attr-defined]
         n = len(names)
-        if self.fields == ("position", "velocity") and self._identity:
+        if self._fast:
             pos, vel = msg.position, msg.velocity  # type: ignore[attr-defined]
             if len(pos) == n and len(vel) == n:
                 self._ints.extend((st.sec * 1_000_000_000 + st.nanosec, log_ns))
@@ -177,6 +174,11 @@ class JointCollector:
                 if len(self._ints) >= 2 * CHUNK:
                     self._flush()
                 return
+        buf = self.buf
+        assert buf is not None and self._perm is not None
+        if not self._identity and np.all(self._perm < 0):
+            self.skipped += 1  # another joint group published on the same topic
+            return
         self._flush()
         if buf.n == buf.cap:
             buf.grow()
