@@ -325,19 +325,23 @@ class ImpactController:
         zd = float(J @ qd)
         null_qd = qd - J_pinv * zd
         qdd_null = -c.null_gain * null_qd  # N qdd = qdd0 - K_0 N qd, qdd0 = 0 (eq. 8)
-        if c.null_feedforward and zd != 0.0:  # - N Ndot qd = N Jdot^T zd / (J J^T): keeps d/dt (N qd) = 0
-            w = contact_jacobian_rate(self.robot, q, qd, self.normal) * (zd / float(J @ J))
-            qdd_null = qdd_null + (w - J_pinv * float(J @ w))
-        if self.posture_path is not None and c.posture_gain > 0.0:  # pull the self-motion onto the planned path
-            e = c.posture_gain * (self.posture_path.at(terms.position) - q)
-            qdd_null = qdd_null + (e - J_pinv * float(J @ e))
-        # qdd* = J+ (zdd* - Jdot qd) + qdd_null, so each row is (J+)_i zdd* + b_i
-        b_qdd = qdd_null - J_pinv * terms.jdot_qd
-        MJ = M @ J_pinv
 
         if self.phase == Phase.APPROACH and f_meas > c.contact_threshold:
             self.phase = Phase.CONTACT
             self.contact_position = terms.position.copy()
+
+        # approach only: stay on the planned path. In contact N qdd = -K_0 N qd, the planner's model (qdd0 = 0):
+        # a posture pull there would take joint acceleration and torque from the braking
+        if self.phase == Phase.APPROACH:
+            if c.null_feedforward and zd != 0.0:  # - N Ndot qd = N Jdot^T zd / (J J^T): keeps d/dt (N qd) = 0
+                w = contact_jacobian_rate(self.robot, q, qd, self.normal) * (zd / float(J @ J))
+                qdd_null = qdd_null + (w - J_pinv * float(J @ w))
+            if self.posture_path is not None and c.posture_gain > 0.0:  # pull the self-motion onto the path
+                e = c.posture_gain * (self.posture_path.at(terms.position) - q)
+                qdd_null = qdd_null + (e - J_pinv * float(J @ e))
+        # qdd* = J+ (zdd* - Jdot qd) + qdd_null, so each row is (J+)_i zdd* + b_i
+        b_qdd = qdd_null - J_pinv * terms.jdot_qd
+        MJ = M @ J_pinv
 
         if self.phase == Phase.APPROACH:
             answer = self.speed_limit(q, qd, terms.position)
