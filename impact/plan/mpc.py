@@ -159,28 +159,19 @@ def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polyg
     e = P.shape[0]
     a = pred.ZD[h]
     t_last = -a[:h] / a[h]
-
-    def reduced(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # rows in y, and their norms
-        Ry = R[:, :h] + np.outer(R[:, h], t_last)
-        return Ry, np.sqrt(np.einsum("ij,ij->i", Ry, Ry))
-
-    # 0 <= z_i <= z_max, i = 2..h+1 (z_1 = 0 identically); zd_min <= zd_i <= zd_max, i = 1..h
-    Zy, nz = reduced(pred.Z[1:])
-    ZDy, nzd = reduced(pred.ZD[:h])
-    # P [zdd_i; f_i] <= p for i = 1..h, stacked step by step: (h, e, h+1) -> rows
-    Py, npoly = reduced(np.matmul(P, np.stack((pred.ZDD, pred.F), axis=1)).reshape(-1, h + 1))
-    blocks = [Zy, -Zy, ZDy, -ZDy, Py]
-    hv_blocks = [np.full(h, z_max), np.zeros(h), np.full(h, zd_max), np.full(h, -zd_min), np.tile(p, h)]
-    code_blocks = [_fixed_codes(h, velocity_sources[1].code, velocity_sources[0].code), np.tile(polygon.codes, h)]
-    norm_blocks = [nz, nz, nzd, nzd, npoly]
-    for Ge, he, ce in extra or ():
-        Gy, ne = reduced(Ge)
-        blocks.append(Gy)
-        hv_blocks.append(he)
-        code_blocks.append(ce)
-        norm_blocks.append(ne)
-    G, hv, codes = np.concatenate(blocks), np.concatenate(hv_blocks), np.concatenate(code_blocks)
-    norms = np.concatenate(norm_blocks)
+    # rows in x: z_2..z_{h+1}, zd_1..zd_h, then P [zdd_i; f_i] for i = 1..h, step by step
+    R = np.concatenate((pred.Z[1:], pred.ZD[:h], np.matmul(P, np.stack((pred.ZDD, pred.F), axis=1)).reshape(-1, h + 1)))
+    if extra:
+        R = np.concatenate([R] + [Ge for Ge, _, _ in extra])
+    Ry = R[:, :h] + np.outer(R[:, h], t_last)  # in y
+    norms = np.sqrt(np.einsum("ij,ij->i", Ry, Ry))
+    # 0 <= z_i <= z_max (i = 2..h+1; z_1 = 0 identically), zd_min <= zd_i <= zd_max (i = 1..h),
+    # the polygon, the extra rows: each upper/lower pair is +-(one row of Ry)
+    rows, sign = _row_layout(h, e * h + sum(Ge.shape[0] for Ge, _, _ in extra or ()))
+    G, norms = Ry[rows] * sign[:, None], norms[rows]
+    hv = np.concatenate([np.repeat((z_max, 0.0, zd_max, -zd_min), h), np.tile(p, h)] + [he for _, he, _ in extra or ()])
+    codes = np.concatenate([_fixed_codes(h, velocity_sources[1].code, velocity_sources[0].code), np.tile(polygon.codes, h)]
+                           + [ce for _, _, ce in extra or ()])
     contradiction = False
     top = norms.max()
     if norms.min() <= 1e-12 * top:  # a row without direction: true (dropped) or a contradiction
@@ -190,6 +181,21 @@ def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polyg
     T = np.eye(h + 1, h)
     T[h] = t_last
     return LinearProgram(G / norms[:, None], hv / norms, codes, T, n_inequalities(h, e), contradiction)
+
+
+@lru_cache(maxsize=256)
+def _row_layout(h: int, n_rest: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which reduced row, and with which sign, each constraint row is (read-only, shared).
+
+    The reduced rows are ``[z_2..z_{h+1}; zd_1..zd_h; rest]``; the constraints are
+    ``[z; -z; zd; -zd; rest]``.
+    """
+    z, zd, rest = np.arange(h), np.arange(h, 2 * h), np.arange(2 * h, 2 * h + n_rest)
+    rows = np.concatenate((z, z, zd, zd, rest))
+    sign = np.concatenate((np.ones(h), -np.ones(h), np.ones(h), -np.ones(h), np.ones(n_rest)))
+    rows.setflags(write=False)
+    sign.setflags(write=False)
+    return rows, sign
 
 
 @lru_cache(maxsize=64)
