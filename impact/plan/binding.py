@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
+from functools import lru_cache
 
 
 class Binding(IntEnum):
@@ -59,6 +60,7 @@ def encode(kind: Binding, joint: int = -1, side: int = 1) -> int:
     return int(kind) * 1000 + 2 * (joint + 1) + (1 if side > 0 else 0)
 
 
+@lru_cache(maxsize=1024)  # LimitSource is immutable: one per code
 def decode(code: int) -> LimitSource:
     rest = int(code) % 1000
     return LimitSource(Binding(int(code) // 1000), rest // 2 - 1, 1 if rest % 2 else -1)

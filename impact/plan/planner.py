@@ -15,7 +15,7 @@ from impact.errors import PlanError
 from impact.material import Material
 from impact.plan import solvers
 from impact.plan.between_samples import BetweenSamples, evaluate, substep_rows
-from impact.plan.binding import Binding, LimitSource, decode
+from impact.plan.binding import Binding, LimitSource, decode, encode
 from impact.plan.discretize import discretize
 from impact.plan.mpc import Eq15Structure, LinearProgram, Prediction, assemble, secondary_objective
 from impact.plan.polygon import Eq12Support, JointRows, Polygon, bretl_lall, direct_polygon, joint_rows
@@ -179,18 +179,20 @@ class Planner:
         """
         o, robot = self.options, self.robot
         t0 = time.perf_counter()
-        q = robot.check_configuration(q)
-        terms = robot.contact_terms(q, normal, qd)
-        t1 = time.perf_counter()
         lim = robot.limits
+        q_arr = np.asarray(q, dtype=float)
+        if not (q_arr.shape == lim.q_min.shape and ((q_arr >= lim.q_min) & (q_arr <= lim.q_max)).all()):
+            q_arr = robot.check_configuration(q)  # the slow path says what is wrong (NaN fails above)
+        terms = robot.contact_terms(q_arr, normal, qd)
+        t1 = time.perf_counter()
         J = terms.J
         qd0 = None if qd0 is None else consistent_reference(J, qd0, "qd0")
         qdd0 = None if qdd0 is None else consistent_reference(J, qdd0, "qdd0")
         zd_min, zd_max, j_lo, j_hi = interval_bounds(J, lim.qd_max, qd0)
-        vel_src = (LimitSource(Binding.VELOCITY, j_lo, -1), LimitSource(Binding.VELOCITY, j_hi, 1))
+        vel_src = (decode(encode(Binding.VELOCITY, j_lo, -1)), decode(encode(Binding.VELOCITY, j_hi, 1)))
         zdd_abs = None
         if o.cartesian and lim.cartesian is not None:
-            J6 = robot.tool_jacobian(q)
+            J6 = robot.tool_jacobian(q_arr)
             c = pinv_row(J)
             lin, ang = float(np.linalg.norm(J6[:3] @ c)), float(np.linalg.norm(J6[3:] @ c))
             cart = lim.cartesian
