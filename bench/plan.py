@@ -1,28 +1,44 @@
 """Benchmark of one full plan solve (limits, polygon, LP, secondary QP), back ends side by side.
 
     .venv/bin/python bench/plan.py [--n 1000] [--solvers daqp,piqp,highs] [--highs-n 100]
+                                   [--baseline REV] [--blas-threads 1|default|1,default]
 
-Prints the median time of each stage over N random configurations and materials (the
-same ones for every back end, interleaved so that machine load hits all alike), the
-ratio of the median full solve to the 1 ms budget in which the paper re-solved online,
-and the goal of 0.25 ms. The machine is shared: compare the columns, not absolute numbers.
+Prints the median time of each stage over N random configurations and materials, the ratio
+of the median full solve to the 1 ms budget in which the paper re-solved online, and the goal
+of 0.25 ms. Every column runs in its own worker process on the same configurations, and the
+workers take turns in blocks of 50 solves, so that the load of the shared machine hits all
+columns alike: compare the columns, not absolute numbers.
+
+``--baseline REV`` adds columns for the planner as it was at git revision REV (exported with
+``git archive`` into a temporary folder): before/after from one run, and a check that both give
+the same v_max. ``--blas-threads``: OpenBLAS threads of the workers (OPENBLAS_NUM_THREADS).
+Threaded BLAS only costs on these tiny matrices, so the default is 1; ``default`` leaves the
+library's own choice; ``1,default`` measures both.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
-
-import numpy as np
-
-from impact.errors import ModelError
-from impact.material import Material
-from impact.plan import PlanOptions, Planner
-from impact.robot import RobotModel
+from pathlib import Path
 
 STAGES = ("model_terms", "polygon", "assembly", "lp", "binding", "qp", "total")
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+BLOCK = 50
 
 
-def cases(robot: RobotModel, n: int, seed: int = 0):
+# -- worker: runs solves on request, in the package found on sys.path[0] ---------------------------
+def cases(robot, n: int, seed: int = 0):
+    import numpy as np
+
+    from impact.errors import ModelError
+    from impact.material import Material
+
     rng = np.random.default_rng(seed)
     lim = robot.limits
     out = []
@@ -37,16 +53,91 @@ def cases(robot: RobotModel, n: int, seed: int = 0):
     return out
 
 
-def reference_workload_us() -> float:
-    """Median time of a fixed small numpy workload (100 products of 20 x 20 matrices): a load gauge."""
-    A = np.random.default_rng(1).normal(size=(20, 20))
-    out = []
-    for _ in range(50):
-        t = time.perf_counter()
-        for _ in range(100):
-            A @ A
-        out.append(time.perf_counter() - t)
-    return 1e6 * float(np.median(out))
+def worker(n: int, solvers: list[str], secondary: str) -> None:
+    """Answer one JSON request per stdin line with one JSON line on stdout."""
+    import numpy as np
+
+    from impact.plan import PlanOptions, Planner
+    from impact.robot import RobotModel
+
+    robot = RobotModel()
+    planners = {s: Planner(robot, PlanOptions(solver=s.split("-")[0], via_qpsolvers=s.endswith("-qpsolvers"),
+                                              secondary=secondary)) for s in solvers}
+    todo = cases(robot, n)
+    for p in planners.values():  # warm up (imports, first calls)
+        for q, mat in todo[:5]:
+            p.solve(q, mat)
+    print(json.dumps({"ready": True}), flush=True)
+    for line in sys.stdin:
+        req = json.loads(line)
+        if req["kind"] == "solve":
+            out = {}
+            for s in req["solvers"]:
+                p = planners[s]
+                rows = []
+                for q, mat in todo[req["start"]:req["stop"]]:
+                    c0 = time.process_time()
+                    res = p.solve(q, mat)
+                    cpu = time.process_time() - c0
+                    rows.append([res.timings.get(k, 0.0) for k in STAGES] + [cpu, res.v_max])
+                out[s] = rows
+            print(json.dumps(out), flush=True)
+        elif req["kind"] == "gauge":
+            A = np.random.default_rng(1).normal(size=(20, 20))
+            ts = []
+            for _ in range(50):
+                t = time.perf_counter()
+                for _ in range(100):
+                    A @ A
+                ts.append(time.perf_counter() - t)
+            print(json.dumps({"us": 1e6 * float(np.median(ts))}), flush=True)
+        elif req["kind"] == "bretl":
+            # the polygon by Bretl-Lall (repeated LPs) against the direct construction, same configurations
+            bl = Planner(robot, PlanOptions(polygon="bretl-lall"))
+            direct = Planner(robot, PlanOptions())
+            tb, td = [], []
+            for q, _ in todo[:req["n"]]:
+                t = time.perf_counter()
+                bl.limits(q)
+                tb.append(time.perf_counter() - t)
+                t = time.perf_counter()
+                direct.limits(q)
+                td.append(time.perf_counter() - t)
+            print(json.dumps({"direct": float(np.median(td)), "bretl": float(np.median(tb))}), flush=True)
+        elif req["kind"] == "quit":
+            return
+
+
+# -- parent: starts the workers, hands out blocks, prints the tables -------------------------------
+class Worker:
+    def __init__(self, label: str, root: Path, threads: str, n: int, solvers: list[str], secondary: str) -> None:
+        env = dict(os.environ)
+        env.pop("OPENBLAS_NUM_THREADS", None)
+        if threads != "default":
+            env["OPENBLAS_NUM_THREADS"] = threads
+        env["PYTHONPATH"] = str(root)
+        self.label = label
+        self.proc = subprocess.Popen(
+            [sys.executable, str(HERE / "plan.py"), "--worker", "--n", str(n), "--solvers", ",".join(solvers),
+             "--secondary", secondary], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True, cwd=root)
+        assert json.loads(self.proc.stdout.readline())["ready"]
+
+    def ask(self, **req) -> dict:
+        self.proc.stdin.write(json.dumps(req) + "\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.write(json.dumps({"kind": "quit"}) + "\n")
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def export_revision(rev: str, into: Path) -> Path:
+    """The ``impact`` package as it was at ``rev`` (git archive), for a side-by-side baseline."""
+    archive = subprocess.run(["git", "archive", rev, "impact"], cwd=ROOT, capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into
 
 
 def main() -> None:
@@ -56,64 +147,73 @@ def main() -> None:
                     help="back ends to compare (daqp-qpsolvers: DAQP through qpsolvers' interface)")
     ap.add_argument("--highs-n", type=int, default=100, help="configurations for HiGHS (slow; default 100)")
     ap.add_argument("--secondary", default="force", help="force | effort | none")
+    ap.add_argument("--baseline", default=None, help="git revision to compare with (before/after columns)")
+    ap.add_argument("--blas-threads", default="1", help="OPENBLAS_NUM_THREADS of the workers: 1 | default | 1,default")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    robot = RobotModel()
-    names = args.solvers.split(",")
-    planners = {s: Planner(robot, PlanOptions(solver=s.split("-")[0], via_qpsolvers=s.endswith("-qpsolvers"),
-                                              secondary=args.secondary)) for s in names}
-    todo = cases(robot, args.n)
-    gauge_before = reference_workload_us()
-    for s, p in planners.items():  # warm up (imports, first calls)
-        for q, mat in todo[:5]:
-            p.solve(q, mat)
-    times = {s: {k: [] for k in STAGES} for s in names}
-    v = {s: [] for s in names}
-    cpu = {s: [] for s in names}
-    for i, (q, mat) in enumerate(todo):
-        for s in names:
-            if s == "highs" and i >= args.highs_n:
-                continue
-            c0 = time.process_time()
-            res = planners[s].solve(q, mat)
-            cpu[s].append(time.process_time() - c0)
-            for k in STAGES:
-                times[s][k].append(res.timings.get(k, 0.0))
-            v[s].append(res.v_max)
+    solvers = args.solvers.split(",")
+    if args.worker:
+        worker(args.n, solvers, args.secondary)
+        return
+    import numpy as np
+
+    tmp = tempfile.TemporaryDirectory()
+    trees = [("now", ROOT)]
+    if args.baseline:
+        trees.insert(0, (f"at {args.baseline}", export_revision(args.baseline, Path(tmp.name))))
+    workers = []
+    for threads in args.blas_threads.split(","):
+        for name, root in trees:
+            label = name + ("" if threads == "1" else f", BLAS {threads}")
+            workers.append(Worker(label, root, threads, args.n, solvers, args.secondary))
+    print(f"{len(workers)} worker process(es), OPENBLAS_NUM_THREADS = {args.blas_threads} "
+          f"(threaded BLAS is slow for these tiny matrices); blocks of {BLOCK} solves in turn", flush=True)
+    gauge_before = workers[0].ask(kind="gauge")["us"]
+    data = {(w.label, s): [] for w in workers for s in solvers}
+    for start in range(0, args.n, BLOCK):
+        stop = min(start + BLOCK, args.n)
+        todo = [s for s in solvers if s != "highs" or start < args.highs_n]
+        for w in workers:
+            for s, rows in w.ask(kind="solve", start=start, stop=stop, solvers=todo).items():
+                data[(w.label, s)].extend(rows)
+    gauge_after = workers[0].ask(kind="gauge")["us"]
+    bretl = workers[-1].ask(kind="bretl", n=200)
+    for w in workers:
+        w.close()
+
     print(f"median time per stage (us) over {args.n} random configurations and materials, h = 20, dt = 25 ms, "
           f"secondary = {args.secondary}")
-    print(f"{'stage':<14}" + "".join(f"{s:>12}" for s in names))
-    for k in STAGES:
-        print(f"{k:<14}" + "".join(f"{1e6 * np.median(times[s][k]):12.1f}" for s in names))
-    print(f"{'p90 total':<14}" + "".join(f"{1e6 * np.percentile(times[s]['total'], 90):12.1f}" for s in names))
-    print(f"{'CPU total':<14}" + "".join(f"{1e6 * np.median(cpu[s]):12.1f}" for s in names))
-    print(f"{'n solves':<14}" + "".join(f"{len(times[s]['total']):12d}" for s in names))
-    print("(stages: wall-clock perf_counter inside solve; CPU total: process_time of the whole call, which a busy"
+    for s in solvers:
+        cols = [(w.label, np.array(data[(w.label, s)])) for w in workers]
+        print(f"\n{s} (n = {cols[0][1].shape[0]})")
+        print(f"{'stage':<14}" + "".join(f"{lab:>22}" for lab, _ in cols)
+              + ("    ratio" if len(cols) == 2 else ""))
+        for i, k in enumerate(STAGES):
+            meds = [1e6 * np.median(a[:, i]) for _, a in cols]
+            ratio = f"{meds[1] / meds[0]:9.2f}" if len(cols) == 2 and meds[0] > 0 else ""
+            print(f"{k:<14}" + "".join(f"{m:22.1f}" for m in meds) + ratio)
+        print(f"{'p90 total':<14}" + "".join(f"{1e6 * np.percentile(a[:, 6], 90):22.1f}" for _, a in cols))
+        print(f"{'CPU total':<14}" + "".join(f"{1e6 * np.median(a[:, 7]):22.1f}" for _, a in cols))
+        for lab, a in cols:
+            med, med_cpu = np.median(a[:, 6]) * 1e3, np.median(a[:, 7]) * 1e3
+            print(f"  {lab}: median full solve {med:.3f} ms wall ({med_cpu:.3f} ms CPU) = {med / 1.0:.2f} x the 1 ms "
+                  f"budget ({med_cpu:.2f} x by CPU), {med / 0.25:.2f} x the 0.25 ms goal")
+        ref = cols[0][1][:, 8]
+        for lab, a in cols[1:]:
+            diff = np.max(np.abs(a[:, 8] - ref) / np.maximum(np.abs(ref), 1e-3))
+            print(f"  largest relative difference of v_max, {lab} vs {cols[0][0]}: {diff:.1e}")
+    print("\n(stages: wall-clock perf_counter inside solve; CPU total: process_time of the whole call, which a busy"
           " shared machine inflates less; process_time ticks are coarse, the median is what counts)")
-    for s in names:
-        med = np.median(times[s]["total"]) * 1e3
-        med_cpu = np.median(cpu[s]) * 1e3
-        print(f"{s}: median full solve {med:.3f} ms wall ({med_cpu:.3f} ms CPU) = {med / 1.0:.2f} x the 1 ms budget "
-              f"({med_cpu:.2f} x by CPU), {med / 0.25:.2f} x the 0.25 ms goal")
-    print(f"load gauge (100 products of 20 x 20 matrices): {gauge_before:.0f} us before, "
-          f"{reference_workload_us():.0f} us after (compare between runs: higher means a busier machine)")
-    ref = names[0]
-    for s in names[1:]:
-        m = min(len(v[s]), len(v[ref]))
-        diff = np.max(np.abs(np.array(v[s][:m]) - np.array(v[ref][:m])) / np.maximum(np.array(v[ref][:m]), 1e-3))
-        print(f"largest relative difference of v_max, {s} vs {ref}: {diff:.1e}")
-    # The polygon by Bretl-Lall (repeated LPs) against the direct construction, same configurations
-    bl = Planner(robot, PlanOptions(polygon="bretl-lall"))
-    direct = planners[names[0]]
-    tb, td = [], []
-    for q, _ in todo[:200]:
-        t = time.perf_counter()
-        bl.limits(q)
-        tb.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        direct.limits(q)
-        td.append(time.perf_counter() - t)
-    print(f"limits incl. polygon, median of 200: direct {1e6 * np.median(td):.1f} us, "
-          f"Bretl-Lall (daqp LPs of eq. 12) {1e6 * np.median(tb):.1f} us")
+    ref_lab = workers[0].label
+    for s in solvers[1:]:
+        a, b = np.array(data[(ref_lab, s)])[:, 8], np.array(data[(ref_lab, solvers[0])])[:, 8]
+        m = min(a.size, b.size)
+        diff = np.max(np.abs(a[:m] - b[:m]) / np.maximum(np.abs(b[:m]), 1e-3))
+        print(f"largest relative difference of v_max, {s} vs {solvers[0]} ({ref_lab}): {diff:.1e}")
+    print(f"load gauge (100 products of 20 x 20 matrices): {gauge_before:.0f} us before, {gauge_after:.0f} us after "
+          "(compare between runs: higher means a busier machine)")
+    print(f"limits incl. polygon, median of 200 ({workers[-1].label}): direct {1e6 * bretl['direct']:.1f} us, "
+          f"Bretl-Lall (daqp LPs of eq. 12) {1e6 * bretl['bretl']:.1f} us")
 
 
 if __name__ == "__main__":

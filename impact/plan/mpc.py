@@ -163,15 +163,17 @@ def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polyg
     R = np.concatenate((pred.Z[1:], pred.ZD[:h], np.matmul(P, np.stack((pred.ZDD, pred.F), axis=1)).reshape(-1, h + 1)))
     if extra:
         R = np.concatenate([R] + [Ge for Ge, _, _ in extra])
-    Ry = R[:, :h] + np.outer(R[:, h], t_last)  # in y
+    Ry = R[:, :h] + R[:, h:] * t_last  # in y: r[:h] + r_h t
     norms = np.sqrt(np.einsum("ij,ij->i", Ry, Ry))
     # 0 <= z_i <= z_max (i = 2..h+1; z_1 = 0 identically), zd_min <= zd_i <= zd_max (i = 1..h),
     # the polygon, the extra rows: each upper/lower pair is +-(one row of Ry)
     rows, sign = _row_layout(h, e * h + sum(Ge.shape[0] for Ge, _, _ in extra or ()))
     G, norms = Ry[rows] * sign[:, None], norms[rows]
-    hv = np.concatenate([np.repeat((z_max, 0.0, zd_max, -zd_min), h), np.tile(p, h)] + [he for _, he, _ in extra or ()])
-    codes = np.concatenate([_fixed_codes(h, velocity_sources[1].code, velocity_sources[0].code), np.tile(polygon.codes, h)]
-                           + [ce for _, _, ce in extra or ()])
+    hv = np.array([z_max] * h + [0.0] * h + [zd_max] * h + [-zd_min] * h + p.tolist() * h)
+    codes = _fixed_codes(h, velocity_sources[1].code, velocity_sources[0].code, tuple(polygon.codes.tolist()))
+    if extra:
+        hv = np.concatenate([hv] + [he for _, he, _ in extra])
+        codes = np.concatenate([codes] + [ce for _, _, ce in extra])
     contradiction = False
     top = norms.max()
     if norms.min() <= 1e-12 * top:  # a row without direction: true (dropped) or a contradiction
@@ -198,11 +200,12 @@ def _row_layout(h: int, n_rest: int) -> tuple[np.ndarray, np.ndarray]:
     return rows, sign
 
 
-@lru_cache(maxsize=64)
-def _fixed_codes(h: int, upper_velocity: int, lower_velocity: int) -> np.ndarray:
-    """Limit codes of the penetration, contact and velocity rows (read-only, shared)."""
-    codes = np.concatenate((np.full(h, _PEN), np.full(h, _CON), np.full(h, upper_velocity),
-                            np.full(h, lower_velocity))).astype(np.int64)
+@lru_cache(maxsize=1024)
+def _fixed_codes(h: int, upper_velocity: int, lower_velocity: int, edges: tuple[int, ...]) -> np.ndarray:
+    """Limit codes of the rows: penetration, contact, velocity, then the polygon's edges step by step
+    (read-only, shared: few combinations recur)."""
+    codes = np.array([_PEN] * h + [_CON] * h + [upper_velocity] * h + [lower_velocity] * h + list(edges) * h,
+                     dtype=np.int64)
     codes.setflags(write=False)
     return codes
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -363,9 +364,13 @@ def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names
     if not totals:
         return Binding.NONE, "", {}
     ranked = sorted(totals, key=totals.get, reverse=True)
-    best = decode(ranked[0])
-    sens = {decode(c).describe(joint_names): totals[c] for c in ranked[:4]}  # the four largest
-    return best.kind, best.describe(joint_names), sens
+    sens = {_describe(c, joint_names): totals[c] for c in ranked[:4]}  # the four largest
+    return decode(ranked[0]).kind, _describe(ranked[0], joint_names), sens
+
+
+@lru_cache(maxsize=1024)
+def _describe(code: int, joint_names: tuple[str, ...]) -> str:
+    return decode(code).describe(joint_names)
 
 
 def _multipliers(lp: LinearProgram, y: np.ndarray) -> np.ndarray:

@@ -40,6 +40,7 @@ class JointRows:
     G: np.ndarray  # (m, 2)
     g: np.ndarray  # (m,)
     codes: np.ndarray  # (m,) int: impact.plan.binding.encode of each row's limit
+    lists: tuple | None = field(default=None, compare=False, repr=False)  # (G, g, codes) as Python lists, if made
 
     @property
     def sources(self) -> tuple[LimitSource, ...]:
@@ -117,17 +118,20 @@ def joint_rows(J: np.ndarray, M: np.ndarray, h: np.ndarray, jdot_qd: float, qdd_
         tail_a += [1.0, -1.0]
         tail_b += [0.0, 0.0]
         tail_g += [zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd]
-    zero = np.zeros(n)
-    G = np.stack((np.concatenate((c, -c, Mc, -Mc, tail_a)), np.concatenate((zero, zero, J, -J, tail_b))), axis=1)
-    g = np.concatenate((acc_lo, acc_hi, tau_lo, tau_hi, tail_g))
+    # plain floats: on 4 n + 1 rows of two numbers, lists beat a dozen small array operations
+    cl, Mcl, Jl = c.tolist(), Mc.tolist(), J.tolist()
+    Gl = ([(x, 0.0) for x in cl] + [(-x, 0.0) for x in cl] + list(zip(Mcl, Jl))
+          + [(-a, -b) for a, b in zip(Mcl, Jl)] + list(zip(tail_a, tail_b)))
+    gl = acc_lo.tolist() + acc_hi.tolist() + tau_lo.tolist() + tau_hi.tolist() + tail_g
     codes = _row_codes(n, extra)
     # A joint that does not move with zdd or f (J_j = 0 and no inertial coupling) gives a row
     # 0 <= g_j: drop it when it holds; keep it (the set is empty) when it does not.
-    norms = np.abs(G).sum(axis=1)
-    top = norms.max()
-    if norms.min() > 1e-12 * top:
-        return JointRows(G, g, codes)
-    keep = (norms > 1e-12 * top) | (g < 0)
+    norms = [abs(a) + abs(b) for a, b in Gl]
+    small = 1e-12 * max(norms)
+    if min(norms) > small:
+        return JointRows(np.array(Gl), np.array(gl), codes, (Gl, gl, codes.tolist()))
+    keep = np.array([nm > small or gi < 0 for nm, gi in zip(norms, gl)])
+    G, g = np.array(Gl), np.array(gl)
     if keep.all():
         return JointRows(G, g, codes)
     return JointRows(G[keep], g[keep], codes[keep])
@@ -247,7 +251,7 @@ def direct_polygon(rows: JointRows) -> Polygon:
     several times faster than array code. Tests compare it with :func:`polygon_by_crossings`
     and with the Bretl-Lall projection.
     """
-    G, g, codes = rows.G.tolist(), rows.g.tolist(), rows.codes.tolist()
+    G, g, codes = rows.lists if rows.lists is not None else (rows.G.tolist(), rows.g.tolist(), rows.codes.tolist())
     lo, hi, lo_code, hi_code = -math.inf, math.inf, 0, 0
     f_lo, f_lo_code = -math.inf, 0
     others = []

@@ -113,14 +113,15 @@ def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: 
 
 
 def _daqp_direct(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray) -> Solved:
-    from ctypes import c_int
-
     import daqp
 
     m, n = G.shape
     P = np.zeros((n, n)) if H is None else np.ascontiguousarray(H, dtype=float)
+    blower = np.empty(m)
+    blower.fill(-1e30)  # one-sided rows, as qpsolvers passes them
+    # np.intc is ctypes' c_int (what qpsolvers passes), without the ctypes dtype lookup per call
     x, _, exitflag, info = daqp.solve(P, np.ascontiguousarray(g, dtype=float), np.ascontiguousarray(G, dtype=float),
-                                      np.ascontiguousarray(h, dtype=float), np.full(m, -1e30), np.zeros(m, dtype=c_int),
+                                      np.ascontiguousarray(h, dtype=float), blower, np.zeros(m, dtype=np.intc),
                                       **_SETTINGS["daqp"])
     if exitflag <= 0 or not np.all(np.isfinite(x)):
         return Solved(None, None, None, False)

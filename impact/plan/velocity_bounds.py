@@ -46,10 +46,11 @@ def interval_bounds(J: np.ndarray, qd_max: np.ndarray, qd0: np.ndarray | None = 
     Each joint gives ``qd_min_j <= qd0_j + pinv(J)_j zd <= qd_max_j``: an interval for ``zd``.
     With ``qd0 = 0`` this is the closed form ``zd_max = min_j qd_max_j |J J^T / J_j|``.
     """
-    if qd0 is None and qd_min is None:  # closed form, qd = pinv(J) zd
-        ratio = qd_max * float(J @ J) / np.maximum(np.abs(J), 1e-300)
-        j = int(np.argmin(ratio))
-        return -float(ratio[j]), float(ratio[j]), j, j
+    if qd0 is None and qd_min is None:  # closed form, qd = pinv(J) zd (plain floats: n is 7)
+        JJ = float(J @ J)
+        ratio = [qm * JJ / max(abs(jj), 1e-300) for qm, jj in zip(qd_max.tolist(), J.tolist())]
+        j = min(range(len(ratio)), key=ratio.__getitem__)  # the first smallest, as np.argmin
+        return -ratio[j], ratio[j], j, j
     qd0 = np.zeros(J.size) if qd0 is None else qd0
     qd_min = -qd_max if qd_min is None else qd_min
     c = pinv_row(J)
