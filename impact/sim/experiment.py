@@ -1,12 +1,15 @@
 """The paper's Fig. 4 experiment in simulation: approach from 0.46 m, impact, regulate the force.
 
-:func:`approach_start` places the robot: the contact pose is the robot model's
+:func:`planned_approach` places the robot: the contact pose is the robot model's
 inverse kinematics at the contact point (approach axis along ``n``, redundancy
-toward the reference posture, exactly as a table's nodes are placed), and the
-start pose is found by following the controller's own self-motion-free path
-(``dq/ds = -J+``, ``qd0 = 0``) back up by ``height`` metres. The controller
-then retraces that path and arrives at the contact in the posture the table
-(or the planner) assumed.
+toward the reference posture, exactly as a table's nodes are placed:
+:class:`NodePosture`, read from the table's grid spec), and the start pose is
+found by following the controller's own self-motion-free path (``dq/ds = -J+``,
+``qd0 = 0``) back up by ``height`` metres. The controller then retraces that
+path (its posture reference, :class:`~impact.sim.closed_loop.PosturePath`) and
+arrives at the contact in the node's configuration, moving along ``J+``: the
+state the table (or the planner) assumed. :func:`posture_gap` and
+:func:`self_motion` measure how close it came.
 
 :func:`run_impact` closes the loop at 1 kHz: noisy sensors (encoder and
 velocity noise, a force sensor at its own rate, zero-order held) feed the
