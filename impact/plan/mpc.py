@@ -22,7 +22,7 @@ are not passed to the solvers.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import casadi as ca
@@ -66,6 +66,19 @@ class LinearProgram:
     T: np.ndarray  # (h+1, h): x = T y
     n_inequalities: int  # the paper's count, z_1 rows included
     contradiction: bool = False  # a row reads 0 <= negative: infeasible before any solve
+    room: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+    # (G', hv') with one spare last row, G = G'[:-1] and hv = hv'[:-1] (views), for with_row()
+
+    def with_row(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, hv)`` with one more row at the end, to be filled by the caller (fresh arrays unless
+        :func:`assemble` left room; the LP's own rows are never changed)."""
+        if self.room is not None and self.room[0].shape[0] == self.G.shape[0] + 1:
+            return self.room
+        G = np.empty((self.G.shape[0] + 1, self.G.shape[1]))
+        G[:-1] = self.G
+        hv = np.empty(G.shape[0])
+        hv[:-1] = self.hv
+        return G, hv
 
 
 class Eq15Structure:
@@ -182,7 +195,11 @@ def assemble(pred: Prediction, z_max: float, zd_min: float, zd_max: float, polyg
         G, hv, codes, norms = G[keep], hv[keep], codes[keep], norms[keep]
     T = np.eye(h + 1, h)
     T[h] = t_last
-    return LinearProgram(G / norms[:, None], hv / norms, codes, T, n_inequalities(h, e), contradiction)
+    m = G.shape[0]
+    Gr, hr = np.empty((m + 1, h)), np.empty(m + 1)  # one spare row for the secondary QP's bound
+    np.divide(G, norms[:, None], out=Gr[:m])
+    np.divide(hv, norms, out=hr[:m])
+    return LinearProgram(Gr[:m], hr[:m], codes, T, n_inequalities(h, e), contradiction, (Gr, hr))
 
 
 @lru_cache(maxsize=256)

@@ -288,7 +288,8 @@ class Planner:
 
     # -- the two optimisations -------------------------------------------------
     def _violation(self, G: np.ndarray, hv: np.ndarray, y: np.ndarray) -> float:
-        return float(np.max(G @ y - hv, initial=0.0))
+        """Largest excess of ``G y <= hv`` (0 when every row holds)."""
+        return max(float((G @ y - hv).max()), 0.0)
 
     def _primary(self, lp: LinearProgram) -> tuple[np.ndarray | None, np.ndarray | None]:
         """``max zd_1`` (an LP); an answer that is refused (violates a row by more than the
@@ -298,10 +299,12 @@ class Planner:
         tol = self.options.feasibility_tolerance
         sol = solvers.solve(None, c, lp.G, lp.hv, solver=self.options.solver, via_qpsolvers=self.options.via_qpsolvers)
         self._used = self.options.solver
-        if (not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol) and self.options.solver != "highs":
+        refused = not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol
+        if refused and self.options.solver != "highs":
             sol = solvers.solve(None, c, lp.G, lp.hv, solver="highs")
             self._used = f"{self.options.solver} (confirmed by highs)"
-        if not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol:
+            refused = not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol
+        if refused:
             return None, None
         return sol.x, sol.z
 
@@ -309,12 +312,9 @@ class Planner:
         """Lexicographic step: keep ``zd_1 >= v - optimum_tolerance``, minimise the secondary cost."""
         o = self.options
         H, g = secondary_objective(pred, o.secondary, o.f_des, lp.T)
-        G = np.empty((lp.G.shape[0] + 1, lp.G.shape[1]))
-        G[:-1] = lp.G
+        G, hv = lp.with_row()  # the LP's rows and one more (assemble leaves room for it)
         G[-1] = 0.0
         G[-1, 0] = -1.0  # -zd_1 <= -(v - tol)
-        hv = np.empty(G.shape[0])
-        hv[:-1] = lp.hv
         hv[-1] = -(v - o.optimum_tolerance)
         sol = solvers.solve(H, g, G, hv, solver=o.solver, via_qpsolvers=o.via_qpsolvers)
         if not sol.found and o.solver == "highs":
