@@ -101,3 +101,20 @@ def test_node_posture_and_planner_settings_come_from_the_table(table_path, robot
     q = posture.configuration(robot, p, np.array(spec["normal"]))
     v = plan_robust(Planner(robot, options), q, DICE, normal=np.array(spec["normal"]))[0].v_max
     assert float(table.channel("v_max")[ix, iy, iz, 0]) == pytest.approx(v, rel=1e-5)
+
+
+def test_impact_cli_table_mode_reports_the_posture_at_contact(table_path, cli):
+    res = cli("simulate", "impact", "--table", str(table_path), "--label", "dice", "--contact", "0.48,0,0.26",
+              "--height", "0.1", "--settle", "0.1", "--no-baseline", "--json")
+    assert res.exit_code == 0, res.stderr
+    d = json.loads(res.stdout)
+    run = d["run"]
+    assert run["contact_time_s"] is not None and not run["violated"]
+    assert run["pre_impact_velocity_m_s"] <= run["v_limit_at_contact_m_s"]  # never above the table's value
+    gap = d["posture_at_contact"]
+    assert gap["joint_distance_rad"] < 1e-2  # touched in the table node's configuration
+    assert gap["effective_mass_kg"] == pytest.approx(gap["node_effective_mass_kg"], rel=0.02)
+    assert d["self_motion_at_contact_rad_s"] < 0.05
+    # a robust table: the pre-impact speed is compared with the robust optimum too (never above it)
+    assert d["robust_optimum_at_contact_m_s"] <= d["planner_optimum_at_contact_m_s"] + 1e-9
+    assert run["pre_impact_velocity_m_s"] <= d["robust_optimum_at_contact_m_s"]

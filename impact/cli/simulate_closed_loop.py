@@ -124,9 +124,9 @@ def impact_command(
 ) -> None:
     """The paper's Fig. 4 experiment: approach at the maximum safe speed, impact, regulate the force.
 
-    The tool starts --height m above the contact point. Every 1 ms cycle the safe pre-impact speed is looked up (--table, through the runtime reader) or planned (--material); a task-space velocity task along n tracks it, accelerating within the joint limits, and a null-space task holds qd0 = qdd0 = 0. At 2 N measured force an admittance controller drives the force to --f-des N.
+    The tool starts --height m above the contact point. Every 1 ms cycle the safe pre-impact speed is looked up (--table, through the runtime reader) or planned (--material); a task-space velocity task along n tracks it, accelerating within the joint limits, and a null-space task holds qd0 = qdd0 = 0 on the planned path (dq/dz = J+ up from the table node's configuration at --contact), so the arm touches in the state the table's value was computed for. At 2 N measured force an admittance controller drives the force to --f-des N.
 
-    Pinocchio forward dynamics at 1 kHz with a Kelvin-Voigt block (the true material may differ: --true-stiffness, --stiffness-scale); torques are clipped at the limits and counted; every limit ratio is monitored. Prints the contact time (s), the pre-impact velocity (m/s) against the planner's optimum at the contact pose, and the guarded baseline's times. See docs/closed-loop.md.
+    Pinocchio forward dynamics at 1 kHz with a Kelvin-Voigt block (the true material may differ: --true-stiffness, --stiffness-scale); torques are clipped at the limits and counted; every limit ratio is monitored. Prints the contact time (s), the pre-impact velocity (m/s) against the planner's optimum at the contact pose (with --table: the table's planner settings, and its robust optimum), the joint-space distance (rad) to the table node's configuration at the touch, and the guarded baseline's times. See docs/closed-loop.md.
     """
     from impact.atomic import check_writable
     from impact.errors import InputError
