@@ -120,18 +120,19 @@ def joint_rows(J: np.ndarray, M: np.ndarray, h: np.ndarray, jdot_qd: float, qdd_
         tail_g += [zdd_abs_max + jdot_qd, zdd_abs_max - jdot_qd]
     # plain floats: on 4 n + 1 rows of two numbers, lists beat a dozen small array operations
     cl, Mcl, Jl = c.tolist(), Mc.tolist(), J.tolist()
-    Gl = ([(x, 0.0) for x in cl] + [(-x, 0.0) for x in cl] + list(zip(Mcl, Jl))
-          + [(-a, -b) for a, b in zip(Mcl, Jl)] + list(zip(tail_a, tail_b)))
+    col_zdd = cl + [-x for x in cl] + Mcl + [-x for x in Mcl] + tail_a
+    col_f = [0.0] * (2 * n) + Jl + [-x for x in Jl] + tail_b
     gl = acc_lo.tolist() + acc_hi.tolist() + tau_lo.tolist() + tau_hi.tolist() + tail_g
     codes = _row_codes(n, extra)
+    G = np.ascontiguousarray(np.array((col_zdd, col_f)).T)
     # A joint that does not move with zdd or f (J_j = 0 and no inertial coupling) gives a row
     # 0 <= g_j: drop it when it holds; keep it (the set is empty) when it does not.
-    norms = [abs(a) + abs(b) for a, b in Gl]
+    norms = [abs(a) + abs(b) for a, b in zip(col_zdd, col_f)]
     small = 1e-12 * max(norms)
     if min(norms) > small:
-        return JointRows(np.array(Gl), np.array(gl), codes, (Gl, gl, codes.tolist()))
+        return JointRows(G, np.array(gl), codes, (list(zip(col_zdd, col_f)), gl, codes.tolist()))
     keep = np.array([nm > small or gi < 0 for nm, gi in zip(norms, gl)])
-    G, g = np.array(Gl), np.array(gl)
+    g = np.array(gl)
     if keep.all():
         return JointRows(G, g, codes)
     return JointRows(G[keep], g[keep], codes[keep])
@@ -328,18 +329,14 @@ def _edge_normals(V: list[tuple[float, float]]) -> list[tuple[float, float]]:
 
 def _cutting_box(others: list[tuple[float, float, float, int]], lo: float, hi: float, f_lo: float, f_top: float,
                  width: float) -> list[tuple[float, float, float, int]]:
-    """The rows (in their order) that may cut the box ``[lo, hi] x [f_lo, f_top]``, found in one array pass.
+    """The rows (in their order) that may cut the box ``[lo, hi] x [f_lo, f_top]``, by one cheap test each.
 
     A row whose largest residual over the box corners is at most half the clipping tolerance of
     :func:`direct_polygon` cannot cut any polygon inside the box (clipped vertices stay in it up
     to round-off far below that margin), so the clipping loop would skip it anyway.
     """
-    if len(others) < 4:
-        return others
-    a, b, g, _ = np.array(others).T
-    tol = 1e-12 * (np.abs(g) + np.abs(a) * width + np.abs(b) * f_top)
-    worst = np.maximum(a * lo, a * hi) + np.maximum(b * f_lo, b * f_top) - g  # max over the four corners
-    return [row for row, cut in zip(others, (worst > 0.5 * tol).tolist()) if cut]
+    return [(a, b, g, c) for a, b, g, c in others  # largest residual over the corners vs half the tolerance
+            if max(a * lo, a * hi) + max(b * f_lo, b * f_top) - g > 0.5e-12 * (abs(g) + abs(a) * width + abs(b) * f_top)]
 
 
 @lru_cache(maxsize=64)
