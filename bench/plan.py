@@ -161,11 +161,13 @@ def main() -> None:
     trees = [("now", ROOT)]
     if args.baseline:
         trees.insert(0, (f"at {args.baseline}", export_revision(args.baseline, Path(tmp.name))))
-    workers = []
+    workers, pairs = [], []  # pairs: (baseline column, current column) with the same BLAS setting
     for threads in args.blas_threads.split(","):
         for name, root in trees:
             label = name + ("" if threads == "1" else f", BLAS {threads}")
             workers.append(Worker(label, root, threads, args.n, solvers, args.secondary))
+        if len(trees) == 2:
+            pairs.append((len(workers) - 2, len(workers) - 1))
     print(f"{len(workers)} worker process(es), OPENBLAS_NUM_THREADS = {args.blas_threads} "
           f"(threaded BLAS is slow for these tiny matrices); blocks of {BLOCK} solves in turn", flush=True)
     gauge_before = workers[0].ask(kind="gauge")["us"]
@@ -185,15 +187,18 @@ def main() -> None:
           f"secondary = {args.secondary}")
     for s in solvers:
         cols = [(w.label, np.array(data[(w.label, s)])) for w in workers]
-        print(f"\n{s} (n = {cols[0][1].shape[0]})")
-        print(f"{'stage':<14}" + "".join(f"{lab:>22}" for lab, _ in cols)
-              + ("    ratio" if len(cols) == 2 else ""))
-        for i, k in enumerate(STAGES):
-            meds = [1e6 * np.median(a[:, i]) for _, a in cols]
-            ratio = f"{meds[1] / meds[0]:9.2f}" if len(cols) == 2 and meds[0] > 0 else ""
-            print(f"{k:<14}" + "".join(f"{m:22.1f}" for m in meds) + ratio)
-        print(f"{'p90 total':<14}" + "".join(f"{1e6 * np.percentile(a[:, 6], 90):22.1f}" for _, a in cols))
-        print(f"{'CPU total':<14}" + "".join(f"{1e6 * np.median(a[:, 7]):22.1f}" for _, a in cols))
+        width = max(12, *(len(lab) + 2 for lab, _ in cols))
+        print(f"\n{s} (n = {cols[0][1].shape[0]}); ratio = now / baseline, same BLAS setting")
+        print(f"{'stage':<14}" + "".join(f"{lab:>{width}}" for lab, _ in cols) + "".join(f"{'ratio':>8}" for _ in pairs))
+        for i, k in enumerate(STAGES + ("p90 total", "CPU total")):
+            if k == "p90 total":
+                meds = [1e6 * np.percentile(a[:, 6], 90) for _, a in cols]
+            elif k == "CPU total":  # column 7: process_time of the whole call
+                meds = [1e6 * np.median(a[:, 7]) for _, a in cols]
+            else:
+                meds = [1e6 * np.median(a[:, i]) for _, a in cols]
+            ratios = "".join(f"{meds[b] / meds[a]:8.2f}" if meds[a] > 0 else f"{'':8}" for a, b in pairs)
+            print(f"{k:<14}" + "".join(f"{m:{width}.1f}" for m in meds) + ratios)
         for lab, a in cols:
             med, med_cpu = np.median(a[:, 6]) * 1e3, np.median(a[:, 7]) * 1e3
             print(f"  {lab}: median full solve {med:.3f} ms wall ({med_cpu:.3f} ms CPU) = {med / 1.0:.2f} x the 1 ms "
