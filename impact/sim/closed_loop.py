@@ -168,7 +168,7 @@ class ControllerConfig:
     jerk_fraction: float = 0.5  # approach jerk: this fraction of the torque-rate-consistent maximum
     limit_margin: float = 1.0  # contact: zdd* kept where qdd* and tau stay within this fraction of the limits
     speed_factor: float = 0.98  # approach at this fraction of the looked-up safe speed (torque-rate margin)
-    accel_margin_time: float = 0.015  # while accelerating at a, aim a times this (s) below the limit
+    accel_margin_time: float = 0.03  # while accelerating at a, aim a times this (s) below the limit
     damping_ratio: float = 1.0  # admittance damping ratio on the planned stiffness
     penetration_soft: float = 0.8  # fraction of z_max where the force reference starts to yield
     yield_stiffness_factor: float = 3.0  # virtual spring beyond z_soft, in units of the planned k
@@ -356,8 +356,8 @@ class ImpactController:
             j_max = c.jerk_fraction * min(self._rate_step / self.dt / float(np.max(np.abs(MJ))),
                                           float(np.min(self._jerk_max / np.maximum(np.abs(J_pinv), 1e-9))))
             # an impact while accelerating needs a longer torque swing to brake (1 N m/ms rate limit): aim
-            # below the limit by the (low-passed, 20 ms) measured acceleration times accel_margin_time
-            self._zdd_est += min(self.dt / 0.02, 1.0) * ((zd - self._zd_prev) / self.dt - self._zdd_est)
+            # below the limit by the (low-passed, 50 ms: velocity noise) measured acceleration times accel_margin_time
+            self._zdd_est += min(self.dt / 0.05, 1.0) * ((zd - self._zd_prev) / self.dt - self._zdd_est)
             self._zd_prev = zd
             target = c.speed_factor * v_limit - c.accel_margin_time * max(self._zdd_est, 0.0)
             self._reference(max(0.0, min(target, c.speed_cap)), a_max, j_max)
