@@ -82,7 +82,11 @@ class LinearProgram:
 
 
 class Eq15Structure:
-    """Casadi build of the prediction maps for one horizon (built once, evaluated per solve)."""
+    """Casadi build of the prediction maps for one horizon (built once, evaluated per solve).
+
+    It owns the input/output buffers of its casadi Function: like the Pinocchio data of a
+    :class:`~impact.robot.RobotModel`, one per thread (pickling rebuilds it).
+    """
 
     def __init__(self, horizon: int) -> None:
         if horizon < 1:
