@@ -12,8 +12,8 @@ columns alike: compare the columns, not absolute numbers.
 ``--baseline REV`` adds columns for the planner as it was at git revision REV (exported with
 ``git archive`` into a temporary folder): before/after from one run, and a check that both give
 the same v_max. ``--blas-threads``: OpenBLAS threads of the workers (OPENBLAS_NUM_THREADS).
-Threaded BLAS only costs on these tiny matrices, so the default is 1; ``default`` leaves the
-library's own choice; ``1,default`` measures both.
+Threads cannot help on these tiny matrices and may cost, so the default is 1 (measured here
+with ``1,default``: no difference beyond noise); ``default`` leaves the library's own choice.
 """
 from __future__ import annotations
 
@@ -168,8 +168,8 @@ def main() -> None:
             workers.append(Worker(label, root, threads, args.n, solvers, args.secondary))
         if len(trees) == 2:
             pairs.append((len(workers) - 2, len(workers) - 1))
-    print(f"{len(workers)} worker process(es), OPENBLAS_NUM_THREADS = {args.blas_threads} "
-          f"(threaded BLAS is slow for these tiny matrices); blocks of {BLOCK} solves in turn", flush=True)
+    print(f"{len(workers)} worker process(es), OPENBLAS_NUM_THREADS = {args.blas_threads} of the workers "
+          f"('default': the library's choice); blocks of {BLOCK} solves in turn", flush=True)
     gauge_before = workers[0].ask(kind="gauge")["us"]
     data = {(w.label, s): [] for w in workers for s in solvers}
     for start in range(0, args.n, BLOCK):
@@ -188,7 +188,7 @@ def main() -> None:
     for s in solvers:
         cols = [(w.label, np.array(data[(w.label, s)])) for w in workers]
         width = max(12, *(len(lab) + 2 for lab, _ in cols))
-        print(f"\n{s} (n = {cols[0][1].shape[0]}); ratio = now / baseline, same BLAS setting")
+        print(f"\n{s} (n = {cols[0][1].shape[0]})" + ("; ratio = now / baseline, same BLAS setting" if pairs else ""))
         print(f"{'stage':<14}" + "".join(f"{lab:>{width}}" for lab, _ in cols) + "".join(f"{'ratio':>8}" for _ in pairs))
         for i, k in enumerate(STAGES + ("p90 total", "CPU total")):
             if k == "p90 total":
