@@ -125,8 +125,8 @@ def test_run_at_the_planned_speed_keeps_every_limit(safe_run, v_max):
     assert not run.limits.violated, run.limits.violations
     assert run.limits.penetration <= 1.0
     assert np.all(run.tau_applied == run.tau_sent)  # nothing was clipped by the plant
-    # the velocity task reached the limit and hit at it, less the controller's 2 % torque-rate margin
-    assert run.pre_impact_velocity == pytest.approx(0.98 * v_max, rel=0.01)
+    # the velocity task reached the limit and hit at it, less the controller's speed margin (speed_factor)
+    assert run.pre_impact_velocity == pytest.approx(ControllerConfig().speed_factor * v_max, rel=0.01)
     assert run.pre_impact_velocity <= v_max * 1.005
 
 
@@ -184,8 +184,8 @@ def test_planner_speed_limit_every_cycle_tracks_the_optimum(robot, planner):
     assert limit.solves == run.detection_index  # one solve per approach cycle, none in contact
     assert run.touch_index is not None
     optimum = planner.solve(run.q[run.touch_index], DICE, N).v_max
-    # the paper's goal: the pre-impact velocity within 5 % of the optimum at the contact pose (here: the 2 % margin)
-    assert run.pre_impact_velocity == pytest.approx(0.98 * optimum, rel=0.01)
+    # the paper's goal: the pre-impact velocity within 5 % of the optimum at the contact pose (here: the speed margin)
+    assert run.pre_impact_velocity == pytest.approx(ControllerConfig().speed_factor * optimum, rel=0.01)
     assert run.pre_impact_velocity <= optimum * 1.005
     assert not run.limits.violated, run.limits.violations
 
