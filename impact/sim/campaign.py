@@ -52,7 +52,7 @@ class CampaignConfig:
     settle_after_contact: float = 0.5  # simulate this long after contact detection, s
     sensor_noise: bool = True
     strict_acceleration: bool = False
-    max_draws_per_run: int = 30
+    max_draws_per_run: int = 200  # draws in a row before giving up (about 1 in 4 is accepted in a narrow box)
 
     def __post_init__(self) -> None:
         if self.runs < 1:
