@@ -7,6 +7,7 @@ joint position limits (with a small margin); a few deterministic restarts.
 """
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -17,38 +18,61 @@ if TYPE_CHECKING:
     from impact.robot.model import RobotModel
 
 
-def _task(model: "RobotModel", q: np.ndarray, target: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors: the products and differences of ``np.cross``, without its overhead."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm, as ``np.linalg.norm`` computes it (sqrt of the dot product)."""
+    return math.sqrt(float(v.dot(v)))
+
+
+def _task(model: "RobotModel", q: np.ndarray, target: np.ndarray, n: np.ndarray,
+          eye3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Task error (position; axis error perpendicular to the tool axis) and its Jacobian."""
-    pose = model.forward_kinematics(q)
-    J6 = model.tool_jacobian(q)
-    z = pose.rotation[:, 2]
-    e_pos = target - pose.translation
-    e_rot = np.cross(z, n)  # rotating z toward n about z x n
+    rotation, translation, J6 = model.tool_pose_and_jacobian(q)
+    z = rotation[:, 2]
+    e = np.empty(6)
+    e[:3] = target - translation
+    e[3:] = _cross(z, n)  # rotating z toward n about z x n
     # Angular velocity about the tool axis does not change the axis: drop it.
-    P = np.eye(3) - np.outer(z, z)
-    return np.concatenate([e_pos, e_rot]), np.vstack([J6[:3], P @ J6[3:]])
+    P = eye3 - np.outer(z, z)
+    Jt = np.empty((6, J6.shape[1]))
+    Jt[:3] = J6[:3]
+    Jt[3:] = P @ J6[3:]
+    return e, Jt
+
+
+def _errors(model: "RobotModel", q: np.ndarray, target: np.ndarray, n: np.ndarray) -> tuple[float, float]:
+    """Position error (m) and axis error (the norm of z x n) at ``q``."""
+    pose = model.forward_kinematics(q)
+    return _norm(target - pose.translation), _norm(_cross(pose.rotation[:, 2], n))
 
 
 def _descend(model: "RobotModel", q0: np.ndarray, target: np.ndarray, n: np.ndarray, q_ref: np.ndarray,
              iterations: int, tol: float, posture_gain: float) -> tuple[np.ndarray, float, float]:
     low = model.limits.q_min + 1e-3
     high = model.limits.q_max - 1e-3
+    eye3, eye6, eye_n = np.eye(3), np.eye(6), np.eye(model.nq)
     q = np.clip(q0.copy(), low, high)
     for _ in range(iterations):
-        e, Jt = _task(model, q, target, n)
-        pos_err, ax_err = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+        e, Jt = _task(model, q, target, n, eye3)
+        pos_err, ax_err = _norm(e[:3]), _norm(e[3:])
         damping = 1e-4 + 0.05 * min(1.0, pos_err + ax_err)
-        JJt = Jt @ Jt.T + damping**2 * np.eye(6)
+        JJt = Jt @ Jt.T + damping**2 * eye6
         pinv = Jt.T @ np.linalg.inv(JJt)
         step = pinv @ e
-        null = np.eye(model.nq) - pinv @ Jt
+        null = eye_n - pinv @ Jt
         step += null @ (posture_gain * (q_ref - q))
-        scale = min(1.0, 0.5 / max(1e-12, float(np.max(np.abs(step)))))
+        scale = min(1.0, 0.5 / max(1e-12, float(np.abs(step).max())))
         q = np.clip(q + scale * step, low, high)
-        if pos_err < tol and ax_err < tol and float(np.linalg.norm(null @ (q_ref - q))) < 1e-5:
+        if pos_err < tol and ax_err < tol and _norm(null @ (q_ref - q)) < 1e-5:
             break
-    e, _ = _task(model, q, target, n)
-    return q, float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+    pos_err, ax_err = _errors(model, q, target, n)
+    return q, pos_err, ax_err
 
 
 def solve_ik(model: "RobotModel", position: np.ndarray, normal: np.ndarray, q_ref: np.ndarray,

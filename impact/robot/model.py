@@ -178,6 +178,18 @@ class RobotModel:
         pin.updateFramePlacements(self.model, self.data)
         return pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED).copy()
 
+    def tool_pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tool rotation (3 x 3), position (3,) and 6 x n Jacobian from one Pinocchio pass.
+
+        The same bits as :meth:`forward_kinematics` and :meth:`tool_jacobian`, which each make their own pass.
+        """
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, np.asarray(q, dtype=float))
+        pin.updateFramePlacements(model, data)
+        pose = data.oMf[self.tool_id]
+        J6 = pin.getFrameJacobian(model, data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)
+        return pose.rotation.copy(), pose.translation.copy(), J6
+
     def translational_jacobian(self, q: np.ndarray) -> np.ndarray:
         """``J_p``: 3 x n translational Jacobian of the tool point."""
         return self.tool_jacobian(q)[:3]
