@@ -25,6 +25,21 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+try:  # the gufunc behind np.linalg.inv, without its type checks (~9 us of ~11 us a call here)
+    from numpy.linalg import _umath_linalg
+
+    def _inv(a: np.ndarray) -> np.ndarray:
+        """Inverse of a float64 square matrix known to be regular (the damped ``J J^T``), as np.linalg.inv."""
+        return _umath_linalg.inv(a, signature="d->d")
+except ImportError:  # pragma: no cover - another numpy layout
+    _inv = np.linalg.inv
+
+
+def _clip(q: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``np.clip(q, low, high)`` for ``low <= high`` (NaN propagates as there), without its wrapper's overhead."""
+    return np.minimum(np.maximum(q, low), high)
+
+
 def _norm(v: np.ndarray) -> float:
     """Euclidean norm, as ``np.linalg.norm`` computes it (sqrt of the dot product)."""
     return math.sqrt(float(v.dot(v)))
@@ -57,18 +72,18 @@ def _descend(model: "RobotModel", q0: np.ndarray, target: np.ndarray, n: np.ndar
     low = model.limits.q_min + 1e-3
     high = model.limits.q_max - 1e-3
     eye3, eye6, eye_n = np.eye(3), np.eye(6), np.eye(model.nq)
-    q = np.clip(q0.copy(), low, high)
+    q = _clip(q0, low, high)
     for _ in range(iterations):
         e, Jt = _task(model, q, target, n, eye3)
         pos_err, ax_err = _norm(e[:3]), _norm(e[3:])
         damping = 1e-4 + 0.05 * min(1.0, pos_err + ax_err)
         JJt = Jt @ Jt.T + damping**2 * eye6
-        pinv = Jt.T @ np.linalg.inv(JJt)
+        pinv = Jt.T @ _inv(JJt)
         step = pinv @ e
         null = eye_n - pinv @ Jt
         step += null @ (posture_gain * (q_ref - q))
         scale = min(1.0, 0.5 / max(1e-12, float(np.abs(step).max())))
-        q = np.clip(q + scale * step, low, high)
+        q = _clip(q + scale * step, low, high)
         if pos_err < tol and ax_err < tol and _norm(null @ (q_ref - q)) < 1e-5:
             break
     pos_err, ax_err = _errors(model, q, target, n)
