@@ -8,6 +8,7 @@ joint position limits (with a small margin); a few deterministic restarts.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -90,6 +91,14 @@ def _descend(model: "RobotModel", q0: np.ndarray, target: np.ndarray, n: np.ndar
     return q, pos_err, ax_err
 
 
+def _seeds(q_ref: np.ndarray, restarts: int, nq: int) -> Iterator[np.ndarray]:
+    """``q_ref``, then ``restarts`` fixed random perturbations of it (drawn only when a restart is needed)."""
+    yield q_ref
+    rng = np.random.default_rng(0)
+    for _ in range(restarts):
+        yield q_ref + rng.normal(0.0, 0.5, nq)
+
+
 def solve_ik(model: "RobotModel", position: np.ndarray, normal: np.ndarray, q_ref: np.ndarray,
              tol: float = 1e-6, iterations: int = 400, restarts: int = 6, posture_gain: float = 0.2) -> np.ndarray:
     """A configuration with the tool at ``position`` (m) and its z axis along ``normal``.
@@ -102,10 +111,8 @@ def solve_ik(model: "RobotModel", position: np.ndarray, normal: np.ndarray, q_re
     target = np.asarray(position, dtype=float).reshape(3)
     n = unit(normal)
     q_ref = np.asarray(q_ref, dtype=float)
-    rng = np.random.default_rng(0)
     best = (np.inf, np.inf, q_ref)
-    seeds = [q_ref] + [q_ref + rng.normal(0.0, 0.5, model.nq) for _ in range(restarts)]
-    for seed in seeds:
+    for seed in _seeds(q_ref, restarts, model.nq):
         q, pos_err, ax_err = _descend(model, seed, target, n, q_ref, iterations, tol, posture_gain)
         if pos_err < tol and ax_err < tol:
             # Polish the posture toward q_ref while holding the task.
