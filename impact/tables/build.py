@@ -284,23 +284,25 @@ class _Evaluator:
         out_m: list[float] = []
         out_b: list[int] = []
         out_s: list[int] = []
-        cache: dict[int, np.ndarray] = {}
+        points: dict[int, tuple[np.ndarray, list[Any]]] = {}  # by midpoint count: material indices, materials
+        unreachable = (0.0, math.nan, 0, int(Status.UNREACHABLE))
         for cidx in lat.chunk(index):
             odd = int((cidx % 2).sum())
-            if odd not in cache:
-                cache[odd] = lat.material_points(odd)
-            mats = cache[odd]
+            if odd not in points:
+                mats = lat.material_points(odd)
+                points[odd] = (mats, [self.material(midx) for midx in mats])
+            mats, materials = points[odd]
             try:
                 q = self.configuration(lat.config_value(cidx))
             except UnreachableError:
                 q = None
-            for midx in mats:
-                full = np.concatenate([cidx, midx])
-                flats.append(int(np.ravel_multi_index(tuple(full), lat.refined)))
+            full = np.concatenate([np.broadcast_to(cidx, (len(mats), len(cidx))), mats], axis=1)
+            flats.extend(np.ravel_multi_index(tuple(full.T), lat.refined).tolist())
+            for material in materials:
                 if q is None:
-                    v, m, b, s = 0.0, math.nan, 0, int(Status.UNREACHABLE)
+                    v, m, b, s = unreachable
                 else:
-                    v, m, b, s = self.solve(q, self.material(midx))
+                    v, m, b, s = self.solve(q, material)
                 out_v.append(v)
                 out_m.append(m)
                 out_b.append(b)
