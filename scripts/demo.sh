@@ -32,13 +32,14 @@ step "3/6 plan: maximum safe pre-impact velocity on the foam at (0.45, 0, 0.30) 
 $IMPACT plan --position 0.45,0,0.30 --material "$OUT/materials/foam.toml" --force 60 \
   --plot "$OUT/figures/plan_foam.png" --overwrite
 
-step "4/6 tables: a small robust table over the approach corridor, then verify it"
+step "4/6 tables: a robust table over the approach corridor to (0.36, 0, 0.06) m, then verify it"
 cat > "$OUT/grid.toml" <<TOML
-# Demo grid: tool positions in a box (m, base frame) x the identified materials.
+# Demo grid: tool positions (m, base frame) along the approach corridor x the identified materials.
+# 0.04 m cells; the box starts 2 mm short of the contact point (docs/closed-loop.md).
 [configuration]
-x = { min = 0.3, max = 0.7, count = 5 }
-y = { min = -0.2, max = 0.2, count = 3 }
-z = { min = 0.05, max = 0.65, count = 7 }
+x = { min = 0.358, max = 0.598, count = 7 }
+y = { min = -0.04, max = 0.04, count = 3 }
+z = { min = 0.058, max = 0.538, count = 13 }
 [material]
 files = ["materials/foam.toml", "materials/suction.toml", "materials/soft_soft.toml"]
 [build]
@@ -50,15 +51,22 @@ $IMPACT tables verify "$OUT/demo.table" --samples 60 --certify
 $IMPACT tables inspect "$OUT/demo.table"
 $IMPACT tables plot "$OUT/demo.table" -o "$OUT/figures/table_map.png" --force
 
-step "5/6 Fig. 4 experiment in simulation: impact-aware vs baseline, from 0.46 m above the foam"
+step "5/6 Fig. 4 experiment in simulation: impact-aware vs baseline, 0.46 m above the foam"
+echo "-- safe speed looked up every cycle in the table (the runtime's way)"
+$IMPACT simulate impact --table "$OUT/demo.table" --label foam --height 0.46 \
+  --plot "$OUT/figures/fig4_table.png" --log "$OUT/fig4_table_run.mcap" --log-format mcap --force \
+  --json > "$OUT/fig4_table.json"
+echo "-- safe speed from the MPC solved every 1 ms cycle (the paper's way)"
 $IMPACT simulate impact --material "$OUT/materials/foam.toml" --contact 0.45,0,0.3 --height 0.46 \
   --plot "$OUT/figures/fig4_foam.png" --log "$OUT/fig4_run.mcap" --log-format mcap --force \
   --json > "$OUT/fig4.json"
-$PY - "$OUT/fig4.json" <<'PYTHON'
+for j in "$OUT/fig4_table.json" "$OUT/fig4.json"; do
+$PY - "$j" <<'PYTHON'
 import json, sys
 r = json.load(open(sys.argv[1]))
 print(json.dumps({k: r[k] for k in r if not isinstance(r[k], (list, dict))}, indent=2))
 PYTHON
+done
 
 step "6/6 safety campaign: short, at the table's speed (foam)"
 $IMPACT simulate campaign --table "$OUT/demo.table" --label foam --n 6 --json > "$OUT/campaign.json"
@@ -77,10 +85,14 @@ for m in sorted((out / "materials").glob("*.toml")):
     mat, fit = doc["material"], doc.get("fit", {})
     print(f"material {mat['name']:<10} k = {mat['stiffness']:8.1f} N/m  d = {mat['damping']:6.2f} N s/m  "
           f"z_max = {mat['max_penetration']} m  (k 95 %: {fit.get('stiffness_ci95')})")
-fig4 = json.loads((out / "fig4.json").read_text())
+for name in ("fig4_table.json", "fig4.json"):
+    r = json.loads((out / name).read_text())
+    run, base = r["run"], r["baseline"]["run"]
+    print(f"{r['speed_source']}: contact at {run['contact_time_s']:.3f} s, pre-impact {run['pre_impact_velocity_m_s']:.3f} m/s "
+          f"({r['pre_impact_over_optimum']:.3f} of the optimum {r['planner_optimum_at_contact_m_s']:.3f} m/s); "
+          f"baseline contact at {base['contact_time_s']:.3f} s: ratio {r['contact_time_ratio']:.3f}; "
+          f"largest ratios to limits {({k: round(v, 3) for k, v in run['limits']['largest'].items()})}")
 camp = json.loads((out / "campaign.json").read_text())
-print("fig4:", {k: fig4[k] for k in fig4 if k in ("contact_time", "pre_impact_velocity", "planned_v_max",
-                                                    "baseline_contact_time", "contact_time_ratio", "violations")})
 print("campaign:", {k: camp[k] for k in ("runs", "violations")})
 print("figures:")
 for f in sorted((out / "figures").glob("*.png")):
