@@ -167,6 +167,22 @@ def main() -> int:
         cpu = (time.process_time() - c0) / solves
         print(f"CPU time per solve (IK share included), one process: {cpu * 1e3:.2f} ms over {solves} solves "
               f"({n_probe} configuration points); ideal 2-core full build: {samples * cpu / 2:.0f} s")
+        # ... and its split: inverse kinematics per configuration point, the rest per MPC solve
+        from impact.errors import UnreachableError
+        from impact.tables.build import _WORKER
+
+        evaluator = next(iter(_WORKER.evaluators.values()))
+        points = [p for i in probe for p in lat.chunk(i)]
+        c0 = time.process_time()
+        for p in points:
+            try:
+                evaluator.configuration(lat.config_value(p))
+            except UnreachableError:
+                pass
+        ik = (time.process_time() - c0) / len(points)
+        rest = cpu - ik * len(points) / solves
+        print(f"  of which IK: {ik * 1e3:.2f} ms per configuration point ({ik * len(points) / solves * 1e3:.2f} ms "
+              f"per solve); MPC and bookkeeping: {rest * 1e3:.2f} ms per solve")
         print(f"goal: {GOAL_NODES} nodes in <= {GOAL_SECONDS:.0f} s on 2 cores = {GOAL_NODES / GOAL_SECONDS:.0f} nodes/s")
     return 0
 
