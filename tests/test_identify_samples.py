@@ -92,8 +92,7 @@ def test_clock_offset_ignored_biases_damping(noisy_logs, robot):
 def test_three_ways_agree(robot):
     """Pose (no model), joints (model, J qd) and torques (pinv(J^T) tau_ext) on one log."""
     path = SAMPLE_LOGS / "foam_rosbag2_mcap"
-    if not path.exists():
-        pytest.skip("sample log absent")
+    assert path.exists(), f"committed sample log {path} is missing; regenerate with sample_logs/regenerate.py"
     log = read_log([path])
     ks = {m: identify_log(log, lambda: robot, IdentifyOptions(method=m)).stiffness for m in ("pose", "joints", "torques")}
     for k in ks.values():

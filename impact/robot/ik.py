@@ -26,14 +26,28 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-try:  # the gufunc behind np.linalg.inv, without its type checks (~9 us of ~11 us a call here)
-    from numpy.linalg import _umath_linalg
+def _fast_inverse():
+    """The gufunc behind ``np.linalg.inv`` without its type checks (~9 us of ~11 us a call here).
 
-    def _inv(a: np.ndarray) -> np.ndarray:
-        """Inverse of a float64 square matrix known to be regular (the damped ``J J^T``), as np.linalg.inv."""
-        return _umath_linalg.inv(a, signature="d->d")
-except ImportError:  # pragma: no cover - another numpy layout
-    _inv = np.linalg.inv
+    numpy's private module may move or change between releases: it is used only if it is
+    there and gives exactly ``np.linalg.inv``'s answer on a probe matrix; otherwise the public
+    function serves.
+    """
+    try:
+        from numpy.linalg import _umath_linalg
+
+        def inverse(a: np.ndarray) -> np.ndarray:
+            return _umath_linalg.inv(a, signature="d->d")
+
+        probe = np.array([[4.0, 1.0], [1.0, 3.0]])
+        if np.array_equal(inverse(probe), np.linalg.inv(probe)):
+            return inverse
+    except Exception:  # noqa: BLE001 - any failure of the private path means: use the public one
+        pass
+    return np.linalg.inv
+
+
+_inv = _fast_inverse()
 
 
 def _clip(q: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
