@@ -5,6 +5,7 @@ m/s^3. Lower bounds are the negatives of the maxima except joint positions.
 """
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -102,6 +103,32 @@ def preset_limits(name: str) -> JointLimits:
 
 
 _JOINT_KEYS = ("q_min", "q_max", "qd_max", "qdd_max", "jerk_max", "tau_max")
+_UNIT = {"q_min": "rad", "q_max": "rad", "qd_max": "rad/s", "qdd_max": "rad/s^2", "jerk_max": "rad/s^3",
+         "tau_max": "N m", "tau_rate_max": "N m/s"}
+_CARTESIAN_UNIT = {"velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3", "angular_velocity": "rad/s",
+                   "angular_acceleration": "rad/s^2", "angular_jerk": "rad/s^3"}
+
+
+def _finite_number(path: Path, key: str, value: object, unit: str) -> float:
+    """A TOML number that is finite (a boolean is not a number here, although Python says it is an int)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"limits file {path}: {key} = {value!r} must be a finite number ({unit}); fix the file")
+    return float(value)
+
+
+def _positive(path: Path, key: str, value: object, unit: str) -> float:
+    v = _finite_number(path, key, value, unit)
+    if v <= 0:
+        raise InputError(f"limits file {path}: {key} = {v} {unit} must be positive; a limit of zero or below "
+                         "allows no motion at all, fix the file")
+    return v
+
+
+def _joint_array(path: Path, key: str, values: object, names: tuple[str, ...]) -> np.ndarray:
+    if not isinstance(values, list) or len(values) != len(names):
+        raise InputError(f"limits file {path}: {key} must list {len(names)} numbers, one per joint")
+    check = _finite_number if key in ("q_min", "q_max") else _positive
+    return _arr([check(path, f"{key}[{i}] (joint {names[i]})", v, _UNIT[key]) for i, v in enumerate(values)])
 
 
 def load_limits(path: Path | str) -> JointLimits:
@@ -110,14 +137,17 @@ def load_limits(path: Path | str) -> JointLimits:
     Layout: top-level ``name``, ``joint_names`` (list), one list per key of
     ``q_min, q_max, qd_max, qdd_max, jerk_max, tau_max`` (SI units), and
     ``tau_rate_max``; an optional ``[cartesian]`` table with the fields of
-    :class:`CartesianLimits`.
+    :class:`CartesianLimits`. Every value must be a finite number, every
+    maximum positive and ``q_min < q_max`` for every joint: a NaN or infinite
+    limit would silently drop that limit from the plan (InputError naming the
+    key and the joint index).
     """
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise InputError(f"limits file {path} not found") from None
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise InputError(f"limits file {path} is not valid TOML: {exc}") from None
     known = {"name", "joint_names", "tau_rate_max", "cartesian", *_JOINT_KEYS}
     unknown = sorted(set(data) - known)
@@ -126,24 +156,29 @@ def load_limits(path: Path | str) -> JointLimits:
     missing = [k for k in ("joint_names", "tau_rate_max", *_JOINT_KEYS) if k not in data]
     if missing:
         raise InputError(f"limits file {path}: missing key(s) {', '.join(missing)}")
-    names = tuple(str(n) for n in data["joint_names"])
-    arrays = {}
-    for key in _JOINT_KEYS:
-        values = data[key]
-        if not isinstance(values, list) or len(values) != len(names):
-            raise InputError(f"limits file {path}: {key} must list {len(names)} numbers, one per joint")
-        arrays[key] = _arr([float(v) for v in values])
-    for key in ("qd_max", "qdd_max", "jerk_max", "tau_max"):
-        if np.any(arrays[key] <= 0):
-            raise InputError(f"limits file {path}: {key} must be positive")
-    if np.any(arrays["q_min"] >= arrays["q_max"]):
-        raise InputError(f"limits file {path}: q_min must be below q_max for every joint")
+    raw_names = data["joint_names"]
+    if (not isinstance(raw_names, list) or not raw_names or not all(isinstance(n, str) and n for n in raw_names)
+            or len(set(raw_names)) != len(raw_names)):
+        raise InputError(f"limits file {path}: joint_names must be a non-empty list of distinct joint names")
+    names = tuple(raw_names)
+    arrays = {key: _joint_array(path, key, data[key], names) for key in _JOINT_KEYS}
+    for i, (lo, hi) in enumerate(zip(arrays["q_min"], arrays["q_max"], strict=True)):
+        if not lo < hi:
+            raise InputError(f"limits file {path}: q_min[{i}] = {lo} rad must be below q_max[{i}] = {hi} rad "
+                             f"(joint {names[i]}); fix the file")
+    tau_rate_max = _positive(path, "tau_rate_max", data["tau_rate_max"], _UNIT["tau_rate_max"])
     cart = data.get("cartesian")
-    cartesian = CartesianLimits(**{k: float(v) for k, v in cart.items()}) if cart else None
-    return JointLimits(
-        name=str(data.get("name", path.stem)),
-        joint_names=names,
-        tau_rate_max=float(data["tau_rate_max"]),
-        cartesian=cartesian,
-        **arrays,
-    )
+    cartesian = None
+    if cart is not None and cart != {}:  # an empty [cartesian] table means none
+        if not isinstance(cart, dict):
+            raise InputError(f"limits file {path}: [cartesian] must be a table of {', '.join(_CARTESIAN_UNIT)}")
+        wrong = sorted(set(cart) ^ set(_CARTESIAN_UNIT))
+        if wrong:
+            raise InputError(f"limits file {path}: [cartesian] needs exactly the keys {', '.join(_CARTESIAN_UNIT)}; "
+                             f"unknown or missing: {', '.join(wrong)}")
+        cartesian = CartesianLimits(**{k: _positive(path, f"cartesian.{k}", cart[k], u)
+                                       for k, u in _CARTESIAN_UNIT.items()})
+    name = data.get("name", path.stem)
+    if not isinstance(name, str):
+        raise InputError(f"limits file {path}: name = {name!r} must be a string")
+    return JointLimits(name=name, joint_names=names, tau_rate_max=tau_rate_max, cartesian=cartesian, **arrays)
