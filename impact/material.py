@@ -42,6 +42,8 @@ class Material:
 
     def __post_init__(self) -> None:
         check_physical(self.stiffness, self.damping, self.max_penetration, self.name)
+        check_interval(self.stiffness_ci95, self.stiffness, "stiffness", "N/m", self.name)
+        check_interval(self.damping_ci95, self.damping, "damping", "N s/m", self.name)
 
     def with_parameters(self, stiffness: float, damping: float) -> "Material":
         """The same material with other stiffness and damping (no intervals)."""
@@ -52,8 +54,9 @@ def check_physical(stiffness: float, damping: float, max_penetration: float, nam
     """Raise InputError unless ``k > 0``, ``d >= 0``, ``z_max >= 0``, all finite."""
     values = {"stiffness": stiffness, "damping": damping, "max_penetration": max_penetration}
     for key, value in values.items():
-        if not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InputError(f"{name}: {key} = {value!r} is not a finite number")
+        # bool is an int in Python: `stiffness = true` would otherwise be read as 1 N/m
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{name}: {key} = {_show(value)} is not a finite number ({_UNITS[key]}); give its value")
     if stiffness <= 0:
         raise InputError(f"{name}: stiffness must be positive (N/m), got {stiffness}")
     if damping < 0:
@@ -62,15 +65,49 @@ def check_physical(stiffness: float, damping: float, max_penetration: float, nam
         raise InputError(f"{name}: max_penetration must be zero or positive (m), got {max_penetration}")
 
 
+_UNITS = {"stiffness": "N/m", "damping": "N s/m", "max_penetration": "m"}
+
+
+def _show(value: Any) -> str:
+    """A value as the user wrote it in TOML (``true``, not Python's ``True``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value)
+
+
+def check_interval(interval: tuple[float, float] | None, nominal: float, key: str, unit: str,
+                   name: str = "material") -> None:
+    """Raise InputError unless a 95 % interval is two finite, ordered numbers that contain the nominal value.
+
+    A box that excludes its own nominal point is not a confidence interval of that estimate (robust
+    planning over it could give more than the nominal plan); such a file is refused, not repaired.
+    """
+    if interval is None:
+        return
+    if len(interval) != 2 or not all(
+            not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) for v in interval):
+        raise InputError(f"{name}: {key}_ci95 = {list(interval)!r} must be two finite numbers ({unit})")
+    low, high = interval
+    if low > high:
+        raise InputError(f"{name}: {key}_ci95 = [{low}, {high}] {unit} has its bounds swapped; write [low, high]")
+    if not low <= nominal <= high:
+        raise InputError(
+            f"{name}: {key}_ci95 = [{low}, {high}] {unit} does not contain the nominal {key} {nominal} {unit}; "
+            "an interval must surround its estimate: identify the material again (`impact identify`) or fix the file"
+        )
+
+
 def _interval(fit: dict[str, Any], key: str, path: Path) -> tuple[float, float] | None:
     value = fit.get(key)
     if value is None:
         return None
-    if not isinstance(value, list) or len(value) != 2 or not all(isinstance(v, (int, float)) for v in value):
-        raise InputError(f"material file {path}: [fit] {key} must be a list of two numbers")
+    if not isinstance(value, list) or len(value) != 2 or not all(
+            not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+        raise InputError(f"material file {path}: [fit] {key} = {_show(value)} must be a list of two finite numbers")
     low, high = float(value[0]), float(value[1])
     if low > high:
-        raise InputError(f"material file {path}: [fit] {key} has its bounds swapped")
+        raise InputError(f"material file {path}: [fit] {key} = [{low}, {high}] has its bounds swapped; "
+                         "write [low, high]")
     return low, high
 
 
@@ -89,7 +126,9 @@ def read_material(path: Path | str) -> Material:
     missing = [k for k in ("stiffness", "damping", "max_penetration") if k not in table]
     if missing:
         raise InputError(f"material file {path}: [material] lacks {', '.join(missing)}")
-    fit = data.get("fit", {}) if isinstance(data.get("fit", {}), dict) else {}
+    fit = data.get("fit", {})
+    if not isinstance(fit, dict):
+        raise InputError(f"material file {path}: fit = {_show(fit)} must be a [fit] table")
     try:
         return Material(
             name=str(table.get("name", path.stem)),

@@ -1,8 +1,11 @@
-"""Planning against an uncertain material: the corners and centre of its 95 % box.
+"""Planning against an uncertain material: its nominal point, the corners and centre of its 95 % box.
 
 A learned material carries 95 % intervals of stiffness and damping. The robust
-speed is the smallest optimum over the four corners of the box
-``[k_lo, k_hi] x [d_lo, d_hi]`` and its centre; the label says which one binds.
+speed is the smallest optimum over the nominal point ``(k, d)``, the four
+corners of the box ``[k_lo, k_hi] x [d_lo, d_hi]`` and its centre; the label
+says which one binds. The nominal point is always one of the cases, so the
+robust speed is never above the nominal one (a material file whose box excludes
+its nominal values is refused when it is read, see :mod:`impact.material`).
 """
 from __future__ import annotations
 
@@ -13,7 +16,8 @@ from impact.material import Material
 
 
 def interval_cases(material: Material) -> list[tuple[str, Material]]:
-    """``(label, material)`` for the box corners and centre (an axis without interval stays nominal)."""
+    """``(label, material)`` for the nominal point, the box corners and its centre (an axis without interval stays
+    nominal; repeated points are solved once)."""
     if material.stiffness_ci95 is None and material.damping_ci95 is None:
         raise PlanError(
             f"material {material.name!r} has no stiffness_ci95/damping_ci95 intervals; robust planning needs a "
@@ -31,6 +35,10 @@ def interval_cases(material: Material) -> list[tuple[str, Material]]:
             cases.append((f"{k_name} stiffness {k:.6g} N/m, {d_name} damping {d:.6g} N s/m", (k, d)))
     cases.append((f"centre {0.5 * (k_lo + k_hi):.6g} N/m, {0.5 * (d_lo + d_hi):.6g} N s/m",
                   (0.5 * (k_lo + k_hi), 0.5 * (d_lo + d_hi))))
+    # the nominal point too: robust <= nominal by construction, whatever the box (last, so that a tie keeps
+    # the label of a box case)
+    cases.append((f"nominal stiffness {material.stiffness:.6g} N/m, damping {material.damping:.6g} N s/m",
+                  (material.stiffness, material.damping)))
     out, seen = [], set()
     for label, (k, d) in cases:
         if (k, d) in seen:
@@ -41,7 +49,7 @@ def interval_cases(material: Material) -> list[tuple[str, Material]]:
 
 
 def plan_robust(planner, q: np.ndarray, material: Material, normal: np.ndarray | None = None, **kw):
-    """Smallest optimum over the 95 % box's corners and centre, and the label of that case."""
+    """Smallest optimum over the nominal point and the 95 % box's corners and centre, and the label of that case."""
     from impact.plan.planner import DEFAULT_NORMAL
 
     normal = DEFAULT_NORMAL if normal is None else normal
