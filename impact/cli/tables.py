@@ -275,7 +275,8 @@ def verify(
     ] = 1e-6,
     certify: Annotated[bool, typer.Option(
         "--certify", help="Rewrite the file (atomically) with margin = safety factor x worst overshoot of the "
-        "margin-free interpolant found at the samples.")] = False,
+        "margin-free interpolant found at the samples, or the table's current margin if that is larger "
+        "(certifying never lowers a margin; only a rebuild resets it).")] = False,
     safety_factor: Annotated[float, typer.Option("--safety-factor", help="Factor on the measured overshoot "
                                                  "for --certify (>= 1).")] = 2.0,
     workers: Annotated[int | None, typer.Option(

@@ -19,6 +19,8 @@ minimum rule of :mod:`impact.tables.conservative`), and ``verify`` checks it.
 ``margin = safety_factor * max(0, worst raw overshoot)`` (safety factor 2 by
 default), which every lookup subtracts. With no overshoot found, the margin
 stays 0 and the file records that it was certified, with how many samples.
+Certifying again never lowers the margin: the file keeps the larger of its
+margin and the newly measured one (a rebuilt table starts from 0).
 """
 from __future__ import annotations
 
@@ -186,17 +188,32 @@ def certified_margin(report: VerifyReport, safety_factor: float = DEFAULT_SAFETY
 
 
 def certify(path: Path | str, report: VerifyReport, safety_factor: float = DEFAULT_SAFETY_FACTOR) -> float:
-    """Rewrite the table atomically with the certified margin; return the margin (m/s)."""
+    """Rewrite the table atomically with the certified margin; return the margin (m/s).
+
+    Certification only keeps or raises a margin: the new margin is the larger
+    of the table's current margin and the one this report measures. A run with
+    fewer samples (or luckier points) finds a smaller overshoot, which says
+    nothing against the larger one found before; only a rebuild (a fresh
+    table, margin 0) starts over. Earlier certifications are kept in
+    ``certification_history``.
+    """
     table = Table.open(path)
-    margin = certified_margin(report, safety_factor)
+    measured = certified_margin(report, safety_factor)
+    previous = float(table.margin)
+    margin = max(previous, measured)
     meta = dict(table.metadata)
+    history = list(meta.get("certification_history", []) or [])
+    if isinstance(meta.get("certification"), dict):
+        history.append(meta["certification"])
     meta["certification"] = {
         "samples": report.samples, "seed": report.seed,
         "raw_worst_overshoot": report.raw_worst_overshoot if math.isfinite(report.raw_worst_overshoot) else None,
-        "safety_factor": safety_factor, "margin": margin,
-        "rule": "margin = safety_factor * max(0, worst overshoot of the margin-free interpolant over the exact "
-                "MPC at the samples)",
+        "safety_factor": safety_factor, "measured_margin": measured, "previous_margin": previous, "margin": margin,
+        "rule": "margin = max(previous margin, safety_factor * max(0, worst overshoot of the margin-free interpolant "
+                "over the exact MPC at the samples)); certification never lowers a margin, only a rebuild resets it",
     }
+    if history:
+        meta["certification_history"] = history
     meta["margin_source"] = "impact tables verify --certify"
     channels = {c.name: np.array(table.channel(c.name)) for c in table.channels}
     units = {c.name: c.unit for c in table.channels}
