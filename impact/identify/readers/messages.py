@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.errors import LogError
+from impact.identify.readers.columnar import JointColumns, WrenchColumns
 from impact.identify.streams import JointStream, PoseStream, Stream, WrenchStream
 
 JOINT_TYPES = frozenset({"sensor_msgs/msg/JointState"})
@@ -198,6 +199,34 @@ class JointCollector:
                 a[key][i, ok] = values[self._perm[ok]]
         buf.n = i + 1
 
+    def add_columns(self, columns: JointColumns, log_ns: np.ndarray) -> bool:
+        """A decoded chunk (see readers.columnar), in the stream's joint order; False: use :meth:`add`."""
+        names = list(columns.names)
+        if not names:
+            return False
+        if self.buf is None:
+            self._start(names)
+            self.frame_id = columns.frame_id
+        if names != self._last_names:
+            self._remap(names)
+        n = len(names)
+        kept = {key: columns.values[key] for key in self.fields}
+        if not self._identity or any(v is not None and v.shape[1] != n for v in kept.values()):
+            return False
+        self._flush()
+        buf = self.buf
+        assert buf is not None
+        k = len(log_ns)
+        while buf.n + k > buf.cap:
+            buf.grow()
+        a, i = buf.arrays, buf.n
+        a["stamp"][i:i + k], a["log"][i:i + k] = columns.stamp_ns, log_ns
+        for key, values in kept.items():
+            if values is not None:
+                a[key][i:i + k] = values
+        buf.n = i + k
+        return True
+
     def _flush(self) -> None:
         """Move the pending chunk (rows of position and velocity) into the arrays."""
         k = len(self._ints) // 2
@@ -252,6 +281,21 @@ class WrenchCollector:
             self._flush()
         if self.frame_id is None:
             self.frame_id = msg.header.frame_id  # type: ignore[attr-defined]
+
+    def add_columns(self, columns: WrenchColumns, log_ns: np.ndarray) -> bool:
+        """A decoded chunk (see readers.columnar)."""
+        self._flush()
+        buf = self.buf
+        k = len(log_ns)
+        while buf.n + k > buf.cap:
+            buf.grow()
+        a, i = buf.arrays, buf.n
+        a["stamp"][i:i + k], a["log"][i:i + k] = columns.stamp_ns, log_ns
+        a["force"][i:i + k], a["torque"][i:i + k] = columns.force, columns.torque
+        buf.n = i + k
+        if self.frame_id is None:
+            self.frame_id = columns.frame_id
+        return True
 
     def _flush(self) -> None:
         k = len(self._ints) // 2

@@ -12,7 +12,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from impact.errors import LogError
-from impact.identify.readers.messages import TopicRequest, assemble, choose_topics, make_collectors
+from impact.identify.readers.columnar import ColumnBatcher, decode_joint_states, decode_wrenches
+from impact.identify.readers.messages import (
+    JOINT_TYPES,
+    WRENCH_TYPES,
+    JointCollector,
+    TopicRequest,
+    WrenchCollector,
+    assemble,
+    choose_topics,
+    make_collectors,
+    normalize_type,
+)
 
 Progress = Callable[[int, int], None]  # (messages done, messages expected)
 PROGRESS_EVERY = 20000
@@ -28,6 +39,7 @@ class Extracted:
     chosen: dict[str, str]
     notes: list[str] = field(default_factory=list)
     messages_read: int = 0
+    messages_decoded_in_chunks: int = 0  # of messages_read: through readers.columnar
 
 
 def default_typestore():
@@ -67,11 +79,13 @@ def topic_table(connections) -> tuple[dict[str, str], dict[str, int]]:
 
 
 def extract_from_reader(reader, request: TopicRequest, progress: Progress | None, what: str,
-                        unpack: Callable[[bytes], bytes] | None = None) -> Extracted:
+                        unpack: Callable[[bytes], bytes] | None = None, columnar: bool = True) -> Extracted:
     """Choose topics on an opened AnyReader and collect their messages.
 
     ``unpack`` turns each stored payload into CDR bytes (rosbag2 message compression
-    when the storage file is read directly).
+    when the storage file is read directly). ``columnar`` decodes JointState and
+    WrenchStamped a chunk at a time (readers.columnar; False: one message at a time
+    through rosbags, the reference path).
     """
     available, counts = topic_table(reader.connections)
     if not available or sum(counts.values()) == 0:
@@ -85,6 +99,9 @@ def extract_from_reader(reader, request: TopicRequest, progress: Progress | None
     ts = reader.typestore
     deser = ts.deserialize_cdr if reader.is2 else ts.deserialize_ros1
     adders = {t: col.add for t, col in collectors.items()}  # type: ignore[attr-defined]
+    batchers = _batchers(collectors, deser, not reader.is2) if columnar else {}
+    for topic, batcher in batchers.items():
+        adders[topic] = batcher.add  # raw payloads, decoded a chunk at a time
     # One underlying bag: iterate its reader directly (AnyReader would heap-merge a single stream).
     source = reader.readers[0].messages(connections=conns) if len(reader.readers) == 1 else reader.messages(connections=conns)
     done = 0
@@ -92,9 +109,14 @@ def extract_from_reader(reader, request: TopicRequest, progress: Progress | None
         for done, (conn, log_ns, raw) in enumerate(source, 1):
             if unpack is not None:
                 raw = unpack(raw)
-            adders[conn.topic](deser(raw, conn.msgtype), log_ns)
+            if conn.topic in batchers:
+                adders[conn.topic](raw, log_ns)
+            else:
+                adders[conn.topic](deser(raw, conn.msgtype), log_ns)
             if progress is not None and done % PROGRESS_EVERY == 0:
                 progress(done, expected)
+        for batcher in batchers.values():
+            batcher.flush()
     except LogError:
         raise
     except Exception as exc:
@@ -104,7 +126,20 @@ def extract_from_reader(reader, request: TopicRequest, progress: Progress | None
     if progress is not None:
         progress(done, expected)
     streams = assemble(chosen, collectors)
-    return Extracted(available, counts, streams, chosen, notes, done)
+    decoded = sum(b.decoded for b in batchers.values())
+    return Extracted(available, counts, streams, chosen, notes, done, decoded)
+
+
+def _batchers(collectors: dict[str, object], deser: Callable[[bytes, str], object], ros1: bool
+              ) -> dict[str, ColumnBatcher]:
+    """Whole-chunk decoders for the JointState and WrenchStamped topics."""
+    out: dict[str, ColumnBatcher] = {}
+    for topic, col in collectors.items():
+        if isinstance(col, JointCollector) and normalize_type(col.msgtype) in JOINT_TYPES:
+            out[topic] = ColumnBatcher(col, decode_joint_states, deser, col.msgtype, ros1)
+        elif isinstance(col, WrenchCollector) and normalize_type(col.msgtype) in WRENCH_TYPES:
+            out[topic] = ColumnBatcher(col, decode_wrenches, deser, col.msgtype, ros1)
+    return out
 
 
 class NoRobotTopics(LogError):
