@@ -1,60 +1,359 @@
-"""Atomic output files: write to a temporary file, then rename.
+"""Output files and folders: checked before any work, staged, committed together.
 
-A failure or Ctrl-C while writing leaves no partial output behind.
+The rules every command follows (docs/outputs.md):
+
+* An existing output is refused unless ``force``; a symlink counts as existing
+  even when it dangles.
+* A symlink is written through: the file it names is replaced and the link
+  stays. A replaced file keeps its permission bits.
+* A read-only output file (no owner write bit) is refused, even with ``force``.
+* A folder is never replaced by a file, and a folder is replaced by a folder
+  only when it is a rosbag2 log written by impact (metadata.yaml with impact's
+  custom data and the storage files it lists, nothing else).
+* The folder that receives an output must exist and be writable (its mode bits
+  are honoured even for root).
+* An output that is one of the command's inputs (the same file after resolving
+  symlinks and hard links), or a folder that holds one, is refused; so are two
+  outputs of one command that name the same file.
+* Outputs are written into a hidden staging folder beside their target,
+  fsynced, then renamed onto their targets together at the end; a failure (or
+  Ctrl-C) before that leaves no output behind, and a failure during the renames
+  puts back what was there.
 """
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import shutil
+import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
-from impact.errors import OutputExistsError
+from impact.errors import OutputError, OutputExistsError
+
+STAGE_PREFIX = ".impact-stage-"
+_STORAGE_SUFFIXES = (".mcap", ".db3", ".zstd")  # rosbag2 storage files (a .zstd file holds a compressed one)
+_SQLITE_COMPANIONS = ("-shm", "-wal", "-journal")
 
 
-def check_writable(path: Path, force: bool) -> None:
-    """Refuse an existing ``path`` unless ``force``; make sure its folder exists."""
-    path = Path(path)
-    if path.exists() and not force:
-        raise OutputExistsError(f"{path} exists already; pass --force to overwrite it")
-    if not path.parent.exists():
-        raise OutputExistsError(f"folder {path.parent} does not exist; create it first")
+@dataclass(frozen=True)
+class OutputTarget:
+    """One output of a command, as checked before any work."""
+
+    given: Path  # as the user wrote it
+    target: Path  # where the bytes go: ``given`` with every symlink resolved
+    exists: bool  # something (a file, a folder we may replace, a dangling link) is at ``given`` now
+    mode: int | None  # permission bits of the file replaced, kept by the new one
+    folder: bool  # the writer produces a folder (rosbag2)
 
 
+# ---------------------------------------------------------------------------
+# checks
+def _mode_text(mode: int) -> str:
+    return f"{stat.S_IMODE(mode):04o}"
+
+
+def folder_problem(folder: Path) -> str | None:
+    """Why nothing can be written into ``folder`` (None when it can)."""
+    if not folder.exists():
+        return f"folder {folder} does not exist; create it first"
+    if not folder.is_dir():
+        return f"{folder} is not a folder, so nothing can be written inside it; give a path inside a folder"
+    mode = folder.stat().st_mode
+    if not mode & stat.S_IWUSR or not os.access(folder, os.W_OK | os.X_OK):
+        return (f"folder {folder} is read-only (mode {_mode_text(mode)}); make it writable "
+                f"(chmod u+w {folder}) or write the output elsewhere")
+    try:  # the mode bits do not tell everything (read-only mounts, quotas, ACLs)
+        probe = tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=folder)
+    except OSError as exc:
+        return f"cannot write into folder {folder}: {exc.strerror}; write the output elsewhere"
+    os.rmdir(probe)
+    return None
+
+
+def check_folder_writable(folder: Path | str) -> None:
+    """Raise :class:`OutputError` unless files can be written into ``folder``."""
+    problem = folder_problem(Path(folder))
+    if problem:
+        raise OutputError(problem)
+
+
+def _resolve(path: Path) -> Path:
+    """``path`` with every symlink resolved (the file a write through the link reaches)."""
+    target = Path(os.path.realpath(path))
+    if target.is_symlink():  # realpath stops inside a loop
+        raise OutputError(f"{path} is a symlink loop; remove the link or choose another output path")
+    return target
+
+
+def _rosbag2_folder_of_ours(folder: Path) -> str | None:
+    """None when ``folder`` is a rosbag2 log written by impact; else what it holds that is not."""
+    meta = folder / "metadata.yaml"
+    if not meta.is_file() or meta.is_symlink():
+        return "no metadata.yaml of a rosbag2 log"
+    try:
+        from ruamel.yaml import YAML
+
+        info = YAML(typ="safe").load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+        listed = {str(p) for p in info.get("relative_file_paths") or []}
+        custom = info.get("custom_data") or {}
+    except Exception:  # noqa: BLE001 - any unreadable metadata means: not ours
+        return "a metadata.yaml that is not a rosbag2 one"
+    if not any(str(k).startswith("impact.") for k in custom):
+        return "a rosbag2 log that impact did not write (no impact custom data)"
+    allowed = set(listed) | {p + c for p in listed for c in _SQLITE_COMPANIONS} | {"metadata.yaml"}
+    for entry in folder.iterdir():
+        if entry.is_symlink() or not entry.is_file():
+            return f"{entry.name}, which is not a plain file"
+        if entry.name not in allowed or not entry.name.endswith(_STORAGE_SUFFIXES + _SQLITE_COMPANIONS + (".yaml",)):
+            return f"{entry.name}, which is not one of its storage files"
+    return None
+
+
+def check_output(path: Path | str, force: bool, *, inputs: Iterable[Path | str | None] = (),
+                 folder: bool = False) -> OutputTarget:
+    """Check that ``path`` may be written (see the module's rules); raise :class:`OutputError` if not.
+
+    ``inputs``: the command's input files and folders (None entries are
+    skipped). ``folder``: the writer produces a folder (a rosbag2 log).
+    """
+    given = Path(path)
+    link = given.is_symlink()
+    target = _resolve(given) if link else given
+    exists = os.path.lexists(given)
+    if exists and not force:
+        if link and not target.exists():
+            raise OutputExistsError(f"{given} is a symlink to {target}, which does not exist; pass --force to "
+                                    "write the output there through the link")
+        raise OutputExistsError(f"{given} exists already; pass --force to overwrite it")
+    mode = None
+    via = f"{given} (a symlink to {target})" if link else str(given)
+    if target.exists():
+        st = target.stat()
+        if stat.S_ISDIR(st.st_mode):
+            if not folder:
+                raise OutputError(f"{via} is a folder; give a file path (impact never replaces a folder with a file)")
+            why = _rosbag2_folder_of_ours(target)
+            if why:
+                raise OutputError(f"{via} is a folder that is not a log written by impact (it holds {why}); impact "
+                                  "replaces only its own rosbag2 folders: choose another output path")
+        elif not stat.S_ISREG(st.st_mode):
+            raise OutputError(f"{via} is not a regular file (a device, pipe or socket); give a file path")
+        else:
+            if not st.st_mode & stat.S_IWUSR:
+                raise OutputError(f"{via} is read-only (mode {_mode_text(st.st_mode)}); impact does not replace "
+                                  f"read-only files: make it writable (chmod u+w {target}) or choose another output")
+            mode = stat.S_IMODE(st.st_mode)
+    problem = folder_problem(target.parent)
+    if problem:
+        raise OutputError(f"cannot write {via}: {problem}")
+    real = Path(os.path.realpath(target))
+    for inp in inputs:
+        if inp is None or not os.path.exists(inp):
+            continue
+        if real.exists() and os.path.samefile(inp, real):
+            raise OutputError(f"output {via} is also an input of this command ({inp}); writing it would destroy "
+                              "the input: choose another output path")
+        if real.is_dir() and Path(os.path.realpath(inp)).is_relative_to(real):
+            raise OutputError(f"output folder {via} holds the input {inp}; choose another output path")
+    return OutputTarget(given, target, exists, mode, folder)
+
+
+def check_writable(path: Path | str, force: bool) -> None:
+    """Refuse an output that may not be written (see :func:`check_output`)."""
+    check_output(path, force)
+
+
+def check_outputs(outputs: Mapping[str, Path | str | None], force: bool, *,
+                  inputs: Iterable[Path | str | None] = (), folders: Iterable[str] = ()) -> "Outputs":
+    """Check every output of a command before any work; the :class:`Outputs` to stage them.
+
+    ``outputs``: option name -> path (None: not asked for). ``folders``: the
+    option names whose writer makes a folder.
+    """
+    inputs = [p for p in inputs if p is not None]
+    folders = set(folders)
+    targets: dict[str, OutputTarget] = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        t = check_output(path, force, inputs=inputs, folder=option in folders)
+        for other_option, other in targets.items():
+            if _same_place(t.target, other.target):
+                raise OutputError(f"{option} {t.given} and {other_option} {other.given} name the same file; "
+                                  "give each output its own path")
+        targets[option] = t
+    return Outputs(targets, force)
+
+
+def _same_place(a: Path, b: Path) -> bool:
+    ra, rb = Path(os.path.realpath(a)), Path(os.path.realpath(b))
+    if ra == rb:
+        return True
+    return ra.exists() and rb.exists() and os.path.samefile(ra, rb)
+
+
+# ---------------------------------------------------------------------------
+# staging and committing
+def _fsync_path(path: Path) -> None:
+    """Flush a file, or every file of a folder and the folders themselves, to disk."""
+    if path.is_dir():
+        for child in path.iterdir():
+            _fsync_path(child)
+        flags = os.O_RDONLY | getattr(os, "O_DIRECTORY", 0)
+    else:
+        flags = os.O_RDONLY
+    fd = os.open(path, flags)
+    try:
+        os.fsync(fd)
+    except OSError as exc:  # pragma: no cover - some file systems refuse fsync on folders
+        if exc.errno not in (errno.EINVAL, errno.EBADF):
+            raise
+    finally:
+        os.close(fd)
+
+
+def _new_file_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
+class Outputs:
+    """The checked outputs of one command; ``with outputs.staged() as stage`` writes them all or none."""
+
+    def __init__(self, targets: Mapping[str, OutputTarget], force: bool) -> None:
+        self.targets = dict(targets)
+        self.force = force
+
+    def __contains__(self, option: str) -> bool:
+        return option in self.targets
+
+    @contextlib.contextmanager
+    def staged(self) -> Iterator["Stage"]:
+        stage = Stage(list(self.targets.values()), self.force)
+        try:
+            yield stage
+        except BaseException as exc:
+            stage.discard()
+            _raise_as_output_error(exc, stage)
+            raise
+        stage.commit()
+
+
+def _raise_as_output_error(exc: BaseException, stage: "Stage") -> None:
+    """A write failure of the file system (full disk, read-only mount) becomes one clean message."""
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES,
+                                                  errno.EPERM, errno.EFBIG):
+        names = ", ".join(str(t.given) for t in stage.targets)
+        raise OutputError(f"cannot write {names}: {exc.strerror}; nothing was written: free space or write "
+                          "elsewhere") from None
+
+
+class Stage:
+    """Staging paths ``<target folder>/.impact-stage-XXXX/<name>``: the final name, so writers that name files
+    after it (rosbag2 storage files) or pick a format by the suffix do the right thing."""
+
+    def __init__(self, targets: list[OutputTarget], force: bool) -> None:
+        self.targets = targets
+        self.force = force
+        self._dirs: dict[Path, Path] = {}  # given -> staging folder
+
+    def __getitem__(self, given: Path | str) -> Path:
+        t = self._target(Path(given))
+        if t.given not in self._dirs:
+            self._dirs[t.given] = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=t.target.parent))
+        return self._dirs[t.given] / t.target.name
+
+    def _target(self, given: Path) -> OutputTarget:
+        for t in self.targets:
+            if t.given == given:
+                return t
+        raise KeyError(f"{given} was not checked as an output of this command")  # a programming error
+
+    def discard(self) -> None:
+        for d in self._dirs.values():
+            shutil.rmtree(d, ignore_errors=True)
+        self._dirs.clear()
+
+    def commit(self) -> None:
+        """Rename every staged output onto its target; on a failure put back what was there."""
+        staged = [(t, self._dirs[t.given]) for t in self.targets if t.given in self._dirs]
+        try:
+            for t, d in staged:
+                new = d / t.target.name
+                if not os.path.lexists(new):
+                    raise OutputError(f"internal: the writer of {t.given} produced nothing")
+                # the world may have changed since the check (another process): check again
+                check_output(t.given, self.force, folder=t.folder)
+                if not new.is_dir():
+                    os.chmod(new, t.mode if t.mode is not None else _new_file_mode())
+                _fsync_path(new)
+        except BaseException:
+            self.discard()
+            raise
+        done: list[tuple[OutputTarget, Path, Path | None]] = []  # target, staging folder, what was replaced
+        try:
+            for t, d in staged:
+                old = None
+                if os.path.lexists(t.target):
+                    old = d / (".replaced-" + t.target.name)
+                    os.rename(t.target, old)  # kept until every output is in place
+                done.append((t, d, old))
+                os.replace(d / t.target.name, t.target)
+        except BaseException:
+            for t, _d, old in reversed(done):
+                with contextlib.suppress(OSError):
+                    if old is not None:
+                        if os.path.lexists(t.target):
+                            _remove(t.target)
+                        os.rename(old, t.target)
+                    else:
+                        _remove(t.target)
+            self.discard()
+            raise
+        for folder in {t.target.parent for t, _d in staged}:
+            with contextlib.suppress(OSError):
+                _fsync_dir(folder)
+        self.discard()
+
+
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+# ---------------------------------------------------------------------------
+# single outputs (library writers)
 @contextlib.contextmanager
 def atomic_path(path: Path | str, force: bool = False, suffix: str = "") -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+    """Yield a staging path for ``path`` (same name, hidden folder beside it); commit it on success.
 
-    The temporary file (or folder, if the writer makes one) is removed when the
-    block raises, so no partial output survives.
+    ``suffix`` is accepted for compatibility: the staging path keeps the
+    output's own name, hence its suffix.
     """
-    path = Path(path)
-    check_writable(path, force)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".impact-tmp-{path.name}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    tmp.unlink()  # the writer creates it (some writers refuse an existing file)
-    try:
-        yield tmp
-        if path.is_dir() and force:
-            import shutil
-
-            shutil.rmtree(path)
-        os.replace(tmp, path)
-    except BaseException:
-        if tmp.is_dir():
-            import shutil
-
-            shutil.rmtree(tmp, ignore_errors=True)
-        else:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
-        raise
+    del suffix
+    outputs = Outputs({"output": check_output(path, force)}, force)
+    with outputs.staged() as stage:
+        yield stage[Path(path)]
 
 
 def write_bytes_atomic(path: Path | str, data: bytes, force: bool = False) -> None:
-    """Write ``data`` to ``path`` atomically."""
+    """Write ``data`` to ``path`` atomically (fsynced before the rename)."""
     with atomic_path(path, force) as tmp:
         tmp.write_bytes(data)
 

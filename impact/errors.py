@@ -14,7 +14,11 @@ class InputError(ImpactError):
     """A file, option or value given by the user cannot be used."""
 
 
-class OutputExistsError(InputError):
+class OutputError(InputError):
+    """An output path cannot be written: a folder, read-only, an input of the command, a missing folder."""
+
+
+class OutputExistsError(OutputError):
     """An output file exists already and ``force`` was not given."""
 
 

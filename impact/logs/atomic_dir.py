@@ -1,38 +1,25 @@
 """Atomic output folders (rosbag2 writes a folder, not a file).
 
-The writer works inside a hidden temporary folder beside the output; the
+The writer works inside a hidden staging folder beside the output; the
 finished result is renamed onto the output, so a failure or Ctrl-C leaves no
-partial log. The result keeps its final name inside the temporary folder, so
+partial log. The result keeps its final name inside the staging folder, so
 files that are named after it (``<name>.mcap`` in a rosbag2 folder) are right.
+An existing folder is replaced only when it is a rosbag2 log written by impact
+(see :mod:`impact.atomic`); anything else in its place is refused.
 """
 from __future__ import annotations
 
 import contextlib
-import os
-import shutil
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from impact.atomic import check_writable
+from impact.atomic import Outputs, check_output
 
 
 @contextlib.contextmanager
 def atomic_output(path: Path | str, force: bool = False) -> Iterator[Path]:
-    """Yield ``<tmpdir>/<name>`` to write a file or folder; move it onto ``path`` on success."""
+    """Yield ``<staging folder>/<name>`` to write a file or folder; move it onto ``path`` on success."""
     path = Path(path)
-    check_writable(path, force)
-    tmpdir = Path(tempfile.mkdtemp(prefix=f".impact-tmp-{path.name}.", dir=path.parent))
-    try:
-        target = tmpdir / path.name
-        yield target
-        if not target.exists():
-            raise FileNotFoundError(f"the writer produced no {target}")
-        if path.exists():  # only reachable with force (check_writable)
-            if path.is_dir() and not path.is_symlink():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-        os.replace(target, path)
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
+    outputs = Outputs({"output": check_output(path, force, folder=True)}, force)
+    with outputs.staged() as stage:
+        yield stage[path]
