@@ -80,8 +80,11 @@ def build(
         "output": str(report.output), "complete": report.complete, "nodes": report.nodes,
         "samples": report.samples, "chunks": report.chunks, "chunks_resumed": report.chunks_resumed,
         "chunks_computed": report.chunks_computed, "seconds": report.seconds, "scheduler": report.scheduler,
-        "sample_status_counts": report.status_counts,
+        "sample_status_counts": report.status_counts, "discarded_because": list(report.discarded),
     }
+    if report.discarded and not json_out:
+        err_console.print(f"discarded the chunks of an earlier build in {output}.parts/ (--force): "
+                          + "; ".join(report.discarded), highlight=False, markup=False)
     if json_out:
         print_json(summary)
     elif report.complete:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import math
 import os
 import shutil
@@ -37,8 +38,17 @@ from impact.tables.conservative import (
     refined_shape,
     round_down_float32,
 )
-from impact.tables.format import Axis, Status
+from impact.tables.format import POSTURE_CHANNEL_PREFIX, Axis, Status
 from impact.tables.grid import GridSpec
+from impact.tables.posture import (
+    CERTIFICATION_RULE,
+    first_order_box_minimum,
+    free_joints,
+    interpolation_error,
+    perturbed_postures,
+    recorded_tolerance,
+)
+from impact.tables.inputs import as_metadata
 
 CONSERVATIVE_RULE = (
     "v_safe(node) = min over the cells touching the node of the cell minimum; cell minimum = min of the exact "
@@ -133,17 +143,22 @@ class ChunkResult:
     effective_mass: np.ndarray  # float64, kg (NaN where not solved)
     binding: np.ndarray  # uint8, impact.plan.Binding code
     status: np.ndarray  # uint8, impact.tables.format.Status node code
+    v_cert: np.ndarray  # float64, m/s: v_max certified over the posture tolerance (impact.tables.posture)
+    config_flat: np.ndarray  # int64: flat indices of the chunk's points in the refined configuration lattice
+    config_q: np.ndarray  # float64 (len(config_flat), nq): their joint angles, rad (NaN where unreachable)
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()
         np.savez(buf, index=np.int64(self.index), flat=self.flat, v_max=self.v_max,
-                 effective_mass=self.effective_mass, binding=self.binding, status=self.status)
+                 effective_mass=self.effective_mass, binding=self.binding, status=self.status, v_cert=self.v_cert,
+                 config_flat=self.config_flat, config_q=self.config_q)
         return buf.getvalue()
 
     @staticmethod
     def from_bytes(data: bytes) -> "ChunkResult":
         with np.load(io.BytesIO(data)) as z:
-            return ChunkResult(int(z["index"]), z["flat"], z["v_max"], z["effective_mass"], z["binding"], z["status"])
+            return ChunkResult(int(z["index"]), z["flat"], z["v_max"], z["effective_mass"], z["binding"], z["status"],
+                               z["v_cert"], z["config_flat"], z["config_q"])
 
 
 _BLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",
@@ -228,6 +243,9 @@ class _Evaluator:
         self.planner.limits = _last_call_cache(self.planner.limits)
         self.normal = np.array(spec.normal)
         self.q_ref = np.array(spec.q_ref)
+        self.free_joints = free_joints(spec.mode, self.robot.joint_names, [a.name for a in spec.config_axes])
+        self.q_min = np.asarray(self.robot.limits.q_min, dtype=float)
+        self.q_max = np.asarray(self.robot.limits.q_max, dtype=float)
 
     def configuration(self, values: np.ndarray) -> np.ndarray:
         """Joint angles of a configuration point; UnreachableError when IK fails."""
@@ -284,6 +302,9 @@ class _Evaluator:
         out_m: list[float] = []
         out_b: list[int] = []
         out_s: list[int] = []
+        out_c: list[float] = []
+        config_flat: list[int] = []
+        config_q: list[np.ndarray] = []
         points: dict[int, tuple[np.ndarray, list[Any]]] = {}  # by midpoint count: material indices, materials
         unreachable = (0.0, math.nan, 0, int(Status.UNREACHABLE))
         for cidx in lat.chunk(index):
@@ -298,18 +319,31 @@ class _Evaluator:
                 q = None
             full = np.concatenate([np.broadcast_to(cidx, (len(mats), len(cidx))), mats], axis=1)
             flats.extend(np.ravel_multi_index(tuple(full.T), lat.refined).tolist())
-            for material in materials:
-                if q is None:
-                    v, m, b, s = unreachable
-                else:
-                    v, m, b, s = self.solve(q, material)
+            config_flat.append(int(np.ravel_multi_index(tuple(cidx), lat.refined[:lat.n_config])))
+            config_q.append(np.full(len(self.q_ref), math.nan) if q is None else np.asarray(q, dtype=float))
+            if q is None:
+                answers = [[unreachable] * len(materials)]
+            else:  # the posture and its perturbations outside, materials inside: one limits computation each
+                answers = [[self.solve(p, material) for material in materials]
+                           for p in perturbed_postures(q, self.free_joints, spec_radius(self.spec), self.q_min,
+                                                       self.q_max)]
+            for j in range(len(materials)):
+                v, m, b, s = answers[0][j]
                 out_v.append(v)
                 out_m.append(m)
                 out_b.append(b)
                 out_s.append(s)
+                out_c.append(first_order_box_minimum(v, [a[j][0] for a in answers[1:]]))  # posture.py
         return ChunkResult(index, np.array(flats, dtype=np.int64), np.array(out_v, dtype=np.float64),
                            np.array(out_m, dtype=np.float64), np.array(out_b, dtype=np.uint8),
-                           np.array(out_s, dtype=np.uint8))
+                           np.array(out_s, dtype=np.uint8), np.array(out_c, dtype=np.float64),
+                           np.array(config_flat, dtype=np.int64),
+                           np.array(config_q, dtype=np.float64).reshape(len(config_flat), len(self.q_ref)))
+
+
+def spec_radius(spec: GridSpec) -> float:
+    """The posture tolerance the build certifies (rad)."""
+    return float(spec.posture_tolerance)
 
 
 _WORKER = threading.local()  # per worker thread: the evaluators already built, by spec digest
@@ -330,29 +364,65 @@ def evaluate_chunk(spec_json: str, index: int) -> bytes:
 # ---------------------------------------------------------------------------
 # the sidecar folder of finished chunks
 class Sidecar:
-    """``OUT.parts/``: the spec digest and one ``chunk-NNNNNN.npz`` per finished chunk."""
+    """``OUT.parts/``: the input digests and one ``chunk-NNNNNN.npz`` per finished chunk.
+
+    ``inputs.json`` holds one digest per input that changes a node's value (the
+    grid spec, each material, the contents of the limits file and of the URDF,
+    the versions of the numerical packages: :mod:`impact.tables.inputs`), and
+    ``spec.sha256`` one digest over them all. Chunks of other inputs are never
+    resumed: the build refuses, naming the inputs that changed, or with
+    ``discard_other`` starts afresh and records why in :attr:`discarded`.
+    """
 
     def __init__(self, out: Path, spec: GridSpec) -> None:
-        from impact import __version__
+        from impact.tables.inputs import combined, input_digests
 
         self.folder = Path(str(out) + ".parts")
-        self.digest = f"{spec.digest()} impact {__version__}"  # chunking may change between versions
+        self.spec = spec
+        self.inputs = input_digests(spec)
+        self.digest = combined(self.inputs)
         self.lattice = lattice(spec)
+        self.discarded: tuple[str, ...] = ()  # why the chunks found were discarded (empty: none were)
+
+    def _stored_inputs(self):
+        from impact.tables.inputs import from_mapping
+
+        try:
+            return from_mapping(json.loads((self.folder / "inputs.json").read_text()))
+        except (OSError, ValueError):
+            return None
+
+    def check_unchanged(self) -> None:
+        """TableError if an input changed since the sidecar was opened (e.g. the limits file edited mid-build)."""
+        from impact.tables.inputs import changes, combined, input_digests
+
+        now = input_digests(self.spec)
+        if combined(now) != self.digest:
+            raise TableError(
+                f"inputs changed while the build ran: {'; '.join(changes(self.inputs, now))}; the chunks in "
+                f"{self.folder} may mix old and new inputs, so no table was written: run the build again with "
+                "--force to start over"
+            )
 
     def open(self, discard_other: bool) -> dict[int, ChunkResult]:
-        """Finished chunks of this spec; a sidecar of another spec is refused (or discarded)."""
+        """Finished chunks of these inputs; a sidecar of other inputs is refused (or discarded)."""
+        from impact.tables.inputs import changes, to_json
+
         stamp = self.folder / "spec.sha256"
         if self.folder.exists():
             found = stamp.read_text().strip() if stamp.is_file() else ""
             if found != self.digest:
+                why = changes(self._stored_inputs(), self.inputs) or ["the input digests differ"]
                 if not discard_other:
                     raise TableError(
-                        f"{self.folder} holds chunks of another grid spec (or of another --robust setting); "
-                        "delete it, or pass --force to discard it and start over"
+                        f"{self.folder} holds chunks computed from other inputs: {'; '.join(why)}; resuming would "
+                        "mix two problems: pass --force to discard them and start over (or delete the folder)"
                     )
+                self.discarded = tuple(why)
                 shutil.rmtree(self.folder)
         if not self.folder.exists():
             self.folder.mkdir()
+            write_bytes_atomic(self.folder / "inputs.json", (to_json(self.inputs) + "\n").encode(), force=True)
             write_bytes_atomic(stamp, (self.digest + "\n").encode(), force=True)
             return {}
         done: dict[int, ChunkResult] = {}
@@ -485,6 +555,8 @@ class BuildReport:
     seconds: float
     scheduler: str
     status_counts: dict[str, int]
+    discarded: tuple[str, ...] = ()  # why chunks of an earlier run were discarded (--force), one phrase per input
+
 
     @property
     def samples_per_second(self) -> float:
@@ -604,13 +676,15 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
     complete = len(results) == lat.chunk_count
     status_counts: dict[str, int] = {}
     if complete:
+        sidecar.check_unchanged()  # a limits file or URDF edited during the build: no table of mixed inputs
         channels, info = assemble(lat, results)
         status_counts = info["sample_status_counts"]
-        meta = table_metadata(spec, {"samples": info["samples"], "sample_status_counts": status_counts})
+        meta = table_metadata(spec, {"samples": info["samples"], "sample_status_counts": status_counts,
+                                     "inputs": as_metadata(sidecar.inputs)})
         write_table(out, lat.axes, channels, meta, force=force)
         sidecar.remove()
     return BuildReport(out, complete, spec.node_count(), total, lat.chunk_count, resumed, computed, seconds, how,
-                       status_counts)
+                       status_counts, sidecar.discarded)
 
 
 class _progress_bar:

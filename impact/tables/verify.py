@@ -90,6 +90,22 @@ def _spec_of(table: Table):
                          "rebuild the table to verify it") from None
 
 
+def check_robot_inputs(table: Table, spec) -> None:
+    """TableError if the limits file or the URDF the table was built from changed since (their digests are in
+    the metadata of tables built by this version): the exact MPC would check the table against another robot."""
+    from impact.tables.inputs import changes, from_mapping, input_digests
+
+    stored = from_mapping(table.metadata.get("inputs"))
+    if stored is None:  # a table from before the digests: nothing to compare with
+        return
+    keys = ("limits", "urdf")
+    now = tuple(d for d in input_digests(spec) if d.key in keys)
+    diff = changes(tuple(d for d in stored if d.key in keys), now)
+    if diff:
+        raise TableError(f"{table.source}: {'; '.join(diff)} since the table was built, so the exact MPC would "
+                         "check it against another robot; restore the file or rebuild the table")
+
+
 def random_points(table: Table, samples: int, seed: int) -> np.ndarray:
     """Uniform points inside the grid (axis order of the table); labels drawn uniformly."""
     rng = np.random.default_rng(seed)
@@ -127,6 +143,7 @@ def exact_optima(spec_json: str, points: np.ndarray) -> tuple[np.ndarray, np.nda
 def compare(table: Table, points: np.ndarray, workers: int = 1) -> Comparison:
     """Exact optimum and lookups at ``points``; ``workers`` processes solve the optima (same results for any count)."""
     spec = _spec_of(table)
+    check_robot_inputs(table, spec)
     spec_json = spec.to_json()
     if workers <= 1 or len(points) < 32:
         optimum, reachable = exact_optima(spec_json, points)
