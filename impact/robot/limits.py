@@ -77,7 +77,10 @@ PANDA_LIMITS = JointLimits(
     cartesian=CartesianLimits(1.7, 13.0, 6500.0, 2.5, 25.0, 12500.0),
 )
 
-# Franka Research 3 (manufacturer's documentation of the FR3 robot).
+# Franka Research 3: Franka's published limits, "Limits for Franka Research 3" in the FCI documentation,
+# https://frankarobotics.github.io/docs/control_parameters.html#limits-for-franka-research-3 (joint q, qd, qdd,
+# jerk, tau, tau rate; Cartesian). Joint names are the Panda's so that `--limits fr3` also applies to the Panda
+# model; `--robot fr3` (impact.robot.presets) applies them to the FR3 model's fr3_joint1..7 by joint order.
 FR3_LIMITS = JointLimits(
     name="fr3",
     joint_names=PANDA_JOINTS,

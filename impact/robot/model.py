@@ -82,7 +82,13 @@ class RobotModel:
         limits: JointLimits = PANDA_LIMITS,
         payload: Payload | None = None,
         tool_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        tool_transform: np.ndarray | None = None,
+        tool_name: str | None = None,
+        armature: tuple[float, ...] | None = None,
     ) -> None:
+        """``tool_transform`` (4 x 4, m) places a new frame ``tool_name`` relative to ``tool_frame``
+        (libfranka's ``F_T_EE`` when ``tool_frame`` is the flange); that new frame is then the tool.
+        ``armature`` (kg m^2, one per joint) adds the rotors' reflected inertia to ``M``'s diagonal."""
         urdf_path = Path(urdf) if urdf is not None else panda_urdf_path()
         if not urdf_path.is_file():
             raise ModelError(f"URDF file {urdf_path} not found")
@@ -99,8 +105,17 @@ class RobotModel:
                 f"joint order of {urdf_path.name} {list(self.joint_names)} differs from the limits' {list(limits.joint_names)}"
             )
         self._check_inertias()
+        if armature is not None:
+            arm = np.asarray(armature, dtype=float).reshape(-1)
+            if arm.shape != (self.model.nv,) or not np.all(np.isfinite(arm)) or np.any(arm < 0):
+                raise ModelError(f"armature needs {self.model.nv} finite non-negative values, kg m^2; got {arm.tolist()}")
+            self.model.armature = arm
         self.tool_frame = tool_frame
         self.tool_id = self._tool_frame_id(tool_frame, tool_offset)
+        if tool_transform is not None:
+            self.tool_id = self._add_tool_transform(self.tool_id, np.asarray(tool_transform, dtype=float),
+                                                    tool_name or f"{tool_frame}_ee")
+            self.tool_frame = self.model.frames[self.tool_id].name
         if payload is not None:
             self._add_payload(payload)
         self.data = self.model.createData()
@@ -139,6 +154,19 @@ class RobotModel:
         placement = parent.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
         frame = pin.Frame(f"{name}_offset", parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
         return self.model.addFrame(frame)
+
+    def _add_tool_transform(self, parent_id: int, T: np.ndarray, name: str) -> int:
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ModelError(f"the tool transform must be a finite 4 x 4 matrix, got shape {T.shape}")
+        R = T[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0 or not np.allclose(T[3], [0, 0, 0, 1]):
+            raise ModelError("the tool transform is not a rigid transform (its rotation must be orthonormal, "
+                             "its last row 0 0 0 1)")
+        if self.model.existFrame(name):
+            raise ModelError(f"the model already has a frame {name!r}; name the tool frame differently")
+        parent = self.model.frames[parent_id]
+        placement = parent.placement * pin.SE3(R, T[:3, 3])
+        return self.model.addFrame(pin.Frame(name, parent.parentJoint, parent_id, placement, pin.FrameType.OP_FRAME))
 
     def _add_payload(self, payload: Payload) -> None:
         if payload.mass < 0:
