@@ -62,21 +62,32 @@ UrdfOption = Annotated[
     typer.Option("--urdf", help="URDF of another arm (default: the Panda of example-robot-data).", show_default=False),
 ]
 ToolFrameOption = Annotated[
-    str, typer.Option("--tool-frame", help="Frame of the model that touches the material; its z axis is the approach axis.")
+    str | None, typer.Option("--tool-frame", help="Frame of the model that touches the material; its z axis is the "
+                             "approach axis (default: the robot's tool, panda_hand_tcp or fr3_ee).", show_default=False)
 ]
 LimitsOption = Annotated[
-    str,
-    typer.Option("--limits", help="Hardware limits: 'panda', 'fr3', or a TOML limits file (see docs/limits.md)."),
+    str | None,
+    typer.Option("--limits", help="Hardware limits: 'panda', 'fr3', or a TOML limits file (see docs/limits.md); "
+                 "default: the robot's own.", show_default=False),
+]
+RobotOption = Annotated[
+    str, typer.Option("--robot", help="Robot: 'panda' (Franka Emika Panda, example-robot-data) or 'fr3' (Franka "
+                      "Research 3: the package's model, FR3 limits, tool fr3_ee = flange * F_T_EE). See docs/robot.md.")
+]
+FTEEOption = Annotated[
+    str | None, typer.Option("--f-t-ee", help="With --robot fr3: the tool's transform from the flange, F_T_EE: "
+                             "'x,y,z' (m), 'x,y,z,roll,pitch,yaw' (m, rad) or 16 numbers column-major (libfranka's "
+                             "layout). Default: the Franka Hand's TCP (0.1034 m, -45 deg about z).", show_default=False)
 ]
 PayloadOption = Annotated[
     float, typer.Option("--payload-mass", help="Extra mass fixed at the tool frame, kg.", min=0.0)
 ]
 
 
-def build_robot(urdf: Path | None, tool_frame: str, limits: str, payload_mass: float = 0.0):
-    """A RobotModel from the shared CLI options."""
-    from impact.robot import Payload, RobotModel, load_limits, preset_limits
+def build_robot(urdf: Path | None, tool_frame: str | None, limits: str | None, payload_mass: float = 0.0,
+                robot: str = "panda", f_t_ee: str | None = None):
+    """A RobotModel from the shared CLI options (see :func:`impact.robot.presets.resolve_robot`)."""
+    from impact.robot.presets import parse_f_t_ee, resolve_robot
 
-    lim = load_limits(limits) if Path(limits).suffix == ".toml" else preset_limits(limits)
-    payload = Payload(payload_mass) if payload_mass > 0 else None
-    return RobotModel(urdf=urdf, tool_frame=tool_frame, limits=lim, payload=payload)
+    return resolve_robot(robot, limits, urdf=urdf, tool_frame=tool_frame, f_t_ee=parse_f_t_ee(f_t_ee),
+                         payload_mass=payload_mass)

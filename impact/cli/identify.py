@@ -7,8 +7,10 @@ from typing import Annotated
 import typer
 
 from impact.cli.common import (
+    FTEEOption,
     LimitsOption,
     PayloadOption,
+    RobotOption,
     ToolFrameOption,
     UrdfOption,
     build_robot,
@@ -90,9 +92,11 @@ def register(app: typer.Typer) -> None:
         max_bad_fraction: Annotated[float, typer.Option(
             "--max-bad-fraction", help="Largest share of NaN/inf samples dropped before it is an error.", min=0.0, max=1.0)] = 0.1,
         urdf: UrdfOption = None,
-        tool_frame: ToolFrameOption = "panda_hand_tcp",
-        limits: LimitsOption = "panda",
+        tool_frame: ToolFrameOption = None,
+        limits: LimitsOption = None,
         payload_mass: PayloadOption = 0.0,
+        robot_name: RobotOption = "panda",
+        f_t_ee: FTEEOption = None,
     ) -> None:
         from impact.atomic import check_writable
         from impact.identify.pipeline import IdentifyOptions, identify_log
@@ -133,7 +137,7 @@ def register(app: typer.Typer) -> None:
             err_console.print(f"[bold]identify[/] {', '.join(map(str, logs))} ({log.format}, {log.messages_read} samples read)")
 
         def robot():
-            return build_robot(urdf, tool_frame, limits, payload_mass)
+            return build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
 
         result = identify_log(log, robot, opt)
         doc = build_document(log, result, opt, name or Path(logs[0]).name.split(".")[0])

@@ -8,8 +8,10 @@ import numpy as np
 import typer
 
 from impact.cli.common import (
+    FTEEOption,
     LimitsOption,
     PayloadOption,
+    RobotOption,
     ToolFrameOption,
     UrdfOption,
     build_robot,
@@ -176,9 +178,11 @@ def register(app: typer.Typer) -> None:
                                                   show_default=False)] = None,
         overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing --plot file.")] = False,
         urdf: UrdfOption = None,
-        tool_frame: ToolFrameOption = "panda_hand_tcp",
-        limits: LimitsOption = "panda",
+        tool_frame: ToolFrameOption = None,
+        limits: LimitsOption = None,
         payload_mass: PayloadOption = 0.0,
+        robot_name: RobotOption = "panda",
+        f_t_ee: FTEEOption = None,
     ) -> None:
         from impact.atomic import check_writable
         from impact.plan import PlanOptions, Planner, plan_robust
@@ -194,7 +198,7 @@ def register(app: typer.Typer) -> None:
         n = unit(parse_vector(normal, 3, "--normal"), "--normal")
         options = PlanOptions(horizon=horizon, dt=dt, f_des=force, secondary=secondary, force_max=force_max,
                               solver=solver, between_samples=between, substeps=substeps, polygon=polygon)
-        robot = build_robot(urdf, tool_frame, limits, payload_mass)
+        robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
         if q is not None:
             qv = robot.check_configuration(parse_vector(q, robot.nq, "--q"))
         else:

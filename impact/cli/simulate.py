@@ -12,8 +12,10 @@ from typing import Annotated
 import typer
 
 from impact.cli.common import (
+    FTEEOption,
     LimitsOption,
     PayloadOption,
+    RobotOption,
     ToolFrameOption,
     UrdfOption,
     build_robot,
@@ -85,9 +87,11 @@ def logs_command(
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")] = False,
     urdf: UrdfOption = None,
-    tool_frame: ToolFrameOption = "panda_hand_tcp",
-    limits: LimitsOption = "panda",
+    tool_frame: ToolFrameOption = None,
+    limits: LimitsOption = None,
     payload_mass: PayloadOption = 0.0,
+    robot_name: RobotOption = "panda",
+    f_t_ee: FTEEOption = None,
 ) -> None:
     """Simulate the paper's learning procedure and write it as a log.
 
@@ -108,7 +112,7 @@ def logs_command(
         raise InputError(f"unknown --format {fmt!r}; choose one of {', '.join(FORMATS)}")
     check_writable(output, force)  # fail before a long simulation
     material = contact_pair(pair, stiffness, damping, max_penetration)
-    robot = build_robot(urdf, tool_frame, limits, payload_mass)
+    robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     if wrench_frame not in ("base", "tool"):
         raise InputError(f"--wrench-frame must be 'base' or 'tool', not {wrench_frame!r}")
     sensors = SensorConfig(

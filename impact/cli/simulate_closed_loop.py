@@ -8,8 +8,10 @@ import numpy as np
 import typer
 
 from impact.cli.common import (
+    FTEEOption,
     LimitsOption,
     PayloadOption,
+    RobotOption,
     ToolFrameOption,
     UrdfOption,
     build_robot,
@@ -118,9 +120,11 @@ def impact_command(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
     urdf: UrdfOption = None,
-    tool_frame: ToolFrameOption = "panda_hand_tcp",
-    limits: LimitsOption = "panda",
+    tool_frame: ToolFrameOption = None,
+    limits: LimitsOption = None,
     payload_mass: PayloadOption = 0.0,
+    robot_name: RobotOption = "panda",
+    f_t_ee: FTEEOption = None,
 ) -> None:
     """The paper's Fig. 4 experiment: approach at the maximum safe speed, impact, regulate the force.
 
@@ -144,7 +148,7 @@ def impact_command(
     for out in (log, signals, plot):
         if out is not None:
             check_writable(out, force)
-    robot = build_robot(urdf, tool_frame, limits, payload_mass)
+    robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     table, planned, label = _planned(table_path, material_path, label)
     n = parse_vector(normal, 3, "--normal")
     p_contact = parse_vector(contact, 3, "--contact")
@@ -311,9 +315,11 @@ def campaign_command(
                                            "`violations` and the largest ratio to each limit at its top level.")
                         ] = False,
     urdf: UrdfOption = None,
-    tool_frame: ToolFrameOption = "panda_hand_tcp",
-    limits: LimitsOption = "panda",
+    tool_frame: ToolFrameOption = None,
+    limits: LimitsOption = None,
     payload_mass: PayloadOption = 0.0,
+    robot_name: RobotOption = "panda",
+    f_t_ee: FTEEOption = None,
 ) -> None:
     """Safety campaign: N closed-loop impacts at the table's speed; the largest ratio to every limit.
 
@@ -330,8 +336,8 @@ def campaign_command(
 
     if output is not None:
         check_writable(output, force)
-    build_robot(urdf, tool_frame, limits, payload_mass)  # fail early on bad robot options
-    robot_args = _robot_args(urdf, tool_frame, limits, payload_mass)
+    build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)  # fail early on bad robot options
+    robot_args = _robot_args(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     table, planned, label = _planned(table_path, material_path, label)
     cfg = CampaignConfig(runs=runs, seed=seed, forces=tuple(parse_vector(forces, None, "--forces")),
                          height_range=(height_min, height_max), materials=materials,
@@ -366,13 +372,13 @@ def campaign_command(
             highlight=False)
 
 
-def _robot_args(urdf: Path | None, tool_frame: str, limits: str, payload_mass: float) -> dict:
+def _robot_args(urdf: Path | None, tool_frame: str | None, limits: str | None, payload_mass: float,
+                robot_name: str = "panda", f_t_ee: str | None = None) -> dict:
     """RobotModel keyword arguments (picklable) from the shared CLI options."""
-    from impact.robot import Payload, load_limits, preset_limits
+    from impact.robot.presets import choose_robot, parse_f_t_ee
 
-    lim = load_limits(limits) if Path(limits).suffix == ".toml" else preset_limits(limits)
-    return {"urdf": urdf, "tool_frame": tool_frame, "limits": lim,
-            "payload": Payload(payload_mass) if payload_mass > 0 else None}
+    return choose_robot(robot_name, limits, urdf=urdf, tool_frame=tool_frame, f_t_ee=parse_f_t_ee(f_t_ee),
+                        payload_mass=payload_mass).kwargs()
 
 
 def register(app: typer.Typer) -> None:
