@@ -238,7 +238,8 @@ class _Evaluator:
         self.spec = spec
         self.lattice = lattice(spec)
         self.robot = build_robot(Path(spec.urdf) if spec.urdf else None, spec.tool_frame, spec.limits,
-                                 spec.payload_mass)
+                                 spec.payload_mass, spec.robot,
+                                 ",".join(repr(v) for v in spec.f_t_ee) if spec.f_t_ee else None)
         self.planner = Planner(self.robot, planner_options(spec))
         self.planner.limits = _last_call_cache(self.planner.limits)
         self.normal = np.array(spec.normal)

@@ -90,6 +90,8 @@ class GridSpec:
     chunk_size: int  # configuration points per chunk
     ik_tolerance: float = 1e-6  # m (and rad for the axis)
     ik_posture_gain: float = 0.5  # step of the null-space pull toward q_ref per IK iteration
+    robot: str = "panda"  # named robot (impact.robot.presets): panda | fr3
+    f_t_ee: tuple[float, ...] | None = None  # fr3: flange -> tool transform, 16 numbers column-major (libfranka's)
     extra: dict[str, Any] = field(default_factory=dict)
 
     # -- derived -------------------------------------------------------------
@@ -130,6 +132,8 @@ class GridSpec:
     def from_json(text: str) -> "GridSpec":
         d = json.loads(text)
         d.pop("spec_version", None)
+        d.setdefault("robot", "panda")
+        d["f_t_ee"] = tuple(d["f_t_ee"]) if d.get("f_t_ee") is not None else None
         d["config_axes"] = tuple(RangeAxis(**a) for a in d["config_axes"])
         d["material_axes"] = tuple(RangeAxis(**a) for a in d["material_axes"])
         d["materials"] = tuple(
@@ -149,7 +153,7 @@ def _tuple(v: Any) -> tuple[float, float] | None:
 # parsing
 _TOP_KEYS = {"robot", "configuration", "material", "contact", "planner", "build"}
 _SECTION_KEYS = {
-    "robot": {"urdf", "tool_frame", "limits", "payload_mass"},
+    "robot": {"robot", "urdf", "tool_frame", "limits", "payload_mass", "f_t_ee"},
     "configuration": {"mode", "q_ref", "x", "y", "z", "joints", "ik_tolerance", "ik_posture_gain"},
     "material": {"files", "stiffness", "damping", "max_penetration"},
     "contact": {"normal", "force", "force_max"},
@@ -244,6 +248,19 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
 
     # robot ------------------------------------------------------------------
     robot = data.get("robot", {})
+    robot_name = robot.get("robot", "panda")
+    if robot_name not in ("panda", "fr3"):
+        raise TableError(f"grid spec: robot.robot = {robot_name!r} must be 'panda' or 'fr3'")
+    f_t_ee = robot.get("f_t_ee")
+    if f_t_ee is not None:
+        from impact.robot.presets import parse_f_t_ee
+
+        if robot_name != "fr3" or not isinstance(f_t_ee, list):
+            raise TableError("grid spec: robot.f_t_ee is a list of 3, 6 or 16 numbers, for robot = 'fr3'")
+        try:
+            f_t_ee = tuple(float(v) for v in parse_f_t_ee(",".join(repr(float(v)) for v in f_t_ee)).T.reshape(-1))
+        except (ImpactError, TypeError, ValueError) as exc:
+            raise TableError(f"grid spec: robot.f_t_ee: {exc}") from None
     urdf = robot.get("urdf")
     if urdf is not None:
         if not isinstance(urdf, str):
@@ -252,10 +269,10 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
         if not urdf_path.is_file():
             raise TableError(f"grid spec: robot.urdf = {urdf!r}: file {urdf_path} not found")
         urdf = str(urdf_path)
-    tool_frame = robot.get("tool_frame", DEFAULT_TOOL_FRAME)
+    tool_frame = robot.get("tool_frame", DEFAULT_TOOL_FRAME if robot_name == "panda" else "fr3_ee")
     if not isinstance(tool_frame, str):
         raise TableError("grid spec: robot.tool_frame must be a frame name")
-    limits = robot.get("limits", "panda")
+    limits = robot.get("limits", robot_name)
     if not isinstance(limits, str):
         raise TableError("grid spec: robot.limits must be 'panda', 'fr3' or a limits TOML file")
     try:
@@ -382,7 +399,7 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
         mode=mode, config_axes=config_axes, q_ref=q_ref, materials=materials, material_axes=material_axes,
         material_fixed=fixed, normal=normal, force=force, force_max=force_max, horizon=horizon, dt=dt,
         solver=solver, between_samples=between, urdf=urdf, tool_frame=tool_frame, limits=limits,
-        payload_mass=payload_mass, interior=interior, robust=robust, chunk_size=chunk_size, ik_tolerance=ik_tol,
+        payload_mass=payload_mass, robot=robot_name, f_t_ee=f_t_ee, interior=interior, robust=robust, chunk_size=chunk_size, ik_tolerance=ik_tol,
         ik_posture_gain=ik_gain,
     )
     _check_robust(spec)
