@@ -92,6 +92,8 @@ class RunOutcome:
     error: str | None = None
     posture_gap_rad: float | None = None  # |q - q_node| at the touch (the table's node configuration there)
     self_motion_rad_s: float | None = None  # |N qd| at the touch (the table assumes 0)
+    # share of the approach's lookups whose posture the table refused (answered by the planner fallback)
+    posture_fallback_fraction: float | None = None
 
     @property
     def violated(self) -> bool:
@@ -102,7 +104,8 @@ class RunOutcome:
         out = {"case": asdict(self.case), "contact_time_s": self.contact_time,
                "pre_impact_velocity_m_s": self.pre_impact_velocity, "v_limit_at_contact_m_s": self.v_limit_at_contact,
                "max_penetration_m": self.max_penetration, "violated": self.violated, "error": self.error,
-               "posture_gap_rad": self.posture_gap_rad, "self_motion_rad_s": self.self_motion_rad_s}
+               "posture_gap_rad": self.posture_gap_rad, "self_motion_rad_s": self.self_motion_rad_s,
+               "posture_fallback_fraction": self.posture_fallback_fraction}
         if self.report is not None:
             out["largest"] = self.report.largest()
             out["violations"] = self.report.violations
@@ -159,6 +162,9 @@ class CampaignReport:
                                        default=None),
             "self_motion_max_rad_s": max((o.self_motion_rad_s for o in contacts if o.self_motion_rad_s is not None),
                                          default=None),
+            "posture_fallback_fraction_mean": (float(np.mean(fractions)) if (fractions := [
+                o.posture_fallback_fraction for o in self.outcomes if o.posture_fallback_fraction is not None])
+                else None),
             "materials": self.config.materials,
             "shift": self.config.shift if self.config.materials == "shifted" else 0.0,
             "planned_material": {"name": self.planned.name, "stiffness": self.planned.stiffness,
@@ -203,14 +209,14 @@ def _true_material(planned: Material, cfg: CampaignConfig, rng: np.random.Genera
 def draw_cases(robot, table, planned: Material, cfg: CampaignConfig, label: str | None = None
                ) -> tuple[list[Case], int]:
     """``runs`` cases whose start pose is valid and whose approach the table covers; and the redraw count."""
-    from impact.sim.closed_loop import TableSpeedLimit
+    from impact.sim.closed_loop import TableSpeedLimit, posture_fallback
     from impact.sim.experiment import NodePosture, approach_path, corridor_problem
 
     posture = NodePosture.of_table(table)
     rng = np.random.default_rng(cfg.seed)
     box = _position_box(table)
     normal = np.asarray(cfg.normal, dtype=float)
-    limit = TableSpeedLimit(table, planned, label)
+    limit = TableSpeedLimit(table, planned, label, fallback=posture_fallback(table, robot, planned, normal))
     cases: list[Case] = []
     redraws = 0
     while len(cases) < cfg.runs:
@@ -259,7 +265,7 @@ def _run_case(case: Case) -> RunOutcome:
 def simulate_case(robot, table, planned: Material, case: Case, cfg: CampaignConfig,
                   label: str | None = None) -> RunOutcome:
     """Simulate one drawn case with the table's speed limit."""
-    from impact.sim.closed_loop import ControllerConfig, ImpactController, TableSpeedLimit
+    from impact.sim.closed_loop import ControllerConfig, ImpactController, TableSpeedLimit, posture_fallback
     from impact.sim.contact import KelvinVoigtBlock
     from impact.sim.experiment import NodePosture, Sensing, planned_approach, posture_gap, run_impact, self_motion
 
@@ -267,8 +273,9 @@ def simulate_case(robot, table, planned: Material, case: Case, cfg: CampaignConf
     posture = NodePosture.of_table(table)
     try:
         q_start, _, path = planned_approach(robot, np.asarray(case.contact_position), normal, case.height, posture)
-        controller = ImpactController(robot, normal, TableSpeedLimit(table, planned, label), planned,
-                                      ControllerConfig(f_des=case.f_des), posture_path=path)
+        limit = TableSpeedLimit(table, planned, label, fallback=posture_fallback(table, robot, planned, normal))
+        controller = ImpactController(robot, normal, limit, planned, ControllerConfig(f_des=case.f_des),
+                                      posture_path=path)
         block = KelvinVoigtBlock(case.stiffness, case.damping, surface=np.asarray(case.contact_position),
                                  normal=normal)
         sensing = Sensing(seed=case.seed) if cfg.sensor_noise else Sensing.ideal()
@@ -283,7 +290,8 @@ def simulate_case(robot, table, planned: Material, case: Case, cfg: CampaignConf
         gap = posture_gap(robot, run.q[i], normal, posture).get("joint_distance_rad")
         motion = self_motion(robot, run.q[i], run.qd[i], normal)
     return RunOutcome(case, run.limits, run.contact_time, run.pre_impact_velocity, run.v_limit_at_contact,
-                      float(np.max(run.z, initial=0.0)), posture_gap_rad=gap, self_motion_rad_s=motion)
+                      float(np.max(run.z, initial=0.0)), posture_gap_rad=gap, self_motion_rad_s=motion,
+                      posture_fallback_fraction=limit.fallbacks / max(1, limit.lookups))
 
 
 def run_campaign(robot_args: dict, table_path: Path | str, planned: Material, cfg: CampaignConfig,

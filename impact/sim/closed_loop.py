@@ -112,21 +112,47 @@ def table_point(table: Any, position: np.ndarray, material: Material, label: str
 
 @dataclass
 class TableSpeedLimit:
-    """``v_safe`` from a safe-velocity table through the runtime reader, one lookup per call."""
+    """``v_safe`` from a safe-velocity table through the runtime reader, one posture-checked lookup per call.
+
+    The lookup takes the measured joint angles (:meth:`impact.tables.Table.lookup_checked_one`): a table
+    answers only for postures within its certified tolerance of its node postures. When it refuses the
+    posture (``POSTURE_MISMATCH``, or ``POSTURE_UNAVAILABLE`` for a table built before posture
+    certification), the answer is the ``fallback``'s (e.g. :func:`posture_fallback`: the planner at the
+    measured posture), or 0 m/s without one. Never the unchecked table value.
+    """
 
     table: Any  # impact.tables.Table
     material: Material
     label: str | None = None  # label on a discrete material axis (default: material.name)
+    fallback: SpeedLimit | None = None  # asked when the table refuses the measured posture
     lookups: int = field(default=0, init=False)
+    fallbacks: int = field(default=0, init=False)  # calls answered by the fallback
 
     def __post_init__(self) -> None:
         table_point(self.table, np.zeros(3), self.material, self.label)  # fail early on a bad label
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
-        answer = self.table.lookup_one(table_point(self.table, position, self.material, self.label))
+        from impact.tables.format import Status
+
+        point = table_point(self.table, position, self.material, self.label)
+        answer = self.table.lookup_checked_one(point, q)
         self.lookups += 1
+        if answer.status in (Status.POSTURE_MISMATCH, Status.POSTURE_UNAVAILABLE) and self.fallback is not None:
+            self.fallbacks += 1
+            other = self.fallback(q, qd, position)
+            return SpeedLimitAnswer(other.value, other.ok, f"{answer.status.name} -> fallback {other.status}")
         ok = answer.status == 0
         return SpeedLimitAnswer(float(answer.value) if ok else 0.0, ok, "ok" if ok else answer.status.name)
+
+
+def posture_fallback(table: Any, robot: RobotModel, material: Material, normal: np.ndarray) -> "PlannerSpeedLimit":
+    """The planner at the measured posture with the table's settings (robust if the table is): the safe
+    answer where the table's posture check refuses (every cycle: a held value would not be exact)."""
+    from impact.plan import Planner
+    from impact.sim.experiment import table_plan_options
+
+    robust = bool(table.metadata.get("spec", {}).get("robust", False))
+    return PlannerSpeedLimit(Planner(robot, table_plan_options(table)), material, unit(normal), robust=robust)
 
 
 @dataclass
@@ -138,13 +164,20 @@ class PlannerSpeedLimit:
     normal: np.ndarray
     every: int = 1
     use_velocity: bool = False  # pass the current qd to the planner (default: qd = 0, the table's case)
+    robust: bool = False  # plan against the material's 95 % intervals (impact.plan.plan_robust)
     _calls: int = field(default=0, init=False)
     _last: SpeedLimitAnswer | None = field(default=None, init=False)
     solves: int = field(default=0, init=False)
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
         if self._last is None or self._calls % self.every == 0:
-            result = self.planner.solve(q, self.material, self.normal, qd if self.use_velocity else None)
+            if self.robust:
+                from impact.plan import plan_robust
+
+                result = plan_robust(self.planner, q, self.material, normal=self.normal,
+                                     qd=qd if self.use_velocity else None)[0]
+            else:
+                result = self.planner.solve(q, self.material, self.normal, qd if self.use_velocity else None)
             self.solves += 1
             v = float(result.v_max)
             ok = v > 0.0 and str(getattr(result, "status", "optimal")) in ("optimal", "Status.OPTIMAL", "ok")

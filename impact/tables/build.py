@@ -441,8 +441,10 @@ class Sidecar:
         lat = self.lattice
         n = len(r.flat)
         if not 0 <= r.index < lat.chunk_count or not (len(r.v_max) == len(r.effective_mass) == len(r.binding)
-                                                      == len(r.status) == n):
+                                                      == len(r.status) == len(r.v_cert) == n):
             raise ValueError("chunk does not fit the lattice")
+        if r.config_q.ndim != 2 or len(r.config_q) != len(r.config_flat):
+            raise ValueError("chunk postures do not fit its points")
         if n and (int(r.flat.min()) < 0 or int(r.flat.max()) >= math.prod(lat.refined)):
             raise ValueError("chunk indices outside the lattice")
 
@@ -485,18 +487,73 @@ def _pool_worker_init() -> None:
     single_threaded_blas()
 
 
+class BuildInterrupted(KeyboardInterrupt):
+    """SIGTERM (or SIGHUP) stopped a build: the workers were ended, the finished chunks are kept."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        super().__init__(signum)
+        self.signum = signum
+        self.signal_name = signal.Signals(signum).name
+
+
+@contextlib.contextmanager
+def _stop_on_signals() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`BuildInterrupted` in the main thread (SIGINT stays KeyboardInterrupt),
+    so the scheduler's clean-up runs: without it the default action kills only this process and leaves the
+    pool's workers computing, holding the caller's pipes."""
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals are delivered to the main thread only; nothing to install here
+        return
+
+    def stop(signum: int, _frame: object) -> None:
+        raise BuildInterrupted(signum)
+
+    wanted = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    previous = {sig: signal.signal(sig, stop) for sig in wanted}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _end_workers(pool: ProcessPoolExecutor, grace_s: float = 2.0) -> None:
+    """Stop a pool now: cancel what has not started, terminate the running workers (SIGTERM, then SIGKILL)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # the executor has no public handle
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
+
+
 def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads (progress bar, BLAS)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_pool_worker_init)
+    finished = False
     try:
         with _worker_environment():  # the workers start at the first submit and inherit it
             futures = [pool.submit(evaluate_chunk, spec_json, i) for i in todo]
         for fut in as_completed(futures):
             yield fut.result()
+        finished = True
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # an interrupt, an error or a consumer that stopped early: do not wait for running chunks
+            _end_workers(pool)
 
 
 def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
@@ -569,32 +626,86 @@ def assemble(lat: Lattice, results: dict[int, ChunkResult]) -> tuple[dict[str, n
     shape = lat.refined
     size = math.prod(shape)
     v = np.full(size, np.inf)
+    v_cert = np.full(size, np.inf)
     mass = np.full(size, np.nan)
     binding = np.zeros(size, dtype=np.uint8)
     status = np.full(size, int(Status.NOT_COMPUTED), dtype=np.uint8)
+    config_shape = shape[:lat.n_config]
+    nq = len(lat.spec.q_ref)
+    config_q = np.full((math.prod(config_shape), nq), np.nan)
+    config_solved = np.zeros(math.prod(config_shape), dtype=bool)
     for i in range(lat.chunk_count):
         r = results[i]
         v[r.flat] = r.v_max
+        v_cert[r.flat] = r.v_cert
         mass[r.flat] = r.effective_mass
         binding[r.flat] = r.binding
         status[r.flat] = r.status
+        config_q[r.config_flat] = r.config_q
+        config_solved[r.config_flat] = True
     v = v.reshape(shape)
     solved = np.isfinite(v)
     node_v = nodes_of(v, lat.continuous)
     if not np.all(np.isfinite(node_v)):
         raise TableError("internal: a node was not solved")  # pragma: no cover - the lattice includes every node
-    safe = conservative_nodes(v, lat.continuous)
+    safe = conservative_nodes(v_cert.reshape(shape), lat.continuous)  # posture-certified samples, cell rule
+    node_status = nodes_of(status.reshape(shape), lat.continuous)
     channels = {
         "v_safe": round_down_float32(safe),
         "v_max": round_down_float32(node_v),
         "effective_mass": nodes_of(mass.reshape(shape), lat.continuous).astype(np.float32),
         "binding": nodes_of(binding.reshape(shape), lat.continuous),
-        "status": nodes_of(status.reshape(shape), lat.continuous),
+        "status": node_status,
     }
+    posture_channels, posture_info = _posture_channels(lat, config_q.reshape(config_shape + (nq,)),
+                                                       config_solved.reshape(config_shape), node_status.shape)
+    channels.update(posture_channels)
     # A node that is not ok may hold NaN mass; an ok node always has a finite one.
     counts = {Status(s).name.lower(): int(np.sum(status.reshape(shape)[solved] == s))
               for s in np.unique(status.reshape(shape)[solved])}
-    return channels, {"sample_status_counts": counts, "samples": int(solved.sum())}
+    return channels, {"sample_status_counts": counts, "samples": int(solved.sum()), "posture": posture_info}
+
+
+def _posture_channels(lat: Lattice, config_q: np.ndarray, solved: np.ndarray,
+                      node_shape: tuple[int, ...]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """``q_node_<i>`` (the node postures of the free joints) and ``posture_tolerance`` channels, and metadata.
+
+    The interpolation error of the node postures is measured at the solved configuration sub-samples;
+    a build without any (``interior = "none"``) solves the IK at the cell centres for it here.
+    """
+    from impact.robot import load_limits, preset_limits
+
+    spec = lat.spec
+    limits = load_limits(spec.limits) if spec.limits.endswith(".toml") else preset_limits(spec.limits)
+    joints = free_joints(spec.mode, limits.joint_names, [a.name for a in spec.config_axes])
+    nc = lat.n_config
+    odd_any = (np.indices(solved.shape) % 2).any(axis=0)
+    if spec.mode == "position" and spec.posture_tolerance > 0 and not (solved & odd_any).any():
+        ev = _Evaluator(spec)
+        for c in np.argwhere((np.indices(solved.shape) % 2).all(axis=0)):
+            try:
+                config_q[tuple(c)] = ev.configuration(lat.config_value(c))
+            except UnreachableError:
+                continue
+            solved[tuple(c)] = True
+    error = interpolation_error(config_q, solved, joints)
+    tolerance = recorded_tolerance(spec.posture_tolerance, error)
+    node_q = config_q[tuple(slice(None, None, 2) for _ in range(nc))]  # (config node shape) + (nq,)
+    expand = (slice(None),) * nc + (None,) * (len(node_shape) - nc)
+    channels: dict[str, np.ndarray] = {}
+    for j in joints:
+        channels[f"{POSTURE_CHANNEL_PREFIX}{j}"] = np.ascontiguousarray(np.broadcast_to(
+            node_q[..., j][expand], node_shape), dtype=np.float32)
+    channels["posture_tolerance"] = np.full(node_shape, round_down_float32(np.array([tolerance]))[0],
+                                            dtype=np.float32)
+    info = {
+        "tolerance_rad": tolerance, "certified_radius_rad": spec.posture_tolerance,
+        "interpolation_error_rad": error, "interpolation_points": int((solved & odd_any).sum()),
+        "free_joints": list(joints), "free_joint_names": [limits.joint_names[j] for j in joints],
+        "channels": [f"{POSTURE_CHANNEL_PREFIX}{j}" for j in joints] + ["posture_tolerance"],
+        "rule": CERTIFICATION_RULE,
+    }
+    return channels, info
 
 
 def table_metadata(spec: GridSpec, extra: dict[str, Any]) -> dict[str, Any]:
@@ -661,7 +772,7 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
     start = time.perf_counter()
     computed = 0
     try:
-        with _progress_bar(progress, total, done_samples, lat, how) as advance:
+        with _stop_on_signals(), _progress_bar(progress, total, done_samples, lat, how) as advance:
             stream = run_chunks(spec, todo, workers=workers, scheduler=scheduler)
             with contextlib.closing(stream):  # shuts the pool or the Dask client down, also on Ctrl-C
                 for result in stream:
@@ -681,6 +792,7 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
         channels, info = assemble(lat, results)
         status_counts = info["sample_status_counts"]
         meta = table_metadata(spec, {"samples": info["samples"], "sample_status_counts": status_counts,
+                                     "posture": info["posture"],
                                      "inputs": as_metadata(sidecar.inputs)})
         write_table(out, lat.axes, channels, meta, force=force)
         sidecar.remove()

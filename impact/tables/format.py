@@ -57,7 +57,7 @@ DTYPE_NUMPY = {DType.FLOAT32: np.dtype("<f4"), DType.UINT8: np.dtype("u1")}
 
 
 class Status(enum.IntEnum):
-    """Status of a lookup (codes 0-3, 9) or of a grid node (0, 4-7); same codes in C++.
+    """Status of a lookup (codes 0-3, 9-11) or of a grid node (0, 4-7); same codes in C++.
 
     A lookup whose status is not ``OK`` returns the value 0.
     """
@@ -72,6 +72,8 @@ class Status(enum.IntEnum):
     NOT_COMPUTED = 7  # node: never computed
     NOT_OPEN = 8  # C++ only: lookup on a table that is not open
     BAD_QUERY = 9  # the query does not fit the table (C++: wrong coordinate count or channel)
+    POSTURE_MISMATCH = 10  # posture-checked lookup: a measured joint angle is outside the certified tolerance
+    POSTURE_UNAVAILABLE = 11  # posture-checked lookup on a table without posture data (an older build)
 
 
 NODE_STATUSES = frozenset({Status.OK, Status.UNREACHABLE, Status.INFEASIBLE, Status.SOLVER_FAILED,
@@ -84,7 +86,10 @@ STANDARD_CHANNELS: dict[str, tuple[str, DType]] = {
     "effective_mass": ("kg", DType.FLOAT32),
     "binding": ("", DType.UINT8),  # code of the binding limit (defined by the builder)
     "status": ("", DType.UINT8),  # node status, a NODE_STATUSES code
+    "posture_tolerance": ("rad", DType.FLOAT32),  # certified posture tolerance at the node (docs/tables.md)
 }
+# Posture channels "q_node_<i>" (float32, rad): joint i's angle (0-based, robot order) at the node; see reader.
+POSTURE_CHANNEL_PREFIX = "q_node_"
 REQUIRED_CHANNELS = ("v_safe", "status")
 
 

@@ -30,6 +30,8 @@ SPEC_VERSION = 1
 INTERIOR_LEVELS = ("none", "centres", "faces", "edges", "all")
 POSITION_AXES = ("x", "y", "z")
 MATERIAL_PARAMETERS = ("stiffness", "damping", "max_penetration")
+DEFAULT_POSTURE_TOLERANCE = 0.02  # rad, configuration.posture_tolerance
+MAX_POSTURE_TOLERANCE = 0.5  # rad: beyond this a first-order certification means nothing
 _UNITS = {"x": "m", "y": "m", "z": "m", "stiffness": "N/m", "damping": "N s/m", "max_penetration": "m"}
 
 
@@ -92,6 +94,9 @@ class GridSpec:
     ik_posture_gain: float = 0.5  # step of the null-space pull toward q_ref per IK iteration
     robot: str = "panda"  # named robot (impact.robot.presets): panda | fr3
     f_t_ee: tuple[float, ...] | None = None  # fr3: flange -> tool transform, 16 numbers column-major (libfranka's)
+    # rad: a posture-checked lookup accepts measured joint angles this close to the node postures; the build
+    # certifies the values for it (impact.tables.posture). 0 = no posture may differ (every checked lookup refuses).
+    posture_tolerance: float = DEFAULT_POSTURE_TOLERANCE
     extra: dict[str, Any] = field(default_factory=dict)
 
     # -- derived -------------------------------------------------------------
@@ -134,6 +139,7 @@ class GridSpec:
         d.pop("spec_version", None)
         d.setdefault("robot", "panda")
         d["f_t_ee"] = tuple(d["f_t_ee"]) if d.get("f_t_ee") is not None else None
+        d.setdefault("posture_tolerance", 0.0)  # specs written before posture certification: none certified
         d["config_axes"] = tuple(RangeAxis(**a) for a in d["config_axes"])
         d["material_axes"] = tuple(RangeAxis(**a) for a in d["material_axes"])
         d["materials"] = tuple(
@@ -154,7 +160,8 @@ def _tuple(v: Any) -> tuple[float, float] | None:
 _TOP_KEYS = {"robot", "configuration", "material", "contact", "planner", "build"}
 _SECTION_KEYS = {
     "robot": {"robot", "urdf", "tool_frame", "limits", "payload_mass", "f_t_ee"},
-    "configuration": {"mode", "q_ref", "x", "y", "z", "joints", "ik_tolerance", "ik_posture_gain"},
+    "configuration": {"mode", "q_ref", "x", "y", "z", "joints", "ik_tolerance", "ik_posture_gain",
+                      "posture_tolerance"},
     "material": {"files", "stiffness", "damping", "max_penetration"},
     "contact": {"normal", "force", "force_max"},
     "planner": {"horizon", "dt", "solver", "between_samples"},
@@ -304,6 +311,11 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     ik_gain = _number("configuration.ik_posture_gain", conf.get("ik_posture_gain", 0.5), positive=True)
     if ik_gain > 1.0:
         raise TableError(f"grid spec: configuration.ik_posture_gain = {ik_gain} must be in (0, 1]")
+    posture_tol = _number("configuration.posture_tolerance",
+                          conf.get("posture_tolerance", DEFAULT_POSTURE_TOLERANCE), non_negative=True)
+    if posture_tol > MAX_POSTURE_TOLERANCE:
+        raise TableError(f"grid spec: configuration.posture_tolerance = {posture_tol} rad is more than "
+                         f"{MAX_POSTURE_TOLERANCE} rad; give the joint-angle tolerance in rad (e.g. 0.02)")
     if mode == "position":
         if "joints" in conf:
             raise TableError("grid spec: configuration.joints is for mode = 'joint'; position mode uses x, y, z")
@@ -400,7 +412,7 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
         material_fixed=fixed, normal=normal, force=force, force_max=force_max, horizon=horizon, dt=dt,
         solver=solver, between_samples=between, urdf=urdf, tool_frame=tool_frame, limits=limits,
         payload_mass=payload_mass, robot=robot_name, f_t_ee=f_t_ee, interior=interior, robust=robust, chunk_size=chunk_size, ik_tolerance=ik_tol,
-        ik_posture_gain=ik_gain,
+        ik_posture_gain=ik_gain, posture_tolerance=posture_tol,
     )
     _check_robust(spec)
     _check_size(spec)

@@ -16,6 +16,7 @@ import numpy as np
 
 from impact.errors import TableError
 from impact.tables.format import (
+    POSTURE_CHANNEL_PREFIX,
     Axis,
     AxisKind,
     Channel,
@@ -68,6 +69,7 @@ class Table:
         self._flat = {name: np.ascontiguousarray(v).reshape(-1) for name, v in contents.data.items()}
         self._cell_status = _cell_status(contents.data["status"], self._interp)
         self._margin32 = np.float32(contents.margin)
+        self._posture = _posture_channels(contents)
 
     # ------------------------------------------------------------------ opening
     @classmethod
@@ -201,6 +203,20 @@ class Table:
         :meth:`_lookup_chunk` (IEEE single operations either way).
         """
         spec = self._float_channel(channel)
+        qstatus, base, ts = self._locate_one(point)
+        corners = self._flat[spec.name][base + self._corner_offsets]  # (2**m,) float32
+        value = _reduce_one(corners, ts)
+        if spec.name == "v_safe" and value == value:  # (a NaN corner makes the whole value NaN either way)
+            top = max(corners.tolist())
+            value = value if value < top else np.minimum(value, corners.max())
+            value = value - self._margin32
+            if not value > 0.0:
+                value = np.maximum(np.float32(0.0), value)
+        status = qstatus if qstatus != int(Status.OK) else int(self._cell_status[base])
+        return PointResult(float(value) if status == int(Status.OK) else 0.0, Status(status))
+
+    def _locate_one(self, point: Sequence[float]) -> tuple[int, int, list[float]]:
+        """Query status, flat index of the cell's lower corner, weights of the interpolated axes (float64)."""
         plan = self.__dict__.get("_one_plan")
         if plan is None:  # per-axis constants as plain Python numbers, built on the first call
             plan = tuple((0 if ax.kind == AxisKind.DISCRETE else 1 if ax.count == 1 else 2, float(ax.min),
@@ -234,21 +250,90 @@ class Table:
             if code > qstatus:
                 qstatus = code
             base += int(i0) * stride
-        corners = self._flat[spec.name][base + self._corner_offsets]  # (2**m,) float32
-        one = np.float32(1.0)
-        v = list(corners)  # float32 scalars
-        weights = list(np.array(ts, dtype=np.float32)) if ts else []
-        for t in reversed(weights):  # last interpolated axis first: pairs differ in the lowest bit
-            v = [(one - t) * v[i] + t * v[i + 1] for i in range(0, len(v), 2)]
-        value = v[0]
-        if spec.name == "v_safe" and value == value:  # (a NaN corner makes the whole value NaN either way)
-            top = max(corners.tolist())
-            value = value if value < top else np.minimum(value, corners.max())
-            value = value - self._margin32
-            if not value > 0.0:
-                value = np.maximum(np.float32(0.0), value)
-        status = qstatus if qstatus != ok else int(self._cell_status[base])
-        return PointResult(float(value) if status == ok else 0.0, Status(status))
+        return qstatus, base, ts
+
+    # ------------------------------------------------------------------ posture-checked lookup
+    @property
+    def posture_checked(self) -> bool:
+        """Whether the table holds the posture data that posture-checked lookups need (newer builds)."""
+        return self._posture is not None
+
+    @property
+    def posture_joints(self) -> tuple[int, ...]:
+        """Joint indices (robot order, 0-based) that posture-checked lookups compare; () without posture data."""
+        return () if self._posture is None else self._posture[0]
+
+    def lookup_checked_one(self, point: Sequence[float], q: Sequence[float],
+                           channel: str = "v_safe") -> PointResult:
+        """:meth:`lookup_one` that also checks the measured joint angles ``q`` (rad, robot order).
+
+        The answer is ok only when the coordinate query is ok and, for every joint the table records a node
+        posture for (channels ``q_node_<i>``), ``|q_i - qhat_i| <= tol`` where ``qhat_i`` is that channel
+        interpolated at the point (float32, as ``v_safe``) and ``tol`` the smallest ``posture_tolerance`` over
+        the cell's corners. Otherwise the value is 0 with ``POSTURE_MISMATCH`` (a joint outside the certified
+        tolerance), ``NOT_FINITE`` (a NaN/inf angle) or ``POSTURE_UNAVAILABLE`` (a table without posture data,
+        written before posture certification). The coordinate and node statuses come first. Same decisions,
+        bit for bit, as ``Table::lookup_checked`` in C++.
+        """
+        result = self.lookup_one(point, channel)
+        if not result.ok:
+            return result
+        if self._posture is None:
+            return PointResult(0.0, Status.POSTURE_UNAVAILABLE)
+        joints, names = self._posture
+        if len(q) <= max(joints, default=-1):
+            raise TableError(f"{self.source}: a posture-checked lookup needs the measured angles of joints "
+                             f"0..{max(joints)} (robot order), got {len(q)}")
+        _qstatus, base, ts = self._locate_one(point)
+        idx = base + self._corner_offsets
+        tol = float(self._flat["posture_tolerance"][idx].min())
+        for j, name in zip(joints, names):
+            qj = float(q[j])
+            if not math.isfinite(qj):
+                return PointResult(0.0, Status.NOT_FINITE)
+            qhat = float(_reduce_one(self._flat[name][idx], ts))
+            if not abs(qj - qhat) <= tol:
+                return PointResult(0.0, Status.POSTURE_MISMATCH)
+        return result
+
+    def lookup_checked(self, points: Any, q: Any, channel: str = "v_safe") -> LookupResult:
+        """Vectorised :meth:`lookup_checked_one`: ``points`` (N, d) and measured angles ``q`` (N, nq), rad."""
+        looked = self.lookup(points, channel)
+        x = np.asarray(points, dtype=np.float64)
+        if x.ndim == 1:
+            x = x[None, :]
+        qs = np.asarray(q, dtype=np.float64)
+        if qs.ndim == 1:
+            qs = qs[None, :]
+        if qs.ndim != 2 or qs.shape[0] != x.shape[0]:
+            raise TableError(f"{self.source}: give one row of joint angles per lookup point "
+                             f"({x.shape[0]} points, q of shape {np.shape(q)})")
+        value, status = looked.value.copy(), looked.status.copy()
+        ok = status == Status.OK
+        if self._posture is None:
+            status[ok] = Status.POSTURE_UNAVAILABLE
+            value[ok] = 0.0
+            return LookupResult(value, status)
+        joints, names = self._posture
+        if qs.shape[1] <= max(joints, default=-1):
+            raise TableError(f"{self.source}: a posture-checked lookup needs the measured angles of joints "
+                             f"0..{max(joints)} (robot order), got {qs.shape[1]}")
+        rows = np.flatnonzero(ok)
+        if rows.size:
+            _qs, base, weights = self._locate(x[rows])
+            idx = base[:, None] + self._corner_offsets[None, :]
+            tol = self._flat["posture_tolerance"][idx].min(axis=1).astype(np.float64)
+            code = np.zeros(rows.size, dtype=np.uint8)
+            for j, name in zip(joints, names):
+                qhat = self._reduce(self._flat[name][idx], weights).astype(np.float64)
+                qj = qs[rows, j]
+                with np.errstate(invalid="ignore"):
+                    bad = np.where(np.isfinite(qj), ~(np.abs(qj - qhat) <= tol), False)
+                code = np.where((code == 0) & ~np.isfinite(qj), np.uint8(Status.NOT_FINITE), code)
+                code = np.where((code == 0) & bad, np.uint8(Status.POSTURE_MISMATCH), code)
+            status[rows] = code
+            value[rows] = np.where(code == 0, value[rows], np.float32(0.0))
+        return LookupResult(value, status)
 
     def _float_channel(self, name: str) -> Channel:
         for c in self.channels:
@@ -260,6 +345,30 @@ class Table:
         raise TableError(f"{self.source}: no channel {name!r}; channels: {[c.name for c in self.channels]}")
 
     def _lookup_chunk(self, x: np.ndarray, channel: Channel) -> tuple[np.ndarray, np.ndarray]:
+        qstatus, base, weights = self._locate(x)
+        idx = base[:, None] + self._corner_offsets[None, :]
+        corners = self._flat[channel.name][idx]  # (n, 2**m) float32
+        node_status = self._cell_status[base]
+        value = self._reduce(corners, weights)
+        if channel.name == "v_safe":
+            value = np.maximum(np.float32(0.0), np.minimum(value, corners.max(axis=1)) - self._margin32)
+        status = np.where(qstatus != Status.OK, qstatus, node_status).astype(np.uint8)
+        value = np.where(status == Status.OK, value, np.float32(0.0)).astype(np.float32)
+        return value, status
+
+    def _reduce(self, corners: np.ndarray, weights: dict[int, np.ndarray]) -> np.ndarray:
+        """Multilinear reduction of (n, 2**m) float32 corners, last interpolated axis first."""
+        n = corners.shape[0]
+        one = np.float32(1.0)
+        v = corners
+        for a in reversed(self._interp):  # last interpolated axis first: pairs differ in the lowest bit
+            t = weights[a][:, None]
+            v = v.reshape(n, -1, 2)
+            v = (one - t) * v[:, :, 0] + t * v[:, :, 1]
+        return v[:, 0]
+
+    def _locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+        """Per point: query status, flat index of the cell's lower corner, float32 weights per interpolated axis."""
         n = x.shape[0]
         qstatus = np.zeros(n, dtype=np.uint8)
         base = np.zeros(n, dtype=np.int64)
@@ -284,21 +393,32 @@ class Table:
                     weights[a] = (u - i0).astype(np.float32)
                 np.maximum(qstatus, code.astype(np.uint8), out=qstatus)
                 base += i0.astype(np.int64) * self._strides[a]
-        idx = base[:, None] + self._corner_offsets[None, :]
-        corners = self._flat[channel.name][idx]  # (n, 2**m) float32
-        node_status = self._cell_status[base]
-        one = np.float32(1.0)
-        v = corners
-        for a in reversed(self._interp):  # last interpolated axis first: pairs differ in the lowest bit
-            t = weights[a][:, None]
-            v = v.reshape(n, -1, 2)
-            v = (one - t) * v[:, :, 0] + t * v[:, :, 1]
-        value = v[:, 0]
-        if channel.name == "v_safe":
-            value = np.maximum(np.float32(0.0), np.minimum(value, corners.max(axis=1)) - self._margin32)
-        status = np.where(qstatus != Status.OK, qstatus, node_status).astype(np.uint8)
-        value = np.where(status == Status.OK, value, np.float32(0.0)).astype(np.float32)
-        return value, status
+        return qstatus, base, weights
+
+
+def _reduce_one(corners: np.ndarray, ts: list[float]) -> np.float32:
+    """Multilinear reduction of one cell's float32 corners (the scalar twin of ``Table._reduce``)."""
+    one = np.float32(1.0)
+    v = list(corners)  # float32 scalars
+    weights = list(np.array(ts, dtype=np.float32)) if ts else []
+    for t in reversed(weights):  # last interpolated axis first: pairs differ in the lowest bit
+        v = [(one - t) * v[i] + t * v[i + 1] for i in range(0, len(v), 2)]
+    return v[0]
+
+
+def _posture_channels(contents: TableContents) -> tuple[tuple[int, ...], tuple[str, ...]] | None:
+    """Joint indices and names of the ``q_node_<i>`` channels, or None when the table has no posture data."""
+    names = {c.name: c for c in contents.channels}
+    if "posture_tolerance" not in names:
+        return None
+    found = []
+    for c in contents.channels:
+        if c.name.startswith(POSTURE_CHANNEL_PREFIX) and c.dtype == DType.FLOAT32:
+            digits = c.name[len(POSTURE_CHANNEL_PREFIX):]
+            if digits.isdigit() and len(digits) <= 2 and str(int(digits)) == digits:
+                found.append((int(digits), c.name))
+    found.sort()
+    return tuple(j for j, _ in found), tuple(n for _, n in found)
 
 
 def open_table(path: Path | str) -> Table:

@@ -1,0 +1,121 @@
+"""Posture certification: a table's value holds for every posture within a recorded tolerance.
+
+A table answers for one posture per configuration point: the IK solution of a
+position table, ``q_ref`` with the axis joints set in a joint table. A robot at
+the same point in another posture has another effective mass and other limits,
+so the build certifies a joint-space tolerance ``r`` (rad, spec key
+``configuration.posture_tolerance``) around those postures, and a
+posture-checked lookup refuses a measured configuration outside it.
+
+Certification (per solved sample of the refined lattice, before the cell rule
+of :mod:`impact.tables.conservative`):
+
+* the *free joints* are the joints the posture may differ in: all joints of a
+  position table, the joints that are not axes in a joint table;
+* the planner is solved at the sample posture ``q0`` (``f0``) and at
+  ``q0 +- r e_j`` for every free joint ``j`` (clipped to the joint limits:
+  a posture beyond a limit cannot occur);
+* the sample's certified value is the first-order minimum over the box
+  ``|q - q0|_inf <= r`` (exact when ``v_max`` is linear in ``q`` over the box,
+  and a lower bound of the box-corner minimum when ``v_max`` is concave there,
+  as a minimum of smooth limits is at a kink)::
+
+      v_cert = max(0, f0 + sum_j min(0, f(q0 + r e_j) - f0, f(q0 - r e_j) - f0))
+
+  A perturbed solve that fails counts as 0 (so ``v_cert = 0``).
+
+The cell rule then takes the minimum of ``v_cert`` over each cell's samples, so
+the lookup is below the certified value of every sample of its cell. The
+runtime compares the measured angles with the node postures interpolated at the
+query (float32 channels ``q_node_<i>``, multilinear like ``v_safe``). The
+interpolated posture differs from the true node posture by an interpolation
+error ``e`` that the build measures at the solved sub-samples (position
+tables; 0 in a joint table, whose node postures are constant) and subtracts:
+the recorded tolerance is ``max(0, r - e - ROUNDING_SLACK)``, so that a
+measured posture accepted by the check lies within ``r`` of the posture the
+build solved. It is stored per node in the float32 channel
+``posture_tolerance``, and a lookup uses the smallest over its cell's corners.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+ROUNDING_SLACK = 1e-6  # rad: float32 rounding of the stored postures (< 4.8e-7 rad for |q| < 8 rad) and more
+CERTIFICATION_RULE = (
+    "v_cert(sample) = max(0, f0 + sum_j min(0, f(q0 + r e_j) - f0, f(q0 - r e_j) - f0)) over the free joints j "
+    "(perturbations clipped to the joint limits, failed solves count as 0), before the cell rule; recorded "
+    "tolerance = max(0, r - e - 1e-6 rad) with e the measured interpolation error of the node postures"
+)
+
+
+def free_joints(mode: str, joint_names: Sequence[str], axis_names: Sequence[str]) -> tuple[int, ...]:
+    """Indices (robot order) of the joints a posture may differ in: all of them, or the non-axis joints."""
+    if mode == "joint":
+        return tuple(i for i, n in enumerate(joint_names) if n not in axis_names)
+    return tuple(range(len(joint_names)))
+
+
+def perturbed_postures(q0: np.ndarray, joints: Sequence[int], radius: float, q_min: np.ndarray,
+                       q_max: np.ndarray) -> list[np.ndarray]:
+    """``[q0, q0 + r e_j, q0 - r e_j, ...]`` for the free joints, clipped to the joint limits (none when r = 0)."""
+    out = [np.array(q0, dtype=float)]
+    if radius <= 0.0:
+        return out
+    for j in joints:
+        for sign in (1.0, -1.0):
+            q = np.array(q0, dtype=float)
+            q[j] = min(max(q[j] + sign * radius, float(q_min[j])), float(q_max[j]))
+            out.append(q)
+    return out
+
+
+def first_order_box_minimum(f0: float, perturbed: Sequence[float]) -> float:
+    """``max(0, f0 + sum_j min(0, f_j+ - f0, f_j- - f0))`` from values ordered as :func:`perturbed_postures`."""
+    if len(perturbed) % 2:
+        raise ValueError("perturbed values come in +/- pairs")
+    drop = 0.0
+    for k in range(0, len(perturbed), 2):
+        drop += min(0.0, perturbed[k] - f0, perturbed[k + 1] - f0)
+    return max(0.0, f0 + drop)
+
+
+def interpolation_error(config_q: np.ndarray, solved: np.ndarray, joints: Sequence[int]) -> float:
+    """Largest ``|q(point) - multilinear interpolation of its cell's node postures|`` (rad) over solved points.
+
+    ``config_q`` has shape ``refined config shape + (nq,)`` (NaN where unreachable or not solved);
+    ``solved`` marks the points computed. Points on the node lattice and points whose cell has an
+    unreachable node are skipped (such a cell's lookups are refused anyway).
+    """
+    shape = config_q.shape[:-1]
+    idx = np.argwhere(solved)
+    worst = 0.0
+    cols = list(joints)
+    if not cols:
+        return 0.0
+    for p in idx:
+        odd = p % 2
+        if not odd.any():
+            continue
+        lower = p // 2 * 2
+        corners = []
+        for b in range(2 ** int(odd.sum())):
+            c = lower.copy()
+            bit = 0
+            for a in range(len(shape)):
+                if odd[a]:
+                    c[a] += 2 * ((b >> bit) & 1)
+                    bit += 1
+            corners.append(config_q[tuple(c)][cols])
+        corners_arr = np.array(corners)
+        value = config_q[tuple(p)][cols]
+        if not (np.all(np.isfinite(corners_arr)) and np.all(np.isfinite(value))):
+            continue
+        worst = max(worst, float(np.max(np.abs(value - corners_arr.mean(axis=0)))))
+    return worst
+
+
+def recorded_tolerance(radius: float, error: float) -> float:
+    """The tolerance a runtime may accept (rad): the certified radius less the interpolation error and rounding."""
+    return max(0.0, float(radius) - float(error) - ROUNDING_SLACK) if radius > 0 else 0.0
