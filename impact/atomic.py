@@ -114,11 +114,12 @@ def _rosbag2_folder_of_ours(folder: Path) -> str | None:
 
 
 def check_output(path: Path | str, force: bool, *, inputs: Iterable[Path | str | None] = (),
-                 folder: bool = False) -> OutputTarget:
+                 folder: bool = False, flag: str = "--force") -> OutputTarget:
     """Check that ``path`` may be written (see the module's rules); raise :class:`OutputError` if not.
 
     ``inputs``: the command's input files and folders (None entries are
-    skipped). ``folder``: the writer produces a folder (a rosbag2 log).
+    skipped). ``folder``: the writer produces a folder (a rosbag2 log). ``flag``:
+    the command's option that allows overwriting, named in the message.
     """
     given = Path(path)
     link = given.is_symlink()
@@ -126,9 +127,9 @@ def check_output(path: Path | str, force: bool, *, inputs: Iterable[Path | str |
     exists = os.path.lexists(given)
     if exists and not force:
         if link and not target.exists():
-            raise OutputExistsError(f"{given} is a symlink to {target}, which does not exist; pass --force to "
+            raise OutputExistsError(f"{given} is a symlink to {target}, which does not exist; pass {flag} to "
                                     "write the output there through the link")
-        raise OutputExistsError(f"{given} exists already; pass --force to overwrite it")
+        raise OutputExistsError(f"{given} exists already; pass {flag} to overwrite it")
     mode = None
     via = f"{given} (a symlink to {target})" if link else str(given)
     if target.exists():
@@ -168,7 +169,8 @@ def check_writable(path: Path | str, force: bool) -> None:
 
 
 def check_outputs(outputs: Mapping[str, Path | str | None], force: bool, *,
-                  inputs: Iterable[Path | str | None] = (), folders: Iterable[str] = ()) -> "Outputs":
+                  inputs: Iterable[Path | str | None] = (), folders: Iterable[str] = (),
+                  flag: str = "--force") -> "Outputs":
     """Check every output of a command before any work; the :class:`Outputs` to stage them.
 
     ``outputs``: option name -> path (None: not asked for). ``folders``: the
@@ -180,13 +182,13 @@ def check_outputs(outputs: Mapping[str, Path | str | None], force: bool, *,
     for option, path in outputs.items():
         if path is None:
             continue
-        t = check_output(path, force, inputs=inputs, folder=option in folders)
+        t = check_output(path, force, inputs=inputs, folder=option in folders, flag=flag)
         for other_option, other in targets.items():
             if _same_place(t.target, other.target):
                 raise OutputError(f"{option} {t.given} and {other_option} {other.given} name the same file; "
                                   "give each output its own path")
         targets[option] = t
-    return Outputs(targets, force)
+    return Outputs(targets, force, flag)
 
 
 def _same_place(a: Path, b: Path) -> bool:
@@ -233,16 +235,17 @@ def _remove(path: Path) -> None:
 class Outputs:
     """The checked outputs of one command; ``with outputs.staged() as stage`` writes them all or none."""
 
-    def __init__(self, targets: Mapping[str, OutputTarget], force: bool) -> None:
+    def __init__(self, targets: Mapping[str, OutputTarget], force: bool, flag: str = "--force") -> None:
         self.targets = dict(targets)
         self.force = force
+        self.flag = flag
 
     def __contains__(self, option: str) -> bool:
         return option in self.targets
 
     @contextlib.contextmanager
     def staged(self) -> Iterator["Stage"]:
-        stage = Stage(list(self.targets.values()), self.force)
+        stage = Stage(list(self.targets.values()), self.force, self.flag)
         try:
             yield stage
         except BaseException as exc:
@@ -265,9 +268,10 @@ class Stage:
     """Staging paths ``<target folder>/.impact-stage-XXXX/<name>``: the final name, so writers that name files
     after it (rosbag2 storage files) or pick a format by the suffix do the right thing."""
 
-    def __init__(self, targets: list[OutputTarget], force: bool) -> None:
+    def __init__(self, targets: list[OutputTarget], force: bool, flag: str = "--force") -> None:
         self.targets = targets
         self.force = force
+        self.flag = flag
         self._dirs: dict[Path, Path] = {}  # given -> staging folder
 
     def __getitem__(self, given: Path | str) -> Path:
@@ -296,7 +300,7 @@ class Stage:
                 if not os.path.lexists(new):
                     raise OutputError(f"internal: the writer of {t.given} produced nothing")
                 # the world may have changed since the check (another process): check again
-                check_output(t.given, self.force, folder=t.folder)
+                check_output(t.given, self.force, folder=t.folder, flag=self.flag)
                 if not new.is_dir():
                     os.chmod(new, t.mode if t.mode is not None else _new_file_mode())
                 _fsync_path(new)

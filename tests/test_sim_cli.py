@@ -39,7 +39,7 @@ def test_human_output_of_info_on_a_rosbag2_folder(cli, tmp_path):
     assert "k = 4000 N/m" in r.stderr
     info = cli("simulate", "info", str(out / "metadata.yaml"))  # the folder, or its metadata file
     assert info.exit_code == 0
-    assert "/joint_states" in info.stderr and "500.0" in info.stderr
+    assert "/joint_states" in info.stdout and "500.0" in info.stdout
 
 
 def test_bad_input_gives_one_clear_error(cli, tmp_path):

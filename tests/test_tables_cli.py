@@ -74,7 +74,7 @@ def test_inspect_json(built, cli):
     assert info["summary"]["status_counts"] == {"ok": 16}
     assert info["metadata"]["planner"]["horizon"] == 20 and info["margin_m_per_s"] == 0.0
     text = cli("tables", "inspect", str(built))
-    assert text.exit_code == 0 and "conservative rule" in text.stderr
+    assert text.exit_code == 0 and "conservative rule" in text.stdout
 
 
 def test_lookup_goes_through_the_runtime_reader(built, cli):

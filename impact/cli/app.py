@@ -17,7 +17,7 @@ from impact.cli import identify as identify_cli
 from impact.cli import plan as plan_cli
 from impact.cli import simulate as simulate_cli
 from impact.cli import tables as tables_cli
-from impact.cli.common import err_console
+from impact.cli.common import say
 from impact.errors import ImpactError
 
 app = typer.Typer(
@@ -60,25 +60,49 @@ app.add_typer(tables_cli.app, name="tables")
 app.add_typer(simulate_cli.app, name="simulate")
 
 
+def _usage_line(exc) -> str:
+    """A click usage error (unknown option, bad value, missing argument) as one line with the remedy."""
+    where = getattr(getattr(exc, "ctx", None), "command_path", None) or "impact"
+    return f"{exc.format_message()} (see '{where} --help')"
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ARG001
+    """Library warnings as one plain line (no source excerpt)."""
+    say(f"warning: {message}")
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console-script entry point."""
-    try:
-        app(args=argv, prog_name="impact")
-    except ImpactError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        err_console.print("[bold red]interrupted[/]: no output was written")
-        sys.exit(130)
-    except Exception as exc:  # noqa: BLE001 - the last line of defence, no traceback for users
-        if os.environ.get("IMPACT_DEBUG"):
-            raise
-        err_console.print(
-            f"[bold red]internal error:[/] {type(exc).__name__}: {exc}\n"
-            "This is a bug in impact; run again with IMPACT_DEBUG=1 for the traceback and report it.",
-            highlight=False,
-        )
-        sys.exit(1)
+    """Console-script entry point: every error is one plain line on stderr (exit 2; internal errors exit 1)."""
+    import warnings
+
+    import numpy as np
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        # floating-point warnings of numpy (invalid value, divide by zero, empty slice) say nothing a user can act
+        # on: the code checks the finiteness of what it computes and says what is wrong in its own words
+        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.showwarning = _show_warning
+        try:
+            code = app(args=argv, prog_name="impact", standalone_mode=False)
+        except ImpactError as exc:
+            say(f"error: {exc}")
+            sys.exit(2)
+        except typer.TyperException as exc:  # click's usage errors (typer's vendored click)
+            if type(exc).__name__ == "NoArgsIsHelpError":
+                exc.show()  # the command's help
+                sys.exit(exc.exit_code)
+            say(f"error: {_usage_line(exc) if getattr(exc, 'ctx', None) is not None else exc.format_message()}")
+            sys.exit(getattr(exc, "exit_code", 2))
+        except (typer.Abort, KeyboardInterrupt):
+            say("interrupted: no output was written")
+            sys.exit(130)
+        except Exception as exc:  # noqa: BLE001 - the last line of defence, no traceback for users
+            if os.environ.get("IMPACT_DEBUG"):
+                raise
+            say(f"internal error: {type(exc).__name__}: {exc}. This is a bug in impact; run again with "
+                "IMPACT_DEBUG=1 for the traceback and report it.")
+            sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,9 +13,23 @@ from rich.console import Console
 
 from impact.errors import InputError
 
-# Human-readable output and progress bars go to stderr, so that --json stdout stays clean.
-err_console = Console(stderr=True)
-out_console = Console()
+# Results go to stdout (out_console, print_json); diagnostics, progress bars and "wrote FILE" to stderr
+# (err_console, say). Messages are printed as they are: no Rich markup or highlighting, so text in
+# brackets ("missing section [planner]") survives, and no wrapping, so one message is one line.
+err_console = Console(stderr=True, markup=False, highlight=False, soft_wrap=True)
+out_console = Console(markup=False, highlight=False, soft_wrap=True)
+
+
+def say(text: str) -> None:
+    """One plain message line on stderr (a diagnostic, an error, a note of what was written)."""
+    sys.stderr.write(text.rstrip("\n") + "\n")
+    sys.stderr.flush()
+
+
+def result_line(text: str) -> None:
+    """One plain result line on stdout (what a command reports, so that `impact ... > file` keeps it)."""
+    sys.stdout.write(text.rstrip("\n") + "\n")
+    sys.stdout.flush()
 
 
 def parse_vector(text: str, size: int | None, what: str) -> np.ndarray:
@@ -82,6 +96,14 @@ FTEEOption = Annotated[
 PayloadOption = Annotated[
     float, typer.Option("--payload-mass", help="Extra mass fixed at the tool frame, kg.", min=0.0)
 ]
+
+
+def robot_inputs(urdf: Path | None, limits: str | None) -> list[Path]:
+    """The files the shared robot options read (inputs that no output may overwrite)."""
+    files = [] if urdf is None else [Path(urdf)]
+    if limits is not None and Path(limits).suffix == ".toml":
+        files.append(Path(limits))
+    return files
 
 
 def build_robot(urdf: Path | None, tool_frame: str | None, limits: str | None, payload_mass: float = 0.0,

@@ -17,6 +17,8 @@ from impact.cli.common import (
     err_console,
     parse_vector,
     print_json,
+    robot_inputs,
+    say,
 )
 from impact.errors import InputError
 
@@ -98,7 +100,7 @@ def register(app: typer.Typer) -> None:
         robot_name: RobotOption = "panda",
         f_t_ee: FTEEOption = None,
     ) -> None:
-        from impact.atomic import check_writable
+        from impact.atomic import check_outputs
         from impact.identify.pipeline import IdentifyOptions, identify_log
         from impact.identify.readers import TopicRequest, read_log
         from impact.identify.report import as_json, build_document, summary_lines
@@ -125,16 +127,16 @@ def register(app: typer.Typer) -> None:
             force_bias=tuple(parse_vector(force_bias, 3, "--force-bias")) if force_bias else None,
             clock_offset=clock_offset,
         )
-        for path in (output, plot):
-            if path is not None:
-                check_writable(path, force)  # refuse before any work: nothing is written on failure
+        # every output checked before any work (nothing is written on a failure), none may be an input
+        outputs = check_outputs({"-o": output, "--plot": plot}, force,
+                                inputs=[*logs, *robot_inputs(urdf, limits)])
         missing = [str(p) for p in logs if not p.exists()]
         if missing:
             raise InputError(f"log not found: {', '.join(missing)}")
         request = TopicRequest(joint_topic, wrench_topic, pose_topic, state_topic)
         log = _read_with_progress(read_log, logs, request)
         if not json_out:
-            err_console.print(f"[bold]identify[/] {', '.join(map(str, logs))} ({log.format}, {log.messages_read} samples read)")
+            say(f"identify {', '.join(map(str, logs))} ({log.format}, {log.messages_read} samples read)")
 
         def robot():
             return build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
@@ -143,21 +145,22 @@ def register(app: typer.Typer) -> None:
         doc = build_document(log, result, opt, name or Path(logs[0]).name.split(".")[0])
         if not json_out:
             for line in summary_lines(result):
-                err_console.print(line, highlight=False)
-        if output is not None:
-            write_material(output, doc, force)
-            if not json_out:
-                err_console.print(f"wrote {output}")
-        if plot is not None:
-            from impact.identify.plot import draw
+                say(line)
+        with outputs.staged() as stage:  # all outputs or none
+            if output is not None:
+                write_material(stage[output], doc)
+            if plot is not None:
+                from impact.identify.plot import draw
 
-            draw(result, plot, force)
-            if not json_out:
-                err_console.print(f"wrote {plot}")
+                draw(result, stage[plot])
+        if not json_out:
+            for path in (output, plot):
+                if path is not None:
+                    say(f"wrote {path}")
         if json_out:
             print_json(as_json(doc))
         elif output is None:
-            err_console.print("(no -o given: nothing written; use -o FILE.toml or --json)")
+            say("(no -o given: nothing written; use -o FILE.toml or --json)")
 
 
 def _read_with_progress(read_log, logs, request):

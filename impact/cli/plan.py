@@ -18,7 +18,9 @@ from impact.cli.common import (
     err_console,
     parse_vector,
     print_json,
+    robot_inputs,
 )
+from impact.cli.bounds import MAX_CONSTRAINED_POINTS, MAX_HORIZON, MAX_SUBSTEPS, at_most
 from impact.errors import InputError
 
 HELP = (
@@ -55,10 +57,10 @@ def _print_human(res, robust_label: str | None, nominal, q: np.ndarray, position
     c = err_console
     c.print(f"configuration q = [{', '.join(f'{v:.4f}' for v in q)}] rad; tool at "
             f"[{', '.join(f'{v:.4f}' for v in position)}] m")
-    if res.status != "optimal":
-        c.print(f"[bold red]v_max = 0 m/s[/]: infeasible: {res.reason}")
+    if not res.optimal:
+        c.print(f"v_max = 0 m/s: infeasible: {res.reason}")
         return
-    c.print(f"[bold green]maximum safe pre-impact velocity v_max = {res.v_max:.4f} m/s[/]")
+    c.print(f"maximum safe pre-impact velocity v_max = {res.v_max:.4f} m/s")
     if robust_label is not None:
         c.print(f"  robust over the 95 % box, binding case: {robust_label}; nominal v_max = {nominal.v_max:.4f} m/s")
     c.print(f"  binding limit: {res.binding_detail} ({res.binding.name.lower()})")
@@ -156,7 +158,7 @@ def register(app: typer.Typer) -> None:
                                              min=0.0)] = 60.0,
         force_max: Annotated[float | None, typer.Option("--force-max", help="Upper bound on the contact force, N.",
                                                         min=0.0, show_default=False)] = None,
-        horizon: Annotated[int, typer.Option("--horizon", help="Preview steps h.", min=1)] = 20,
+        horizon: Annotated[int, typer.Option("--horizon", help=f"Preview steps h (at most {MAX_HORIZON}).", min=1)] = 20,
         dt: Annotated[float, typer.Option("--dt", help="Sample time of the plan, s.", min=1e-5)] = 0.025,
         robust: Annotated[bool, typer.Option("--robust", help="Plan over the 95 % interval box of the material file; "
                                              "report the smallest velocity.")] = False,
@@ -167,8 +169,9 @@ def register(app: typer.Typer) -> None:
         between: Annotated[str, typer.Option(
             "--between-samples", help="off, report (check the plan between samples), fine (also constrain "
             "--substeps points per step: safe between samples) or tighten (shrink bounds by the excess).")] = "report",
-        substeps: Annotated[int, typer.Option("--substeps", help="Points per step for --between-samples fine/tighten.",
-                                              min=1)] = 10,
+        substeps: Annotated[int, typer.Option(
+            "--substeps", help=f"Points per step for --between-samples fine/tighten (at most {MAX_SUBSTEPS}, and "
+            f"--horizon x --substeps at most {MAX_CONSTRAINED_POINTS}).", min=1)] = 10,
         polygon: Annotated[str, typer.Option("--polygon", help="direct (exact, from the joint rows) or bretl-lall "
                                              "(iterative projection by LPs).")] = "direct",
         qd: Annotated[str | None, typer.Option("--qd", help="Current joint velocities, rad/s (default 0).",
@@ -184,17 +187,23 @@ def register(app: typer.Typer) -> None:
         robot_name: RobotOption = "panda",
         f_t_ee: FTEEOption = None,
     ) -> None:
-        from impact.atomic import check_writable
+        from impact.atomic import check_outputs
         from impact.plan import PlanOptions, Planner, plan_robust
         from impact.robot.model import unit
 
         if (q is None) == (position is None):
             raise InputError("give exactly one of --q Q1,...,Q7 (rad) or --position X,Y,Z (m)")
+        at_most("--horizon", horizon, MAX_HORIZON, "steps", "the plan's size grows with it; a longer preview "
+                "rarely changes v_max: raise --dt instead")
+        at_most("--substeps", substeps, MAX_SUBSTEPS)
+        if between in ("fine", "tighten"):
+            at_most("--horizon x --substeps", horizon * substeps, MAX_CONSTRAINED_POINTS, "constrained points",
+                    "each one is a row of the LP")
         mat = _material(material, stiffness, damping, max_penetration)
         if robust and material is None:
             raise InputError("--robust needs --material FILE with stiffness_ci95/damping_ci95 intervals")
-        if plot is not None:
-            check_writable(plot, overwrite)
+        outputs = check_outputs({"--plot": plot}, overwrite, inputs=[material, *robot_inputs(urdf, limits)],
+                                flag="--overwrite")
         n = unit(parse_vector(normal, 3, "--normal"), "--normal")
         options = PlanOptions(horizon=horizon, dt=dt, f_des=force, secondary=secondary, force_max=force_max,
                               solver=solver, between_samples=between, substeps=substeps, polygon=polygon)
@@ -211,7 +220,8 @@ def register(app: typer.Typer) -> None:
             res, label = plan_robust(planner, qv, mat, normal=n, qd=qdv)
         pos = robot.tool_position(qv)
         if plot is not None and res.trajectory is not None:
-            plot_plan(plot, res, res.material or mat, force, overwrite)
+            with outputs.staged() as stage:
+                plot_plan(stage[plot], res, res.material or mat, force, False)
         if json_out:
             out = res.to_dict()
             out["configuration"] = qv

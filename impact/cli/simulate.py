@@ -20,8 +20,11 @@ from impact.cli.common import (
     UrdfOption,
     build_robot,
     err_console,
+    out_console,
     parse_vector,
     print_json,
+    result_line,
+    robot_inputs,
 )
 
 app = typer.Typer(help="Physics simulation of the Panda against a Kelvin-Voigt material: logs, impacts, campaigns.",
@@ -103,14 +106,16 @@ def logs_command(
 
     from impact.errors import InputError
     from impact.logs.writers import FORMATS, write_log
-    from impact.atomic import check_writable
+    from impact.atomic import check_outputs
     from impact.sim.learning import ProcedureConfig, simulate_learning
     from impact.sim.pairs import contact_pair
     from impact.sim.sensors import BASE_FRAME, SensorConfig
 
     if fmt not in FORMATS:
         raise InputError(f"unknown --format {fmt!r}; choose one of {', '.join(FORMATS)}")
-    check_writable(output, force)  # fail before a long simulation
+    # fail before a long simulation; a rosbag2 output is a folder, replaced only when it is one of ours
+    check_outputs({"-o": output}, force, inputs=robot_inputs(urdf, limits),
+                  folders=["-o"] if fmt.startswith("rosbag2") else [])
     material = contact_pair(pair, stiffness, damping, max_penetration)
     robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     if wrench_frame not in ("base", "tool"):
@@ -180,9 +185,9 @@ def info_command(
                       "" if t.start_ns is None else f"{(t.start_ns - t0) * 1e-9:.3f}",
                       "" if t.end_ns is None else f"{(t.end_ns - t0) * 1e-9:.3f}",
                       "" if rate is None else f"{rate:.1f}")
-    err_console.print(table)
+    out_console.print(table)  # the result: on stdout, so that `impact simulate info LOG > FILE` keeps it
     if t0:
-        err_console.print(f"log times start at {t0} ns since the epoch", highlight=False)
+        result_line(f"log times start at {t0} ns since the epoch")
 
 
 # -- other command modules register here ------------------------------------

@@ -18,6 +18,7 @@ from impact.cli.common import (
     err_console,
     parse_vector,
     print_json,
+    robot_inputs,
 )
 
 TABLE_HELP = ("Safe-velocity table (from `impact tables build`): the safe pre-impact speed is looked up in it every "
@@ -132,12 +133,13 @@ def impact_command(
 
     Pinocchio forward dynamics at 1 kHz with a Kelvin-Voigt block (the true material may differ: --true-stiffness, --stiffness-scale); torques are clipped at the limits and counted; every limit ratio is monitored. Prints the contact time (s), the pre-impact velocity (m/s) against the planner's optimum at the contact pose (with --table: the table's planner settings, and its robust optimum), the joint-space distance (rad) to the table node's configuration at the touch, and the guarded baseline's times. See docs/closed-loop.md.
     """
-    from impact.atomic import check_writable
+    from impact.atomic import check_outputs
     from impact.errors import InputError
     from impact.material import Material
     from impact.plan import PlanOptions, Planner
     from impact.sim.baseline import guarded_speed_from_planner, guarded_speed_from_table
-    from impact.sim.closed_loop import ControllerConfig, ImpactController, PlannerSpeedLimit, TableSpeedLimit
+    from impact.sim.closed_loop import (ControllerConfig, ImpactController, PlannerSpeedLimit, TableSpeedLimit,
+                                        posture_fallback)
     from impact.sim.contact import KelvinVoigtBlock
     from impact.sim.experiment import (NodePosture, Sensing, corridor_problem, planned_approach, posture_gap,
                                        run_impact, self_motion, signals_table, table_plan_options, write_run_log)
@@ -145,9 +147,10 @@ def impact_command(
 
     if log_format not in FORMATS:
         raise InputError(f"unknown --log-format {log_format!r}; choose one of {', '.join(FORMATS)}")
-    for out in (log, signals, plot):
-        if out is not None:
-            check_writable(out, force)
+    # every output checked before the simulation; written all together at the end, or none
+    outputs = check_outputs({"--log": log, "--signals": signals, "--plot": plot}, force,
+                            inputs=[table_path, material_path, *robot_inputs(urdf, limits)],
+                            folders=["--log"] if log_format.startswith("rosbag2") else [])
     robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     table, planned, label = _planned(table_path, material_path, label)
     n = parse_vector(normal, 3, "--normal")
@@ -160,7 +163,7 @@ def impact_command(
     block = KelvinVoigtBlock(k_true, d_true, surface=p_contact, normal=n)
     q_start, q_contact, path = planned_approach(robot, p_contact, n, height, posture=posture)
     if table is not None:
-        limit = TableSpeedLimit(table, planned, label)
+        limit = TableSpeedLimit(table, planned, label, fallback=posture_fallback(table, robot, planned, n))
         problem = corridor_problem(robot, limit, path.q, every=10)
         if problem:
             raise InputError(problem)
@@ -170,7 +173,7 @@ def impact_command(
         source = f"planner every {replan_every} cycle(s), material {planned.name}"
     sensing = Sensing.ideal() if no_noise else Sensing(seed=seed)
     config = ControllerConfig(f_des=f_des, accel_fraction=accel_fraction)
-    err_console.print(f"[bold]impact experiment[/]: start {height:.3f} m above {np.round(p_contact, 3).tolist()} m, "
+    err_console.print(f"impact experiment: start {height:.3f} m above {np.round(p_contact, 3).tolist()} m, "
                       f"safe speed from {source}; true material k = {k_true:g} N/m, d = {d_true:g} N s/m",
                       highlight=False)
     with err_console.status("simulating the impact-aware run (1 kHz)"):
@@ -230,20 +233,18 @@ def impact_command(
         ts, tb = run.steady_force_time(), base_run.steady_force_time()
         if ts and tb:
             result["steady_force_time_ratio"] = ts / tb
-    if log is not None:
-        summary = write_run_log(run, robot, log, log_format, force, seed)
-        result["log"] = {"path": str(summary.path), "format": summary.format, "bytes": summary.bytes}
-    if signals is not None:
-        from impact.atomic import atomic_path
+    with outputs.staged() as stage:
+        if log is not None:
+            summary = write_run_log(run, robot, stage[log], log_format, False, seed)
+            result["log"] = {"path": str(log), "format": summary.format, "bytes": summary.bytes}
+        if signals is not None:
+            signals_table(run).to_csv(stage[signals], index=False, float_format="%.9g")
+            result["signals"] = str(signals)
+        if plot is not None:
+            from impact.sim.figures import fig4
 
-        with atomic_path(signals, force, suffix=".csv") as tmp:
-            signals_table(run).to_csv(tmp, index=False, float_format="%.9g")
-        result["signals"] = str(signals)
-    if plot is not None:
-        from impact.sim.figures import fig4
-
-        fig4(run, plot, robot.limits, base_run, plan_at_contact, force=force)
-        result["figure"] = str(plot)
+            fig4(run, stage[plot], robot.limits, base_run, plan_at_contact, force=False)
+            result["figure"] = str(plot)
     if json_out:
         print_json(result)
         return
@@ -329,13 +330,12 @@ def campaign_command(
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from impact.atomic import check_writable, write_text_atomic
+    from impact.atomic import check_outputs, write_text_atomic
     from dataclasses import replace
 
     from impact.sim.campaign import CampaignConfig, run_campaign
 
-    if output is not None:
-        check_writable(output, force)
+    check_outputs({"-o": output}, force, inputs=[table_path, material_path, *robot_inputs(urdf, limits)])
     build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)  # fail early on bad robot options
     robot_args = _robot_args(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     table, planned, label = _planned(table_path, material_path, label)
@@ -365,7 +365,7 @@ def campaign_command(
     for name, rep in reports.items():
         d = rep.to_dict()
         err_console.print(
-            f"[bold]{name}[/] ({d['materials']}{'' if name == 'main' else f' +-{shift:.0%} stiffness'}): "
+            f"{name} ({d['materials']}{'' if name == 'main' else f' +-{shift:.0%} stiffness'}): "
             f"{d['runs']} runs, {d['violations']} with a violation; largest ratios: "
             + ", ".join(f"{k} {v:.3f}" for k, v in d["largest"].items())
             + f"; physical acceleration above its limit in {d['runs_physical_acceleration_above_limit']} runs",

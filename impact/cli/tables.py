@@ -9,7 +9,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from impact.cli.common import err_console, parse_vector, print_json
+from impact.cli.common import err_console, parse_vector, print_json, result_line, say
 from impact.errors import InputError, TableError
 
 app = typer.Typer(
@@ -53,14 +53,14 @@ def build(
     interrupt, run the same command again and it resumes from them. The same
     spec always gives the same bytes, whichever scheduler runs it.
     """
-    from impact.atomic import check_writable
-    from impact.tables.build import build_table, lattice
+    from impact.atomic import check_outputs
+    from impact.tables.build import BuildInterrupted, build_table, lattice
     from impact.tables.grid import load_grid
 
     spec = load_grid(grid)
     if robust is not None:
         spec = spec.with_robust(robust)
-    check_writable(output, force)  # before any work
+    check_outputs({"-o": output}, force, inputs=_spec_inputs(grid, spec))  # before any work
     lat = lattice(spec)
     if not json_out:
         err_console.print(
@@ -70,11 +70,17 @@ def build(
     try:
         report = build_table(spec, output, workers=workers, scheduler=scheduler, force=force,
                              progress=not json_out, max_chunks=max_chunks)
+    except BuildInterrupted as stop:
+        parts = Path(str(output) + ".parts")
+        kept = len(list(parts.glob("chunk-*.npz"))) if parts.is_dir() else 0
+        say(f"stopped by {stop.signal_name}: no table written (no worker process left running); {kept} of "
+            f"{lat.chunk_count} chunks are kept in {parts}/; run the same command to resume")
+        raise typer.Exit(128 + stop.signum) from None
     except KeyboardInterrupt:
         parts = Path(str(output) + ".parts")
         kept = len(list(parts.glob("chunk-*.npz"))) if parts.is_dir() else 0
-        err_console.print(f"[bold red]interrupted[/]: no table written; {kept} of {lat.chunk_count} chunks are kept "
-                          f"in {parts}/; run the same command to resume", highlight=False)
+        say(f"interrupted: no table written; {kept} of {lat.chunk_count} chunks are kept in {parts}/; run the same "
+            "command to resume")
         raise typer.Exit(130) from None
     summary = {
         "output": str(report.output), "complete": report.complete, "nodes": report.nodes,
@@ -98,6 +104,17 @@ def build(
                           "No table written yet.", highlight=False)
     if not report.complete:
         raise typer.Exit(3)
+
+
+def _spec_inputs(grid: Path, spec) -> list[Path]:
+    """The files a grid spec reads: itself, its limits file, URDF and material files."""
+    files = [grid]
+    if spec.urdf:
+        files.append(Path(spec.urdf))
+    if spec.limits.endswith(".toml"):
+        files.append(Path(spec.limits))
+    files += [Path(grid).parent / m.source for m in spec.materials if getattr(m, "source", None)]
+    return files
 
 
 def _summary(table) -> dict:
@@ -131,7 +148,7 @@ def inspect(table_file: TableArg, json_out: JsonOption = False) -> None:
         print_json(info)
         return
     meta = table.metadata
-    lines = [f"[bold]{table_file}[/]: impact table format v{table.version}, {table.size_bytes} bytes, "
+    lines = [f"{table_file}: impact table format v{table.version}, {table.size_bytes} bytes, "
              f"CRC-32 {table.checksum:08x}, margin {table.margin:.6g} m/s"]
     for a in table.axes:
         if a.labels:
@@ -158,7 +175,7 @@ def inspect(table_file: TableArg, json_out: JsonOption = False) -> None:
         c = meta["certification"]
         lines.append(f"  certified with {c.get('samples')} samples (seed {c.get('seed')}): raw worst overshoot "
                      f"{c.get('raw_worst_overshoot')} m/s, safety factor {c.get('safety_factor')}")
-    err_console.print("\n".join(lines), highlight=False)
+    result_line("\n".join(lines))
 
 
 @app.command()
@@ -168,7 +185,9 @@ def lookup(
         "--position", help="Tool position X,Y,Z in m (base frame), for tables over positions.",
         show_default=False)] = None,
     q: Annotated[str | None, typer.Option(
-        "--q", help="Joint angles Q1,...,Q7 in rad, for tables over joint axes (only the table's axes are used).",
+        "--q", help="Measured joint angles Q1,...,Q7 in rad: the query of a joint-space table, and for every table "
+        "the posture to check against the table's certified posture tolerance (with --position for a position "
+        "table). Without --q a position-table answer holds only at the table's own node postures.",
         show_default=False)] = None,
     material: Annotated[str | None, typer.Option(
         "--material", help="Material name (a label of the table's material axis).", show_default=False)] = None,
@@ -184,6 +203,9 @@ def lookup(
 
     A query outside the grid, a material outside the table's range or a
     non-finite value gives 0 with a status that is not ok; never an extrapolation.
+    With --q the lookup is posture-checked: joint angles outside the table's
+    certified posture tolerance give status posture_mismatch (a table built
+    before posture certification: posture_unavailable).
     """
     from impact.tables.format import AxisKind, Status
     from impact.tables.reader import Table
@@ -192,8 +214,13 @@ def lookup(
     spec = table.metadata.get("spec", {}) if isinstance(table.metadata.get("spec"), dict) else {}
     names = [a.name for a in table.axes]
     coords: dict[str, float] = {}
-    if position is not None and q is not None:
-        raise InputError("give --position or --q, not both")
+    measured: list[float] | None = None
+    if q is not None:
+        measured = list(parse_vector(q, None, "--q"))
+        robot_names = table.metadata.get("joint_names") or [f"panda_joint{i}" for i in range(1, len(measured) + 1)]
+        if len(measured) != len(robot_names):
+            raise InputError(f"--q: give {len(robot_names)} joint angles ({', '.join(robot_names)}), "
+                             f"got {len(measured)}")
     if position is not None:
         if "x" not in names:
             raise InputError(f"{table_file} is a table over joint axes {names}; give --q instead of --position")
@@ -240,7 +267,7 @@ def lookup(
                 out_of_range.append(f"{key} = {value} (the table holds only {fixed[key]})")
 
     point = np.array([coords[n] for n in names], dtype=float)
-    result = table.lookup_one(point)
+    result = table.lookup_one(point) if measured is None else table.lookup_checked_one(point, measured)
     status = Status.OUT_OF_RANGE if out_of_range else result.status
     value = 0.0 if out_of_range else result.value
     extras = {}
@@ -252,19 +279,26 @@ def lookup(
         "v_safe": value, "status": status.name.lower(), "status_code": int(status), "ok": status == Status.OK,
         "point": {n: (table.axes[i].labels[int(point[i])] if table.axes[i].kind == AxisKind.DISCRETE
                       and status != Status.BAD_INDEX else float(point[i])) for i, n in enumerate(names)},
-        "margin": table.margin, "interpolated": extras,
+        "margin": table.margin, "interpolated": extras, "posture_checked": measured is not None,
     }
+    if status == Status.POSTURE_MISMATCH:
+        tol = table.metadata.get("posture", {}).get("tolerance_rad") if isinstance(
+            table.metadata.get("posture"), dict) else None
+        answer["reason"] = (f"the measured joint angles differ from the table's node posture by more than its "
+                            f"certified posture tolerance ({tol} rad)")
+    elif status == Status.POSTURE_UNAVAILABLE:
+        answer["reason"] = ("the table holds no posture data (built before posture certification); rebuild it "
+                            "to look it up with measured joint angles")
     if out_of_range:
         answer["reason"] = "material outside the table: " + "; ".join(out_of_range)
     if json_out:
         print_json(answer)
         return
     if status == Status.OK:
-        err_console.print(f"v_safe = [bold]{value:.4f} m/s[/] (status ok; margin {table.margin:.3g} m/s)",
-                          highlight=False)
+        result_line(f"v_safe = {value:.4f} m/s (status ok; margin {table.margin:.3g} m/s)")
     else:
-        err_console.print(f"v_safe = 0 m/s: status {status.name.lower()}" +
-                          (f" ({answer['reason']})" if out_of_range else ""), highlight=False)
+        result_line(f"v_safe = 0 m/s: status {status.name.lower()}" +
+                    (f" ({answer['reason']})" if "reason" in answer else ""))
 
 
 @app.command()
@@ -300,6 +334,10 @@ def verify(
 
     if certify and not (math.isfinite(safety_factor) and safety_factor >= 1.0):
         raise InputError(f"--safety-factor {safety_factor}: give a finite factor >= 1")
+    if certify:  # --certify rewrites the table (through a symlink, keeping its mode): refuse now, not after the work
+        from impact.atomic import check_output
+
+        check_output(table_file, True)
     workers = default_workers() if workers is None else workers
     report, comparison = verify_table(table_file, samples, seed, tolerance, workers)
     out = report.to_dict()
@@ -318,13 +356,12 @@ def verify(
         print_json(out)
     else:
         c = report.conservatism_median
-        err_console.print(
+        result_line(
             f"{table_file}: {report.samples} random points ({report.solved} solved, {report.unreachable} unreachable); "
             f"violations {report.violations} (tolerance {report.tolerance:g} m/s); worst overshoot "
             f"{report.worst_overshoot:+.6f} m/s; conservatism (median lookup/optimum) "
             + (f"{c:.3f}" if c is not None else "n/a")
-            + (f"; margin now {out['certified_margin']:.6g} m/s, violations after: {violations}" if certify else ""),
-            highlight=False)
+            + (f"; margin now {out['certified_margin']:.6g} m/s, violations after: {violations}" if certify else ""))
     if violations:
         raise typer.Exit(1)
 
@@ -339,13 +376,16 @@ def export(
     force: ForceOption = False,
 ) -> None:
     """Export the nodes (axis coordinates, every channel, code names) for analysis in pandas."""
+    from impact.atomic import check_outputs
     from impact.tables.export import export_table
 
     if (csv is None) == (parquet is None):
         raise InputError("give exactly one of --csv OUT or --parquet OUT")
     out, fmt = (csv, "csv") if csv is not None else (parquet, "parquet")
-    rows = export_table(table_file, out, fmt, force)
-    err_console.print(f"wrote {out}: {rows} rows", highlight=False)
+    outputs = check_outputs({f"--{fmt}": out}, force, inputs=[table_file])
+    with outputs.staged() as stage:
+        rows = export_table(table_file, stage[out], fmt)
+    say(f"wrote {out}: {rows} rows")
 
 
 @app.command()
@@ -359,9 +399,12 @@ def plot(
     force: ForceOption = False,
 ) -> None:
     """Draw velocity maps over the workspace: one heat map over the first two axes per slice of the third."""
+    from impact.atomic import check_outputs
     from impact.tables.plot import plot_table
 
     if channel in ("binding", "status"):
         raise TableError(f"--channel {channel} holds codes; draw v_safe, v_max or effective_mass")
-    plot_table(table_file, output, channel=channel, material=material, force=force)
-    err_console.print(f"wrote {output}", highlight=False)
+    outputs = check_outputs({"-o": output}, force, inputs=[table_file])
+    with outputs.staged() as stage:
+        plot_table(table_file, stage[output], channel=channel, material=material)
+    say(f"wrote {output}")

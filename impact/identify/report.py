@@ -108,10 +108,10 @@ def summary_lines(res: IdentifyResult) -> list[str]:
         f"  force sign: {res.sign_source}",
         f"  force bias [{', '.join(f'{v:.3f}' for v in res.bias.force)}] N (sensor frame, from {res.bias.samples} free samples)",
         f"  contact: {s.samples} samples in {s.segments} segments, penetration up to {res.observed_max_penetration * 1e3:.2f} mm",
-        f"[bold]stiffness k = {res.stiffness:.6g} N/m[/]  (95 % {s.stiffness_ci95[0]:.6g} .. {s.stiffness_ci95[1]:.6g})",
-        f"[bold]damping   d = {res.damping:.6g} N s/m[/]  (95 % {s.damping_ci95[0]:.6g} .. {s.damping_ci95[1]:.6g})",
+        f"stiffness k = {res.stiffness:.6g} N/m  (95 % {s.stiffness_ci95[0]:.6g} .. {s.stiffness_ci95[1]:.6g})",
+        f"damping   d = {res.damping:.6g} N s/m  (95 % {s.damping_ci95[0]:.6g} .. {s.damping_ci95[1]:.6g})",
         f"  fit: RMSE {s.rmse:.3g} N, R^2 {s.r2:.5f}, condition number {s.condition_number:.3g}, "
         f"RLS equals batch to {res.rls_batch_max_difference:.1e}",
     ]
-    lines += [f"[yellow]warning:[/] {w}" for w in res.warnings]
+    lines += [f"warning: {w}" for w in res.warnings]
     return lines
