@@ -124,3 +124,48 @@ def test_non_uniform_chunk_falls_back() -> None:
     big_endian = [raws[0][:1] + b"\x00" + raws[0][2:]] + raws[1:]
     assert decode_joint_states(big_endian, ros1) is None
     assert decode_joint_states([raws[0][:-3]], ros1) is None  # truncated: the walker refuses it
+
+
+def _extract_mcap(path: Path, scan: bool):
+    storage = next(path.glob("*.mcap"))
+    reader = open_anyreader([path])
+    try:
+        return extract_from_reader(reader, TopicRequest(), None, path.name, mcap_file=storage if scan else None)
+    finally:
+        reader.close()
+
+
+def test_mcap_scan_equals_rosbags_storage() -> None:
+    """The lean MCAP record scan gives the streams rosbags' MCAP storage layer gives."""
+    path = REPO / "sample_logs" / "foam_rosbag2_mcap"
+    scanned, plain = _extract_mcap(path, True), _extract_mcap(path, False)
+    assert scanned.messages_read == plain.messages_read > 0
+    assert scanned.scanned and not plain.scanned
+    for role, stream in plain.streams.items():
+        other = scanned.streams[role]
+        assert (stream is None) == (other is None)
+        if stream is None:
+            continue
+        for name, value in vars(stream).items():
+            mine = getattr(other, name)
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(value, mine, equal_nan=value.dtype.kind == "f"), name
+            else:
+                assert value == mine, name
+
+
+def test_mcap_scan_refuses_what_it_does_not_handle(tmp_path: Path) -> None:
+    from impact.identify.readers.mcap_scan import McapScan, ScanRefused
+
+    storage = next((REPO / "sample_logs" / "foam_rosbag2_mcap").glob("*.mcap"))
+    data = storage.read_bytes()
+    topics = frozenset({"/joint_states"})
+    assert sum(1 for _ in McapScan(storage, topics).messages()) > 0
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ScanRefused):
+        list(McapScan(cut, topics).messages())
+    other = tmp_path / "other.mcap"
+    other.write_bytes(b"not an mcap file at all")
+    with pytest.raises(ScanRefused):
+        list(McapScan(other, topics).messages())

@@ -64,8 +64,9 @@ def _read_storage_files(files: list[Path], request: TopicRequest, progress: Prog
 
             unpack = zstandard.ZstdDecompressor().decompress
         reader = open_anyreader(plain)
+        single = plain[0] if len(plain) == 1 and plain[0].suffix == ".mcap" else None
         try:
-            return extract_from_reader(reader, request, progress, what, unpack=unpack)
+            return extract_from_reader(reader, request, progress, what, unpack=unpack, mcap_file=single)
         finally:
             reader.close()
 
@@ -90,8 +91,10 @@ def read_rosbag2(paths: Sequence[Path], request: TopicRequest, progress: Progres
     for f, m in zip(folders, metas):
         _storage_files(f, m)  # a clear message for missing parts
     reader = open_anyreader(folders)
+    files = [s for f, m in zip(folders, metas) for s in _storage_files(f, m)]
+    single = files[0] if len(files) == 1 and files[0].suffix == ".mcap" and not metas[0].get("compression_mode") else None
     try:
-        result = extract_from_reader(reader, request, progress, what)
+        result = extract_from_reader(reader, request, progress, what, mcap_file=single)
     finally:
         reader.close()
     expected = sum(result.counts.get(t, 0) for t in set(result.chosen.values()))

@@ -8,11 +8,12 @@ Humble standard types.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from impact.errors import LogError
 from impact.identify.readers.columnar import ColumnBatcher, decode_joint_states, decode_wrenches
+from impact.identify.readers.mcap_scan import McapScan, ScanRefused
 from impact.identify.readers.messages import (
     JOINT_TYPES,
     WRENCH_TYPES,
@@ -40,6 +41,7 @@ class Extracted:
     notes: list[str] = field(default_factory=list)
     messages_read: int = 0
     messages_decoded_in_chunks: int = 0  # of messages_read: through readers.columnar
+    scanned: bool = False  # read by readers.mcap_scan rather than rosbags' storage layer
 
 
 def default_typestore():
@@ -79,13 +81,16 @@ def topic_table(connections) -> tuple[dict[str, str], dict[str, int]]:
 
 
 def extract_from_reader(reader, request: TopicRequest, progress: Progress | None, what: str,
-                        unpack: Callable[[bytes], bytes] | None = None, columnar: bool = True) -> Extracted:
+                        unpack: Callable[[bytes], bytes] | None = None, columnar: bool = True,
+                        mcap_file: Path | None = None) -> Extracted:
     """Choose topics on an opened AnyReader and collect their messages.
 
     ``unpack`` turns each stored payload into CDR bytes (rosbag2 message compression
     when the storage file is read directly). ``columnar`` decodes JointState and
     WrenchStamped a chunk at a time (readers.columnar; False: one message at a time
-    through rosbags, the reference path).
+    through rosbags, the reference path). ``mcap_file``: the one MCAP storage file
+    behind ``reader``, scanned by readers.mcap_scan instead of rosbags' storage layer
+    (when it finds every message rosbags counts; else the plain path runs).
     """
     available, counts = topic_table(reader.connections)
     if not available or sum(counts.values()) == 0:
@@ -93,38 +98,73 @@ def extract_from_reader(reader, request: TopicRequest, progress: Progress | None
     chosen, notes = choose_topics(available, counts, request)
     if not chosen:
         raise NoRobotTopics(available, counts)
-    collectors = make_collectors(chosen, available, counts)
-    conns = [c for c in reader.connections if c.topic in collectors]
-    expected = sum(counts[t] for t in collectors)
+    expected = sum(counts[t] for t in set(chosen.values()))
     ts = reader.typestore
     deser = ts.deserialize_cdr if reader.is2 else ts.deserialize_ros1
-    adders = {t: col.add for t, col in collectors.items()}  # type: ignore[attr-defined]
-    batchers = _batchers(collectors, deser, not reader.is2) if columnar else {}
-    for topic, batcher in batchers.items():
-        adders[topic] = batcher.add  # raw payloads, decoded a chunk at a time
+    if mcap_file is not None and columnar and unpack is None:
+        try:  # the lean record scan; anything it does not handle is read the plain way below
+            collectors, batchers, done = _collect(_scanned(mcap_file, chosen, available), chosen, available, counts,
+                                                  deser, reader.is2, True, progress, expected)
+            if done == expected:
+                return replace(_extracted(available, counts, chosen, notes, collectors, batchers, done), scanned=True)
+        except Exception:  # ScanRefused, or damage the plain path will name precisely
+            pass
+    conns = [c for c in reader.connections if c.topic in set(chosen.values())]
     # One underlying bag: iterate its reader directly (AnyReader would heap-merge a single stream).
     source = reader.readers[0].messages(connections=conns) if len(reader.readers) == 1 else reader.messages(connections=conns)
+    plain = ((conn.topic, log_ns, raw if unpack is None else unpack(raw)) for conn, log_ns, raw in source)
+    try:
+        collectors, batchers, done = _collect(plain, chosen, available, counts, deser, reader.is2, columnar,
+                                              progress, expected)
+    except LogError:
+        raise
+    except _Stopped as stop:
+        raise LogError(
+            f"{what}: reading stopped after {stop.done} messages: the file is truncated or corrupted ({_describe(stop.cause)})"
+        ) from None
+    return _extracted(available, counts, chosen, notes, collectors, batchers, done)
+
+
+class _Stopped(Exception):
+    def __init__(self, done: int, cause: BaseException) -> None:
+        self.done, self.cause = done, cause
+
+
+def _scanned(path: Path, chosen: dict[str, str], available: dict[str, str]):
+    """(topic, log time, payload) of the chosen topics by the lean MCAP scan."""
+    return McapScan(path, frozenset(chosen.values())).messages()
+
+
+def _collect(source, chosen: dict[str, str], available: dict[str, str], counts: dict[str, int],
+             deser: Callable[[bytes, str], object], is2: bool, columnar: bool, progress: Progress | None,
+             expected: int) -> tuple[dict[str, object], dict[str, ColumnBatcher], int]:
+    """Fill fresh collectors from ``(topic, log time, payload)`` triples in log order."""
+    collectors = make_collectors(chosen, available, counts)
+    adders = {t: col.add for t, col in collectors.items()}  # type: ignore[attr-defined]
+    batchers = _batchers(collectors, deser, not is2) if columnar else {}
     done = 0
     try:
-        for done, (conn, log_ns, raw) in enumerate(source, 1):
-            if unpack is not None:
-                raw = unpack(raw)
-            if conn.topic in batchers:
-                adders[conn.topic](raw, log_ns)
+        for done, (topic, log_ns, raw) in enumerate(source, 1):
+            batcher = batchers.get(topic)
+            if batcher is not None:
+                batcher.add(raw, log_ns)  # raw payloads, decoded a chunk at a time
             else:
-                adders[conn.topic](deser(raw, conn.msgtype), log_ns)
+                adders[topic](deser(bytes(raw), available[topic]), log_ns)
             if progress is not None and done % PROGRESS_EVERY == 0:
                 progress(done, expected)
         for batcher in batchers.values():
             batcher.flush()
-    except LogError:
+    except (LogError, ScanRefused):
         raise
     except Exception as exc:
-        raise LogError(
-            f"{what}: reading stopped after {done} messages: the file is truncated or corrupted ({_describe(exc)})"
-        ) from None
+        raise _Stopped(done, exc) from None
     if progress is not None:
         progress(done, expected)
+    return collectors, batchers, done
+
+
+def _extracted(available: dict[str, str], counts: dict[str, int], chosen: dict[str, str], notes: list[str],
+               collectors: dict[str, object], batchers: dict[str, ColumnBatcher], done: int) -> Extracted:
     streams = assemble(chosen, collectors)
     decoded = sum(b.decoded for b in batchers.values())
     return Extracted(available, counts, streams, chosen, notes, done, decoded)
