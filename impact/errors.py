@@ -48,3 +48,7 @@ class PlanError(ImpactError):
 
 class TableError(ImpactError):
     """A table file or grid specification is invalid."""
+
+
+class RobotError(ImpactError):
+    """The real robot cannot be reached, speaks another protocol, refused a command or stopped a motion."""
