@@ -11,6 +11,7 @@ from typing import Annotated
 
 import typer
 
+from impact.cli.bounds import MAX_LOG_DURATION, MAX_REPETITIONS, at_most
 from impact.cli.common import (
     FTEEOption,
     LimitsOption,
@@ -74,9 +75,9 @@ def logs_command(
         "--wrench-frame", help="Frame of the wrench: 'base' (panda_link0) or 'tool' (the tool frame).")] = "base",
     duration: Annotated[float | None, typer.Option(
         "--duration", help="Repeat the procedure (sinusoid + 5 impacts) until this long, s; e.g. 600 for a "
-        "10-minute benchmark log.", show_default=False)] = None,
+        f"10-minute benchmark log (at most {MAX_LOG_DURATION:g} s).", show_default=False)] = None,
     repetitions: Annotated[int, typer.Option("--repetitions", help="Number of procedure repetitions (without "
-                                             "--duration).", min=1)] = 1,
+                                             f"--duration; at most {MAX_REPETITIONS}).", min=1)] = 1,
     surface: Annotated[str, typer.Option("--surface", help="A point of the material surface x,y,z, m, base frame.")
                        ] = "0.45,0,0.2",
     normal: Annotated[str, typer.Option("--normal", help="Contact normal into the material, base frame.")] = "0,0,-1",
@@ -113,6 +114,9 @@ def logs_command(
 
     if fmt not in FORMATS:
         raise InputError(f"unknown --format {fmt!r}; choose one of {', '.join(FORMATS)}")
+    at_most("--duration", duration, MAX_LOG_DURATION, "s", "about 2 s of computing per 10 s of log; write "
+            "several logs instead")
+    at_most("--repetitions", repetitions, MAX_REPETITIONS)
     # fail before a long simulation; a rosbag2 output is a folder, replaced only when it is one of ours
     check_outputs({"-o": output}, force, inputs=robot_inputs(urdf, limits),
                   folders=["-o"] if fmt.startswith("rosbag2") else [])

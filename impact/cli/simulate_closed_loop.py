@@ -7,6 +7,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from impact.cli.bounds import MAX_CAMPAIGN_RUNS, MAX_SIM_DURATION, MAX_WORKERS, at_most
 from impact.cli.common import (
     FTEEOption,
     LimitsOption,
@@ -103,9 +104,10 @@ def impact_command(
         "torque limits allow along n (jerk limited by the torque rate).", min=0.01, max=1.0)] = 0.8,
     replan_every: Annotated[int, typer.Option("--replan-every", help="Without --table: solve the planner every N "
                                               "cycles (1 = every 1 ms cycle, as the paper).", min=1)] = 1,
-    duration: Annotated[float, typer.Option("--duration", help="Longest simulated time, s.", min=0.01)] = 5.0,
-    settle: Annotated[float, typer.Option("--settle", help="Simulate this long after contact detection, s.",
-                                          min=0.0)] = 1.2,
+    duration: Annotated[float, typer.Option("--duration", help=f"Longest simulated time, s (at most "
+                                            f"{MAX_SIM_DURATION:g}).", min=0.01)] = 5.0,
+    settle: Annotated[float, typer.Option("--settle", help="Simulate this long after contact detection, s (at most "
+                                          f"{MAX_SIM_DURATION:g}).", min=0.0)] = 1.2,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors.")] = False,
     strict_acceleration: Annotated[bool, typer.Option("--strict-acceleration", help=STRICT_HELP)] = False,
@@ -147,6 +149,8 @@ def impact_command(
 
     if log_format not in FORMATS:
         raise InputError(f"unknown --log-format {log_format!r}; choose one of {', '.join(FORMATS)}")
+    at_most("--duration", duration, MAX_SIM_DURATION, "s", "simulated time at 1 kHz")
+    at_most("--settle", settle, MAX_SIM_DURATION, "s", "simulated time at 1 kHz")
     # every output checked before the simulation; written all together at the end, or none
     outputs = check_outputs({"--log": log, "--signals": signals, "--plot": plot}, force,
                             inputs=[table_path, material_path, *robot_inputs(urdf, limits)],
@@ -289,7 +293,8 @@ def campaign_command(
     table_path: Annotated[Path, typer.Option("--table", help="Safe-velocity table; contact points are drawn inside "
                                              "its position box and the speed is looked up in it every cycle.",
                                              show_default=False)],
-    runs: Annotated[int, typer.Option("--n", help="Number of runs (per report).", min=1)] = 200,
+    runs: Annotated[int, typer.Option("--n", help=f"Number of runs (per report; at most {MAX_CAMPAIGN_RUNS}).",
+                                      min=1)] = 200,
     material_path: Annotated[Path | None, typer.Option(
         "--material", help="Planned material file (default: the table's material --label).", show_default=False)] = None,
     label: Annotated[str | None, typer.Option("--label", help="Material label on the table's material axis.",
@@ -306,8 +311,8 @@ def campaign_command(
     height_max: Annotated[float, typer.Option("--height-max", help="Highest start height above the contact, m.",
                                               min=0.01)] = 0.46,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the draws (and of each run's sensor noise).")] = 0,
-    workers: Annotated[int | None, typer.Option("--workers", help="Processes (default: all cores).",
-                                                show_default=False)] = None,
+    workers: Annotated[int | None, typer.Option("--workers", help=f"Processes (default: all cores; at most "
+                                                f"{MAX_WORKERS}).", show_default=False, min=1)] = None,
     strict_acceleration: Annotated[bool, typer.Option("--strict-acceleration", help=STRICT_HELP)] = False,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="Also write the full JSON report here.",
                                                 show_default=False)] = None,
@@ -335,6 +340,8 @@ def campaign_command(
 
     from impact.sim.campaign import CampaignConfig, run_campaign
 
+    at_most("--n", runs, MAX_CAMPAIGN_RUNS, "runs", "each is a closed-loop simulation of a few seconds")
+    at_most("--workers", workers, MAX_WORKERS, "processes")
     check_outputs({"-o": output}, force, inputs=[table_path, material_path, *robot_inputs(urdf, limits)])
     build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)  # fail early on bad robot options
     robot_args = _robot_args(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)

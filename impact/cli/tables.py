@@ -9,6 +9,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from impact.cli.bounds import MAX_VERIFY_SAMPLES, MAX_WORKERS, at_most
 from impact.cli.common import err_console, parse_vector, print_json, result_line, say
 from impact.errors import InputError, TableError
 
@@ -33,8 +34,8 @@ def build(
     grid: Annotated[Path, typer.Argument(help="Grid spec (TOML); see docs/grid-example.toml.", show_default=False)],
     output: Annotated[Path, typer.Option("-o", "--output", help="Table file to write.", show_default=False)],
     workers: Annotated[int | None, typer.Option(
-        "--workers", help="Processes of the local pool (default: all cores; 1 runs in this process).",
-        show_default=False, min=1)] = None,
+        "--workers", help=f"Processes of the local pool (default: all cores; 1 runs in this process; at most "
+        f"{MAX_WORKERS}).", show_default=False, min=1)] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="Address of a Dask distributed scheduler (e.g. tcp://10.0.0.5:8786) that runs the "
         "chunks instead of the local pool; its workers need impact installed.", show_default=False)] = None,
@@ -57,6 +58,7 @@ def build(
     from impact.tables.build import BuildInterrupted, build_table, lattice
     from impact.tables.grid import load_grid
 
+    at_most("--workers", workers, MAX_WORKERS, "processes")
     spec = load_grid(grid)
     if robust is not None:
         spec = spec.with_robust(robust)
@@ -304,8 +306,8 @@ def lookup(
 @app.command()
 def verify(
     table_file: TableArg,
-    samples: Annotated[int, typer.Option("--samples", help="Random off-grid points to check with the exact MPC.",
-                                         min=1)] = 200,
+    samples: Annotated[int, typer.Option("--samples", help="Random off-grid points to check with the exact MPC "
+                                         f"(at most {MAX_VERIFY_SAMPLES}).", min=1)] = 200,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the random points.")] = 0,
     tolerance: Annotated[float, typer.Option(
         "--tolerance", help="m/s: a lookup above the optimum by more than this is a violation (solver accuracy).")
@@ -317,8 +319,8 @@ def verify(
     safety_factor: Annotated[float, typer.Option("--safety-factor", help="Factor on the measured overshoot "
                                                  "for --certify (>= 1).")] = 2.0,
     workers: Annotated[int | None, typer.Option(
-        "--workers", help="Processes solving the exact MPC (default: all cores; 1 runs in this process).",
-        show_default=False, min=1)] = None,
+        "--workers", help=f"Processes solving the exact MPC (default: all cores; 1 runs in this process; at most "
+        f"{MAX_WORKERS}).", show_default=False, min=1)] = None,
     json_out: JsonOption = False,
 ) -> None:
     """Solve the exact MPC at random points inside the grid and compare with the table's lookups.
@@ -332,6 +334,8 @@ def verify(
     from impact.tables.verify import certify as certify_file
     from impact.tables.verify import summarise, verify_table
 
+    at_most("--samples", samples, MAX_VERIFY_SAMPLES, "", "one exact MPC solve each")
+    at_most("--workers", workers, MAX_WORKERS, "processes")
     if certify and not (math.isfinite(safety_factor) and safety_factor >= 1.0):
         raise InputError(f"--safety-factor {safety_factor}: give a finite factor >= 1")
     if certify:  # --certify rewrites the table (through a symlink, keeping its mode): refuse now, not after the work
