@@ -6,7 +6,7 @@ import pytest
 
 from impact.errors import ModelError
 from impact.material import Material
-from impact.plan import PlanOptions, Planner
+from impact.plan import PlanOptions, Planner, PlanStatus
 from impact.plan.solvers import BACKENDS
 from plan_reference import reference_lp, trajectory_violation
 
@@ -58,10 +58,10 @@ def test_optimum_equals_independent_lp(robot, cases, solver):
                                                          secondary="none" if solver == "highs" else "force"))
         res = planners[f_max].solve(q, mat, normal=normal)
         if ref.status == 2:
-            assert res.status == "infeasible" and res.v_max == 0.0
+            assert res.status is PlanStatus.INFEASIBLE and res.v_max == 0.0
             continue
         assert ref.status == 0
-        assert res.status == "optimal", res.reason
+        assert res.status is PlanStatus.OPTIMAL, res.reason
         n_feasible += 1
         err = abs(res.v_max - max(ref.v, 0.0)) / max(abs(ref.v), 1e-3)
         worst = max(worst, err)
@@ -106,7 +106,7 @@ def test_with_current_joint_velocity(robot):
         ref = reference_lp(t.J, t.M, t.h, lim, mat.stiffness, mat.damping, mat.max_penetration, jdot_qd=t.jdot_qd)
         res = planner.solve(q, mat, qd=qd)
         if ref.status == 2:
-            assert res.status == "infeasible"
+            assert res.status is PlanStatus.INFEASIBLE
         else:
             assert abs(res.v_max - max(ref.v, 0.0)) <= 1e-6 * max(abs(ref.v), 1e-3), (res.v_max, ref.v)
         n += 1

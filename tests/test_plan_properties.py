@@ -9,7 +9,7 @@ import pytest
 
 from impact.errors import PlanError
 from impact.material import Material
-from impact.plan import Binding, PlanOptions, Planner, plan_impact, plan_robust
+from impact.plan import Binding, PlanOptions, Planner, PlanStatus, plan_impact, plan_robust
 from impact.plan.mpc import n_inequalities
 from impact.robot import READY_POSE, RobotModel
 from plan_reference import reference_lp
@@ -55,7 +55,7 @@ def test_tighter_torque_limits_never_raise_velocity(robot):
 def test_torques_that_cannot_hold_gravity_give_zero_with_a_reason(robot):
     weak = Planner(RobotModel(limits=robot.limits.scaled(torque=0.1)))
     res = weak.solve(READY_POSE, DICE)
-    assert res.status == "infeasible" and res.v_max == 0.0 and res.binding is Binding.NONE
+    assert res.status is PlanStatus.INFEASIBLE and res.v_max == 0.0 and res.binding is Binding.NONE
     terms = weak.robot.contact_terms(READY_POSE, [0, 0, -1.0])
     over = [f"panda_joint{j + 1} torque" for j in range(7) if abs(terms.h[j]) > weak.robot.limits.tau_max[j]]
     assert over and all(name in res.reason for name in over), res.reason
@@ -157,7 +157,7 @@ def test_planner_pickles_and_runs_in_a_worker(robot, planner):
 
 def test_plan_impact_convenience(robot):
     res = plan_impact(robot, READY_POSE, DICE, normal=np.array([0, 0, -1.0]), options=PlanOptions(solver="piqp"))
-    assert res.status == "optimal" and res.v_max > 0.5
+    assert res.status is PlanStatus.OPTIMAL and res.v_max > 0.5
 
 
 def test_between_samples_fine_keeps_the_bounds(robot, planner):
@@ -184,3 +184,23 @@ def test_between_samples_example_of_the_issue(robot):
     ratio = coarse / fine
     print(f"v(dt 25 ms) = {coarse:.4f} m/s, v(dt 1 ms) = {fine:.4f} m/s: {100 * (ratio - 1):.1f} % more")
     assert 1.02 < ratio < 1.12
+
+
+def test_plan_result_contract_keyword_frozen_enum_and_json_spelling(robot):
+    """PlanResult is built by keyword and frozen; status is a PlanStatus whose value is what --json prints;
+    the back end used comes back in the result (the planner keeps no per-solve state)."""
+    import dataclasses
+    import json
+
+    from impact.plan import PlanResult
+
+    planner = Planner(robot, PlanOptions(secondary="none"))
+    res = planner.solve(READY_POSE, DICE)
+    assert res.status is PlanStatus.OPTIMAL and res.optimal and res.solver == "daqp"
+    assert json.loads(json.dumps({"s": res.to_dict()["status"]}))["s"] == "optimal"
+    assert not hasattr(planner, "_used")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.v_max = 2.0  # type: ignore[misc]  # frozen: the assignment must fail
+    with pytest.raises(TypeError):
+        PlanResult(0.0, PlanStatus.OPTIMAL)  # type: ignore[misc]  # positional arguments are refused
+    assert f"{PlanStatus.INFEASIBLE}" == "infeasible"

@@ -1,4 +1,8 @@
-"""The penetration-planning problem of paper eq. 15, built once, re-filled with numbers.
+"""The penetration-planning problem of paper eq. 15 in one place: structure, rows and objectives.
+
+Built once, re-filled with numbers per solve: :class:`Eq15Structure` (the prediction maps),
+:func:`assemble` (the constraint rows), :func:`primary_objective` (``max zd_1``) and
+:func:`secondary_problem` (the lexicographic QP that picks the trajectory).
 
 Decision vector (spec): ``U = [zd_1, u_1, ..., u_h]``. Internally the inputs are
 scaled to velocity units, ``x = [zd_1, dt u_1, ..., dt u_h]`` (m/s), which keeps
@@ -254,3 +258,23 @@ def secondary_objective(pred: Prediction, kind: str, f_des: float, T: np.ndarray
     H, g = H / top, g / top
     H.flat[::H.shape[0] + 1] += 1e-8
     return H, g
+
+
+def primary_objective(lp: LinearProgram) -> np.ndarray:
+    """Eq. 15's primary cost in ``y``: minimise ``-zd_1`` (``y_0 = zd_1``), i.e. maximise the pre-impact speed."""
+    c = np.zeros(lp.G.shape[1])
+    c[0] = -1.0
+    return c
+
+
+def secondary_problem(lp: LinearProgram, pred: Prediction, kind: str, f_des: float, v_floor: float
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The lexicographic second stage ``(H, g, G, hv)``: the secondary cost of
+    :func:`secondary_objective` over the LP's rows plus ``zd_1 >= v_floor`` (m/s; the LP optimum
+    minus the optimum tolerance). The extra row goes into the spare row :func:`assemble` left."""
+    H, g = secondary_objective(pred, kind, f_des, lp.T)
+    G, hv = lp.with_row()
+    G[-1] = 0.0
+    G[-1, 0] = -1.0  # -zd_1 <= -v_floor
+    hv[-1] = -v_floor
+    return H, g, G, hv

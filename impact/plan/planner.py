@@ -7,7 +7,7 @@ to create one per worker process, and it pickles (the casadi part is rebuilt).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -18,8 +18,10 @@ from impact.plan import solvers
 from impact.plan.between_samples import BetweenSamples, evaluate, substep_rows
 from impact.plan.binding import Binding, LimitSource, decode, encode
 from impact.plan.discretize import discretize
-from impact.plan.mpc import Eq15Structure, LinearProgram, Prediction, assemble, secondary_objective
+from impact.plan.mpc import Eq15Structure, LinearProgram, Prediction, assemble, primary_objective, secondary_problem
 from impact.plan.polygon import Eq12Support, JointRows, Polygon, bretl_lall, direct_polygon, joint_rows
+from impact.plan.result import PlanResult, PlanStatus, Trajectory
+from impact.robot import ContactTerms
 from impact.plan.velocity_bounds import consistent_reference, interval_bounds, pinv_row
 
 DEFAULT_NORMAL = np.array([0.0, 0.0, -1.0])
@@ -73,75 +75,12 @@ class PlanOptions:
 class ContactLimits:
     """The material-independent part of a solve: model terms and contact-space limits."""
 
-    terms: object  # impact.robot.ContactTerms
+    terms: ContactTerms
     velocity_bounds: tuple[float, float]  # (zd_min, zd_max), m/s
     velocity_sources: tuple[LimitSource, LimitSource]  # the joints that set them
     rows: JointRows  # the joint limits as half-planes in (zdd, f)
     polygon: Polygon
     timings: dict[str, float]
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """The planned penetration: states at ``t_i`` (``i = 1..h+1``), inputs/forces for ``i = 1..h``."""
-
-    t: np.ndarray  # (h+1,) s, 0 at contact
-    z: np.ndarray  # (h+1,) m
-    zd: np.ndarray  # (h+1,) m/s
-    zdd: np.ndarray  # (h,) m/s^2, discrete (C s_i + D u_i)
-    f: np.ndarray  # (h,) N
-    u: np.ndarray  # (h,) m/s^2
-
-
-@dataclass
-class PlanResult:
-    """Outcome of one solve; ``v_max`` is the maximum robot-safe pre-impact velocity (m/s)."""
-
-    v_max: float
-    status: str  # "optimal" | "infeasible"
-    reason: str
-    binding: Binding
-    binding_detail: str
-    effective_mass: float  # kg
-    polygon: Polygon
-    trajectory: Trajectory | None
-    velocity_bounds: tuple[float, float]  # (zd_min, zd_max), m/s
-    n_inequalities: int = 0
-    solver: str = ""
-    material: Material | None = None
-    between: BetweenSamples | None = None
-    timings: dict[str, float] = field(default_factory=dict)  # s, per stage
-    sensitivities: dict[str, float] = field(default_factory=dict)  # up to 4 limits -> summed LP multiplier
-
-    def to_dict(self) -> dict:
-        """Plain-data view (for --json and tables)."""
-        tr = self.trajectory
-        out = {
-            "v_max": self.v_max,
-            "status": self.status,
-            "reason": self.reason,
-            "binding": self.binding.name.lower(),
-            "binding_code": int(self.binding),
-            "binding_detail": self.binding_detail,
-            "effective_mass": self.effective_mass,
-            "velocity_bounds": list(self.velocity_bounds),
-            "polygon": {"vertices": self.polygon.vertices, "P": self.polygon.P, "p": self.polygon.p,
-                        "limits": [s.kind.name.lower() + (f" joint {s.joint + 1}" if s.joint >= 0 else "")
-                                   for s in self.polygon.sources],
-                        "method": self.polygon.method},
-            "n_inequalities": self.n_inequalities,
-            "solver": self.solver,
-            "trajectory": None if tr is None else {"t": tr.t, "z": tr.z, "zd": tr.zd, "zdd": tr.zdd, "f": tr.f,
-                                                  "u": tr.u},
-        }
-        if self.material is not None:
-            m = self.material
-            out["material"] = {"name": m.name, "stiffness": m.stiffness, "damping": m.damping,
-                               "max_penetration": m.max_penetration}
-        if self.between is not None:
-            out["between_samples"] = {"excess": self.between.excess, "worst": self.between.worst,
-                                      "worst_relative": self.between.worst_relative}
-        return out
 
 
 class Planner:
@@ -234,9 +173,11 @@ class Planner:
         m = terms.effective_mass
         k, d, z_max = material.stiffness, material.damping, material.max_penetration
 
-        def infeasible(reason: str, n_ineq: int = 0) -> PlanResult:
-            return PlanResult(0.0, "infeasible", reason, Binding.NONE, "none (infeasible)", m, polygon, None,
-                              (zd_min, zd_max), n_ineq, o.solver, material, None, timings)
+        def infeasible(reason: str, n_ineq: int = 0, solver: str = o.solver) -> PlanResult:
+            return PlanResult(v_max=0.0, status=PlanStatus.INFEASIBLE, reason=reason, binding=Binding.NONE,
+                              binding_detail="none (infeasible)", effective_mass=m, polygon=polygon, trajectory=None,
+                              velocity_bounds=(zd_min, zd_max), n_inequalities=n_ineq, solver=solver,
+                              material=material, timings=timings)
 
         if polygon.empty:
             return infeasible(_empty_polygon_reason(terms, self.robot))
@@ -250,16 +191,17 @@ class Planner:
         lp = assemble(pred, z_max, zd_min, zd_max, polygon, vel_src, extra)
         t2 = clock()
         timings["assembly"] = t2 - t1
-        y, z_dual = (None, None) if lp.contradiction else self._primary(lp)
+        y, z_dual, used = (None, None, o.solver) if lp.contradiction else self._primary(lp)
         t3 = clock()
         timings["lp"] = t3 - t2
         if y is None:
-            return infeasible(_infeasible_reason(rows, terms, self.robot, o), lp.n_inequalities)
+            return infeasible(_infeasible_reason(rows, terms, self.robot, o), lp.n_inequalities, used)
 
         if o.between_samples == "tighten":
-            y, z_dual, lp = self._tighten(y, lp, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows)
+            y, z_dual, lp, used = self._tighten(y, lp, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows)
             if y is None:
-                return infeasible("no plan keeps the limits between samples after tightening", lp.n_inequalities)
+                return infeasible("no plan keeps the limits between samples after tightening", lp.n_inequalities,
+                                  used)
 
         v = float(y[0])
         if v <= 1e-12:  # zd_1 = 0 is the optimum (round-off may leave -1e-15)
@@ -283,39 +225,36 @@ class Planner:
                                o.evaluation_substeps)
         timings["between"] = clock() - t5
         timings["total"] = clock() - t0
-        return PlanResult(v, "optimal", "", binding, detail, m, polygon, _trajectory(pred, x_plan),
-                          (zd_min, zd_max), lp.n_inequalities, self._used, material, between, timings, sens)
+        return PlanResult(v_max=v, status=PlanStatus.OPTIMAL, reason="", binding=binding, binding_detail=detail,
+                          effective_mass=m, polygon=polygon, trajectory=_trajectory(pred, x_plan),
+                          velocity_bounds=(zd_min, zd_max), n_inequalities=lp.n_inequalities, solver=used,
+                          material=material, between=between, timings=timings, sensitivities=sens)
 
     # -- the two optimisations -------------------------------------------------
     def _violation(self, G: np.ndarray, hv: np.ndarray, y: np.ndarray) -> float:
         """Largest excess of ``G y <= hv`` (0 when every row holds)."""
         return max(float((G @ y - hv).max()), 0.0)
 
-    def _primary(self, lp: LinearProgram) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """``max zd_1`` (an LP); an answer that is refused (violates a row by more than the
-        feasibility tolerance) or a failure is re-solved with HiGHS before giving up."""
-        c = np.zeros(lp.G.shape[1])
-        c[0] = -1.0
+    def _primary(self, lp: LinearProgram) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+        """``max zd_1`` (an LP): ``(y, multipliers, back end used)``; an answer that is refused (violates a
+        row by more than the feasibility tolerance) or a failure is re-solved with HiGHS before giving up."""
+        c = primary_objective(lp)
         tol = self.options.feasibility_tolerance
-        sol = solvers.solve(None, c, lp.G, lp.hv, solver=self.options.solver, via_qpsolvers=self.options.via_qpsolvers)
-        self._used = self.options.solver
+        used = self.options.solver
+        sol = solvers.solve(None, c, lp.G, lp.hv, solver=used, via_qpsolvers=self.options.via_qpsolvers)
         refused = not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol
-        if refused and self.options.solver != "highs":
+        if refused and used != "highs":
             sol = solvers.solve(None, c, lp.G, lp.hv, solver="highs")
-            self._used = f"{self.options.solver} (confirmed by highs)"
+            used = f"{used} (confirmed by highs)"
             refused = not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol
         if refused:
-            return None, None
-        return sol.x, sol.z
+            return None, None, used
+        return sol.x, sol.z, used
 
     def _secondary(self, lp: LinearProgram, pred: Prediction, v: float) -> np.ndarray | None:
         """Lexicographic step: keep ``zd_1 >= v - optimum_tolerance``, minimise the secondary cost."""
         o = self.options
-        H, g = secondary_objective(pred, o.secondary, o.f_des, lp.T)
-        G, hv = lp.with_row()  # the LP's rows and one more (assemble leaves room for it)
-        G[-1] = 0.0
-        G[-1, 0] = -1.0  # -zd_1 <= -(v - tol)
-        hv[-1] = -(v - o.optimum_tolerance)
+        H, g, G, hv = secondary_problem(lp, pred, o.secondary, o.f_des, v - o.optimum_tolerance)
         sol = solvers.solve(H, g, G, hv, solver=o.solver, via_qpsolvers=o.via_qpsolvers)
         if not sol.found and o.solver == "highs":
             sol = solvers.solve(H, g, G, hv, solver="piqp")
@@ -327,7 +266,7 @@ class Planner:
         """Shrink the bounds by the excess measured between samples, re-solve, until none is left."""
         o = self.options
         zm, lo, hi, p = z_max, zd_min, zd_max, polygon.p.copy()
-        z_dual = None
+        z_dual, used = None, o.solver
         for _ in range(rounds):
             ev = evaluate(lp.T @ y, pred, k, d, m, z_max, zd_min, zd_max, rows, self.robot.joint_names, o.substeps)
             if ev.safe:
@@ -339,12 +278,12 @@ class Planner:
             X = np.stack([ev.zdd, ev.f], axis=1)
             p = p - np.maximum(0.0, (X @ polygon.P.T - polygon.p).max(axis=0))
             lp = assemble(pred, zm, lo, hi, replace(polygon, p=p), vel_src)
-            y, z_dual = self._primary(lp)
+            y, z_dual, used = self._primary(lp)
             if y is None:
-                return None, None, lp
+                return None, None, lp, used
         if z_dual is None:
-            y, z_dual = self._primary(lp)
-        return y, z_dual, lp
+            y, z_dual, used = self._primary(lp)
+        return y, z_dual, lp, used
 
 
 def _trajectory(pred: Prediction, x: np.ndarray) -> Trajectory:

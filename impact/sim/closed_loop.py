@@ -180,8 +180,9 @@ class PlannerSpeedLimit:
                 result = self.planner.solve(q, self.material, self.normal, qd if self.use_velocity else None)
             self.solves += 1
             v = float(result.v_max)
-            ok = v > 0.0 and str(getattr(result, "status", "optimal")) in ("optimal", "Status.OPTIMAL", "ok")
-            ok = ok or v > 0.0
+            from impact.plan import PlanStatus  # lazy, as the other impact.plan imports of this module
+
+            ok = result.status is PlanStatus.OPTIMAL and v > 0.0
             self._last = SpeedLimitAnswer(max(v, 0.0), ok, "ok" if ok else str(getattr(result, "reason", "infeasible")))
         self._calls += 1
         return self._last

@@ -280,7 +280,7 @@ class _Evaluator:
 
     def solve(self, q: np.ndarray, material: Any) -> tuple[float, float, int, int]:
         """``(v_max, effective_mass, binding, status)`` of one sample."""
-        from impact.plan import plan_robust
+        from impact.plan import PlanStatus, plan_robust
 
         try:
             if self.spec.robust:
@@ -290,9 +290,9 @@ class _Evaluator:
         except ModelError:  # the tool cannot move along the normal here (singular Jacobian)
             return 0.0, math.nan, 0, int(Status.INFEASIBLE)
         v = float(res.v_max)
-        if res.status == "optimal" and math.isfinite(v):
+        if res.status is PlanStatus.OPTIMAL and math.isfinite(v):
             return max(0.0, v), float(res.effective_mass), int(res.binding), int(Status.OK)
-        if res.status == "infeasible":
+        if res.status is PlanStatus.INFEASIBLE:
             return 0.0, float(res.effective_mass), int(res.binding), int(Status.INFEASIBLE)
         return 0.0, math.nan, int(res.binding), int(Status.SOLVER_FAILED)
 
