@@ -75,8 +75,14 @@ def _limits_digest(spec: GridSpec) -> InputDigest:
 
 
 def _urdf_digest(spec: GridSpec) -> InputDigest:
+    robot = getattr(spec, "robot", "panda")
     if spec.urdf:
         path, what = Path(spec.urdf), f"URDF {spec.urdf}"
+    elif robot == "fr3":
+        from impact.robot.presets import fr3_urdf_path
+
+        path = fr3_urdf_path()
+        what = f"URDF {path} (the FR3 model of impact)"
     else:
         from impact.robot.model import panda_urdf_path
 
