@@ -44,6 +44,8 @@ enum class Status : std::uint8_t {
   NotComputed = 7,   // node: never computed
   NotOpen = 8,       // the Table is not open
   BadQuery = 9,      // the query does not fit the table (coordinate count, channel, no x/y/z axes)
+  PostureMismatch = 10,     // lookup_checked: a measured joint angle is outside the certified posture tolerance
+  PostureUnavailable = 11,  // lookup_checked on a table without posture data (built before posture certification)
 };
 
 inline const char* to_string(Status s) noexcept {
@@ -58,6 +60,8 @@ inline const char* to_string(Status s) noexcept {
     case Status::NotComputed: return "not_computed";
     case Status::NotOpen: return "not_open";
     case Status::BadQuery: return "bad_query";
+    case Status::PostureMismatch: return "posture_mismatch";
+    case Status::PostureUnavailable: return "posture_unavailable";
   }
   return "unknown";
 }
@@ -264,10 +268,64 @@ class Table {
     if (channel < 0 || static_cast<std::size_t>(channel) >= channels_.size() ||
         channels_[static_cast<std::size_t>(channel)].dtype != DType::Float32)
       return {0.0f, Status::BadQuery};
+    std::int64_t base = 0;
+    float t[kMaxAxes];  // weights of the interpolated axes, in table order
+    std::size_t m = 0;
+    const std::uint8_t qstatus = locate(x, &base, t, &m);
+    if (qstatus != 0) return {0.0f, static_cast<Status>(qstatus)};
+    const std::uint8_t cell = cell_status_[static_cast<std::size_t>(base)];
+    if (cell != 0) return {0.0f, static_cast<Status>(cell)};
+    const float* v = values_[static_cast<std::size_t>(channel)].data() + base;
+    return interpolate_at(v, t, m, channel == v_safe_);
+  }
+
+  /// Posture-checked lookup: the conservative safe velocity (m/s) at x, as lookup(x), returned only when
+  /// the measured joint angles q[0..n_q-1] (rad, the robot's joint order, e.g. franka::RobotState::q) are
+  /// within the table's certified posture tolerance of its node postures. This is the lookup a robot must
+  /// use: a lookup without q is valid only at the table's own node postures (docs/tables.md, "Posture").
+  ///
+  /// For every joint i with a channel q_node_<i>, qhat_i = that channel interpolated at x (float32, the
+  /// same operations as v_safe) and tol = the smallest posture_tolerance over the cell's corners; the
+  /// answer is ok only if |q[i] - qhat_i| <= tol for all of them (joints in increasing order; the first
+  /// failing one decides). Statuses: those of lookup(x) first; BadQuery when q is null or holds fewer than
+  /// (largest checked joint + 1) angles; PostureUnavailable for a table without posture data; NotFinite
+  /// for a NaN/inf angle; PostureMismatch outside the tolerance. The value is 0 unless the status is Ok.
+  /// Same answers, bit for bit, as Python's Table.lookup_checked_one. No allocation, no exception.
+  Result lookup_checked(const double* x, const double* q, std::size_t n_q) const noexcept {
+    if (!open_) return {0.0f, Status::NotOpen};
+    std::int64_t base = 0;
+    float t[kMaxAxes];
+    std::size_t m = 0;
+    const std::uint8_t qstatus = locate(x, &base, t, &m);
+    if (qstatus != 0) return {0.0f, static_cast<Status>(qstatus)};
+    const std::uint8_t cell = cell_status_[static_cast<std::size_t>(base)];
+    if (cell != 0) return {0.0f, static_cast<Status>(cell)};
+    const Result r = interpolate_at(values_[static_cast<std::size_t>(v_safe_)].data() + base, t, m, true);
+    if (posture_tol_ < 0) return {0.0f, Status::PostureUnavailable};
+    if (q == nullptr || n_q < posture_min_nq_) return {0.0f, Status::BadQuery};
+    const float* tol_v = values_[static_cast<std::size_t>(posture_tol_)].data() + base;
+    float tol = tol_v[corner_offset_[0]];
+    for (std::size_t b = 1; b < (std::size_t{1} << m); ++b) tol = std::min(tol, tol_v[corner_offset_[b]]);
+    for (std::size_t k = 0; k < n_posture_; ++k) {
+      const double qj = q[posture_joint_[k]];
+      if (!std::isfinite(qj)) return {0.0f, Status::NotFinite};
+      const float* v = values_[static_cast<std::size_t>(posture_channel_[k])].data() + base;
+      const float qhat = interpolate_at(v, t, m, false).value;
+      if (!(std::fabs(qj - static_cast<double>(qhat)) <= static_cast<double>(tol)))
+        return {0.0f, Status::PostureMismatch};
+    }
+    return r;
+  }
+
+  /// Whether the table holds posture data (lookup_checked can answer ok).
+  bool has_posture() const noexcept { return open_ && posture_tol_ >= 0; }
+
+ private:
+  // Query status of x, the flat index of its cell's lower corner and the weights of the interpolated axes.
+  std::uint8_t locate(const double* x, std::int64_t* base_out, float* t, std::size_t* m_out) const noexcept {
     const std::size_t d = axes_.size();
     std::uint8_t qstatus = 0;
     std::int64_t base = 0;
-    float t[kMaxAxes];  // weights of the interpolated axes, in table order
     std::size_t m = 0;
     for (std::size_t a = 0; a < d; ++a) {
       const AxisInfo& ax = info_[a];
@@ -293,11 +351,12 @@ class Table {
         qstatus = std::max(qstatus, std::isfinite(xa) ? kOutOfRange : kNotFinite);
       }
     }
-    if (qstatus != 0) return {0.0f, static_cast<Status>(qstatus)};
-    const std::uint8_t cell = cell_status_[static_cast<std::size_t>(base)];
-    if (cell != 0) return {0.0f, static_cast<Status>(cell)};
-    const float* v = values_[static_cast<std::size_t>(channel)].data() + base;
-    const bool conservative = channel == v_safe_;
+    *base_out = base;
+    *m_out = m;
+    return qstatus;
+  }
+
+  Result interpolate_at(const float* v, const float* t, std::size_t m, bool conservative) const noexcept {
     switch (m) {
       case 0: return interpolate<0>(v, t, conservative);
       case 1: return interpolate<1>(v, t, conservative);
@@ -311,6 +370,7 @@ class Table {
     }
   }
 
+ public:
   /// Lookup from libfranka's O_T_EE (column-major 4x4, translation at [12], [13], [14], m) filling
   /// the axes named x, y, z; `others` fills the remaining axes in table order (n_others of them,
   /// e.g. stiffness and damping estimated online, or a material index). The table's tool point must
@@ -562,6 +622,7 @@ class Table {
     pose_axis_ = {axis_index("x"), axis_index("y"), axis_index("z")};
     for (int i : pose_axis_)
       if (i >= 0 && axes_[static_cast<std::size_t>(i)].kind != AxisKind::Regular) pose_axis_ = {-1, -1, -1};
+    index_posture_channels();
     bytes.clear();
     open_ = true;
     return OpenStatus::Ok;
@@ -581,6 +642,48 @@ class Table {
   std::array<std::int64_t, std::size_t{1} << kMaxAxes> corner_offset_{};
   std::vector<std::uint8_t> cell_status_;
   std::array<int, 3> pose_axis_{{-1, -1, -1}};
+
+  // Posture data (lookup_checked): float32 channels q_node_<i> (i = joint index, decimal, no leading zero,
+  // at most 2 digits) in increasing joint order, and the posture_tolerance channel; none in older tables.
+  static constexpr std::size_t kMaxPostureJoints = 100;
+  std::array<std::size_t, kMaxPostureJoints> posture_joint_{};
+  std::array<int, kMaxPostureJoints> posture_channel_{};
+  std::size_t n_posture_ = 0;
+  std::size_t posture_min_nq_ = 0;  // largest checked joint + 1
+  int posture_tol_ = -1;
+
+  void index_posture_channels() noexcept {
+    n_posture_ = 0;
+    posture_min_nq_ = 0;
+    posture_tol_ = -1;
+    for (std::size_t i = 0; i < channels_.size(); ++i)
+      if (channels_[i].name == "posture_tolerance" && channels_[i].dtype == DType::Float32)
+        posture_tol_ = static_cast<int>(i);
+    if (posture_tol_ < 0) return;
+    const std::string_view prefix = "q_node_";
+    for (std::size_t joint = 0; joint < kMaxPostureJoints; ++joint) {  // increasing joint order
+      for (std::size_t i = 0; i < channels_.size(); ++i) {
+        const std::string& name = channels_[i].name;
+        if (channels_[i].dtype != DType::Float32 || name.size() <= prefix.size() ||
+            name.size() > prefix.size() + 2 || name.compare(0, prefix.size(), prefix) != 0)
+          continue;
+        const std::string_view digits(name.data() + prefix.size(), name.size() - prefix.size());
+        bool numeric = !(digits.size() > 1 && digits[0] == '0');
+        std::size_t value = 0;
+        for (char c : digits) {
+          numeric = numeric && c >= '0' && c <= '9';
+          value = value * 10 + static_cast<std::size_t>(c - '0');
+        }
+        if (numeric && value == joint) {
+          posture_joint_[n_posture_] = joint;
+          posture_channel_[n_posture_] = static_cast<int>(i);
+          ++n_posture_;
+          posture_min_nq_ = joint + 1;
+          break;
+        }
+      }
+    }
+  }
 };
 
 }  // namespace impact
