@@ -159,6 +159,86 @@ TEST(Vectors, PoseLookupsMatchPythonBitForBit) {
   EXPECT_EQ(sets, 2);
 }
 
+// Posture-checked lookups (Table::lookup_checked) against Python's Table.lookup_checked: the same value
+// bits and status for every query, with measured joint angles inside, outside and at the tolerance, NaN/inf
+// angles, and a table without posture data (every answer that would be ok is posture_unavailable).
+TEST(Vectors, PostureCheckedLookupsMatchPythonBitForBit) {
+  int sets = 0;
+  for (const auto& row : manifest()) {
+    if (row[0] != "checked") continue;
+    ++sets;
+    const impact::Table t = open_or_fail(row[1]);
+    ASSERT_TRUE(t.is_open());
+    std::ifstream in(vectors_dir() + "/" + row[2]);
+    std::size_t n = 0, d = 0, nq = 0;
+    in >> n >> d >> nq;
+    ASSERT_EQ(d, t.dims());
+    std::vector<double> x(d), q(nq);
+    std::size_t mismatches = 0, ok = 0, refused_posture = 0, not_finite = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      std::string tok;
+      for (auto& v : x) { in >> tok; v = hex_double(tok); }
+      for (auto& v : q) { in >> tok; v = hex_double(tok); }
+      std::string bits_hex;
+      int status = 0;
+      in >> bits_hex >> status;
+      const impact::Result r = t.lookup_checked(x.data(), q.data(), q.size());
+      ok += r.ok();
+      refused_posture += r.status == impact::Status::PostureMismatch || r.status == impact::Status::PostureUnavailable;
+      not_finite += r.status == impact::Status::NotFinite;
+      if (bits_of(r.value) != std::stoul(bits_hex, nullptr, 16) || static_cast<int>(r.status) != status) {
+        if (mismatches < 5)
+          std::cerr << row[2] << " line " << i + 2 << ": C++ status " << static_cast<int>(r.status) << " bits "
+                    << std::hex << bits_of(r.value) << std::dec << ", Python " << bits_hex << " " << status << "\n";
+        ++mismatches;
+      }
+      if (r.ok()) {
+        // an accepted posture answers exactly the unchecked lookup; a refused one answers 0
+        EXPECT_EQ(bits_of(r.value), bits_of(t.lookup(x.data()).value));
+      } else {
+        EXPECT_EQ(r.value, 0.0f);
+      }
+    }
+    EXPECT_GT(n, 1000u);
+    EXPECT_EQ(mismatches, 0u);
+    EXPECT_GT(refused_posture, n / 4);
+    if (t.has_posture()) {
+      EXPECT_GT(ok, n / 10);  // postures inside the tolerance are accepted
+      EXPECT_GT(not_finite, 10u);
+    } else {
+      EXPECT_EQ(ok, 0u);  // no posture data: never ok
+    }
+  }
+  EXPECT_EQ(sets, 3);
+}
+
+TEST(Table, PostureCheckedLookupRefusesShortOrMissingAngles) {
+  const impact::Table t = open_or_fail("posture.imptab");
+  ASSERT_TRUE(t.is_open());
+  ASSERT_TRUE(t.has_posture());
+  static_assert(noexcept(t.lookup_checked(nullptr, nullptr, 0)), "lookup_checked must be noexcept");
+  const double x[4] = {0.3, -0.2, 0.1, 0.0};  // a node: qhat is the node's stored posture exactly
+  std::vector<double> q(7);
+  for (int j = 0; j < 7; ++j)
+    q[static_cast<std::size_t>(j)] = t.float_channel(t.channel_index("q_node_" + std::to_string(j)))[0];
+  EXPECT_EQ(t.lookup_checked(x, q.data(), 7).status, impact::Status::Ok);
+  EXPECT_EQ(t.lookup_checked(x, q.data(), 7).value, t.lookup(x).value);
+  EXPECT_EQ(t.lookup_checked(x, q.data(), 6).status, impact::Status::BadQuery);  // joint 6 is checked
+  EXPECT_EQ(t.lookup_checked(x, nullptr, 7).status, impact::Status::BadQuery);
+  const float tol = t.float_channel(t.channel_index("posture_tolerance"))[0];
+  q[4] += 1.5 * static_cast<double>(tol);  // one joint beyond the tolerance of the corner (x is a node...)
+  EXPECT_EQ(t.lookup_checked(x, q.data(), 7).status, impact::Status::PostureMismatch);
+  EXPECT_EQ(t.lookup_checked(x, q.data(), 7).value, 0.0f);
+  const impact::Table closed;
+  EXPECT_EQ(closed.lookup_checked(x, q.data(), 7).status, impact::Status::NotOpen);
+  const long before = g_allocations.load();
+  float sum = 0.0f;
+  q[4] -= 1.5 * static_cast<double>(tol);
+  for (int i = 0; i < 5000; ++i) sum += t.lookup_checked(x, q.data(), 7).value;
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(sum, 0.0f);
+}
+
 TEST(Refusal, DamagedFilesFromPythonAreRefusedWithTheirStatus) {
   int cases = 0;
   for (const auto& row : manifest()) {

@@ -48,6 +48,48 @@ def mixed(rng: np.random.Generator) -> tuple[list[Axis], dict[str, np.ndarray], 
     return axes, {"v_safe": (v_max * np.float32(0.9)).astype(np.float32), "v_max": v_max, "status": status}, 0.0
 
 
+def posture(rng: np.random.Generator) -> tuple[list[Axis], dict[str, np.ndarray], float]:
+    """A position table with node postures (q_node_0..6) and a per-node posture tolerance, as a build writes."""
+    axes = [Axis.regular("x", "m", 0.3, 0.6, 4), Axis.regular("y", "m", -0.2, 0.2, 3),
+            Axis.regular("z", "m", 0.1, 0.4, 3), Axis.discrete("material", ["foam", "dice"])]
+    shape = tuple(a.count for a in axes)
+    v_max = rng.uniform(0.2, 1.2, shape).astype(np.float32)
+    status = np.zeros(shape, np.uint8)
+    status[2, 1, 0, :] = Status.UNREACHABLE
+    channels: dict[str, np.ndarray] = {"v_safe": (v_max * np.float32(0.9)).astype(np.float32), "v_max": v_max}
+    grid = np.stack(np.meshgrid(*[a.nodes() for a in axes[:3]], indexing="ij"), axis=-1)  # (4, 3, 3, 3)
+    for j in range(7):
+        q = 0.3 * j - 1.0 + grid @ rng.uniform(-2.0, 2.0, 3) + rng.normal(0.0, 0.05, grid.shape[:3])
+        q = np.repeat(q[..., None], shape[3], axis=3).astype(np.float32)
+        q[status != 0] = np.nan  # no posture at an unreachable node
+        channels[f"q_node_{j}"] = q
+    channels["posture_tolerance"] = rng.uniform(0.01, 0.03, shape).astype(np.float32)
+    channels["status"] = status
+    return axes, channels, 0.004
+
+
+def measured_postures(table: Table, pts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Joint angles near the interpolated node postures: inside, outside and at the tolerance, and NaN/inf."""
+    qhat = np.column_stack([table.lookup(pts, f"q_node_{j}").value.astype(np.float64) for j in range(7)])
+    n = len(pts)
+    kind = rng.integers(0, 4, n)
+    scale = np.where(kind == 0, 0.009, np.where(kind == 1, 0.04, 0.02))[:, None]  # tolerance is 0.01-0.03 rad
+    q = qhat + rng.uniform(-1.0, 1.0, (n, 7)) * scale
+    q[np.isnan(q)] = 0.0  # where the point is outside or unreachable: any angles
+    special = kind == 3
+    q[special, rng.integers(0, 7, int(special.sum()))] = rng.choice([np.nan, np.inf, -np.inf, 0.0], int(special.sum()))
+    return q
+
+
+def write_checked_vectors(path: Path, table: Table, pts: np.ndarray, q: np.ndarray) -> None:
+    r = table.lookup_checked(pts, q)
+    lines = [f"{pts.shape[0]} {pts.shape[1]} {q.shape[1]}"]
+    for p, qq, b, s in zip(pts, q, r.value.view(np.uint32), r.status):
+        lines.append(" ".join(float(v).hex() for v in p) + " " + " ".join(float(v).hex() for v in qq)
+                     + f" {int(b):08x} {int(s)}")
+    path.write_text("\n".join(lines) + "\n")
+
+
 def queries(axes: list[Axis], rng: np.random.Generator, n_random: int) -> np.ndarray:
     """In-range random points, nodes, box corners, boundaries, out-of-range, NaN/inf, bad indices."""
     d = len(axes)
@@ -163,7 +205,8 @@ def main(out: Path) -> None:
     rng = np.random.default_rng(20210530)
     manifest = []
     for name, make, channels in (("cont4", cont4, ("v_safe", "v_max", "effective_mass")),
-                                 ("mixed", mixed, ("v_safe", "v_max"))):
+                                 ("mixed", mixed, ("v_safe", "v_max")),
+                                 ("posture", posture, ("v_safe", "q_node_3"))):
         axes, chans, margin = make(rng)
         data = encode_table(axes, chans, {"test_vectors": name}, margin=margin)
         (out / f"{name}.imptab").write_bytes(data)
@@ -173,6 +216,12 @@ def main(out: Path) -> None:
             vec = out / f"{name}.{ch}.vectors"
             write_lookup_vectors(vec, table, ch, pts)
             manifest.append(f"lookup {name}.imptab {ch} {vec.name}")
+        checked = out / f"{name}.checked.vectors"  # posture-checked lookups (cont4: no posture data)
+        q = measured_postures(table, pts, rng) if name == "posture" else rng.uniform(-2.0, 2.0, (len(pts), 7))
+        write_checked_vectors(checked, table, pts, q)
+        manifest.append(f"checked {name}.imptab {checked.name}")
+        if name == "posture":
+            continue
         pose = out / f"{name}.pose.vectors"
         write_pose_vectors(pose, table, pts[:1500], rng)
         manifest.append(f"pose {name}.imptab {pose.name}")
