@@ -98,8 +98,22 @@ def summarize_log(path: Path | str) -> LogSummary:
     except LogError:
         raise
     except Exception as exc:  # the readers raise many types for damaged files
-        raise LogError(f"cannot read {path} as {fmt}: {type(exc).__name__}: {exc}") from None
+        raise LogError(f"cannot read {path} as {fmt}: {_damage(exc)}; re-copy or re-record the log "
+                       "(for a rosbag2 folder, `ros2 bag reindex` rebuilds damaged metadata)") from None
     return LogSummary(path, fmt, topics)
+
+
+def _damage(exc: Exception) -> str:
+    """What a reader's exception says about the file, in plain words."""
+    name = type(exc).__name__
+    text = str(exc).strip()
+    if name in ("EndOfFile", "EOFError") or "end of file" in text.lower():
+        return "it ends in the middle of a record (truncated, or a length field is corrupted)"
+    if name == "RecordLengthLimitExceeded" or "exceeds limit" in text:
+        return "a record claims a length beyond any real file (a corrupted length field)"
+    if "magic" in text.lower() or name == "InvalidMagic":
+        return "it does not start (or end) with the format's magic bytes: not this format, or truncated"
+    return f"{name}: {text}" if text else f"{name} (no detail from the reader)"
 
 
 def _rosbags_topics(path: Path) -> list[TopicSummary]:
@@ -146,8 +160,40 @@ def _table_topics(path: Path, fmt: str) -> list[TopicSummary]:
         df = pd.read_csv(path, usecols=cols) if fmt == "csv" else pd.read_parquet(path, columns=cols)
     except ValueError as exc:
         raise LogError(f"{path} lacks the columns {cols} of an impact table log ({exc})") from None
+    stamps = _log_times_ns(path, df["log_time_ns"])
+    if df["stream"].isna().any():
+        row = int(np.flatnonzero(df["stream"].isna().to_numpy())[0])
+        raise LogError(f"{path}: row {row + 1} has no stream name; every row needs one (joint, wrench, pose)")
     out = []
-    for stream, group in df.groupby("stream", sort=True):
-        t = group["log_time_ns"].to_numpy(dtype=np.int64)
+    for stream, rows in df.groupby("stream", sort=True).indices.items():
+        t = stamps[rows]
         out.append(TopicSummary(str(stream), "rows", len(t), int(t.min()), int(t.max())))
     return out
+
+
+def _log_times_ns(path: Path, column) -> np.ndarray:
+    """The log_time_ns column as int64, refusing what would print as a nonsense time range.
+
+    A NaN (an empty cell), a fraction, a text or a negative value is an error naming the first bad row (1 =
+    the first data row); casting NaN to an integer would give -9.2e18 ns, a range of -292 years.
+    """
+    import pandas as pd
+
+    values = pd.to_numeric(column, errors="coerce").to_numpy(dtype=np.float64)
+    as_int = pd.to_numeric(column, errors="coerce")
+    bad = ~np.isfinite(values)
+    what = "empty or not a number"
+    if not bad.any():
+        bad = (values < 0) | (values >= 2.0**63)
+        what = "negative or beyond 2^63 ns"
+    if not bad.any() and as_int.dtype.kind == "f":
+        bad = values != np.round(values)
+        what = "not a whole number of nanoseconds"
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise LogError(f"{path}: log_time_ns is {what} in {int(bad.sum())} row(s), first in row {row + 1} "
+                       f"({'empty' if pd.isna(column.iloc[row]) else column.iloc[row]}); every row needs its log time as an integer in ns since the epoch")
+    if as_int.dtype.kind in "iu":
+        return as_int.to_numpy(dtype=np.int64)
+    # whole numbers read as floats (a column with a blank cell elsewhere): exact only below 2^53 ns
+    return np.array([int(v) for v in column], dtype=np.int64)
