@@ -410,6 +410,7 @@ class Sidecar:
         from impact.tables.inputs import changes, to_json
 
         stamp = self.folder / "spec.sha256"
+        self._refuse_foreign()
         if self.folder.exists():
             found = stamp.read_text().strip() if stamp.is_file() else ""
             if found != self.digest:
@@ -420,7 +421,7 @@ class Sidecar:
                         "mix two problems: pass --force to discard them and start over (or delete the folder)"
                     )
                 self.discarded = tuple(why)
-                shutil.rmtree(self.folder)
+                self._clear()
         if not self.folder.exists():
             self.folder.mkdir()
             write_bytes_atomic(self.folder / "inputs.json", (to_json(self.inputs) + "\n").encode(), force=True)
@@ -452,7 +453,49 @@ class Sidecar:
         write_bytes_atomic(self.folder / f"chunk-{result.index:06d}.npz", result.to_bytes(), force=True)
 
     def remove(self) -> None:
-        shutil.rmtree(self.folder, ignore_errors=True)
+        with contextlib.suppress(OSError):
+            self._clear()
+
+    # what a sidecar may hold: nothing else is ever read, replaced or deleted
+    _OURS = ("inputs.json", "spec.sha256")
+
+    def _is_ours(self, entry: Path) -> bool:
+        from impact.atomic import STAGE_PREFIX
+
+        if entry.is_symlink():
+            return False
+        if entry.is_dir():
+            return entry.name.startswith(STAGE_PREFIX)  # an interrupted atomic write
+        return entry.name in self._OURS or (entry.name.startswith("chunk-") and entry.name.endswith(".npz"))
+
+    def _refuse_foreign(self) -> None:
+        """TableError when OUT.parts is a symlink, a file, or a folder holding anything a build did not write."""
+        from impact.atomic import check_folder_writable
+
+        folder = self.folder
+        if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+            raise TableError(f"{folder} (where a build keeps its finished chunks) is a symlink or a file, not a "
+                             "folder the build made; move it away or choose another output path")
+        if folder.is_dir():
+            foreign = sorted(e.name for e in folder.iterdir() if not self._is_ours(e))
+            if foreign:
+                raise TableError(f"{folder} holds {', '.join(foreign[:3])}, which a table build did not write; "
+                                 "impact does not touch it: move it away or choose another output path")
+            check_folder_writable(folder)
+        else:
+            check_folder_writable(folder.parent)
+
+    def _clear(self) -> None:
+        """Delete the sidecar's own files, then the folder (never anything else it may hold)."""
+        if self.folder.is_symlink() or not self.folder.is_dir():
+            return
+        for entry in self.folder.iterdir():
+            if self._is_ours(entry):
+                if entry.is_dir():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
+        self.folder.rmdir()
 
 
 # ---------------------------------------------------------------------------
