@@ -80,6 +80,21 @@ if(IMPACT_BUILD_TESTS)
   else()
     message(STATUS "impact runtime tests: GoogleTest not found, using the built-in mini test runner")
   endif()
+  # check_file: the C++ reader's verdict on table files, one line each (tests/test_table_robustness.py).
+  add_executable(check_file tests/check_file.cpp)
+  target_link_libraries(check_file PRIVATE impact::table)
+  target_compile_options(check_file PRIVATE ${IMPACT_WARNINGS})
+  # The Python and C++ readers must refuse the same files: a few thousand mutated tables through both.
+  set(IMPACT_PYTHON "" CACHE FILEPATH "Python with the impact package, for the reader agreement test")
+  set(IMPACT_ROBUSTNESS_TEST "${CMAKE_CURRENT_SOURCE_DIR}/../tests/test_table_robustness.py")
+  if(IMPACT_PYTHON AND EXISTS "${IMPACT_ROBUSTNESS_TEST}")
+    add_test(NAME reader_agreement
+             COMMAND ${IMPACT_PYTHON} -m pytest -q -p no:cacheprovider "${IMPACT_ROBUSTNESS_TEST}"
+                     -k "python_and_cpp_readers_accept_and_refuse_the_same_files")
+    set_tests_properties(reader_agreement PROPERTIES
+                         ENVIRONMENT "IMPACT_CHECK_FILE=$<TARGET_FILE:check_file>"
+                         FAIL_REGULAR_EXPRESSION "skipped|SKIPPED")
+  endif()
   if(IMPACT_BUILD_EXAMPLES)
     add_test(NAME example_panda_loop COMMAND panda_loop ${IMPACT_TEST_VECTORS}/cont4.imptab 2000)
     set_tests_properties(example_panda_loop PROPERTIES PASS_REGULAR_EXPRESSION "RLS samples [1-9]")

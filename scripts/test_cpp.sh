@@ -13,7 +13,7 @@ if [ -f "$BUILD/CMakeCache.txt" ] && ! grep -q "CMAKE_GENERATOR:INTERNAL=${GEN[1
 fi
 mkdir -p "$BUILD"
 "$PYTHON" "$ROOT/runtime/tests/write_vectors.py" "$BUILD/vectors"
-cmake -S "$ROOT/runtime" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake -S "$ROOT/runtime" -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DIMPACT_PYTHON="$(command -v "$PYTHON")" >/dev/null
 cmake --build "$BUILD" --parallel 2
 (cd "$BUILD" && ctest --output-on-failure)
 # The installable target: install into the build folder and build a downstream project against it.

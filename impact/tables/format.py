@@ -28,6 +28,7 @@ import numpy as np
 
 from impact.atomic import write_bytes_atomic
 from impact.errors import TableError
+from impact.tables.strict_json import loads_object
 
 MAGIC = b"IMPTABLE"
 FORMAT_VERSION = 1
@@ -37,6 +38,10 @@ CHECKSUM_SIZE = 4
 ALIGN = 16
 MAX_AXES = 8  # the C++ reader keeps 2**MAX_AXES corner values on the stack
 MAX_STRING = 0xFFFF
+MAX_COUNT = 2 ** 30  # nodes per axis (both readers)
+MAX_MARGIN = float(np.finfo(np.float32).max)  # m/s: the margin is rounded to float32 for lookups
+_MIN_CHANNEL_RECORD = 2 + 2 + 4 + 8 + 8  # two empty strings, dtype + padding, offset, nbytes
+_MIN_LABEL = 2  # an empty string
 
 
 class AxisKind(enum.IntEnum):
@@ -207,8 +212,8 @@ def encode_metadata(metadata: Mapping[str, Any]) -> bytes:
 def _check_axis(axis: Axis, where: str) -> None:
     if not axis.name:
         raise TableError(f"{where}: an axis has an empty name")
-    if axis.count < 1:
-        raise TableError(f"{where}: axis {axis.name!r} has {axis.count} nodes; it needs at least 1")
+    if not 1 <= axis.count <= MAX_COUNT:
+        raise TableError(f"{where}: axis {axis.name!r} has {axis.count} nodes; it needs 1 to {MAX_COUNT}")
     if axis.kind == AxisKind.REGULAR:
         if not (math.isfinite(axis.min) and math.isfinite(axis.max)):
             raise TableError(f"{where}: axis {axis.name!r} has a bound that is not finite")
@@ -216,6 +221,12 @@ def _check_axis(axis: Axis, where: str) -> None:
             raise TableError(f"{where}: axis {axis.name!r} has 1 node but min {axis.min} != max {axis.max}")
         if axis.count >= 2 and not axis.min < axis.max:
             raise TableError(f"{where}: axis {axis.name!r} needs min < max, got [{axis.min}, {axis.max}]")
+        if axis.count >= 2 and not math.isfinite(axis.max - axis.min):
+            raise TableError(f"{where}: axis {axis.name!r} spans [{axis.min}, {axis.max}], whose width overflows "
+                             "a double; give a range whose width is finite")
+        if axis.count >= 2 and not np.all(np.diff(axis.nodes()) > 0.0):
+            raise TableError(f"{where}: axis {axis.name!r} has {axis.count} nodes in [{axis.min}, {axis.max}], "
+                             "closer than the double resolution (degenerate spacing); use fewer nodes or a wider range")
         if axis.labels:
             raise TableError(f"{where}: regular axis {axis.name!r} must not have labels")
     elif axis.kind == AxisKind.DISCRETE:
@@ -259,8 +270,9 @@ def check_contents(axes: Sequence[Axis], channels: Sequence[Channel], data: Mapp
         raise TableError(f"{where}: axis names repeat: {names}")
     for axis in axes:
         _check_axis(axis, where)
-    if not (math.isfinite(margin) and margin >= 0.0):
-        raise TableError(f"{where}: margin {margin} m/s must be finite and >= 0")
+    if not (math.isfinite(margin) and 0.0 <= margin <= MAX_MARGIN):
+        raise TableError(f"{where}: margin {margin} m/s must be finite, >= 0 and at most {MAX_MARGIN:g} "
+                         "(lookups subtract it in float32)")
     ch_names = [c.name for c in channels]
     if len(set(ch_names)) != len(ch_names):
         raise TableError(f"{where}: channel names repeat: {ch_names}")
@@ -364,6 +376,21 @@ def write_table(path: Path | str, axes: Sequence[Axis], channels: Mapping[str, A
 # ----------------------------------------------------------------------------- decoding
 
 
+def _length_mismatch(data: bytes, file_len: int, where: str) -> None:
+    """Raise the error for a file whose size differs from its header's length field (bytes 16-23)."""
+    size = len(data)
+    sizes = f"{size} bytes, the header says {file_len}"
+    real = data[:16] + struct.pack("<Q", size) + data[24:size - CHECKSUM_SIZE]
+    if zlib.crc32(real) == struct.unpack_from("<I", data, size - CHECKSUM_SIZE)[0]:
+        raise TableError(f"{where}: the length field of the header is corrupt (the file has {sizes}; the checksum "
+                         "matches the real size); copy it again or rebuild it")
+    if size < file_len:
+        raise TableError(f"{where}: file is truncated or its length field is corrupt ({sizes}); "
+                         "copy it again or rebuild it")
+    raise TableError(f"{where}: file has {size - file_len} unexpected bytes after its end, or its length field is "
+                     f"corrupt ({sizes}); copy it again or rebuild it")
+
+
 class _Cursor:
     def __init__(self, data: bytes, start: int, end: int, where: str) -> None:
         self.data, self.pos, self.end, self.where = data, start, end, where
@@ -408,11 +435,8 @@ def decode_table(data: bytes, where: str = "table") -> TableContents:
     if size < FIXED_HEADER_SIZE + CHECKSUM_SIZE:
         raise TableError(f"{where}: file is truncated ({size} bytes); rebuild or copy it again")
     (_, _, header_len, file_len, n_axes, n_channels, margin, meta_len, reserved) = FIXED_HEADER.unpack_from(data)
-    if size < file_len:
-        raise TableError(f"{where}: file is truncated ({size} of {file_len} bytes); rebuild or copy it again")
-    if size > file_len:
-        raise TableError(f"{where}: file has {size - file_len} unexpected bytes after its end "
-                         f"({size} bytes, the header says {file_len})")
+    if size != file_len:
+        _length_mismatch(data, file_len, where)
     (stored_crc,) = struct.unpack_from("<I", data, size - CHECKSUM_SIZE)
     crc = zlib.crc32(memoryview(data)[:size - CHECKSUM_SIZE])
     if crc != stored_crc:
@@ -423,7 +447,9 @@ def decode_table(data: bytes, where: str = "table") -> TableContents:
     if not 1 <= n_axes <= MAX_AXES:
         raise TableError(f"{where}: header is malformed: {n_axes} axes (1 to {MAX_AXES} allowed)")
     cur = _Cursor(data, FIXED_HEADER_SIZE, header_len, where)
+    payload_end = size - CHECKSUM_SIZE
     axes = []
+    n_nodes = 1
     for i in range(n_axes):
         name = cur.string(f"name of axis {i}")
         unit = cur.string(f"unit of axis {name!r}")
@@ -433,13 +459,22 @@ def decode_table(data: bytes, where: str = "table") -> TableContents:
         kind = AxisKind(kind_code)
         labels: tuple[str, ...] = ()
         if kind == AxisKind.DISCRETE:
+            if count > (cur.end - cur.pos) // _MIN_LABEL:
+                raise TableError(f"{where}: header is malformed: axis {name!r} claims {count} labels, more than the "
+                                 "header holds (its count field is corrupt)")
             labels = tuple(cur.string(f"label {j} of axis {name!r}") for j in range(count))
         axes.append(Axis(name, unit, kind, count, lo, hi, labels))
+        n_nodes *= max(count, 1)
+        if n_nodes > payload_end:  # every node has a byte in the status block
+            raise TableError(f"{where}: header is malformed: the axis counts give more nodes than the file holds "
+                             "(a count field is corrupt)")
     shape = tuple(a.count for a in axes)
     n_nodes = math.prod(shape)
+    if n_channels > (cur.end - cur.pos) // _MIN_CHANNEL_RECORD:
+        raise TableError(f"{where}: header is malformed: it claims {n_channels} channels, more than the header "
+                         "holds (the channel count field is corrupt)")
     chans = []
     blocks: dict[str, np.ndarray] = {}
-    payload_end = size - CHECKSUM_SIZE
     spans_of: list[tuple[int, int, str]] = []
     for i in range(n_channels):
         name = cur.string(f"name of channel {i}")
@@ -465,10 +500,10 @@ def decode_table(data: bytes, where: str = "table") -> TableContents:
     if any(cur.data[cur.pos:header_len]):
         raise TableError(f"{where}: header is malformed: padding after the metadata is not zero")
     try:
-        metadata = json.loads(meta_raw.decode("utf-8")) if meta_len else {}
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise TableError(f"{where}: metadata is not valid UTF-8 JSON: {exc}") from None
-    if not isinstance(metadata, dict):
-        raise TableError(f"{where}: metadata must be a JSON object")
+        metadata = loads_object(meta_raw.decode("utf-8")) if meta_len else {}
+    except UnicodeDecodeError:
+        raise TableError(f"{where}: metadata is not UTF-8 (the metadata must be a strict JSON object)") from None
+    except ValueError as exc:
+        raise TableError(f"{where}: metadata is not a strict JSON object: {exc}") from None
     check_contents(axes, chans, blocks, margin, where)
     return TableContents(tuple(axes), tuple(chans), blocks, metadata, margin, version, size, stored_crc)

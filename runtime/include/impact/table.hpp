@@ -3,12 +3,16 @@
 // A table file (docs/table-format.md) is read into memory and verified once by
 // Table::open(): magic, version, size, CRC-32, layout and contents. After that,
 // Table::lookup() and Table::lookup_pose() allocate nothing, throw nothing and
-// take no lock, so they may run inside a 1 kHz real-time control loop.
+// take no lock, so they may run inside a 1 kHz real-time control loop. Opening
+// never throws either: every count is bounded by the file's size before anything
+// is allocated, and an allocation failure is returned as OpenStatus::OutOfMemory.
 //
 // Bit-for-bit agreement with the Python reader (impact.tables.Table) needs
 // IEEE float arithmetic without contraction: compile with -ffp-contract=off
 // (the CMake target impact::table adds it) and without -ffast-math.
 #pragma once
+
+#include <impact/detail/text.hpp>
 
 #include <algorithm>
 #include <array>
@@ -77,6 +81,7 @@ enum class OpenStatus : std::uint8_t {
   BadChecksum,   // CRC-32 mismatch: corrupted
   BadLayout,     // header records inconsistent
   BadData,       // contents break a rule (status codes, non-finite or negative v_safe, ...)
+  OutOfMemory,   // the table does not fit in memory
 };
 
 inline const char* to_string(OpenStatus s) noexcept {
@@ -90,6 +95,7 @@ inline const char* to_string(OpenStatus s) noexcept {
     case OpenStatus::BadChecksum: return "bad_checksum";
     case OpenStatus::BadLayout: return "bad_layout";
     case OpenStatus::BadData: return "bad_data";
+    case OpenStatus::OutOfMemory: return "out_of_memory";
   }
   return "unknown";
 }
@@ -124,20 +130,24 @@ struct Result {
 
 namespace detail {
 
-inline std::uint32_t crc32(const std::uint8_t* data, std::size_t n) noexcept {
-  // CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), the same as zlib.crc32.
+// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), the same as zlib.crc32. `c` is the running
+// register: start from 0xFFFFFFFF, and xor the end result with 0xFFFFFFFF (crc32() does both).
+inline std::uint32_t crc32_update(std::uint32_t c, const std::uint8_t* data, std::size_t n) noexcept {
   static const std::array<std::uint32_t, 256> table = [] {
     std::array<std::uint32_t, 256> t{};
     for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
+      std::uint32_t r = i;
+      for (int k = 0; k < 8; ++k) r = (r & 1u) ? 0xEDB88320u ^ (r >> 1) : r >> 1;
+      t[i] = r;
     }
     return t;
   }();
-  std::uint32_t c = 0xFFFFFFFFu;
   for (std::size_t i = 0; i < n; ++i) c = table[(c ^ data[i]) & 0xFFu] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
+  return c;
+}
+
+inline std::uint32_t crc32(const std::uint8_t* data, std::size_t n) noexcept {
+  return crc32_update(0xFFFFFFFFu, data, n) ^ 0xFFFFFFFFu;
 }
 
 template <typename T>
@@ -186,41 +196,48 @@ class Table {
   static constexpr std::size_t kMaxAxes = 8;
   static constexpr std::size_t kFixedHeader = 48;
   static constexpr std::size_t kAlign = 16;
+  static constexpr std::uint32_t kMaxCount = std::uint32_t{1} << 30;  // nodes per axis (both readers)
 
   Table() = default;
 
   /// Read and verify a table file. On failure the Table stays closed and
-  /// `message` (if given) says what was wrong.
-  OpenStatus open(const std::string& path, std::string* message = nullptr) {
+  /// `message` (if given) says what was wrong. Never throws.
+  OpenStatus open(const std::string& path, std::string* message = nullptr) noexcept {
     close();
-    std::error_code ec;
-    if (!std::filesystem::exists(path, ec))
-      return fail(OpenStatus::IoError, path + " does not exist", message);
-    if (!std::filesystem::is_regular_file(path, ec))
-      return fail(OpenStatus::IoError, path + " is not a readable file", message);
-    const auto size = std::filesystem::file_size(path, ec);
-    if (ec) return fail(OpenStatus::IoError, "cannot read " + path + ": " + ec.message(), message);
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return fail(OpenStatus::IoError, "cannot open " + path, message);
     try {
+      std::error_code ec;
+      if (!std::filesystem::exists(path, ec))
+        return fail(OpenStatus::IoError, path + " does not exist", message);
+      if (!std::filesystem::is_regular_file(path, ec))
+        return fail(OpenStatus::IoError, path + " is not a readable file", message);
+      const auto size = std::filesystem::file_size(path, ec);
+      if (ec) return fail(OpenStatus::IoError, "cannot read " + path + ": " + ec.message(), message);
+      std::ifstream in(path, std::ios::binary);
+      if (!in) return fail(OpenStatus::IoError, "cannot open " + path, message);
       std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
       if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size)))
         return fail(OpenStatus::IoError, "cannot read " + path, message);
       return open_bytes(std::move(bytes), message, path);
-    } catch (const std::bad_alloc&) {
+    } catch (...) {  // std::bad_alloc (the file itself does not fit), or a failed message allocation
       close();
-      return fail(OpenStatus::IoError, path + " does not fit in memory", message);
+      return fail_quietly(OpenStatus::OutOfMemory, path, " does not fit in memory", message);
     }
   }
 
-  /// Verify and adopt a table file's bytes (e.g. received over a network).
+  /// Verify and adopt a table file's bytes (e.g. received over a network). Never throws:
+  /// an allocation failure gives OpenStatus::OutOfMemory and leaves the table closed.
   OpenStatus open_bytes(std::vector<std::uint8_t> bytes, std::string* message = nullptr,
-                        const std::string& source = "table") {
-    Table t;
-    const OpenStatus s = t.parse(std::move(bytes), source, message);
-    if (s == OpenStatus::Ok) *this = std::move(t);
-    else close();
-    return s;
+                        const std::string& source = "table") noexcept {
+    try {
+      Table t;
+      const OpenStatus s = t.parse(std::move(bytes), source, message);
+      if (s == OpenStatus::Ok) *this = std::move(t);
+      else close();
+      return s;
+    } catch (...) {  // only std::bad_alloc can arise: every count was bounded by the size before allocating
+      close();
+      return fail_quietly(OpenStatus::OutOfMemory, source, " does not fit in memory", message);
+    }
   }
 
   void close() noexcept { *this = Table(); }
@@ -431,9 +448,69 @@ class Table {
     if (message) *message = text;
     return s;
   }
+  // For the out-of-memory path: the message is best effort (its own allocation may fail too).
+  static OpenStatus fail_quietly(OpenStatus s, const std::string& src, const char* text, std::string* message) noexcept {
+    if (message) {
+      try {
+        *message = src + text;
+      } catch (...) {
+        message->clear();
+      }
+    }
+    return s;
+  }
 
+  // Nodes of a regular axis as both readers compute them: min + (max - min) * j / (count - 1), the last exactly max.
+  static double node_of(const Axis& a, std::uint32_t j) noexcept {
+    if (j + 1 == a.count) return a.max;
+    return a.min + ((a.max - a.min) * static_cast<double>(j)) / static_cast<double>(a.count - 1);
+  }
+
+  // Why a regular or discrete axis cannot be used, or nullptr. Regular axes with 2 or more nodes need a finite
+  // width max - min (min = -1e308, max = 1e308 overflows it) and strictly increasing nodes.
+  static const char* axis_problem(const Axis& a) noexcept {
+    if (a.kind == AxisKind::Discrete)
+      return a.min != 0.0 || a.max != static_cast<double>(a.count - 1) ? "a discrete range that is not 0..count-1"
+                                                                       : nullptr;
+    if (!std::isfinite(a.min) || !std::isfinite(a.max)) return "a bound that is not finite";
+    if (a.count == 1) return a.min != a.max ? "1 node but min != max" : nullptr;
+    if (!(a.min < a.max)) return "min >= max";
+    if (!std::isfinite(a.max - a.min)) return "a width max - min that overflows to infinity";
+    double previous = a.min;
+    for (std::uint32_t j = 1; j < a.count; ++j) {
+      const double x = node_of(a, j);
+      if (!(x > previous)) return "nodes closer than the double resolution (degenerate spacing)";
+      previous = x;
+    }
+    return nullptr;
+  }
+
+  // The file's length field (bytes 16-23) disagrees with its size: corrupt field, or a truncated / extended file?
+  static OpenStatus length_mismatch(const std::uint8_t* p, std::size_t size, std::uint64_t file_len,
+                                    const std::string& src, std::string* msg) {
+    const std::string sizes = std::to_string(size) + " bytes, the header says " + std::to_string(file_len);
+    // If the checksum matches once the length field says `size`, only that field is damaged.
+    const std::uint64_t real = size;
+    std::uint8_t field[8];
+    std::memcpy(field, &real, 8);
+    std::uint32_t c = detail::crc32_update(0xFFFFFFFFu, p, 16);
+    c = detail::crc32_update(c, field, 8);
+    c = detail::crc32_update(c, p + 24, size - 4 - 24) ^ 0xFFFFFFFFu;
+    if (c == detail::load<std::uint32_t>(p + size - 4))
+      return fail(OpenStatus::BadChecksum, src + ": the length field of the header is corrupt (the file has " + sizes +
+                                               "; the checksum matches the real size); copy it again or rebuild it", msg);
+    if (size < file_len)
+      return fail(OpenStatus::Truncated, src + ": file is truncated or its length field is corrupt (" + sizes +
+                                             "); copy it again or rebuild it", msg);
+    return fail(OpenStatus::SizeMismatch, src + ": file has " + std::to_string(size - file_len) +
+                                              " unexpected bytes after its end, or its length field is corrupt (" +
+                                              sizes + "); copy it again or rebuild it", msg);
+  }
   OpenStatus parse(std::vector<std::uint8_t> bytes, const std::string& src, std::string* msg) {
     static const char kMagic[8] = {'I', 'M', 'P', 'T', 'A', 'B', 'L', 'E'};
+    // Smallest records: a channel (two empty strings, dtype, padding, offset, nbytes), a label (an empty string).
+    constexpr std::size_t kMinChannelRecord = 2 + 2 + 4 + 8 + 8;
+    constexpr std::size_t kMinLabel = 2;
     const std::size_t size = bytes.size();
     const std::uint8_t* p = bytes.data();
     const std::size_t head = std::min<std::size_t>(size, 8);
@@ -452,11 +529,7 @@ class Table {
     const auto margin = detail::load<double>(p + 32);
     const auto meta_len = detail::load<std::uint32_t>(p + 40);
     const auto reserved = detail::load<std::uint32_t>(p + 44);
-    if (size < file_len)
-      return fail(OpenStatus::Truncated, src + ": file is truncated (" + std::to_string(size) + " of " +
-                                             std::to_string(file_len) + " bytes)", msg);
-    if (size > file_len)
-      return fail(OpenStatus::SizeMismatch, src + ": file is longer than its header says", msg);
+    if (size != file_len) return length_mismatch(p, size, file_len, src, msg);
     const auto stored_crc = detail::load<std::uint32_t>(p + size - 4);
     if (detail::crc32(p, size - 4) != stored_crc)
       return fail(OpenStatus::BadChecksum, src + ": checksum mismatch; the file is corrupted", msg);
@@ -480,30 +553,42 @@ class Table {
       if (!cur.ok) break;
       if (kind > 1) return fail(OpenStatus::BadLayout, src + ": axis " + a.name + " has an unknown kind", msg);
       a.kind = static_cast<AxisKind>(kind);
-      if (a.count < 1 || a.count > (1u << 30))
+      if (a.count < 1 || a.count > kMaxCount)
         return fail(OpenStatus::BadLayout, src + ": axis " + a.name + " has a bad node count", msg);
       if (a.kind == AxisKind::Discrete) {
-        if (a.count > header_len) return fail(OpenStatus::BadLayout, src + ": too many labels", msg);
+        if (a.count > (cur.end - cur.pos) / kMinLabel)
+          return fail(OpenStatus::BadLayout, src + ": header is malformed: axis " + a.name + " claims " +
+                                                 std::to_string(a.count) + " labels, more than the header holds "
+                                                 "(its count field is corrupt)", msg);
         a.labels.reserve(a.count);
         for (std::uint32_t j = 0; j < a.count && cur.ok; ++j) a.labels.push_back(cur.str());
       }
       n_nodes *= a.count;
-      if (n_nodes > (std::uint64_t{1} << 40)) return fail(OpenStatus::BadLayout, src + ": too many nodes", msg);
+      if (n_nodes > payload_end)  // every node has a byte in the status block
+        return fail(OpenStatus::BadLayout, src + ": header is malformed: the axis counts give more nodes than the "
+                                               "file holds (a count field is corrupt)", msg);
     }
     if (!cur.ok) return fail(OpenStatus::BadLayout, src + ": header is malformed (axis records)", msg);
     for (std::size_t i = 0; i < axes.size(); ++i) {
       const Axis& a = axes[i];
+      if (!utf8(a.name) || !utf8(a.unit))
+        return fail(OpenStatus::BadLayout, src + ": header is malformed: the name or unit of axis " +
+                                               std::to_string(i) + " is not UTF-8", msg);
+      for (std::size_t j = 0; j < a.labels.size(); ++j)
+        if (!utf8(a.labels[j]))
+          return fail(OpenStatus::BadLayout, src + ": header is malformed: label " + std::to_string(j) + " of axis " +
+                                                 a.name + " is not UTF-8", msg);
       for (std::size_t j = 0; j < i; ++j)
         if (axes[j].name == a.name) return fail(OpenStatus::BadLayout, src + ": axis names repeat", msg);
-      const bool bad =
-          a.name.empty() ||
-          (a.kind == AxisKind::Regular &&
-           (!std::isfinite(a.min) || !std::isfinite(a.max) || (a.count == 1 && a.min != a.max) ||
-            (a.count >= 2 && !(a.min < a.max)))) ||
-          (a.kind == AxisKind::Discrete && (a.min != 0.0 || a.max != static_cast<double>(a.count - 1)));
-      if (bad) return fail(OpenStatus::BadLayout, src + ": axis " + a.name + " has a bad range", msg);
+      if (a.name.empty()) return fail(OpenStatus::BadLayout, src + ": an axis has an empty name", msg);
+      if (const char* why = axis_problem(a))
+        return fail(OpenStatus::BadLayout, src + ": axis " + a.name + " has a bad range: " + why, msg);
     }
 
+    if (n_channels > (cur.end - cur.pos) / kMinChannelRecord)
+      return fail(OpenStatus::BadLayout, src + ": header is malformed: it claims " + std::to_string(n_channels) +
+                                             " channels, more than the header holds (the channel count field is "
+                                             "corrupt)", msg);
     std::vector<Channel> channels(n_channels);
     for (auto& c : channels) {
       c.name = cur.str();
@@ -522,19 +607,27 @@ class Table {
         return fail(OpenStatus::BadLayout, src + ": channel " + c.name + " block does not fit the payload", msg);
     }
     if (!cur.ok) return fail(OpenStatus::BadLayout, src + ": header is malformed (channel records)", msg);
-    for (std::size_t i = 0; i < channels.size(); ++i)
+    for (std::size_t i = 0; i < channels.size(); ++i) {
+      if (!utf8(channels[i].name) || !utf8(channels[i].unit))
+        return fail(OpenStatus::BadLayout, src + ": header is malformed: the name or unit of channel " +
+                                               std::to_string(i) + " is not UTF-8", msg);
       for (std::size_t j = 0; j < i; ++j) {
         const Channel& a = channels[i];
         const Channel& b = channels[j];
         if (a.offset < b.offset + b.nbytes && b.offset < a.offset + a.nbytes)
           return fail(OpenStatus::BadLayout, src + ": blocks of channels " + b.name + " and " + a.name + " overlap", msg);
       }
+    }
     const std::uint8_t* meta = nullptr;
     if (!cur.take(meta_len, &meta)) return fail(OpenStatus::BadLayout, src + ": header is malformed (metadata)", msg);
     for (std::size_t i = cur.pos; i < header_len; ++i)
       if (p[i] != 0) return fail(OpenStatus::BadLayout, src + ": header padding is not zero", msg);
-    if (!std::isfinite(margin) || margin < 0.0)
-      return fail(OpenStatus::BadData, src + ": margin must be finite and >= 0", msg);
+    if (const auto e = detail::check_metadata(meta, meta_len); e != detail::JsonError::None)
+      return fail(OpenStatus::BadLayout, src + ": metadata is " + detail::to_string(e) +
+                                             " (the metadata must be a strict JSON object)", msg);
+    if (!(margin >= 0.0 && margin <= static_cast<double>(std::numeric_limits<float>::max())))  // NaN fails too
+      return fail(OpenStatus::BadData, src + ": margin must be finite, >= 0 and at most 3.4e38 m/s (lookups "
+                                             "subtract it in float32)", msg);
 
     // Channels: names, standard dtypes, required ones.
     int v_safe = -1, v_max = -1, status = -1;
@@ -626,6 +719,10 @@ class Table {
     bytes.clear();
     open_ = true;
     return OpenStatus::Ok;
+  }
+
+  static bool utf8(const std::string& text) noexcept {
+    return detail::valid_utf8(reinterpret_cast<const std::uint8_t*>(text.data()), text.size());
   }
 
   bool open_ = false;
