@@ -229,3 +229,72 @@ def per_segment(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray
         k, d = batch_fit(z[idx], zd[idx], f[idx], regularization)
         out.append((len(idx), float(k), float(d)))
     return out
+
+
+def widen(s: FitStatistics, k: float, d: float, extra_se: np.ndarray) -> FitStatistics:
+    """``s`` with ``extra_se`` (N/m, N s/m) added in quadrature to the standard errors of ``k`` and ``d``
+    (an independent source of uncertainty, e.g. an estimated delay), intervals recomputed."""
+    from dataclasses import replace
+
+    tq = float(stdtrit(max(s.samples - 2 - s.segments, 1), 0.975))
+    se_k = float(np.hypot(s.stiffness_se, extra_se[0]))
+    se_d = float(np.hypot(s.damping_se, extra_se[1]))
+    return replace(s, stiffness_se=se_k, damping_se=se_d, stiffness_ci95=(k - tq * se_k, k + tq * se_k),
+                   damping_ci95=(d - tq * se_d, d + tq * se_d), se_method=s.se_method + "+latency",
+                   warnings=list(s.warnings))
+
+
+@dataclass(frozen=True)
+class DepthTrend:
+    """How the stiffness changes with depth: ``f = k1 z + k2 z^2 + d zd + c_j``, tangent ``k1 + 2 k2 z``."""
+
+    z_shallow: float  # m
+    z_deep: float  # m
+    k_shallow: float  # N/m, tangent stiffness at z_shallow
+    k_deep: float  # N/m, at z_deep
+    t_statistic: float  # of k2 (ordinary least squares)
+    significant: bool  # |t| > 3
+
+
+def depth_trend(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray, n_groups: int) -> DepthTrend | None:
+    """Tangent stiffness at a quarter and at nine tenths of the deepest penetration, from a quadratic fit."""
+    if len(z) < 20 or not np.isfinite(z).all() or z.max() <= 0:
+        return None
+    X = np.stack([z, z * z, zd], axis=1)
+    Xd = demean_by_group(X, groups, n_groups)[0]
+    fd = demean_by_group(f, groups, n_groups)[0]
+    theta, *_ = np.linalg.lstsq(Xd, fd, rcond=None)
+    r = fd - Xd @ theta
+    dof = max(len(f) - 3 - n_groups, 1)
+    cov = (r @ r / dof) * np.linalg.pinv(Xd.T @ Xd)
+    se2 = float(np.sqrt(max(cov[1, 1], 0.0)))
+    t2 = float(theta[1] / se2) if se2 > 0 else 0.0
+    zs, zdp = 0.25 * float(z.max()), 0.9 * float(z.max())
+    return DepthTrend(zs, zdp, float(theta[0] + 2 * theta[1] * zs), float(theta[0] + 2 * theta[1] * zdp), t2,
+                      abs(t2) > 3.0)
+
+
+@dataclass(frozen=True)
+class UpperBound:
+    """A stiffness whose force ``k_up z + d zd`` bounds the observed force from above (over the observed depths)."""
+
+    stiffness: float  # N/m
+    damping: float  # N s/m (the fit's)
+    quantile: float  # share of the samples (z >= min_depth) below the bound
+    min_depth: float  # m, samples shallower than this do not set the bound
+    max_depth: float  # m, the deepest observed
+
+
+def upper_bound(z: np.ndarray, zd: np.ndarray, f: np.ndarray, k: float, d: float, noise: float,
+                quantile: float = 0.99) -> UpperBound | None:
+    """``k_up``: the ``quantile`` of ``(f - d zd - 2 noise) / z`` over the samples deeper than a fifth of the
+    deepest (shallower ones divide the noise by a small ``z``), at least ``k``."""
+    if len(z) < 10 or z.max() <= 0:
+        return None
+    zmin = 0.2 * float(z.max())
+    sel = z >= zmin
+    if sel.sum() < 5:
+        return None
+    ratio = (f[sel] - d * zd[sel] - 2.0 * noise) / z[sel]
+    k_up = max(float(np.quantile(ratio, quantile)), float(k))
+    return UpperBound(k_up, float(d), quantile, zmin, float(z.max()))

@@ -17,6 +17,8 @@ import numpy as np
 from impact.errors import FitError, LogError
 from impact.identify import contact as C
 from impact.identify import fit as FIT
+from impact.identify import frames as F
+from impact.identify import latency as L
 from impact.identify import timebase as TB
 from impact.identify.streams import JointStream, LogData, PoseStream, Stream, WrenchStream
 
@@ -25,6 +27,11 @@ MERGE_S = 0.005  # contact runs closer than this are one segment (s)
 WINDOW_MARGIN_S = 0.03  # kinematics are computed this far around each contact (s)
 MIN_SEGMENT_SAMPLES = 5
 SMOOTH_SAMPLES = 5  # moving average used to detect contacts (not in the fit)
+CONTACT_GAP_S = 0.04  # a time gap longer than this (and GAP_FACTOR x the median step) splits a contact segment (s)
+QUATERNION_TOLERANCE = 1e-3  # | |q| - 1 | allowed in logged orientations
+CLEARLY_BETTER = 1.1  # a frame reading wins on the data when the other's RMSE is this many times larger
+LATENCY_SIGNIFICANT_SE = 2.6  # a delay estimate is removed when it is this many standard errors from zero
+RESIDUAL_NOISE_RATIO = 2.0  # fit RMSE above this many free-motion noise levels: the model mismatch is reported
 
 
 @dataclass(frozen=True)
@@ -41,7 +48,11 @@ class IdentifyOptions:
     max_bad_fraction: float = 0.1
     min_samples: int = 50
     force_bias: tuple[float, float, float] | None = None  # N, sensor frame
-    clock_offset: float | None = None  # s, force stamps minus kinematic stamps; None: from the log times
+    clock_offset: float | None = None  # s, force stamps minus kinematic stamps; None: from the log times and the data
+    max_latency: float = L.DEFAULT_MAX_LATENCY_S  # s, latency search range +-; 0: no search
+    wrench_frame: str = "auto"  # auto | base | tool | a frame name
+    pose_frames: str = "auto"  # auto | as-labelled | swapped
+    depth_range: tuple[float, float] | None = None  # m, fit only penetrations in this range
 
 
 @dataclass
@@ -81,6 +92,15 @@ class IdentifyResult:
     warnings: list[str]
     data: Dataset
     largest_force: float
+    reading: F.Reading | None = None
+    frame_choice: str = ""
+    scan: L.ScanData | None = None
+    noise_n: float = 0.0  # N, free-motion noise of the force along n (per-axis RMS)
+    normal_angle_deg: float = float("nan")
+    latency: L.LatencyEstimate | None = None
+    depth: FIT.DepthTrend | None = None
+    upper_bound: FIT.UpperBound | None = None
+    frame_warnings: list[str] = field(default_factory=list)
 
 
 def _fail_no_contact(mag: np.ndarray, threshold: float, raw: np.ndarray) -> FitError:
@@ -190,11 +210,26 @@ def _savgol_velocity(p: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.gradient(p, t, axis=0)
 
 
-def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: IdentifyOptions = IdentifyOptions()
-                 ) -> IdentifyResult:
-    """Identify ``k`` and ``d`` from one data set. FitError/LogError say precisely why not."""
+@dataclass
+class _Prepared:
+    """A log's streams cleaned and on one clock, before any frame or delay is chosen."""
+
+    method: str
+    robot: object
+    kin: Stream
+    force_stream: Stream
+    separate: bool
+    clock: str
+    clock_reason: str
+    timings: list[TB.StreamTiming]
+    offset_ns: int  # from --clock-offset or the stamps
+    offset_source: str  # "given" | "stamps" | "none"
+    notes: list[str]
+    pose: PoseStream | None
+
+
+def _prepare(log: LogData, robot_factory: Callable[[], object] | None, opt: IdentifyOptions) -> _Prepared:
     notes = list(log.notes)
-    warnings: list[str] = []
     robot = None
     model_names = None
     if robot_factory is not None and (log.joints is not None):
@@ -209,8 +244,6 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
         kin = map_joints(log.joints, opt.joint_map, model_names)  # type: ignore[arg-type]
     check_units(kin, method)
     force_stream: Stream = kin if method == "torques" else log.wrench  # type: ignore[assignment]
-
-    # -- time base -------------------------------------------------------
     separate = force_stream is not kin and force_stream.topic != kin.topic
     clock, clock_reason = TB.choose_clock([kin, force_stream] if separate else [kin], opt.time)
     kin_fields = ["position"] + (["velocity"] if uses_joints and kin.velocity is not None else [])  # type: ignore[attr-defined]
@@ -218,67 +251,230 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
         kin_fields.append("external_torque")
     kin, kin_timing = TB.clean(kin, clock, kin_fields, opt.max_bad_fraction)
     timings = [kin_timing]
-    offset_ns = 0
+    offset_ns, source = 0, "none"
     if separate:
         force_stream, f_timing = TB.clean(force_stream, clock, ["force"], opt.max_bad_fraction)
         timings.append(f_timing)
         if opt.clock_offset is not None:
-            offset_ns = int(round(opt.clock_offset * 1e9))
+            offset_ns, source = int(round(opt.clock_offset * 1e9)), "given"
             notes.append(f"clock offset {opt.clock_offset * 1e3:.3f} ms of the force stream removed (given)")
         elif clock == "header" and opt.time == "auto":
             off = TB.clock_offset_ns(kin, force_stream)
             if abs(off) > TB.ALIGN_TOLERANCE_S * 1e9:
-                offset_ns = off
+                offset_ns, source = off, "stamps"
                 notes.append(
                     f"the header clock of {force_stream.topic} runs {off * 1e-6:.3f} ms ahead of {kin.topic}'s "
                     "(judged from the log times); removed"
                 )
-        f_timing.offset_removed_s = offset_ns * 1e-9
+    pose = log.pose
+    if method == "pose":
+        pose = kin  # type: ignore[assignment]
+    return _Prepared(method, robot, kin, force_stream, separate, clock, clock_reason, timings, offset_ns, source,
+                     notes, pose)  # type: ignore[arg-type]
+
+
+def _check_quaternions(pose: PoseStream) -> None:
+    """Orientations must be unit quaternions (x, y, z, w)."""
+    q = pose.orientation
+    if q is None or len(q) == 0:
+        return
+    norm = np.linalg.norm(q, axis=1)
+    bad = np.isfinite(norm) & (np.abs(norm - 1.0) > QUATERNION_TOLERANCE)
+    if bad.any():
+        raise LogError(
+            f"{pose.topic}: {int(bad.sum())} of {len(q)} orientations are not unit quaternions (norms "
+            f"{float(norm[np.isfinite(norm)].min()):.4g} .. {float(norm[np.isfinite(norm)].max()):.4g}, allowed "
+            f"1 +- {QUATERNION_TOLERANCE:g}); the pose's orientation must be a unit quaternion (x, y, z, w). "
+            "If the wrench is in the base frame, say so with --wrench-frame base"
+        )
+
+
+def _has_orientation(pose: PoseStream | None) -> bool:
+    return pose is not None and pose.orientation is not None and len(pose.orientation) > 0 and bool(
+        np.any(np.abs(pose.orientation) > 0))
+
+
+def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: IdentifyOptions = IdentifyOptions()
+                 ) -> IdentifyResult:
+    """Identify ``k`` and ``d`` from one data set. FitError/LogError say precisely why not."""
+    prep = _prepare(log, robot_factory, opt)
+    readings, label_note = F.candidate_readings(prep.method, prep.robot, prep.force_stream, prep.pose, opt.wrench_frame,
+                                               opt.pose_frames, BASE_FRAME_NAMES)
+    prep.notes.extend(label_note)
+    if any(r.kind == "pose" for r in readings) and prep.pose is not None:
+        if opt.wrench_frame != "auto" or len(readings) == 1:
+            _check_quaternions(prep.pose)
+        elif not _has_orientation(prep.pose):
+            readings = [r for r in readings if r.kind != "pose"]
+        else:
+            _check_quaternions(prep.pose)
+    scan = _latency_search(prep, opt)
+    if len(readings) == 1:
+        res = _identify_at(prep, opt, readings[0], prep.offset_ns, log.topics, final=not scan)
+        res.notes.append(readings[0].note)
+    else:
+        res = _choose_reading(prep, opt, readings, log.topics, final=not scan)
+    if scan:
+        res = _with_latency(prep, opt, res, log.topics)
+    elif prep.separate and opt.clock_offset is None and opt.time == "auto":
+        res.notes.append("latency search off (--max-latency 0)")
+    _final_warnings(res, opt)
+    return res
+
+
+def _latency_search(prep: _Prepared, opt: IdentifyOptions) -> bool:
+    """Whether the force's delay is estimated from the data: separate streams, nothing given."""
+    return prep.separate and opt.clock_offset is None and opt.time == "auto" and opt.max_latency > 0
+
+
+def _choose_reading(prep: _Prepared, opt: IdentifyOptions, readings: list[F.Reading], topics,
+                    final: bool) -> IdentifyResult:
+    """Fit every physically possible frame reading; keep the most consistent one (say which and why)."""
+    tried: list[tuple[F.Reading, IdentifyResult | None, str]] = []
+    for r in readings:
+        try:
+            tried.append((r, _identify_at(prep, opt, r, prep.offset_ns, topics, final), ""))
+        except FitError as exc:
+            tried.append((r, None, str(exc)))
+    ok = [(r, res) for r, res, _ in tried if res is not None]
+    if not ok:
+        # every reading fails: report the failure of the reading the labels favour
+        raise FitError(next(msg for r, _, msg in tried if r.by_labels) if any(r.by_labels for r, _, _ in tried)
+                       else tried[0][2])
+    ok.sort(key=lambda x: x[1].stats.rmse)
+    best_r, best = ok[0]
+    labelled = next(((r, res) for r, res in ok if r.by_labels), None)
+    describe = "; ".join(
+        f"{r.label}: " + (f"k = {res.stiffness:.4g} N/m, RMSE {res.stats.rmse:.3g} N, R^2 {res.stats.r2:.3f}"
+                          if res is not None else msg.split(":")[0])
+        for r, res, msg in tried)
+    clear = len(ok) == 1 or ok[1][1].stats.rmse > CLEARLY_BETTER * best.stats.rmse
+    if not clear and labelled is not None:
+        best_r, best = labelled
+        why = (f"the data cannot tell the readings apart ({describe}); chose {best_r.label} from the frame labels")
+    elif not clear:
+        why = f"the data barely tell the readings apart ({describe}); chose the tightest fit, {best_r.label}"
+    else:
+        why = f"chose {best_r.label}, the tightest fit with the force growing with the penetration ({describe})"
+    best.notes.append(f"wrench frame: {why}")
+    best.frame_choice = best_r.label
+    if clear and labelled is not None and labelled[0] is not best_r:
+        best.frame_warnings.append(f"the log's frame labels say {labelled[0].label}, but the data fit {best_r.label} "
+                             f"much better ({describe}); check the frame ids, or give --wrench-frame / --pose-frames")
+    if any(res is None for _, res, _ in tried):
+        failed = [f"{r.label} ({msg.split('. ')[0]})" for r, res, msg in tried if res is None]
+        best.notes.append("readings that do not fit: " + "; ".join(failed))
+    return best
+
+
+def _with_latency(prep: _Prepared, opt: IdentifyOptions, res: IdentifyResult, topics) -> IdentifyResult:
+    """Estimate the force's delay behind the motion from the data; refit with it removed."""
+    assert res.scan is not None and res.reading is not None
+    first = L.estimate_latency(res.scan, opt.max_latency)
+    est = first
+    # A delay and a damping change look alike to first order (f(t) ~ k z + (d - k tau) zd); only the
+    # accelerations tell them apart. A delay the data do not support clearly (|tau| < SIGNIFICANT_SE
+    # standard errors) is not removed, but the intervals widen to cover it.
+    significant = abs(est.latency_s) > LATENCY_SIGNIFICANT_SE * est.se_s
+    offset = prep.offset_ns + (int(round(est.latency_s * 1e9)) if significant else 0)
+    total = est.latency_s
+    if significant:
+        # the first scan used the contact samples chosen without the delay; choose them again with it
+        # removed and scan what remains (twice at most), so that the samples do not bias the delay
+        for _ in range(2):
+            again = _identify_at(prep, opt, res.reading, offset, topics, final=False)
+            assert again.scan is not None
+            rest = L.estimate_latency(again.scan, opt.max_latency)
+            total += rest.latency_s
+            offset += int(round(rest.latency_s * 1e9))
+            est = L.replace_latency(rest, total)
+            if abs(rest.latency_s) < 0.05 * max(est.se_s, 1e-5):
+                break
+    new = _identify_at(prep, opt, res.reading, offset, topics, final=True)
+    new.notes = list(res.notes) + [n for n in new.notes if n not in res.notes]
+    new.frame_choice = res.frame_choice
+    new.frame_warnings = list(res.frame_warnings)
+    new.latency = est
+    interval = f"95 % {est.ci95[0] * 1e3:.3f} .. {est.ci95[1] * 1e3:.3f} ms"
+    if not significant:
+        new.notes.append(
+            f"latency from the data: {est.latency_s * 1e3:+.3f} ms ({interval}"
+            + (", beyond the clock offset the stamps revealed" if prep.offset_source == "stamps" else "")
+            + f"): not clearly different from zero (under {LATENCY_SIGNIFICANT_SE:g} standard errors), not removed; "
+            "the k and d intervals include it (--clock-offset overrides, --max-latency 0 turns the search off)")
+        spread = np.hypot(est.se_s, est.latency_s)
+        new.stats = FIT.widen(new.stats, new.stiffness, new.damping, np.abs(est.dtheta_dtau) * spread)
+        return new
+    new.notes.append(
+        f"latency from the data: the force lags the motion by {est.latency_s * 1e3:.3f} ms ({interval}; the delay "
+        f"within +-{est.max_latency_s * 1e3:g} ms that minimises the fit residual: RMSE {est.rmse_best:.3g} N, "
+        f"{first.rmse_zero:.3g} N at no delay); removed"
+        + (" on top of the clock offset the stamps revealed" if prep.offset_source == "stamps" else "")
+        + " (--clock-offset overrides, --max-latency 0 turns the search off)")
+    # carry the delay's uncertainty into k and d: se^2 = se_fit^2 + (d theta / d tau)^2 se_tau^2
+    new.stats = FIT.widen(new.stats, new.stiffness, new.damping, np.abs(est.dtheta_dtau) * est.se_s)
+    return new
+
+
+def _identify_at(prep: _Prepared, opt: IdentifyOptions, reading: F.Reading, offset_ns: int,
+                 topics: dict[str, str], final: bool = True) -> IdentifyResult:
+    """One fit with the force stream's stamps moved by ``offset_ns`` and the wrench read in ``reading``
+    (``final``: a negative damping is an error or refitted with d = 0; else kept, a delay scan follows)."""
+    notes = list(prep.notes)
+    warnings: list[str] = []
+    method, robot, kin, clock, separate = prep.method, prep.robot, prep.kin, prep.clock, prep.separate
+    timings = [TB.StreamTiming(**tm.as_dict()) for tm in prep.timings]
+    for tm in timings[1:]:
+        tm.offset_removed_s = offset_ns * 1e-9
     t_ns = TB.times_of(kin, clock)
     t0 = int(t_ns[0])
+    frame_kind = reading.kind
+    native: tuple[Stream, np.ndarray] | None = None
 
     # -- one time base: the slower of the two streams ---------------------
     if method == "torques":
         from impact.identify.kinematics import force_from_torques
 
         t = (t_ns - t0) * 1e-9
-        F = force_from_torques(robot, kin.position, kin.external_torque)  # type: ignore[arg-type, attr-defined]
-        frame_kind = "base"
+        Fz = force_from_torques(robot, kin.position, kin.external_torque)  # type: ignore[arg-type, attr-defined]
         base_note = f"time base: {kin.topic} ({clock} clock)"
+        step_s = float(np.median(np.diff(t)))
     else:
-        w: WrenchStream = force_stream  # type: ignore[assignment]
+        w: WrenchStream = prep.force_stream  # type: ignore[assignment]
         tk = (t_ns - t0) * 1e-9
         tf = (TB.times_of(w, clock) - t0 - offset_ns) * 1e-9
         med_f = float(np.median(np.diff(tf))) if len(tf) > 1 else 0.0
         med_k = float(np.median(np.diff(tk)))
-        frame_kind = _wrench_frame_kind(w, method, robot, log.pose, notes)
         if separate and med_f > 1.2 * med_k:
             # The force is the slower stream: interpolate the smooth kinematics onto its stamps
             # (interpolating a force that jumps at impacts would smear the jumps).
             inside = (tf >= tk[0]) & (tf <= tk[-1])
             t = tf[inside]
+            native = (kin, tk)  # the scan of the delay interpolates the kinematics at their own rate
             kin = _resample_stream(kin, tk, t, TB.GAP_FACTOR * med_k, t0)
-            F = w.force[inside]
+            Fz = w.force[inside]
             base_note = f"time base: {w.topic} at {1 / med_f:.0f} Hz; {kin.topic} interpolated onto it ({clock} clock)"
+            step_s = med_f
         else:
             t = tk
-            F = TB.resample(tf, w.force, t, max_step=TB.GAP_FACTOR * med_f) if separate else w.force
+            Fz = TB.resample(tf, w.force, t, max_step=TB.GAP_FACTOR * med_f) if separate else w.force
             base_note = f"time base: {kin.topic} at {1 / med_k:.0f} Hz" + (
                 f"; {w.topic} interpolated onto it" if separate else "") + f" ({clock} clock)"
-        if len(t) < 2 or not np.isfinite(F).all(axis=1).any():
+            step_s = med_k
+        if len(t) < 2 or not np.isfinite(Fz).all(axis=1).any():
             raise LogError(
                 f"the force stream {w.topic} ({tf[0]:.3f} .. {tf[-1]:.3f} s) and the kinematic stream {kin.topic} "
                 f"({tk[0]:.3f} .. {tk[-1]:.3f} s, {clock} clock) do not overlap in time; try --time log"
             )
     notes.append(base_note)
-    valid = np.isfinite(F).all(axis=1)
+    valid = np.isfinite(Fz).all(axis=1)
     if valid.sum() < 2:
         raise LogError(f"the force and kinematic streams do not overlap in time ({clock} clock)")
     idx_valid = np.flatnonzero(valid)
     if len(idx_valid) == len(t):
-        Fv, tv = F, t  # no copies when every sample has a force
+        Fv, tv = Fz, t  # no copies when every sample has a force
     else:
-        Fv, tv = F[idx_valid], t[idx_valid]
+        Fv, tv = Fz[idx_valid], t[idx_valid]
 
     # -- bias and rough contact (frame-free: |F - b|) --------------------
     if opt.force_bias is not None:
@@ -289,10 +485,10 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     else:
         bias = C.estimate_bias(Fv, opt.threshold)
     Fc = Fv - bias.force
-    del F
+    del Fz
     mag = np.linalg.norm(Fc, axis=1)
     dt_med = float(np.median(np.diff(tv)))
-    breaks = TB.gap_breaks(tv)
+    breaks = _contact_breaks(tv)
     merge = max(1, int(round(MERGE_S / dt_med)))
     # detect on the force averaged over a few samples, so that noise alone does not count as contact
     mag_s = np.linalg.norm(np.stack([C.smooth(Fc[:, i], SMOOTH_SAMPLES) for i in range(3)], axis=1), axis=1)
@@ -304,11 +500,10 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
     windows = _windows(rough, margin, len(tv), breaks)
     W = np.concatenate([np.arange(a, b) for a, b in windows])
-    pos, vel, rot = _kinematics(method, robot, kin, idx_valid[W], t, frame_kind, log.pose, notes, windows)
+    pos, vel, rot = _kinematics(method, robot, kin, idx_valid[W], t, frame_kind, prep.pose, notes, windows)
     Fw = Fc[W]
     if rot is not None:
         Fw = np.einsum("nij,nj->ni", rot, Fw)
-    # map rough segments to window-local indices
     where = np.full(len(tv), -1)
     where[W] = np.arange(len(W))
 
@@ -316,6 +511,7 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     rough_local = [(where[a], where[b - 1] + 1) for a, b in rough]
     in_contact = np.concatenate([np.arange(a, b) for a, b in rough_local])
     disp = np.concatenate([pos[a:b] - pos[a] for a, b in rough_local])
+    normal_angle = float("nan")
     if opt.normal is not None:
         n = np.asarray(opt.normal, float)
         n = n / np.linalg.norm(n)
@@ -327,11 +523,11 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
             normal_source = f"estimated from the motion during contact ({100 * share:.1f} % of it along n)"
         else:
             n = C.normal_from_force(Fw[in_contact], disp)
-            angle = float(np.degrees(np.arccos(np.clip(abs(n @ n_motion), -1.0, 1.0))))
+            normal_angle = float(np.degrees(np.arccos(np.clip(abs(n @ n_motion), -1.0, 1.0))))
             normal_source = (f"estimated from the contact force direction, oriented by the motion into the material "
-                             f"(the motion's principal axis is {angle:.1f} deg away)")
-            if angle > 15:
-                warnings.append(f"the tool moved {angle:.0f} deg away from the force direction during contact "
+                             f"(the motion's principal axis is {normal_angle:.1f} deg away)")
+            if normal_angle > 15:
+                warnings.append(f"the tool moved {normal_angle:.0f} deg away from the force direction during contact "
                                 "(sliding or a compliant controller); check the normal or give --normal")
     fn_raw = Fw @ n
     if opt.force_sign == "auto":
@@ -355,7 +551,7 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     level = max(3.0 * sigma_n, 0.05 * opt.threshold)
     t_w = tv[W]
     local_breaks = np.flatnonzero(np.diff(W) != 1) + 1
-    local_breaks = np.union1d(local_breaks, TB.gap_breaks(t_w)) if len(t_w) > 2 else local_breaks
+    local_breaks = np.union1d(local_breaks, _contact_breaks(t_w)) if len(t_w) > 2 else local_breaks
     f_smooth = C.smooth(f_all, SMOOTH_SAMPLES)
     fine = [(a, b) for a, b in C.segments(f_all > opt.threshold, local_breaks, merge)
             if f_smooth[a:b].max() > opt.threshold]
@@ -384,7 +580,6 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
             f"(need at least {opt.min_samples}, --min-samples); the largest force seen is {float(np.max(f_all)):.3g} N. "
             "Record longer or deeper contacts"
         )
-    # each segment may move within its region: up to its neighbours in the same window
     regions = []
     for j, (a, b, blk, _) in enumerate(seg_info):
         r0 = seg_info[j - 1][1] if j > 0 and seg_info[j - 1][2] == blk else int(bounds[blk])
@@ -392,9 +587,9 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
         regions.append((r0, r1))
 
     def collect(spans: list[tuple[int, int]], shift: np.ndarray):
-        parts = [((pos[a:b] - seg_info[j][3]) @ n + shift[j], vel[a:b] @ n, f_all[a:b], t_w[a:b], np.full(b - a, j))
-                 for j, (a, b) in enumerate(spans)]
-        return tuple(np.concatenate([p[i] for p in parts]) for i in range(5))
+        parts = [((pos[a:b] - seg_info[j][3]) @ n + shift[j], vel[a:b] @ n, f_all[a:b], t_w[a:b], np.full(b - a, j),
+                  np.arange(a, b)) for j, (a, b) in enumerate(spans)]
+        return tuple(np.concatenate([p[i] for p in parts]) for i in range(6))
 
     spans = [(a, b) for a, b, _, _ in seg_info]
     G = len(seg_info)
@@ -402,13 +597,14 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
 
     # -- fit -------------------------------------------------------------
     for rnd in range(3):
-        z, zd, f, tt, g = collect(spans, shift)
+        z, zd, f, tt, g, _ = collect(spans, shift)
         theta0, c = FIT.onset_corrections(z, zd, f, g, G)
         if not theta0[0] > 0:
             raise FitError(
                 f"the fit gives stiffness k = {theta0[0]:.4g} N/m <= 0: the force does not grow with the penetration. "
                 "Likely causes: a wrong contact normal (--normal points into the material), a wrong force sign "
-                "(--force-sign), or force and motion from different contacts"
+                "(--force-sign), a wrench frame read wrongly (--wrench-frame), or force and motion from different "
+                "contacts"
             )
         shift = shift + c / theta0[0]  # each segment's reference moved to its estimated true onset
         if rnd == 2:
@@ -431,14 +627,24 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
                 e0 += 1
             new_spans.append((r0 + s0, r0 + e0) if e0 - s0 >= MIN_SEGMENT_SAMPLES else (a, b))
         spans = new_spans
-    z, zd, f, tt, g = collect(spans, shift)
+    z, zd, f, tt, g, local = collect(spans, shift)
+    if opt.depth_range is not None:
+        lo_z, hi_z = opt.depth_range
+        keep = (z >= lo_z) & (z <= hi_z)
+        if keep.sum() < max(10, opt.min_samples // 5):
+            raise FitError(
+                f"--depth-range {lo_z * 1e3:g}..{hi_z * 1e3:g} mm holds {int(keep.sum())} contact samples; the observed "
+                f"penetrations are 0 .. {float(z.max()) * 1e3:.2f} mm. Choose a range inside them")
+        z, zd, f, tt, g, local = z[keep], zd[keep], f[keep], tt[keep], g[keep], local[keep]
+        notes.append(f"fit restricted to penetrations {lo_z * 1e3:g} .. {hi_z * 1e3:g} mm (--depth-range): "
+                     f"{int(keep.sum())} samples")
     theta = FIT.batch_fit(z, zd, f, opt.regularization)  # eq. 18
     rls = FIT.RecursiveLeastSquares(opt.regularization)
     trace = rls.update_many(z, zd, f)  # eqs. 20-22
     rls_diff = float(np.max(np.abs(trace[-1] - theta) / np.maximum(np.abs(theta), 1e-12)))
     stats = FIT.fit_statistics(z, zd, f, theta, g, G)
     k, d = float(theta[0]), float(theta[1])
-    if d < 0:
+    if d < 0 and final:
         if stats.damping_ci95[1] < 0:
             raise FitError(
                 f"the fit gives damping d = {d:.4g} N s/m < 0 (95 % interval {stats.damping_ci95[0]:.3g} .. "
@@ -461,6 +667,8 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
     segs = []
     for j, ((a, b), (m, kj, dj)) in enumerate(zip(spans, per)):
         sel = g == j
+        if not sel.any():
+            continue
         segs.append(FIT.SegmentFit(j, float(t_w[a]), m, kj, dj, float(z[sel].max()), float(f[sel].max()),
                                    float(shift[j])))
     observed = float(z.max())
@@ -478,31 +686,111 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
         if tm.duplicates:
             notes.append(f"{tm.topic}: dropped {tm.duplicates} samples with repeated stamps")
         if tm.gaps:
-            notes.append(f"{tm.topic}: {tm.gaps} gaps (largest {tm.largest_gap_s * 1e3:.1f} ms); no segment spans one")
+            notes.append(f"{tm.topic}: {tm.gaps} gaps (largest {tm.largest_gap_s * 1e3:.1f} ms); no segment spans "
+                         f"one longer than {CONTACT_GAP_S * 1e3:g} ms, no velocity is differentiated across one")
+    # what a latency scan needs: the kinematics along n on the windows, and each fit sample's block
+    blk_of = np.searchsorted(bounds, local, side="right") - 1
+    starts = t_w[bounds[:-1]]
+    ends = t_w[np.maximum(bounds[1:] - 1, 0)]
+    t_s, zn_s, vn_s = _scan_kinematics(method, robot, native, t_w, pos, vel, n, windows, tv, opt.max_latency)
+    scan = L.ScanData(t_w=t_s, zn_w=zn_s, vn_w=vn_s, block_start_s=starts[blk_of], block_end_s=ends[blk_of],
+                      t=tt, f=f, group=g, n_groups=G, step_s=step_s)
     return IdentifyResult(
         stiffness=k, damping=d, max_penetration=zmax, max_penetration_given=given, observed_max_penetration=observed,
         stats=stats, rls_final=trace[-1], rls_batch_max_difference=rls_diff, segments=segs, method=method, normal=n,
         normal_source=normal_source, force_sign=sign, sign_source=sign_source, bias=bias, clock=clock,
-        clock_reason=clock_reason, clock_offset_s=offset_ns * 1e-9, timings=timings, topics=dict(log.topics),
+        clock_reason=prep.clock_reason, clock_offset_s=offset_ns * 1e-9, timings=timings, topics=dict(topics),
         notes=notes, warnings=warnings, data=Dataset(tt, z, zd, f, g), largest_force=float(np.max(f_all)),
+        reading=reading, frame_choice=reading.label, scan=scan, noise_n=sigma_n, normal_angle_deg=normal_angle,
     )
 
 
+def _scan_kinematics(method: str, robot, native: tuple[Stream, np.ndarray] | None, t_w: np.ndarray, pos: np.ndarray,
+                     vel: np.ndarray, n: np.ndarray, windows: list[tuple[int, int]], tv: np.ndarray,
+                     max_latency: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, position and velocity along ``n`` for the delay scan: at the kinematic stream's own rate
+    (not interpolated onto a slower force stream) and smoothed by a zero-phase quadratic
+    Savitzky-Golay filter, so that interpolating them at a fraction of a sample does not change
+    their noise (which would ripple the residual with the sample period)."""
+    if native is None:
+        t_s, zn, vn = t_w, pos @ n, vel @ n
+        lengths = [b - a for a, b in windows]
+        splits = _pieces(windows, t_w)
+        del lengths
+    else:
+        kin, tk = native
+        pad = max_latency + WINDOW_MARGIN_S
+        mask = np.zeros(len(tk), dtype=bool)
+        for a, b in windows:
+            mask |= (tk >= tv[a] - pad) & (tk <= tv[b - 1] + pad)
+        rows = np.flatnonzero(mask)
+        runs = np.flatnonzero(np.diff(rows) != 1) + 1
+        win = [(int(r[0]), int(r[-1]) + 1) for r in np.split(rows, runs)] if len(rows) else []
+        scratch: list[str] = []
+        p, v, _ = _kinematics(method, robot, kin, rows, tk, "base", None, scratch, win or [(0, 0)])
+        t_s, zn, vn = tk[rows], p @ n, v @ n
+        splits = _pieces(win, t_s) if win else np.array([], dtype=int)
+    from scipy.signal import savgol_filter
+
+    zn_s, vn_s = zn.copy(), vn.copy()
+    for piece in np.split(np.arange(len(t_s)), splits):
+        if len(piece) >= 7:
+            zn_s[piece] = savgol_filter(zn[piece], 7, 2)
+            vn_s[piece] = savgol_filter(vn[piece], 7, 2)
+    return t_s, zn_s, vn_s
+
+
+def _contact_breaks(t: np.ndarray) -> np.ndarray:
+    """Gaps that split a contact segment: over GAP_FACTOR x the median step and over CONTACT_GAP_S."""
+    dt = np.diff(t)
+    med = float(np.median(dt)) if len(dt) else 0.0
+    return np.flatnonzero((dt > TB.GAP_FACTOR * med) & (dt > CONTACT_GAP_S)) + 1
+
+
 def _resample_stream(stream: Stream, t_src: np.ndarray, t_dst: np.ndarray, max_step: float, t0: int) -> Stream:
-    """``stream`` linearly interpolated at ``t_dst`` (s since ``t0``); quaternions renormalised."""
+    """``stream`` interpolated at ``t_dst`` (s since ``t0``): linearly, orientations by slerp."""
     kwargs = {}
     for name in stream.__dataclass_fields__:
         value = getattr(stream, name)
         if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == len(stream):
             if name in ("stamp_ns", "log_ns"):
                 value = (np.round(t_dst * 1e9) + t0).astype(np.int64)
+            elif name == "orientation":
+                value = slerp_quaternions(t_src, value, t_dst, max_step)
             else:
                 flat = TB.resample(t_src, value.reshape(len(value), -1), t_dst, max_step)
                 value = flat.reshape((len(t_dst), *value.shape[1:]))
-                if name == "orientation":
-                    value = value / np.linalg.norm(value, axis=1, keepdims=True)
         kwargs[name] = value
     return type(stream)(**kwargs)
+
+
+def slerp_quaternions(t_src: np.ndarray, quat: np.ndarray, t_dst: np.ndarray, max_step: float = np.inf) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) at ``t_dst``: each neighbour pair aligned to one hemisphere
+    (``q`` and ``-q`` are the same rotation), then spherical linear interpolation; NaN outside
+    ``t_src`` or across gaps longer than ``max_step``."""
+    q = np.asarray(quat, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    aligned = q.copy()
+    # hemisphere alignment: flip each quaternion whose dot product with its predecessor is negative
+    flips = np.concatenate([[False], np.einsum("ij,ij->i", q[1:], q[:-1]) < 0])
+    sign = np.where(np.logical_xor.accumulate(flips), -1.0, 1.0)
+    aligned *= sign[:, None]
+    idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, len(t_src) - 2)
+    t_a, t_b = t_src[idx], t_src[idx + 1]
+    span = t_b - t_a
+    u = np.clip(np.where(span > 0, (t_dst - t_a) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
+    qa, qb = aligned[idx], aligned[idx + 1]
+    cos = np.clip(np.einsum("ij,ij->i", qa, qb), -1.0, 1.0)
+    omega = np.arccos(cos)
+    so = np.sin(omega)
+    small = so < 1e-9
+    wa = np.where(small, 1.0 - u, np.sin((1.0 - u) * omega) / np.where(small, 1.0, so))
+    wb = np.where(small, u, np.sin(u * omega) / np.where(small, 1.0, so))
+    out = wa[:, None] * qa + wb[:, None] * qb
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    bad = (t_dst < t_src[0]) | (t_dst > t_src[-1]) | (span > max_step)
+    out[bad] = np.nan
+    return out
 
 
 def _windows(rough: list[tuple[int, int]], margin: int, n: int, breaks: np.ndarray) -> list[tuple[int, int]]:
@@ -517,33 +805,18 @@ def _windows(rough: list[tuple[int, int]], margin: int, n: int, breaks: np.ndarr
     return [(a, b) for a, b in out]
 
 
-def _wrench_frame_kind(w: WrenchStream, method: str, robot, pose: PoseStream | None, notes: list[str]) -> str:
-    """'base', 'pose' (rotate by the tool pose) or a model frame name to rotate by."""
-    if w.in_base_frame:
-        return "base"
-    fid = w.frame_id
-    if method == "joints" and robot is not None and fid and robot.model.existFrame(fid):
-        frame = robot.model.frames[robot.model.getFrameId(fid)]
-        if frame.parentJoint == 0 and np.allclose(frame.placement.rotation, np.eye(3)):
-            notes.append(f"force in frame {fid}, the robot's base frame")
-            return "base"
-        notes.append(f"force in frame {fid}, rotated to the base frame with the robot model")
-        return f"frame:{fid}"
-    if method == "pose" and pose is not None:
-        if fid == pose.frame_id or fid in BASE_FRAME_NAMES:
-            notes.append(f"force in frame {fid or '(none)'}, the frame of the pose: the base frame")
-            return "base"
-        notes.append(f"force in frame {fid}, taken as the tool frame of {pose.topic} (rotated by its orientation)")
-        return "pose"
-    notes.append(f"force frame {fid or '(none)'} is unknown to the model; taken as the base frame")
-    return "base"
+def _pieces(windows: list[tuple[int, int]], t_rows: np.ndarray) -> np.ndarray:
+    """Split points of the window samples: window ends and time gaps (no derivative across either)."""
+    lengths = [b - a for a, b in windows]
+    splits = set(np.cumsum(lengths)[:-1].tolist())
+    splits |= set(TB.gap_breaks(t_rows).tolist())
+    return np.array(sorted(s for s in splits if 0 < s < len(t_rows)), dtype=int)
 
 
 def _kinematics(method: str, robot, kin: Stream, rows: np.ndarray, t: np.ndarray, frame_kind: str,
                 pose: PoseStream | None, notes: list[str], windows: list[tuple[int, int]]):
     """Positions, velocities (base frame) and sensor rotations at ``rows`` of ``kin``."""
-    lengths = [b - a for a, b in windows]
-    splits = np.cumsum(lengths)[:-1]
+    splits = _pieces(windows, t[rows])
     if method in ("joints", "torques"):
         from impact.identify.kinematics import tool_motion
 
@@ -560,9 +833,54 @@ def _kinematics(method: str, robot, kin: Stream, rows: np.ndarray, t: np.ndarray
     ps: PoseStream = kin  # type: ignore[assignment]
     pos = ps.position[rows]
     vel = np.concatenate([_savgol_velocity(p, tt) for p, tt in zip(np.split(pos, splits), np.split(t[rows], splits))])
+    notes.append(f"tool velocity differentiated from the positions of {ps.topic}")
     rot = None
     if frame_kind == "pose":
         from scipy.spatial.transform import Rotation
 
         rot = Rotation.from_quat(ps.orientation[rows]).as_matrix()  # type: ignore[index]
     return pos, vel, rot
+
+
+def _final_warnings(res: IdentifyResult, opt: IdentifyOptions) -> None:
+    """What the fit as a whole says: model mismatch against the sensor noise, segments that disagree
+    in sign, a stiffness that changes with depth; and the upper-bounding material."""
+    data, s = res.data, res.stats
+    res.warnings = list(res.frame_warnings) + res.warnings
+    res.depth = FIT.depth_trend(data.z, data.zd, data.f, data.group, s.segments)
+    res.upper_bound = FIT.upper_bound(data.z, data.zd, data.f, res.stiffness, res.damping, res.noise_n)
+    # per-segment fits that disagree in sign with the whole
+    ks = [(g.index, g.stiffness) for g in res.segments if g.samples >= 20 and np.isfinite(g.stiffness)]
+    neg = [(j, kj) for j, kj in ks if kj <= 0]
+    if neg and len(ks) >= 2:
+        res.warnings.append(
+            f"PER-SEGMENT FITS DISAGREE IN SIGN: {len(neg)} of {len(ks)} contact segments fitted alone give a "
+            f"stiffness <= 0 ({', '.join(f'#{j}: {kj:.3g}' for j, kj in neg[:5])} N/m) while the whole fit gives "
+            f"k = {res.stiffness:.4g} N/m. Do not use this material before finding why: the force may not come "
+            "from this contact, its scale or sign may be wrong (check the units of the force), or the material "
+            "does not follow f = k z + d zd")
+    trend = res.depth
+    if trend is not None and trend.significant and abs(trend.k_deep - trend.k_shallow) > 0.2 * abs(res.stiffness):
+        way = "grows" if trend.k_deep > trend.k_shallow else "falls"
+        res.warnings.append(
+            f"the stiffness {way} with depth: tangent k = {trend.k_shallow:.4g} N/m at {trend.z_shallow * 1e3:.2f} mm, "
+            f"{trend.k_deep:.4g} N/m at {trend.z_deep * 1e3:.2f} mm (quadratic fit, t = {trend.t_statistic:.1f}); "
+            "a linear Kelvin-Voigt material is only an average over the observed depths. To plan safely, fit "
+            "the depths the robot will reach with --depth-range LO,HI, or write the upper-bounding material with "
+            "--upper-bound")
+    if res.noise_n > 0 and s.rmse > RESIDUAL_NOISE_RATIO * res.noise_n:
+        tried = []
+        if res.latency is not None:
+            tried.append(f"a force delay scan over +-{res.latency.max_latency_s * 1e3:g} ms (best "
+                         f"{res.latency.latency_s * 1e3:.2f} ms, RMSE {res.latency.rmse_best:.3g} N there)")
+        elif opt.clock_offset is not None:
+            tried.append(f"the given clock offset {opt.clock_offset * 1e3:.3f} ms")
+        if res.frame_choice:
+            tried.append(f"the wrench frame ({res.frame_choice})")
+        tried.append("per-segment onset corrections")
+        res.warnings.append(
+            f"the Kelvin-Voigt model explains {100 * s.r2:.1f} % of the force variance, but its residual (RMSE "
+            f"{s.rmse:.3g} N) is {s.rmse / res.noise_n:.1f} times the sensor noise measured in free motion "
+            f"({res.noise_n:.3g} N): the model mismatch is real, not noise. Tried: {'; '.join(tried)}. Remaining "
+            "causes: a nonlinear or viscoelastic material (creep, relaxation: real tissue), a filtered force, "
+            "friction, or a wrong normal")

@@ -19,7 +19,10 @@ The simulation produces a ground-truth :class:`Trajectory` at its own rate
 Time: ``time`` is the robot clock (s since the start of the run). A stream's
 log (receive) time is ``epoch + time``; header stamps equal the log time
 except for the force-carrying stream (wrench, Franka state), whose stamps are
-``clock_offset_s`` ahead: its sensor runs on another clock.
+``clock_offset_s`` ahead: its sensor runs on another clock. ``force_latency_s``
+delays the wrench stream as a whole (header stamps *and* log times later by
+that much than the instant measured: a sensor filter, a driver that stamps on
+receipt), so that no stamp reveals it.
 
 All randomness comes from one ``numpy.random.Generator`` seeded by ``seed``,
 drawn in a fixed order, so one seed gives the same data every time.
@@ -73,6 +76,7 @@ class SensorConfig:
     moment_noise_nm: float = 0.01  # per axis
     force_bias_n: tuple[float, float, float] = (0.0, 0.0, 0.0)  # constant, in the wrench frame
     clock_offset_s: float = 0.0  # force stream header stamps minus log time
+    force_latency_s: float = 0.0  # wrench stamps and log times both this late (s, >= 0): invisible in the stamps
     wrench_frame: str = BASE_FRAME  # "panda_link0" (base) or the robot's tool frame
     epoch_ns: int = DEFAULT_EPOCH_NS
     seed: int = 0
@@ -91,6 +95,8 @@ class SensorConfig:
             raise InputError(f"force bias {self.force_bias_n} must be three finite numbers (N)")
         if not np.isfinite(self.clock_offset_s):
             raise InputError(f"clock offset {self.clock_offset_s} s is not finite")
+        if not np.isfinite(self.force_latency_s) or not 0.0 <= self.force_latency_s <= 1.0:
+            raise InputError(f"force latency {self.force_latency_s} s must be between 0 and 1 s")
 
 
 @dataclass(frozen=True)
@@ -238,8 +244,8 @@ class Sensors:
             F = np.einsum("kji,kj->ki", rot_f, F)  # R^T F: base -> tool frame
         force = F + bias + rng.normal(0.0, cfg.force_noise_n, (len(fsel), 3))
         torque = rng.normal(0.0, cfg.moment_noise_nm, (len(fsel), 3))
-        stamp, log = self._times(traj.time[fsel], cfg.clock_offset_s)
-        wrench = WrenchStream(traj.time[fsel], stamp, log, force, torque, cfg.wrench_frame)
+        stamp, log = self._times(traj.time[fsel] + cfg.force_latency_s, cfg.clock_offset_s)
+        wrench = WrenchStream(traj.time[fsel] + cfg.force_latency_s, stamp, log, force, torque, cfg.wrench_frame)
         # -- tool pose from the measured angles --
         psel_step = decimation(cfg.joint_rate_hz, cfg.pose_rate_hz, "pose (relative to the joint rate)")
         psel = np.arange(0, len(jsel), psel_step)

@@ -1,0 +1,214 @@
+"""The delay between the force and the kinematic streams, estimated from the data.
+
+A force stream that lags the motion by ``tau`` (a sensor's filter, a driver that
+stamps on receipt: late in its header stamps *and* its log times, so no stamp
+reveals it) makes the force seem to lag the motion: fitting ``f(t)`` against
+``z(t), zd(t)`` then gives ``d`` low by about ``k tau`` (``f(t) ~ k z(t - tau) +
+d zd(t - tau) ~ k z + (d - k tau) zd``). The delay that makes the Kelvin-Voigt
+model fit best is found by evaluating the fit's residual with the kinematics
+taken ``tau`` earlier, ``f(t) = k z(t - tau) + d zd(t - tau) + c_j`` (one onset
+intercept ``c_j`` per contact segment, as in the fit), over a bounded grid
+``|tau| <= max_latency``, then refined to sub-sample resolution by golden
+section search (scipy's bounded Brent) around the best grid point.
+
+The kinematics are shifted rather than the force: they are smooth, so a
+fractional shift by linear interpolation barely filters them, while a shifted
+force would be low-pass filtered by an amount that depends on the fraction of a
+sample (its noise variance halves at half a sample), which would ripple the
+residual curve with the sample period.
+
+Uncertainty of ``tau``: the larger of (a) the curvature of the residual sum of
+squares at its minimum, ``var(tau) = 2 sigma^2 / RSS''`` (the Gauss-Newton
+variance of a one-parameter nonlinear least squares), and (b) a
+leave-one-segment-out jackknife of the estimate (robust to residuals that are
+correlated within a segment). It is carried into ``k`` and ``d`` through
+``d theta / d tau`` (the fit's slope along the scan).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import FitError
+
+DEFAULT_MAX_LATENCY_S = 0.02  # search range +- this (s)
+
+
+@dataclass(frozen=True)
+class ScanData:
+    """What the latency scan needs from one fit: the fit's samples and the kinematics around them."""
+
+    t_w: np.ndarray  # (M,) s, times of the window samples (increasing)
+    zn_w: np.ndarray  # (M,) m, tool position along n at t_w
+    vn_w: np.ndarray  # (M,) m/s, tool velocity along n at t_w
+    block_start_s: np.ndarray  # (K,) s, start time of the contiguous block holding each fit sample
+    block_end_s: np.ndarray  # (K,) s, its end time
+    t: np.ndarray  # (K,) s, times of the fit samples
+    f: np.ndarray  # (K,) N, normal force of the fit samples
+    group: np.ndarray  # (K,) int, segment of each fit sample
+    n_groups: int
+    step_s: float  # median sample step of the time base
+
+
+@dataclass(frozen=True)
+class LatencyEstimate:
+    """The delay of the force behind the kinematics that fits best, with its uncertainty."""
+
+    latency_s: float  # s, positive: the force stream lags the motion
+    se_s: float  # s, standard error
+    se_curvature_s: float
+    se_jackknife_s: float
+    ci95: tuple[float, float]  # s
+    max_latency_s: float  # the search range +- this
+    grid_s: np.ndarray  # scanned delays, s
+    rmse_grid: np.ndarray  # N, residual RMSE at each
+    rmse_best: float  # N
+    rmse_zero: float  # N, at no delay
+    dtheta_dtau: np.ndarray  # (2,) d[k, d]/d tau, (N/m/s, N s/m/s)
+    samples: int
+
+
+def _segment_sums(zd_, vd_, f, group, n_groups):
+    """Per-segment sufficient statistics of the demeaned regression: (G, 2, 2), (G, 2), (G,)."""
+    X = np.stack([zd_, vd_], axis=1)
+    counts = np.maximum(np.bincount(group, minlength=n_groups).astype(float), 1.0)
+    means = np.stack([np.bincount(group, weights=X[:, i], minlength=n_groups) for i in range(2)], axis=1) / counts[:, None]
+    fm = np.bincount(group, weights=f, minlength=n_groups) / counts
+    Xd = X - means[group]
+    fd = f - fm[group]
+    A = np.zeros((n_groups, 2, 2))
+    b = np.zeros((n_groups, 2))
+    for i in range(2):
+        b[:, i] = np.bincount(group, weights=Xd[:, i] * fd, minlength=n_groups)
+        for j in range(i, 2):
+            A[:, i, j] = A[:, j, i] = np.bincount(group, weights=Xd[:, i] * Xd[:, j], minlength=n_groups)
+    c = np.bincount(group, weights=fd * fd, minlength=n_groups)
+    return A, b, c
+
+
+def _rss_theta(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[float, np.ndarray]:
+    """RSS and [k, d] of summed sufficient statistics."""
+    try:
+        theta = np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        theta = np.linalg.lstsq(A, b, rcond=None)[0]
+    return float(c - b @ theta), theta
+
+
+class _Scan:
+    """Residual of the onset-corrected fit as a function of the delay ``tau``."""
+
+    def __init__(self, data: ScanData, max_latency: float) -> None:
+        keep = (data.t - max_latency >= data.block_start_s) & (data.t + max_latency <= data.block_end_s)
+        if keep.sum() < 10:
+            keep = np.ones(len(data.t), dtype=bool)  # too little margin: np.interp clamps at the ends
+        self.d = data
+        self.t = data.t[keep]
+        self.f = data.f[keep]
+        self.group = data.group[keep]
+        self.n_groups = data.n_groups
+
+    def sums(self, tau: float):
+        ts = self.t - tau
+        z = np.interp(ts, self.d.t_w, self.d.zn_w)
+        v = np.interp(ts, self.d.t_w, self.d.vn_w)
+        return _segment_sums(z, v, self.f, self.group, self.n_groups)
+
+    def rss(self, tau: float, weights: np.ndarray | None = None) -> float:
+        A, b, c = self.sums(tau)
+        if weights is not None:
+            A, b, c = A * weights[:, None, None], b * weights[:, None], c * weights
+        return _rss_theta(A.sum(axis=0), b.sum(axis=0), c.sum())[0]
+
+
+def _refine(fun, grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
+    """Sub-sample minimum of ``fun`` around the best grid point (golden section / Brent, bounded)."""
+    from scipy.optimize import minimize_scalar
+
+    i = int(np.argmin(values))
+    lo = grid[max(i - 1, 0)]
+    hi = grid[min(i + 1, len(grid) - 1)]
+    if hi <= lo:
+        return float(grid[i]), i
+    r = minimize_scalar(fun, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6})
+    best = float(r.x) if r.fun <= values[i] else float(grid[i])
+    return best, i
+
+
+def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S) -> LatencyEstimate:
+    """The delay in ``[-max_latency, max_latency]`` that minimises the fit residual (FitError at the edge)."""
+    scan = _Scan(data, max_latency)
+    step = min(max(data.step_s / 2.0, 1e-4), 1e-3, max_latency / 4.0)
+    n_grid = int(np.ceil(max_latency / step))
+    grid = np.linspace(-max_latency, max_latency, 2 * n_grid + 1)
+    sums = [scan.sums(float(tau)) for tau in grid]
+    rss = np.array([_rss_theta(A.sum(0), b.sum(0), c.sum())[0] for A, b, c in sums])
+    K = len(scan.t)
+    i_best = int(np.argmin(rss))
+    dof = max(K - 2 - scan.n_groups, 1)
+    rmse_grid = np.sqrt(np.maximum(rss, 0.0) / K)
+    if i_best in (0, len(grid) - 1):
+        inner = rss[1:-1].min() if len(grid) > 2 else rss[i_best]
+        # a minimum at the edge only counts when it is clearly lower than anything inside
+        if inner - rss[i_best] > 4.0 * rss[i_best] / dof:
+            side = "lags" if i_best else "leads"
+            raise FitError(
+                f"the force seems to lag the motion by more than the latency search range allows: the fit residual "
+                f"keeps falling up to the edge of the range (+-{max_latency * 1e3:g} ms; RMSE {rmse_grid[i_best]:.3g} N "
+                f"there, {rmse_grid[len(grid) // 2]:.3g} N at no delay; the force {side} the motion). Give the delay "
+                "with --clock-offset SECONDS, or widen the search with --max-latency SECONDS"
+            )
+    best, _ = _refine(scan.rss, grid, rss)
+    rss_best = scan.rss(best)
+    sigma2 = rss_best / dof
+    # curvature of RSS at the minimum (central second difference over about a sample)
+    h = max(step, 1e-4)
+    r_m, r_p = scan.rss(best - h), scan.rss(best + h)
+    curv = (r_p - 2.0 * rss_best + r_m) / h**2
+    se_curv = float(np.sqrt(2.0 * sigma2 / curv)) if curv > 0 else float("inf")
+    # leave-one-segment-out jackknife on the grid (then refined the same way)
+    G = scan.n_groups
+    present = np.bincount(scan.group, minlength=G) > 0
+    A_g = np.stack([s[0] for s in sums])  # (grid, G, 2, 2)
+    b_g = np.stack([s[1] for s in sums])
+    c_g = np.stack([s[2] for s in sums])
+    jack = []
+    # the jackknife looks near the estimate only (a leave-one-out curve can be flat far from it)
+    near = np.abs(grid - best) <= max(4.0 * step, 5.0 * se_curv if np.isfinite(se_curv) else 0.0, 1e-3)
+    if present.sum() >= 3 and near.sum() >= 3:
+        g_near = grid[near]
+        for j in np.flatnonzero(present):
+            w = np.ones(G)
+            w[j] = 0.0
+            r_j = np.array([_rss_theta((A_g[i] * w[:, None, None]).sum(0), (b_g[i] * w[:, None]).sum(0),
+                                       float((c_g[i] * w).sum()))[0] for i in np.flatnonzero(near)])
+            tj, _ = _refine(lambda tau, w=w: scan.rss(tau, w), g_near, r_j)
+            jack.append(tj)
+    if jack:
+        m = len(jack)
+        se_jack = float(np.sqrt((m - 1) / m * np.sum((np.array(jack) - np.mean(jack)) ** 2)))
+    else:
+        se_jack = 0.0
+    se = max(se_curv, se_jack)
+    # slope of [k, d] along the scan: the latency's effect on the parameters
+    A_m, b_m, _ = scan.sums(best - h)
+    A_p, b_p, _ = scan.sums(best + h)
+    th_m = _rss_theta(A_m.sum(0), b_m.sum(0), 0.0)[1]
+    th_p = _rss_theta(A_p.sum(0), b_p.sum(0), 0.0)[1]
+    dtheta = (th_p - th_m) / (2.0 * h)
+    i0 = len(grid) // 2
+    return LatencyEstimate(
+        latency_s=best, se_s=se, se_curvature_s=se_curv, se_jackknife_s=se_jack,
+        ci95=(best - 1.96 * se, best + 1.96 * se), max_latency_s=max_latency, grid_s=grid, rmse_grid=rmse_grid,
+        rmse_best=float(np.sqrt(max(rss_best, 0.0) / K)), rmse_zero=float(rmse_grid[i0]), dtheta_dtau=dtheta,
+        samples=K,
+    )
+
+
+def replace_latency(est: LatencyEstimate, total_s: float) -> LatencyEstimate:
+    """``est`` (a scan of what remained after removing an earlier estimate) as the total delay ``total_s``."""
+    from dataclasses import replace
+
+    shift = total_s - est.latency_s
+    return replace(est, latency_s=total_s, ci95=(est.ci95[0] + shift, est.ci95[1] + shift), grid_s=est.grid_s + shift)
