@@ -15,6 +15,7 @@ import typer
 from impact import __version__
 from impact.cli import identify as identify_cli
 from impact.cli import plan as plan_cli
+from impact.cli import robot as robot_cli
 from impact.cli import simulate as simulate_cli
 from impact.cli import tables as tables_cli
 from impact.cli.common import say
@@ -58,6 +59,7 @@ identify_cli.register(app)
 plan_cli.register(app)
 app.add_typer(tables_cli.app, name="tables")
 app.add_typer(simulate_cli.app, name="simulate")
+app.add_typer(robot_cli.app, name="robot")
 
 
 def _usage_line(exc) -> str:

@@ -1,0 +1,102 @@
+"""The 1 kHz torque loop: read the state, check the limits, compute, send; stop cleanly on anything abnormal.
+
+A task gives the reference of every cycle from the robot's own time and the measured tool state; the loop
+ends when the task says so, when a software limit is exceeded, when the robot reports an error or a
+reflex, or when libfranka raises. In every case the last command asks the motion to finish, the robot is
+told to stop, and every cycle read so far is in the recorder.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from impact.franka.connection import RobotLink, describe_exception, sample
+from impact.franka.control import CartesianImpedance, ToolState
+from impact.franka.recorder import Recorder
+from impact.franka.safety import SafetyMonitor
+
+
+@dataclass
+class Reference:
+    x_d: np.ndarray  # m
+    v_d: np.ndarray  # m/s
+    a_d: np.ndarray  # m/s^2
+    f_ff: np.ndarray | None = None  # N, force the robot is to exert on the environment
+
+
+class Task(Protocol):
+    R_d: np.ndarray
+
+    def reference(self, t: float, tool: ToolState, force: np.ndarray, q: np.ndarray) -> Reference | None:
+        """The reference at robot time ``t`` (s); None when the task is complete."""
+
+
+@dataclass
+class RunOutcome:
+    completed: bool
+    reason: str  # why it ended
+    duration: float  # s of robot time
+    cycles: int
+    largest: dict = field(default_factory=dict)  # largest speed, force, penetration seen by the safety monitor
+
+
+def run(link: RobotLink, controller: CartesianImpedance, task: Task, monitor: SafetyMonitor,
+        recorder: Recorder, on_cycle=None) -> RunOutcome:
+    """Run ``task`` in torque control until it completes or anything stops it (see the module doc)."""
+    lib = link.lib
+    reason, completed, t, cycles = "", False, 0.0, 0
+    ctrl = None
+    try:
+        ctrl = link.robot.start_torque_control()
+        state, _ = ctrl.readOnce()
+        t0 = float(state.time.to_sec())
+        while True:
+            s = sample(state, t0)
+            t = s.time
+            tool = controller.tool_state(s.q, s.dq)
+            quat = Rotation.from_matrix(tool.rotation).as_quat()
+            if s.errors:
+                recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
+                reason = f"the robot reports {', '.join(s.errors)}"
+                break
+            why = monitor.check(t, tool.position, tool.velocity, s.wrench[:3])
+            if why is not None:
+                recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
+                reason = f"software limit: {why}"
+                break
+            ref = task.reference(t, tool, s.wrench[:3], s.q)
+            if ref is None:
+                recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
+                completed, reason = True, "completed"
+                break
+            tau = controller.torque(s.q, s.dq, tool, ref.x_d, ref.v_d, ref.a_d, task.R_d, ref.f_ff)
+            recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, tau)
+            if on_cycle is not None:
+                on_cycle(s, tool, tau, controller)
+            ctrl.writeOnce(lib.Torques(tau.tolist()))
+            cycles += 1
+            state, _ = ctrl.readOnce()
+    except Exception as exc:  # noqa: BLE001 - libfranka's exceptions and anything else end the motion
+        reason = describe_exception(exc) if ctrl is not None or not isinstance(exc, KeyboardInterrupt) else "interrupted"
+        if isinstance(exc, KeyboardInterrupt):
+            reason = "interrupted (Ctrl-C)"
+    finally:
+        _finish(ctrl, lib, controller)
+        link.stop()
+    return RunOutcome(completed, reason, t, cycles, dict(monitor.largest))
+
+
+def _finish(ctrl, lib, controller: CartesianImpedance) -> None:
+    """Ask the motion to finish with the last command, ramped one torque-rate step toward zero."""
+    if ctrl is None:
+        return
+    try:
+        last = controller.ramp_down()
+        cmd = lib.Torques(last.tolist())
+        cmd.motion_finished = True
+        ctrl.writeOnce(cmd)
+    except Exception:  # noqa: BLE001 - the motion may already have been aborted by the robot
+        pass

@@ -1,0 +1,64 @@
+"""Hard software limits of a robot run, checked every cycle before a command is sent."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import InputError
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Every run stops (robot stopped, log kept) the first cycle one of these is exceeded."""
+
+    box_min: tuple[float, float, float]  # m, base frame: the tool point must stay inside the box
+    box_max: tuple[float, float, float]
+    max_speed: float  # m/s, tool point
+    max_force: float  # N, norm of O_F_ext_hat_K's force
+    max_penetration: float  # m below the surface along n
+    max_duration: float  # s of robot time
+
+    def __post_init__(self) -> None:
+        lo, hi = np.asarray(self.box_min, float), np.asarray(self.box_max, float)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
+            raise InputError(f"workspace box {list(self.box_min)} .. {list(self.box_max)} m: every min must be "
+                             "below its max")
+        for name in ("max_speed", "max_force", "max_penetration", "max_duration"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v <= 0:
+                raise InputError(f"safety limit {name} = {v} must be positive and finite")
+
+
+class SafetyMonitor:
+    """Checks one cycle's measurements; :meth:`check` returns the reason to stop, or None."""
+
+    def __init__(self, limits: SafetyLimits, surface: np.ndarray, normal: np.ndarray) -> None:
+        self.limits = limits
+        self.lo = np.asarray(limits.box_min, float)
+        self.hi = np.asarray(limits.box_max, float)
+        self.surface = np.asarray(surface, float)
+        self.normal = np.asarray(normal, float)
+        self.largest = {"speed": 0.0, "force": 0.0, "penetration": 0.0}
+
+    def check(self, t: float, position: np.ndarray, velocity: np.ndarray, force: np.ndarray) -> str | None:
+        lim = self.limits
+        speed = float(np.linalg.norm(velocity))
+        f = float(np.linalg.norm(force))
+        z = float(self.normal @ (position - self.surface))
+        big = self.largest
+        big["speed"] = max(big["speed"], speed)
+        big["force"] = max(big["force"], f)
+        big["penetration"] = max(big["penetration"], z)
+        if np.any(position < self.lo) or np.any(position > self.hi):
+            return (f"tool at {np.round(position, 4).tolist()} m left the workspace box "
+                    f"{self.lo.tolist()} .. {self.hi.tolist()} m")
+        if speed > lim.max_speed:
+            return f"tool speed {speed:.3f} m/s above the limit {lim.max_speed} m/s"
+        if f > lim.max_force:
+            return f"contact force {f:.1f} N above the limit {lim.max_force} N"
+        if z > lim.max_penetration:
+            return f"penetration {z * 1000:.1f} mm beyond the limit {lim.max_penetration * 1000:.1f} mm"
+        if t > lim.max_duration:
+            return f"run longer than its limit {lim.max_duration} s"
+        return None

@@ -1,0 +1,104 @@
+"""A table as the robot uses it: built for this robot and tool, queried at the tool position with the
+measured posture (the posture-checked lookup), and checked along the approach before anything moves."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from impact.errors import InputError
+
+
+class RobotTable:
+    def __init__(self, table, spec, robot, coords: dict[str, float], z_max: float) -> None:
+        self.table = table
+        self.spec = spec
+        self.coords = coords
+        self.z_max = z_max
+        self.normal = np.asarray(spec.normal, float) / np.linalg.norm(spec.normal)
+        self.names = [a.name for a in table.axes]
+
+    @classmethod
+    def open(cls, path: Path, robot, label: str | None, stiffness: float | None, damping: float | None,
+             max_penetration: float | None) -> "RobotTable":
+        from impact.tables.reader import Table
+        from impact.tables.verify import _spec_of
+
+        table = Table.open(path)
+        spec = _spec_of(table)
+        if spec.robot != "fr3":
+            raise InputError(f"{path} was built for robot {spec.robot!r}, not the FR3; build it with "
+                             "[robot] robot = 'fr3' and this tool's f_t_ee")
+        if spec.mode != "position":
+            raise InputError(f"{path} is a table over joint angles; the robot needs one over tool positions")
+        T_robot = robot.model.frames[robot.tool_id].placement
+        parent = robot.model.frames[robot.model.frames[robot.tool_id].parentFrame].placement
+        F_T_EE = (parent.inverse() * T_robot).homogeneous
+        T_table = np.eye(4) if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
+        if spec.f_t_ee is None:
+            from impact.robot.presets import FRANKA_HAND_F_T_EE
+            T_table = FRANKA_HAND_F_T_EE
+        if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, atol=1e-6):
+            raise InputError(f"{path} was built for another tool (F_T_EE translation "
+                             f"{np.round(T_table[:3, 3], 4).tolist()} m, frame {spec.tool_frame}); this robot's tool is "
+                             f"{np.round(F_T_EE[:3, 3], 4).tolist()} m: give the table's --f-t-ee or rebuild the table")
+        coords: dict[str, float] = {}
+        if spec.discrete_materials:
+            labels = [m.label for m in spec.materials]
+            chosen = labels[0] if label is None else label
+            if chosen not in labels:
+                raise InputError(f"{path} has no material {chosen!r}; labels: {', '.join(labels)}")
+            coords["material"] = float(labels.index(chosen))
+            z_max = float(spec.materials[labels.index(chosen)].max_penetration)
+        else:
+            given = {"stiffness": stiffness, "damping": damping, "max_penetration": max_penetration}
+            for a in spec.material_axes:
+                if given.get(a.name) is None:
+                    raise InputError(f"{path} has a {a.name} axis: give --{a.name.replace('_', '-')}")
+                coords[a.name] = float(given[a.name])  # type: ignore[arg-type]
+            z_max = float(coords.get("max_penetration", spec.material_fixed.get("max_penetration", 0.0)))
+        if table.posture_checked() is False:
+            raise InputError(f"{path} holds no posture data (built before posture certification); rebuild it so "
+                             "that the posture of the robot can be checked against it")
+        return cls(table, spec, robot, coords, z_max)
+
+    def _point(self, position: np.ndarray) -> list[float]:
+        out = []
+        for name in self.names:
+            if name in ("x", "y", "z"):
+                out.append(float(position["xyz".index(name)]))
+            else:
+                out.append(self.coords[name])
+        return out
+
+    def lookup(self, position: np.ndarray, q: np.ndarray) -> tuple[float, bool, str]:
+        """Posture-checked safe speed at the tool position, m/s."""
+        r = self.table.lookup_checked_one(self._point(position), q)
+        return float(r.value), bool(r.ok), r.status.name
+
+    def path_speed_max(self, start: np.ndarray, contact: np.ndarray) -> float:
+        """Every point of the approach (5 mm apart) must be covered; the largest safe speed on it, m/s."""
+        d = float(np.linalg.norm(contact - start))
+        best = 0.0
+        for s in np.linspace(0.0, 1.0, max(2, int(d / 0.005) + 1)):
+            p = start + s * (contact - start)
+            r = self.table.lookup_one(self._point(p))
+            if not r.ok:
+                raise InputError(f"the table does not cover the approach at {np.round(p, 4).tolist()} m "
+                                 f"({r.status.name}); choose a start pose and contact inside its grid")
+            best = max(best, float(r.value))
+        return best
+
+    def check_start(self, position: np.ndarray, q: np.ndarray, contact: np.ndarray) -> None:
+        """The tool is above the contact along n, and its posture is the table's there."""
+        off = position - contact
+        along = float(-self.normal @ off)
+        lateral = float(np.linalg.norm(off + self.normal * along))
+        if along < 0.02 or lateral > 0.005:
+            raise InputError(f"start pose: the tool at {np.round(position, 4).tolist()} m is not above the contact "
+                             f"{np.round(contact, 4).tolist()} m along n (height {along:.4f} m, lateral offset "
+                             f"{lateral:.4f} m; need >= 0.02 m and <= 0.005 m)")
+        speed, ok, status = self.lookup(position, q)
+        if not ok:
+            raise InputError(f"start pose refused by the table at {np.round(position, 4).tolist()} m: {status} "
+                             "(a posture that differs from the table's, or a start outside its grid)")
