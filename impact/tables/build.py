@@ -352,13 +352,19 @@ _WORKER = threading.local()  # per worker thread: the evaluators already built, 
 
 def evaluate_chunk(spec_json: str, index: int) -> bytes:
     """Solve chunk ``index`` of the spec given as canonical JSON; the result as bytes (picklable anywhere)."""
+    from impact.tables.inputs import combined, input_digests
+
     cache = getattr(_WORKER, "evaluators", None)
     if cache is None:
         cache = _WORKER.evaluators = {}
-    evaluator = cache.get(spec_json)
+    spec = GridSpec.from_json(spec_json)
+    # keyed by the inputs' contents too: a long-lived worker (a Dask worker, or this process in a serial build)
+    # must not reuse a robot model built from a limits file or URDF edited since
+    key = spec_json + combined(input_digests(spec))
+    evaluator = cache.get(key)
     if evaluator is None:
         cache.clear()
-        evaluator = cache[spec_json] = _Evaluator(GridSpec.from_json(spec_json))
+        evaluator = cache[key] = _Evaluator(spec)
     return evaluator.run(index).to_bytes()
 
 
