@@ -11,7 +11,11 @@ each in a fresh process so that peak memory is its own:
   (b) identify: the whole of `impact identify LOG --json` (read, hash, time base,
       contacts, forward kinematics, fit, report).
 
-Printed: messages/s of both, the time ratio identify/bare (goal <= 1.3), and the
+  (c) reading only, both ways: the project's fast path (lean MCAP scan + whole-chunk
+      CDR decoding, readers.mcap_scan / readers.columnar) and its reference path
+      (rosbags storage + one deserialisation per message), same arrays.
+
+Printed: messages/s of each, the time ratio identify/bare (goal <= 0.5), and the
 peak resident memory of each beside the bytes of the arrays identify extracts; a
 second, shorter log shows that memory grows only with those arrays.
 
@@ -124,6 +128,31 @@ def run_identify(path: Path) -> dict:
             "damping": doc["damping"], "samples": doc["fit"]["samples"]}
 
 
+def _read(path: Path, fast: bool) -> dict:
+    sys.path.insert(0, str(REPO))
+    from impact.identify.readers.messages import TopicRequest
+    from impact.identify.readers.rosbags_common import extract_from_reader, open_anyreader
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    reader = open_anyreader([path])
+    try:
+        storage = next(path.glob("*.mcap"))
+        got = extract_from_reader(reader, TopicRequest(), None, path.name, columnar=fast,
+                                  mcap_file=storage if fast else None)
+    finally:
+        reader.close()
+    return {"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+            "messages": got.messages_read, "scanned": got.scanned, "decoded": got.messages_decoded_in_chunks}
+
+
+def run_read_fast(path: Path) -> dict:
+    return _read(path, True)
+
+
+def run_read_plain(path: Path) -> dict:
+    return _read(path, False)
+
+
 def child(kind: str, path: Path) -> dict:
     """Run one measurement in a fresh interpreter; add its peak resident memory."""
     code = (f"import json,sys,resource; sys.path.insert(0,{str(REPO / 'bench')!r}); import identify as b; "
@@ -171,10 +200,12 @@ def main() -> None:
     size = sum(p.stat().st_size for p in path.iterdir()) / 2**20
     print(f"log: {path} ({size:.0f} MiB)")
     # interleaved repeats: the machine is shared, so take each one's best time
-    bares, idents = [], []
+    bares, idents, fasts, plains = [], [], [], []
     for _ in range(args.repeats):
         bares.append(child("bare", path))
         idents.append(child("identify", path))
+        fasts.append(child("read_fast", path))
+        plains.append(child("read_plain", path))
     bare = min(bares, key=lambda r: r["seconds"])
     ident = min(idents, key=lambda r: r["seconds"])
     ratio = ident["seconds"] / bare["seconds"]
@@ -190,8 +221,14 @@ def main() -> None:
           f"(k = {ident['stiffness']:.1f} / {truth['stiffness']:g} N/m, d = {ident['damping']:.2f} / "
           f"{truth['damping']:g} N s/m, {ident['samples']} contact samples)")
     print(f"ratio identify / bare = {ratio:.2f} wall, {cpu_ratio:.2f} cpu  "
-          f"(goal <= 1.3: {'met' if ratio <= 1.3 else 'NOT met'} on wall time; the machine is shared, "
+          f"(goal <= 0.5: {'met' if ratio <= 0.5 else 'NOT met'} on wall time; the machine is shared, "
           "so cpu time is the steadier measure)")
+    fast = min(fasts, key=lambda r: r["cpu_seconds"])
+    plain = min(plains, key=lambda r: r["cpu_seconds"])
+    print(f"reading only: fast path {fast['cpu_seconds']:.2f} s cpu ({fast['decoded']} of {fast['messages']} msgs "
+          f"decoded in chunks, scan {'used' if fast['scanned'] else 'REFUSED'}), reference path "
+          f"{plain['cpu_seconds']:.2f} s cpu: fast / reference = {fast['cpu_seconds'] / plain['cpu_seconds']:.2f}, "
+          f"fast / bare = {fast['cpu_seconds'] / min(r['cpu_seconds'] for r in bares):.2f}")
     ident_short = child("identify", short)
     grow = ident["maxrss_mb"] - ident_short["maxrss_mb"]
     arrays = array_mb(ident["messages"]) - array_mb(ident_short["messages"])
