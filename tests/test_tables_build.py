@@ -79,15 +79,30 @@ def test_node_values_equal_direct_planner_solves(serial, robot, planner):
     assert 0.1 < float(np.min(v_safe)) and float(np.max(v_max)) < 2.0  # the paper's order of magnitude
 
 
+def posture_certified(robot, planner, position, material, r: float = 0.02) -> float:
+    """The optimum lowered over the posture tolerance box: f0 + sum_j min(0, f(q +- r e_j) - f0), direct solves."""
+    f0, q = exact(robot, planner, position, material)
+    drop = 0.0
+    for j in range(7):
+        pair = []
+        for sign in (1.0, -1.0):
+            qj = q.copy()
+            qj[j] = np.clip(q[j] + sign * r, robot.limits.q_min[j], robot.limits.q_max[j])
+            pair.append(planner.solve(qj, material, normal=np.array([0.0, 0.0, -1.0])).v_max - f0)
+        drop += min(0.0, *pair)
+    return max(0.0, f0 + drop)
+
+
 def test_v_safe_is_the_minimum_over_touching_cells_of_direct_solves(serial, robot, planner):
-    """Brute force: solve every corner, cell centre and face centre directly; v_safe is their cell-wise minimum."""
+    """Brute force: solve every corner, cell centre and face centre directly, each lowered over the default
+    posture tolerance (0.02 rad, every joint +-); v_safe is their cell-wise minimum."""
     table = Table.open(serial)
     axes = table.axes[:3]
     refined = [np.linspace(a.min, a.max, 2 * a.count - 1) for a in axes]
     values: dict[tuple[int, ...], float] = {}
     for idx in itertools.product(*[range(len(r)) for r in refined]):
         if sum(i % 2 for i in idx) in (0, 2, 3):  # nodes, face centres, cell centres of 3-D cells
-            values[idx] = exact(robot, planner, [r[i] for r, i in zip(refined, idx)], DICE)[0]
+            values[idx] = posture_certified(robot, planner, [r[i] for r, i in zip(refined, idx)], DICE)
     v_safe = table.channel("v_safe")[..., 0]
     for node in itertools.product(*[range(a.count) for a in axes]):
         best = np.inf
