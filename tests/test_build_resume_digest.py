@@ -156,7 +156,7 @@ def test_resume_after_editing_the_limits_file_names_it_and_equals_a_clean_build(
 
 
 @pytest.mark.parametrize("which", sorted(EDITS))
-@settings(max_examples=3, deadline=None, derandomize=True,
+@settings(max_examples=3, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(done=st.integers(min_value=1, max_value=3))
 def test_resume_after_any_single_input_edit_equals_a_clean_build(tmp_path_factory, clean, which, done):

@@ -115,7 +115,8 @@ _CARTESIAN_UNIT = {"velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3", 
 def _finite_number(path: Path, key: str, value: object, unit: str) -> float:
     """A TOML number that is finite (a boolean is not a number here, although Python says it is an int)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"limits file {path}: {key} = {value!r} must be a finite number ({unit}); fix the file")
+        shown = ("true" if value else "false") if isinstance(value, bool) else repr(value)  # as written in TOML
+        raise InputError(f"limits file {path}: {key} = {shown} must be a finite number ({unit}); fix the file")
     return float(value)
 
 
