@@ -6,22 +6,32 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 DEMO_OUT ?= demo_out
 
-.PHONY: demo test test-python test-cpp bench install clean
+.PHONY: demo test test-python test-cpp bench install clean franka-sim
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[dev,robot]'
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# The loopback test robot (tests/test_robot_loopback.py): franka-sim in its own venv (it pins numpy 1.26.4, mujoco<3.3).
+SIM_VENV ?= .venv-franka-sim
+SIM_STAMP := $(SIM_VENV)/.installed-stamp
+$(SIM_STAMP):
+	test -x $(SIM_VENV)/bin/python || $(PYTHON) -m venv $(SIM_VENV)
+	$(SIM_VENV)/bin/python -m pip install --quiet 'franka-sim==1.1.7' && touch $(SIM_STAMP) || \
+		echo "franka-sim could not be installed: tests/test_robot_loopback.py will fail with the reason"
+
+franka-sim: $(SIM_STAMP)
 
 demo: $(STAMP)
 	bash scripts/demo.sh $(DEMO_OUT)
 
 test: test-python test-cpp
 
-test-python: $(STAMP)
+test-python: $(STAMP) $(SIM_STAMP)
 	$(PY) -m pytest -q
 
 test-cpp: $(STAMP)
