@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from impact.cli.common import (
@@ -14,6 +15,7 @@ from impact.cli.common import (
     ToolFrameOption,
     UrdfOption,
     build_robot,
+    check_robot_options,
     err_console,
     parse_vector,
     print_json,
@@ -52,6 +54,15 @@ def _joint_map(text: str | None) -> dict[str, str]:
     return out
 
 
+def _depth_range(text: str | None) -> tuple[float, float] | None:
+    if not text:
+        return None
+    lo, hi = parse_vector(text, 2, "--depth-range")
+    if not 0.0 <= lo < hi <= 1.0:
+        raise InputError(f"--depth-range {text!r}: give LO,HI in metres with 0 <= LO < HI <= 1 (e.g. 0,0.005)")
+    return float(lo), float(hi)
+
+
 def register(app: typer.Typer) -> None:
     """Add the `identify` command to the application."""
 
@@ -86,6 +97,21 @@ def register(app: typer.Typer) -> None:
             "--time", help="auto (header stamps; clocks of separate streams aligned with the log times), header, log.")] = "auto",
         clock_offset: Annotated[float | None, typer.Option(
             "--clock-offset", help="Seconds the force stream's stamps run ahead of the kinematics' (overrides auto).")] = None,
+        max_latency: Annotated[float, typer.Option(
+            "--max-latency", help="Search range +- this, s, for the force stream's delay behind the motion, estimated "
+            "from the data when the stamps cannot reveal it (0: no search; --clock-offset overrides).",
+            min=0.0, max=1.0)] = 0.02,
+        wrench_frame: Annotated[str, typer.Option(
+            "--wrench-frame", help="Frame of the wrench: auto (choose by the fit's consistency, print why), base, tool "
+            "(turns with the tool), or a frame name.")] = "auto",
+        pose_frames: Annotated[str, typer.Option(
+            "--pose-frames", help="How to read a pose's frame ids: auto, as-labelled (header.frame_id is the base), "
+            "swapped (child_frame_id is the base; the values are still the tool's pose in the base).")] = "auto",
+        depth_range: Annotated[str | None, typer.Option(
+            "--depth-range", help="Fit only penetrations in LO,HI, m (plan with the depths the robot will reach).")] = None,
+        upper_bound: Annotated[bool, typer.Option(
+            "--upper-bound", help="Write the material whose force k z + d zd bounds the observed force from above "
+            "(99 % of the samples) instead of the least-squares fit.")] = False,
         joint_map: Annotated[str | None, typer.Option(
             "--joint-map", help="Rename logged joints to the model's: old=new,old2=new2.")] = None,
         regularization: Annotated[float, typer.Option(
@@ -101,6 +127,7 @@ def register(app: typer.Typer) -> None:
         f_t_ee: FTEEOption = None,
     ) -> None:
         from impact.atomic import check_outputs
+        from impact.robot.model import unit
         from impact.identify.pipeline import IdentifyOptions, identify_log
         from impact.identify.readers import TopicRequest, read_log
         from impact.identify.report import as_json, build_document, summary_lines
@@ -108,7 +135,8 @@ def register(app: typer.Typer) -> None:
 
         choices = {"--method": (method, ("auto", "joints", "pose", "torques")),
                    "--force-sign": (force_sign, ("auto", "on-material", "on-robot")),
-                   "--time": (time, ("auto", "header", "log"))}
+                   "--time": (time, ("auto", "header", "log")),
+                   "--pose-frames": (pose_frames, ("auto", "as-labelled", "swapped"))}
         for flag, (value, allowed) in choices.items():
             if value not in allowed:
                 raise InputError(f"{flag} {value!r}: choose one of {', '.join(allowed)}")
@@ -120,16 +148,19 @@ def register(app: typer.Typer) -> None:
             normal_from = "motion"
         else:
             normal_vec = tuple(parse_vector(normal, 3, "--normal"))
+            unit(np.array(normal_vec), "--normal")  # a zero vector is refused now, not after reading the log
         opt = IdentifyOptions(
             threshold=threshold, normal=normal_vec, normal_from=normal_from, force_sign=force_sign, time=time,
             method=method, regularization=regularization, max_penetration=max_penetration,
             joint_map=_joint_map(joint_map), max_bad_fraction=max_bad_fraction, min_samples=min_samples,
             force_bias=tuple(parse_vector(force_bias, 3, "--force-bias")) if force_bias else None,
-            clock_offset=clock_offset,
+            clock_offset=clock_offset, max_latency=max_latency, wrench_frame=wrench_frame, pose_frames=pose_frames,
+            depth_range=_depth_range(depth_range), upper_bound=upper_bound,
         )
         # every output checked before any work (nothing is written on a failure), none may be an input
         outputs = check_outputs({"-o": output, "--plot": plot}, force,
                                 inputs=[*logs, *robot_inputs(urdf, limits)])
+        check_robot_options(urdf, limits)
         missing = [str(p) for p in logs if not p.exists()]
         if missing:
             raise InputError(f"log not found: {', '.join(missing)}")
