@@ -31,8 +31,8 @@ HELP = (
     "acceleration/force polygon (eqs. 12-13). Then the penetration plan of eq. 15 over --horizon steps of --dt s "
     "maximises the velocity at contact (an LP) and, keeping that optimum, brings the force to --force N (a QP).\n\n"
     "The material is a file written by `impact identify` (--material) or given as --stiffness k (N/m), --damping "
-    "d (N s/m) and --max-penetration z_max (m). --robust plans against the corners and centre of the file's 95 % "
-    "intervals and reports the smallest velocity. An infeasible problem prints v_max = 0 and the reason (exit 0). "
+    "d (N s/m) and --max-penetration z_max (m). --robust plans against the nominal point and the corners and "
+    "centre of the file's 95 % intervals and reports the smallest velocity (never above the nominal one). An infeasible problem prints v_max = 0 and the reason (exit 0). "
     "Details: docs/plan.md."
 )
 

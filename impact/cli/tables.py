@@ -41,7 +41,7 @@ def build(
         "chunks instead of the local pool; its workers need impact installed.", show_default=False)] = None,
     robust: Annotated[bool | None, typer.Option(
         "--robust/--nominal", help="Plan every node against the materials' 95 % intervals (smallest optimum over "
-        "the interval box's corners and centre); default: the spec's build.robust.", show_default=False)] = None,
+        "the nominal point and the interval box's corners and centre); default: the spec's build.robust.", show_default=False)] = None,
     force: ForceOption = False,
     max_chunks: Annotated[int | None, typer.Option(
         "--max-chunks", help="Stop after computing this many chunks (the build resumes on the next run); "
