@@ -30,6 +30,7 @@ SMOOTH_SAMPLES = 5  # moving average used to detect contacts (not in the fit)
 CONTACT_GAP_S = 0.04  # a time gap longer than this (and GAP_FACTOR x the median step) splits a contact segment (s)
 QUATERNION_TOLERANCE = 1e-3  # | |q| - 1 | allowed in logged orientations
 CLEARLY_BETTER = 1.1  # a frame reading wins on the data when the other's RMSE is this many times larger
+MIN_SCAN_SPEED_SPREAD = 2e-3  # m/s: with less spread of the speed along n a delay is not identifiable
 LATENCY_SIGNIFICANT_SE = 2.6  # a delay estimate is removed when it is this many standard errors from zero
 RESIDUAL_NOISE_RATIO = 2.0  # fit RMSE above this many free-motion noise levels: the model mismatch is reported
 
@@ -53,6 +54,7 @@ class IdentifyOptions:
     wrench_frame: str = "auto"  # auto | base | tool | a frame name
     pose_frames: str = "auto"  # auto | as-labelled | swapped
     depth_range: tuple[float, float] | None = None  # m, fit only penetrations in this range
+    upper_bound: bool = False  # the material is the upper-bounding one, not the least-squares fit
 
 
 @dataclass
@@ -64,6 +66,7 @@ class Dataset:
     zd: np.ndarray  # m/s
     f: np.ndarray  # N
     group: np.ndarray  # segment index of each sample
+    depth: np.ndarray | None = None  # m, penetration from the force onset (before the fitted onset correction)
 
 
 @dataclass
@@ -200,6 +203,8 @@ def choose_method(log: LogData, opt: IdentifyOptions, model_names: tuple[str, ..
 
 def _savgol_velocity(p: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Velocity of positions sampled at times ``t`` (Savitzky-Golay when uniform)."""
+    if len(t) < 2:
+        return np.zeros_like(p)
     if len(t) < 5:
         return np.gradient(p, t, axis=0)
     dt = np.diff(t)
@@ -314,7 +319,15 @@ def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: 
         res.notes.append(readings[0].note)
     else:
         res = _choose_reading(prep, opt, readings, log.topics, final=not scan)
-    if scan:
+    if scan and res.scan is not None and float(np.std(res.scan.vn_w)) < MIN_SCAN_SPEED_SPREAD:
+        res.notes.append(
+            f"latency search skipped: the tool's speed along n barely varies (spread {np.std(res.scan.vn_w) * 1e3:.2f} "
+            f"mm/s, under {MIN_SCAN_SPEED_SPREAD * 1e3:g} mm/s), so a delay cannot be told from the data; none removed "
+            "(give --clock-offset if the force stream is known to lag)")
+        res = _identify_at(prep, opt, res.reading, prep.offset_ns, log.topics, final=True) if res.damping < 0 else res
+        if res.damping < 0:
+            pass
+    elif scan:
         res = _with_latency(prep, opt, res, log.topics)
     elif prep.separate and opt.clock_offset is None and opt.time == "auto":
         res.notes.append("latency search off (--max-latency 0)")
@@ -628,20 +641,29 @@ def _identify_at(prep: _Prepared, opt: IdentifyOptions, reading: F.Reading, offs
             new_spans.append((r0 + s0, r0 + e0) if e0 - s0 >= MIN_SEGMENT_SAMPLES else (a, b))
         spans = new_spans
     z, zd, f, tt, g, local = collect(spans, shift)
+    depth = z - shift[g]  # m, from the onset where the force left its free-motion level (no fitted correction)
+    d_whole = None
     if opt.depth_range is not None:
+        # the damping of the whole contact (a narrow depth range holds too little velocity to fit it), >= 0
+        d_whole = max(float(FIT.batch_fit(z, zd, f, opt.regularization)[1]), 0.0)
         lo_z, hi_z = opt.depth_range
-        keep = (z >= lo_z) & (z <= hi_z)
+        keep = (depth >= lo_z) & (depth <= hi_z)
         if keep.sum() < max(10, opt.min_samples // 5):
             raise FitError(
                 f"--depth-range {lo_z * 1e3:g}..{hi_z * 1e3:g} mm holds {int(keep.sum())} contact samples; the observed "
-                f"penetrations are 0 .. {float(z.max()) * 1e3:.2f} mm. Choose a range inside them")
-        z, zd, f, tt, g, local = z[keep], zd[keep], f[keep], tt[keep], g[keep], local[keep]
+                f"penetrations (from the force onset) are {float(depth.min()) * 1e3:.2f} .. {float(depth.max()) * 1e3:.2f} "
+                "mm. Choose a range inside them")
+        z, zd, f, tt, g, local, depth = (a[keep] for a in (z, zd, f, tt, g, local, depth))
         notes.append(f"fit restricted to penetrations {lo_z * 1e3:g} .. {hi_z * 1e3:g} mm (--depth-range): "
                      f"{int(keep.sum())} samples")
     theta = FIT.batch_fit(z, zd, f, opt.regularization)  # eq. 18
     rls = FIT.RecursiveLeastSquares(opt.regularization)
     trace = rls.update_many(z, zd, f)  # eqs. 20-22
     rls_diff = float(np.max(np.abs(trace[-1] - theta) / np.maximum(np.abs(theta), 1e-12)))
+    if d_whole is not None:
+        # k over the depth range with d held at the whole contact's: k = sum (f - d zd) z / sum z^2
+        theta = np.array([float(np.dot(f - d_whole * zd, z) / (np.dot(z, z) + opt.regularization)), d_whole])
+        notes.append(f"--depth-range: k fitted over the range with d held at the whole contact's {d_whole:.4g} N s/m")
     stats = FIT.fit_statistics(z, zd, f, theta, g, G)
     k, d = float(theta[0]), float(theta[1])
     if d < 0 and final:
@@ -700,7 +722,7 @@ def _identify_at(prep: _Prepared, opt: IdentifyOptions, reading: F.Reading, offs
         stats=stats, rls_final=trace[-1], rls_batch_max_difference=rls_diff, segments=segs, method=method, normal=n,
         normal_source=normal_source, force_sign=sign, sign_source=sign_source, bias=bias, clock=clock,
         clock_reason=prep.clock_reason, clock_offset_s=offset_ns * 1e-9, timings=timings, topics=dict(topics),
-        notes=notes, warnings=warnings, data=Dataset(tt, z, zd, f, g), largest_force=float(np.max(f_all)),
+        notes=notes, warnings=warnings, data=Dataset(tt, z, zd, f, g, depth), largest_force=float(np.max(f_all)),
         reading=reading, frame_choice=reading.label, scan=scan, noise_n=sigma_n, normal_angle_deg=normal_angle,
     )
 
@@ -809,8 +831,14 @@ def _pieces(windows: list[tuple[int, int]], t_rows: np.ndarray) -> np.ndarray:
     """Split points of the window samples: window ends and time gaps (no derivative across either)."""
     lengths = [b - a for a, b in windows]
     splits = set(np.cumsum(lengths)[:-1].tolist())
+    window_ends = set(splits)
     splits |= set(TB.gap_breaks(t_rows).tolist())
-    return np.array(sorted(s for s in splits if 0 < s < len(t_rows)), dtype=int)
+    out: list[int] = []
+    for s in sorted(x for x in splits if 0 < x < len(t_rows)):
+        # a gap that would leave fewer than 3 samples on a side does not split (window ends always do)
+        if s in window_ends or (s - (out[-1] if out else 0) >= 3 and len(t_rows) - s >= 3):
+            out.append(s)
+    return np.array(out, dtype=int)
 
 
 def _kinematics(method: str, robot, kin: Stream, rows: np.ndarray, t: np.ndarray, frame_kind: str,
@@ -847,7 +875,7 @@ def _final_warnings(res: IdentifyResult, opt: IdentifyOptions) -> None:
     in sign, a stiffness that changes with depth; and the upper-bounding material."""
     data, s = res.data, res.stats
     res.warnings = list(res.frame_warnings) + res.warnings
-    res.depth = FIT.depth_trend(data.z, data.zd, data.f, data.group, s.segments)
+    res.depth = FIT.depth_trend(data.z if data.depth is None else data.depth, data.zd, data.f, data.group, s.segments)
     res.upper_bound = FIT.upper_bound(data.z, data.zd, data.f, res.stiffness, res.damping, res.noise_n)
     # per-segment fits that disagree in sign with the whole
     ks = [(g.index, g.stiffness) for g in res.segments if g.samples >= 20 and np.isfinite(g.stiffness)]

@@ -52,6 +52,19 @@ def fit_table(res: IdentifyResult, opt: IdentifyOptions) -> dict[str, Any]:
         "max_penetration_source": "given (--max-penetration)" if res.max_penetration_given else "largest observed",
         "segment_stiffness_spread": _f(ks.std(ddof=1)) if len(ks) > 1 else None,
         "segment_damping_spread": _f(ds.std(ddof=1)) if len(ds) > 1 else None,
+        "wrench_frame": res.frame_choice,
+        "latency": _latency_table(res),
+        "depth_trend": None if res.depth is None else {
+            "z_shallow_m": _f(res.depth.z_shallow), "z_deep_m": _f(res.depth.z_deep),
+            "stiffness_shallow": _f(res.depth.k_shallow), "stiffness_deep": _f(res.depth.k_deep),
+            "t_statistic": _f(res.depth.t_statistic), "significant": bool(res.depth.significant)},
+        "upper_bound": None if res.upper_bound is None else {
+            "stiffness": _f(res.upper_bound.stiffness), "damping": _f(res.upper_bound.damping),
+            "quantile": _f(res.upper_bound.quantile), "min_depth_m": _f(res.upper_bound.min_depth),
+            "max_depth_m": _f(res.upper_bound.max_depth), "written_as_material": bool(opt.upper_bound)},
+        "depth_range_m": None if opt.depth_range is None else [_f(v) for v in opt.depth_range],
+        "free_motion_noise_N": _f(res.noise_n),
+        "segments_disagree_in_sign": bool(any(g.samples >= 20 and g.stiffness <= 0 for g in res.segments)),
         "warnings": list(res.warnings),
         "notes": list(res.notes),
         "per_segment": [
@@ -67,6 +80,15 @@ def fit_table(res: IdentifyResult, opt: IdentifyOptions) -> dict[str, Any]:
             for t in res.timings
         ],
     }
+
+
+def _latency_table(res: IdentifyResult) -> dict[str, Any] | None:
+    e = res.latency
+    if e is None:
+        return None
+    return {"estimate_s": _f(e.latency_s), "se_s": _f(e.se_s), "ci95_s": [_f(v) for v in e.ci95],
+            "search_range_s": _f(e.max_latency_s), "rmse_best_N": _f(e.rmse_best), "rmse_no_delay_N": _f(e.rmse_zero),
+            "removed_s": _f(res.clock_offset_s)}
 
 
 def provenance_table(log: LogData, res: IdentifyResult) -> dict[str, Any]:
@@ -87,8 +109,15 @@ def provenance_table(log: LogData, res: IdentifyResult) -> dict[str, Any]:
 
 def build_document(log: LogData, res: IdentifyResult, opt: IdentifyOptions, name: str) -> MaterialDocument:
     s = res.stats
-    material = Material(name=name, stiffness=res.stiffness, damping=res.damping, max_penetration=res.max_penetration,
-                        stiffness_ci95=tuple(s.stiffness_ci95), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]
+    if opt.upper_bound and res.upper_bound is not None:
+        ub = res.upper_bound
+        # the bound is the material; its interval reaches up from the fit's upper end to the bound
+        k_lo = min(s.stiffness_ci95[1], ub.stiffness)
+        material = Material(name=name, stiffness=ub.stiffness, damping=res.damping, max_penetration=res.max_penetration,
+                            stiffness_ci95=(k_lo, ub.stiffness), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]
+    else:
+        material = Material(name=name, stiffness=res.stiffness, damping=res.damping, max_penetration=res.max_penetration,
+                            stiffness_ci95=tuple(s.stiffness_ci95), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]
     return MaterialDocument(material, fit_table(res, opt), provenance_table(log, res))
 
 
@@ -113,5 +142,17 @@ def summary_lines(res: IdentifyResult) -> list[str]:
         f"  fit: RMSE {s.rmse:.3g} N, R^2 {s.r2:.5f}, condition number {s.condition_number:.3g}, "
         f"RLS equals batch to {res.rls_batch_max_difference:.1e}",
     ]
+    ks = [g.stiffness for g in res.segments if g.samples >= 20 and math.isfinite(g.stiffness)]
+    lines.append(f"  per-segment stiffness: {len(ks)} segments" + (
+        f", {min(ks):.4g} .. {max(ks):.4g} N/m (spread {np.std(ks, ddof=1):.3g} N/m)" if len(ks) > 1 else
+        " (one segment: no spread)"))
+    if res.frame_choice:
+        lines.append(f"  wrench frame: {res.frame_choice}")
+    if res.depth is not None:
+        lines.append(f"  stiffness along the depth (quadratic fit): {res.depth.k_shallow:.4g} N/m at "
+                     f"{res.depth.z_shallow * 1e3:.2f} mm, {res.depth.k_deep:.4g} N/m at {res.depth.z_deep * 1e3:.2f} mm")
+    if res.upper_bound is not None:
+        lines.append(f"  upper-bounding material over 0 .. {res.upper_bound.max_depth * 1e3:.2f} mm: k = "
+                     f"{res.upper_bound.stiffness:.4g} N/m with d = {res.upper_bound.damping:.4g} N s/m (--upper-bound)")
     lines += [f"warning: {w}" for w in res.warnings]
     return lines

@@ -131,7 +131,8 @@ def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step:
     lo = np.clip(idx - 1, 0, len(t_src) - 1)
     hi = np.clip(idx, 0, len(t_src) - 1)
     span = t_src[hi] - t_src[lo]
-    bad = (t_dst < t_src[0]) | (t_dst > t_src[-1]) | (span > max_step)
+    exact = t_src[lo] == t_dst  # a sample taken as it is, even next to a gap
+    bad = (t_dst < t_src[0]) | (t_dst > t_src[-1]) | ((span > max_step) & ~exact)
     out[bad] = np.nan
     return out
 
