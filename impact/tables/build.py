@@ -350,17 +350,30 @@ def spec_radius(spec: GridSpec) -> float:
 _WORKER = threading.local()  # per worker thread: the evaluators already built, by spec digest
 
 
-def evaluate_chunk(spec_json: str, index: int) -> bytes:
-    """Solve chunk ``index`` of the spec given as canonical JSON; the result as bytes (picklable anywhere)."""
-    from impact.tables.inputs import combined, input_digests
+def evaluate_chunk(spec_json: str, index: int, expected_inputs: str | None = None) -> bytes:
+    """Solve chunk ``index`` of the spec given as canonical JSON; the result as bytes (picklable anywhere).
+
+    ``expected_inputs``: the client's input digests (:func:`impact.tables.inputs.to_json`); a worker whose
+    limits file, URDF or package versions differ refuses with a TableError naming them (Dask workers on
+    other machines read their own copies of the files).
+    """
+    import socket
+
+    from impact.tables.inputs import changes, combined, from_mapping, input_digests
 
     cache = getattr(_WORKER, "evaluators", None)
     if cache is None:
         cache = _WORKER.evaluators = {}
     spec = GridSpec.from_json(spec_json)
+    local = input_digests(spec)
+    if expected_inputs is not None:
+        differ = changes(from_mapping(json.loads(expected_inputs)), local)
+        if differ:
+            raise TableError(f"worker on {socket.gethostname()} has other inputs than the client: "
+                             f"{'; '.join(differ)}; give every worker the same files and package versions")
     # keyed by the inputs' contents too: a long-lived worker (a Dask worker, or this process in a serial build)
     # must not reuse a robot model built from a limits file or URDF edited since
-    key = spec_json + combined(input_digests(spec))
+    key = spec_json + combined(local)
     evaluator = cache.get(key)
     if evaluator is None:
         cache.clear()
@@ -617,7 +630,10 @@ def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
         raise TableError(f"cannot reach the Dask scheduler at {address}: {exc}; start one with "
                          "`dask scheduler` and workers with `dask worker ADDRESS`") from None
     try:
-        futures = client.map(evaluate_chunk, [spec_json] * len(todo), todo, pure=False)
+        from impact.tables.inputs import input_digests, to_json
+
+        expected = to_json(input_digests(GridSpec.from_json(spec_json)))  # each worker checks its own copies
+        futures = client.map(evaluate_chunk, [spec_json] * len(todo), todo, [expected] * len(todo), pure=False)
         for fut in dask_completed(futures):
             yield fut.result()
     finally:
