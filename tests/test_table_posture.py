@@ -183,10 +183,15 @@ def test_position_table_speed_limit_checks_the_measured_posture(built, robot, pl
     elbow[2] += 0.2  # another null-space/elbow posture: outside the 0.03 rad tolerance
     refused = plain(elbow, zero, p)
     assert not refused.ok and refused.value == 0.0 and refused.status == "POSTURE_MISMATCH"
-    fallback = TableSpeedLimit(t, FOAM, fallback=PlannerSpeedLimit(planner, FOAM, np.array([0.0, 0.0, -1.0])))
+    exact = planner.solve(elbow, FOAM).v_max
+    fallback = TableSpeedLimit(t, FOAM, fallback=PlannerSpeedLimit(planner, FOAM, np.array([0.0, 0.0, -1.0])),
+                               cap_with_table=False)
     answer = fallback(elbow, zero, p)
-    assert answer.ok and answer.value == pytest.approx(planner.solve(elbow, FOAM).v_max, abs=1e-12)
+    assert answer.ok and answer.value == pytest.approx(exact, abs=1e-12)  # the planner at the measured posture
     assert fallback.fallbacks == 1 and "POSTURE_MISMATCH" in answer.status
+    capped = TableSpeedLimit(t, FOAM, fallback=PlannerSpeedLimit(planner, FOAM, np.array([0.0, 0.0, -1.0])))
+    answer = capped(elbow, zero, p)  # the table's value caps it (a cap only: never above the planner)
+    assert answer.ok and answer.value == pytest.approx(min(exact, float(at_node.value)), abs=1e-12)
     # the CLI takes the measured q beside the position
     r = cli("tables", "lookup", str(built["position"]), "--position", ",".join(map(str, p)), "--material", "foam",
             "--q", ",".join(map(str, elbow)), "--json")

@@ -118,13 +118,16 @@ class TableSpeedLimit:
     answers only for postures within its certified tolerance of its node postures. When it refuses the
     posture (``POSTURE_MISMATCH``, or ``POSTURE_UNAVAILABLE`` for a table built before posture
     certification), the answer is the ``fallback``'s (e.g. :func:`posture_fallback`: the planner at the
-    measured posture), or 0 m/s without one. Never the unchecked table value.
+    measured posture), or 0 m/s without one. With ``cap_with_table`` the fallback's answer is capped by the
+    table's (unchecked) value at the position: a cap, never a promise (the answer stays <= the fallback's),
+    which keeps the limit continuous where the posture enters the tolerance near the contact.
     """
 
     table: Any  # impact.tables.Table
     material: Material
     label: str | None = None  # label on a discrete material axis (default: material.name)
     fallback: SpeedLimit | None = None  # asked when the table refuses the measured posture
+    cap_with_table: bool = True  # min(fallback, table value at the position) on a refused posture
     lookups: int = field(default=0, init=False)
     fallbacks: int = field(default=0, init=False)  # calls answered by the fallback
 
@@ -140,7 +143,11 @@ class TableSpeedLimit:
         if answer.status in (Status.POSTURE_MISMATCH, Status.POSTURE_UNAVAILABLE) and self.fallback is not None:
             self.fallbacks += 1
             other = self.fallback(q, qd, position)
-            return SpeedLimitAnswer(other.value, other.ok, f"{answer.status.name} -> fallback {other.status}")
+            value = other.value if other.ok else 0.0
+            if self.cap_with_table:
+                plain = self.table.lookup_one(point)  # ok here: the coordinates and the cell passed the check
+                value = min(value, float(plain.value)) if plain.ok else value
+            return SpeedLimitAnswer(value, other.ok, f"{answer.status.name} -> fallback {other.status}")
         ok = answer.status == 0
         return SpeedLimitAnswer(float(answer.value) if ok else 0.0, ok, "ok" if ok else answer.status.name)
 
