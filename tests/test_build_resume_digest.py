@@ -238,3 +238,16 @@ def test_verify_refuses_a_table_whose_limits_file_changed_since_the_build(tmp_pa
     (tmp_path / "limits.toml").write_text(limits_toml(1.0))
     with pytest.raises(TableError, match="limits file .* changed .* since the table was built"):
         verify_table(out, 1, seed=0)
+
+
+def test_a_worker_with_other_inputs_than_the_client_refuses(tmp_path):
+    """A Dask worker reads its own copy of the limits file: one that differs from the client's is named."""
+    from impact.tables.build import evaluate_chunk
+
+    grid = write_inputs(tmp_path)
+    spec = load_grid(grid)
+    client = to_json(input_digests(spec))
+    assert len(evaluate_chunk(spec.to_json(), 0, client)) > 0  # the same inputs: solved
+    (tmp_path / "limits.toml").write_text(limits_toml(1.0))  # the "worker's" copy differs
+    with pytest.raises(TableError, match=r"other inputs than the client: limits file .*limits\.toml changed"):
+        evaluate_chunk(spec.to_json(), 0, client)

@@ -326,6 +326,7 @@ def test_at_most_accepts_the_maximum_and_refuses_above():
 @pytest.mark.parametrize("args, words", [
     ((*PLAN_FOAM, "--horizon", "100000000"), "--horizon 100000000 steps is more than the maximum 1000 steps"),
     ((*PLAN_FOAM, "--substeps", "5000"), "--substeps 5000 is more than the maximum 200"),
+    ((*PLAN_FOAM, "--dt", "25"), "--dt 25 s is more than the maximum 1 s"),
     ((*PLAN_FOAM, "--between-samples", "fine", "--horizon", "1000", "--substeps", "200"),
      "--horizon x --substeps 200000 constrained points is more than the maximum 20000"),
     (("simulate", "logs", "-o", "{tmp}/log.csv", "--format", "csv", "--duration", "1e9"),

@@ -159,7 +159,7 @@ def register(app: typer.Typer) -> None:
         force_max: Annotated[float | None, typer.Option("--force-max", help="Upper bound on the contact force, N.",
                                                         min=0.0, show_default=False)] = None,
         horizon: Annotated[int, typer.Option("--horizon", help=f"Preview steps h (at most {MAX_HORIZON}).", min=1)] = 20,
-        dt: Annotated[float, typer.Option("--dt", help="Sample time of the plan, s.", min=1e-5)] = 0.025,
+        dt: Annotated[float, typer.Option("--dt", help="Sample time of the plan, s (at most 1).", min=1e-5)] = 0.025,
         robust: Annotated[bool, typer.Option("--robust", help="Plan over the 95 % interval box of the material file; "
                                              "report the smallest velocity.")] = False,
         solver: Annotated[str, typer.Option("--solver", help="LP/QP back end: daqp, piqp or highs.")] = "daqp",
@@ -196,6 +196,7 @@ def register(app: typer.Typer) -> None:
         at_most("--horizon", horizon, MAX_HORIZON, "steps", "the plan's size grows with it; a longer preview "
                 "rarely changes v_max: raise --dt instead")
         at_most("--substeps", substeps, MAX_SUBSTEPS)
+        at_most("--dt", dt, 1.0, "s", "the step of the plan, in seconds")
         if between in ("fine", "tighten"):
             at_most("--horizon x --substeps", horizon * substeps, MAX_CONSTRAINED_POINTS, "constrained points",
                     "each one is a row of the LP")
