@@ -173,6 +173,15 @@ def inspect(table_file: TableArg, json_out: JsonOption = False) -> None:
     cons = meta.get("conservative")
     if isinstance(cons, dict):
         lines.append(f"  conservative rule (interior sub-samples: {cons.get('interior')}): {cons.get('rule')}")
+    posture = meta.get("posture")
+    if isinstance(posture, dict):
+        lines.append(f"  posture: checked joints {posture.get('free_joint_names')}, tolerance "
+                     f"{posture.get('tolerance_rad')} rad (certified radius {posture.get('certified_radius_rad')} "
+                     f"rad less interpolation error {posture.get('interpolation_error_rad')} rad); look it up with "
+                     "the measured q (--q) on a robot")
+    else:
+        lines.append("  posture: no posture data (built before posture certification): posture-checked lookups "
+                     "refuse; lookups hold only at the table's node postures")
     if "certification" in meta:
         c = meta["certification"]
         lines.append(f"  certified with {c.get('samples')} samples (seed {c.get('seed')}): raw worst overshoot "
