@@ -14,7 +14,12 @@ Each run draws
   ``1 +- shift`` (``"shifted"``, alternating stiffer and softer);
 - a desired force from ``forces``.
 
-The controller always plans with (looks up) the *planned* material. Every run
+The controller always plans with (looks up) the *planned* material, through the
+posture-checked lookup with the measured joint angles; where the table refuses
+the posture (most of the approach: the arm meets the node posture only near the
+contact), the planner at the measured posture answers, capped by the table's
+value (:class:`~impact.sim.closed_loop.TableSpeedLimit`); each run reports the
+share of such answers (``posture_fallback_fraction``). Every run
 is simulated at 1 kHz with noisy sensors and watched by the limits monitor;
 the report holds the largest ratio to each limit over all runs and the number
 of runs with any violation. Runs are spread over a process pool.

@@ -9,7 +9,9 @@ One control cycle (:meth:`ImpactController.command`), from measured ``q``,
    ``N qd = qd - J+ J qd``.
 2. Approach (before contact): the largest safe pre-impact velocity
    ``v_limit`` is looked up *every cycle* (a :class:`SpeedLimit`: the runtime
-   table reader, the planner, or a fixed cap). A jerk- and acceleration-limited
+   table reader's posture-checked lookup with the measured ``q``, falling back
+   to the planner at that posture where the table refuses it; the planner; or
+   a fixed cap). A jerk- and acceleration-limited
    reference ``(v_ref, a_ref)`` climbs to ``min(v_limit, speed_cap)`` and drops
    at once when the limit falls below it. Primary task along ``n``:
    ``zdd* = a_ref + K_v (v_ref - zd)``.
