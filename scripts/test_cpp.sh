@@ -21,3 +21,38 @@ cmake --install "$BUILD" --prefix "$BUILD/install" >/dev/null
 cmake -S "$ROOT/runtime/tests/consumer" -B "$BUILD/consumer" "${GEN[@]}" -DCMAKE_PREFIX_PATH="$BUILD/install" >/dev/null
 cmake --build "$BUILD/consumer" >/dev/null
 "$BUILD/consumer/consumer" "$BUILD/vectors/mixed.imptab"
+
+# Sanitizers (clang++): the same ctest suite built with AddressSanitizer and UndefinedBehaviorSanitizer in its
+# own folder, then a libFuzzer run over Table::open_bytes and every lookup (runtime/fuzz/fuzz_table.cpp) for a
+# bounded time. Any report fails the run. clang++ is required, not optional: there is no skipping here.
+command -v clang++ >/dev/null || {
+  echo "clang++ is not installed: make test builds the C++ runtime with sanitizers and runs its fuzzer with clang (apt-get install clang libclang-rt-14-dev)" >&2
+  exit 2
+}
+ASAN_BUILD="${IMPACT_CPP_ASAN_BUILD:-$BUILD-asan}"
+SAN_FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1"
+export ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+ASAN_GEN=()
+if command -v ninja >/dev/null && ! [ -f "$ASAN_BUILD/CMakeCache.txt" ]; then ASAN_GEN=(-G Ninja); fi
+cmake -S "$ROOT/runtime" -B "$ASAN_BUILD" "${ASAN_GEN[@]}" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_COMPILER=clang++ \
+  -DCMAKE_CXX_FLAGS="$SAN_FLAGS" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" -DIMPACT_BUILD_BENCH=OFF \
+  -DIMPACT_TEST_VECTORS="$BUILD/vectors" -DIMPACT_PYTHON="$(command -v "$PYTHON")" >/dev/null
+cmake --build "$ASAN_BUILD" --parallel 2
+(cd "$ASAN_BUILD" && ctest --output-on-failure)
+
+FUZZ="$ASAN_BUILD/fuzz"
+mkdir -p "$FUZZ/corpus" "$FUZZ/artifacts"
+clang++ -std=c++17 -g -O1 -ffp-contract=off -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+  -I"$ROOT/runtime/include" "$ROOT/runtime/fuzz/fuzz_table.cpp" -o "$FUZZ/fuzz_table"
+SECONDS_FUZZ="${IMPACT_FUZZ_SECONDS:-60}"
+# -malloc_limit_mb: a single allocation above 256 MB from an input of a few KB is a finding (counts are bounded).
+if ! "$FUZZ/fuzz_table" -max_total_time="$SECONDS_FUZZ" -rss_limit_mb=2048 -malloc_limit_mb=256 -timeout=10 \
+     -artifact_prefix="$FUZZ/artifacts/" -print_final_stats=1 "$FUZZ/corpus" "$ROOT/runtime/fuzz/corpus" \
+     >"$FUZZ/log" 2>&1; then
+  tail -60 "$FUZZ/log" >&2
+  echo "fuzz_table found a defect; the input is in $FUZZ/artifacts (replay: $FUZZ/fuzz_table FILE)" >&2
+  exit 1
+fi
+RUNS="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$FUZZ/log" | grep -o '[0-9]*$' || echo '?')"
+echo "fuzz_table: $RUNS inputs in ${SECONDS_FUZZ} s under ASan/UBSan, 0 findings"

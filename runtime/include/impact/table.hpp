@@ -409,7 +409,100 @@ class Table {
     return lookup(q);
   }
 
+  /// Axes that describe the material rather than the configuration (the builder's names): the discrete
+  /// "material" axis of material files, and "stiffness", "damping", "max_penetration".
+  static bool is_material_axis(std::string_view name) noexcept {
+    return name == "material" || name == "stiffness" || name == "damping" || name == "max_penetration";
+  }
+
+  /// Largest number of points lookup_min() evaluates; a box holding more answers BadQuery.
+  static constexpr std::size_t kMaxMinPoints = std::size_t{1} << 16;
+
+  /// The smallest conservative safe velocity (m/s) over the box lo[a] <= x[a] <= hi[a] (table axis order;
+  /// lo[a] == hi[a] fixes axis a; a discrete axis takes the node indices lo[a]..hi[a]). Use it for a
+  /// material known only to lie in an interval (the estimate's 95 % box), or over the whole material
+  /// range (lookup_min_over_materials). With q (n_q measured joint angles, rad) every point is looked up
+  /// with lookup_checked, so the posture must match as well.
+  ///
+  /// The interpolant is multilinear in each cell, so its minimum over a box lies at a corner of the box's
+  /// pieces: the points whose coordinates are, per axis, lo, hi and every node strictly between. All are
+  /// looked up; the smallest value is returned, lowered by 1 ppm (float32 rounding between the points).
+  /// Any point that is not ok (a bound outside the table, a node that is not ok, a posture mismatch)
+  /// makes the answer not ok: a box is never answered from its good part only. lo > hi, or more than
+  /// kMaxMinPoints points, is BadQuery. No allocation, no exception; cost: one lookup per point.
+  Result lookup_min(const double* lo, const double* hi, const double* q = nullptr,
+                    std::size_t n_q = 0) const noexcept {
+    if (!open_) return {0.0f, Status::NotOpen};
+    if (lo == nullptr || hi == nullptr) return {0.0f, Status::BadQuery};
+    const std::size_t d = axes_.size();
+    // Per axis: the number of points and, for regular axes, the first node strictly above lo.
+    std::size_t count[kMaxAxes];
+    std::uint32_t first_node[kMaxAxes];
+    std::size_t total = 1;
+    for (std::size_t a = 0; a < d; ++a) {
+      const Axis& ax = axes_[a];
+      const double l = lo[a], h = hi[a];
+      if (!std::isfinite(l) || !std::isfinite(h)) return {0.0f, Status::NotFinite};
+      if (l > h) return {0.0f, Status::BadQuery};
+      first_node[a] = 0;
+      if (l == h) {
+        count[a] = 1;
+      } else if (ax.kind == AxisKind::Discrete) {
+        if (!(l >= 0.0 && h <= info_[a].last) || l != std::floor(l) || h != std::floor(h))
+          return {0.0f, Status::BadIndex};
+        count[a] = static_cast<std::size_t>(h - l) + 1;
+      } else {
+        if (!(l >= ax.min && h <= ax.max)) return {0.0f, Status::OutOfRange};  // a 1-node axis too
+        std::uint32_t j = 0;
+        while (j < ax.count && !(node_of(ax, j) > l)) ++j;
+        std::uint32_t k = j;
+        while (k < ax.count && node_of(ax, k) < h) ++k;
+        first_node[a] = j;
+        count[a] = 2 + (k - j);
+      }
+      total *= count[a];
+      if (total > kMaxMinPoints) return {0.0f, Status::BadQuery};
+    }
+    std::size_t idx[kMaxAxes] = {};
+    double x[kMaxAxes];
+    float best = std::numeric_limits<float>::infinity();
+    for (std::size_t n = 0; n < total; ++n) {
+      for (std::size_t a = 0; a < d; ++a) {
+        const std::size_t i = idx[a];
+        if (count[a] == 1 || i == 0) x[a] = lo[a];
+        else if (axes_[a].kind == AxisKind::Discrete) x[a] = lo[a] + static_cast<double>(i);
+        else if (i + 1 == count[a]) x[a] = hi[a];
+        else x[a] = node_of(axes_[a], first_node[a] + static_cast<std::uint32_t>(i - 1));
+      }
+      const Result r = q != nullptr ? lookup_checked(x, q, n_q) : lookup(x);
+      if (!r.ok()) return {0.0f, r.status};
+      best = std::min(best, r.value);
+      for (std::size_t a = d; a-- > 0;) {  // odometer, last axis fastest
+        if (++idx[a] < count[a]) break;
+        idx[a] = 0;
+      }
+    }
+    return {best - best * kRoundingSlack, Status::Ok};
+  }
+
+  /// The speed safe for every material the table covers at the configuration x: lookup_min() with the
+  /// material axes (is_material_axis) spanning their whole range and the other axes fixed at x (the
+  /// material coordinates in x are ignored). The speed to use before an online estimate has converged.
+  Result lookup_min_over_materials(const double* x, const double* q = nullptr, std::size_t n_q = 0) const noexcept {
+    if (!open_) return {0.0f, Status::NotOpen};
+    if (x == nullptr) return {0.0f, Status::BadQuery};
+    double lo[kMaxAxes], hi[kMaxAxes];
+    for (std::size_t a = 0; a < axes_.size(); ++a) {
+      const bool material = is_material_axis(axes_[a].name);
+      lo[a] = material ? axes_[a].min : x[a];
+      hi[a] = material ? axes_[a].max : x[a];
+    }
+    return lookup_min(lo, hi, q, n_q);
+  }
+
  private:
+  static constexpr float kRoundingSlack = 1e-6f;  // lookup_min: relative lowering for float32 rounding
+
   struct AxisInfo {
     double lo = 0.0, hi = 0.0, last = 0.0;  // last = count - 1
     std::int64_t stride = 0;
