@@ -320,3 +320,15 @@ def test_bad_input_as_a_shell_sees_it(work, args, words):
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in proc.stderr, proc.stderr
     assert all(w in lines[0] for w in words), lines[0]
     assert snapshot(work) == before
+
+
+def test_numpy_floating_point_warnings_do_not_reach_the_user():
+    """`plan --qd 1e300,...` made numpy print "RuntimeWarning: invalid value encountered in dot" with a source
+    line (impact/robot/model.py) before its answer; the user sees only the command's own lines."""
+    impact = Path(sys.executable).with_name("impact")  # a subprocess: pytest would catch the warnings itself
+    r = subprocess.run([str(impact), "plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--stiffness", "1000",
+                        "--damping", "20", "--max-penetration", "0.05", "--qd", "1e300,0,0,0,0,0,0"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode in (0, 2), r.stderr
+    assert "RuntimeWarning" not in r.stderr and "encountered in" not in r.stderr and ".py:" not in r.stderr
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr
