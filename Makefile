@@ -43,4 +43,4 @@ bench: $(STAMP)
 	bash scripts/bench.sh
 
 clean:
-	rm -rf $(VENV) runtime/build $(DEMO_OUT)
+	rm -rf $(VENV) runtime/build runtime/build-asan $(DEMO_OUT)
