@@ -98,10 +98,9 @@ def test_every_table_records_a_usable_certified_tolerance(tables):
         assert info["certified_radius_rad"] == RADIUS
         assert 0.5 * RADIUS < b.tolerance <= RADIUS - 1e-6, (name, info)
         assert b.tolerance == pytest.approx(RADIUS - info["interpolation_error_rad"] - 1e-6, abs=1e-12)
-        if b.mode == "joint":  # the joints that are not axes are checked, at q_ref
-            assert b.joints == (0, 2, 4, 5, 6) and info["interpolation_error_rad"] == 0.0
-        else:
-            assert b.joints == tuple(range(7))
+        assert b.joints == tuple(range(7))  # every joint is checked (a joint table's axis joints too)
+        if b.mode == "joint":  # node postures linear in the coordinates: nothing lost by interpolating them
+            assert info["interpolation_error_rad"] < 1e-12
 
 
 def _query(b: Built, fractions: list[float], material_pick: float) -> tuple[np.ndarray, Material]:

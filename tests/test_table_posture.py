@@ -81,13 +81,19 @@ def test_joint_table_refuses_the_issue_configuration_whose_unchecked_lookup_is_t
 def test_the_build_records_the_tolerance_and_the_joints_it_checks(built):
     joint = Table.open(built["joint"]).metadata["posture"]
     assert joint["certified_radius_rad"] == 0.02 and joint["tolerance_rad"] == pytest.approx(0.02 - 1e-6)
-    assert joint["free_joint_names"] == ["panda_joint1", "panda_joint3", "panda_joint5", "panda_joint6",
-                                         "panda_joint7"]
+    assert joint["free_joint_names"] == [f"panda_joint{i}" for i in range(1, 8)]  # all checked
     t = Table.open(built["joint"])
     q_ref = np.array(READY_POSE, dtype=np.float32)
     for j in (0, 2, 4, 5, 6):  # the fixed joints' node posture is q_ref everywhere
         assert np.all(t.channel(f"q_node_{j}") == q_ref[j])
+    # the axis joints' node posture is the node coordinate (so the measured angle must match the query)
+    assert np.all(t.channel("q_node_1")[:, :, 0] == np.float32([[-0.5, -0.5], [0.0, 0.0]]))
+    assert np.all(t.channel("q_node_3")[:, :, 0] == np.float32([[-2.0, -1.4], [-2.0, -1.4]]))
     assert np.all(t.channel("posture_tolerance") == np.float32(joint["tolerance_rad"]))
+    q = np.array(READY_POSE, dtype=float)
+    q[1], q[3] = -0.241, -1.63
+    assert t.lookup_checked_one([-0.241, -1.63, 0], q).ok
+    assert t.lookup_checked_one([-0.1, -1.63, 0], q).status == Status.POSTURE_MISMATCH  # coordinate != angle
 
 
 def test_position_table_interpolation_error_is_the_cell_centre_ik_against_the_node_mean(built, robot):

@@ -10,8 +10,11 @@ posture-checked lookup refuses a measured configuration outside it.
 Certification (per solved sample of the refined lattice, before the cell rule
 of :mod:`impact.tables.conservative`):
 
-* the *free joints* are the joints the posture may differ in: all joints of a
-  position table, the joints that are not axes in a joint table;
+* the *free joints* are the joints the posture may differ in: all joints, in
+  both modes. In a joint table the axis joints are perturbed too, so that a
+  measured angle of an axis joint may differ from the query's coordinate by the
+  tolerance (the check compares it with the interpolated node coordinate, which
+  is the coordinate itself), and the fixed joints are checked against ``q_ref``;
 * the planner is solved at the sample posture ``q0`` (``f0``) and at
   ``q0 +- r e_j`` for every free joint ``j`` (clipped to the joint limits:
   a posture beyond a limit cannot occur);
@@ -51,9 +54,12 @@ CERTIFICATION_RULE = (
 
 
 def free_joints(mode: str, joint_names: Sequence[str], axis_names: Sequence[str]) -> tuple[int, ...]:
-    """Indices (robot order) of the joints a posture may differ in: all of them, or the non-axis joints."""
-    if mode == "joint":
-        return tuple(i for i, n in enumerate(joint_names) if n not in axis_names)
+    """Indices (robot order) of the joints a posture may differ in and the lookup checks: all of them.
+
+    (``mode`` and ``axis_names`` are kept for the record: a joint table's axis joints are checked too,
+    against their node coordinates, so a query whose coordinates disagree with the measured angles is refused.)
+    """
+    del mode, axis_names
     return tuple(range(len(joint_names)))
 
 
