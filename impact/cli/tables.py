@@ -295,8 +295,9 @@ def lookup(
     if status == Status.POSTURE_MISMATCH:
         tol = table.metadata.get("posture", {}).get("tolerance_rad") if isinstance(
             table.metadata.get("posture"), dict) else None
+        tol_text = f"{tol:.6g} rad" if isinstance(tol, (int, float)) else "not recorded"
         answer["reason"] = (f"the measured joint angles differ from the table's node posture by more than its "
-                            f"certified posture tolerance ({tol} rad)")
+                            f"certified posture tolerance ({tol_text}); the table promises nothing for this posture")
     elif status == Status.POSTURE_UNAVAILABLE:
         answer["reason"] = ("the table holds no posture data (built before posture certification); rebuild it "
                             "to look it up with measured joint angles")
