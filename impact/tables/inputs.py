@@ -13,6 +13,7 @@ and a value (a SHA-256, or for ``versions`` the readable version list).
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import asdict, dataclass
@@ -48,8 +49,12 @@ def _file_digest(path: Path, what: str) -> str:
         raise TableError(f"{what} cannot be read: {exc}") from None
 
 
+@functools.lru_cache(maxsize=1)
 def package_versions() -> str:
-    """``name version`` of every distribution in :data:`RESULT_PACKAGES` (``absent`` when not installed)."""
+    """``name version`` of every distribution in :data:`RESULT_PACKAGES` (``absent`` when not installed).
+
+    Read once per process (about 8 ms: each look-up scans the installed distributions); the modules a process
+    has imported do not change when a package is upgraded on disk under it."""
     parts = []
     for name in RESULT_PACKAGES:
         try:
