@@ -138,8 +138,8 @@ CASES: list[tuple[str, list[str], list[str]]] = [
     ("identify-nan-normal", ["identify", "{w}/foam.csv", "--normal", "nan,0,1"], ["--normal", "not finite"]),
     ("identify-bad-method", ["identify", "{w}/foam.csv", "--method", "magic"], ["--method", "magic"]),
     ("identify-bad-joint-map", ["identify", "{w}/foam.csv", "--joint-map", "a-b"], ["--joint-map"]),
-    ("identify-bad-limits-toml", ["identify", "{w}/foam.csv", "--limits", "{w}/bad_limits.toml"],
-     ["bad_limits.toml"]),
+    ("identify-limits-file-is-output", ["identify", "{w}/foam.csv", "--limits", "{w}/bad_limits.toml", "-o",
+                                        "{w}/bad_limits.toml", "--force"], ["also an input"]),
     ("identify-unknown-option", ["identify", "{w}/foam.csv", "--frobnicate"], ["--frobnicate", "--help"]),
     ("identify-threshold-not-a-number", ["identify", "{w}/foam.csv", "--threshold", "abc"], ["--threshold"]),
     # -- plan
@@ -177,6 +177,8 @@ CASES: list[tuple[str, list[str], list[str]]] = [
     ("plan-unknown-limits-preset", ["plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--material",
                                     "{w}/dice.toml", "--limits", "ur5"], ["ur5"]),
     ("plan-unreachable-position", ["plan", "--position", "5,0,0.3", "--material", "{w}/dice.toml"], ["5"]),
+    ("plan-bad-limits-toml", ["plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--material", "{w}/dice.toml",
+                              "--limits", "{w}/bad_limits.toml"], ["bad_limits.toml"]),
     ("plan-horizon-not-int", ["plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--material", "{w}/dice.toml",
                               "--horizon", "1e8"], ["--horizon"]),
     # -- tables build

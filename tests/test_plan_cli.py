@@ -34,7 +34,7 @@ def test_human_output_and_plot(cli, tmp_path):
     png = tmp_path / "plan.png"
     r = cli("plan", "--q", Q, *DICE, "--plot", str(png))
     assert r.exit_code == 0, r.stderr
-    assert "v_max" in r.stderr and "binding limit" in r.stderr and "effective mass" in r.stderr
+    assert "v_max" in r.stdout and "binding limit" in r.stdout and "effective mass" in r.stdout
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     again = cli("plan", "--q", Q, *DICE, "--plot", str(png))
     assert again.exit_code == 2 and "exists" in again.stderr
@@ -79,7 +79,7 @@ def test_infeasible_is_not_an_error(cli, tmp_path, robot):
     out = json.loads(r.stdout)
     assert out["v_max"] == 0.0 and out["status"] == "infeasible" and "torque" in out["reason"]
     human = cli("plan", "--q", Q, *DICE, "--limits", str(path))
-    assert human.exit_code == 0 and "infeasible" in human.stderr
+    assert human.exit_code == 0 and "infeasible" in human.stdout
 
 
 @pytest.mark.parametrize("args, message", [

@@ -106,16 +106,6 @@ def robot_inputs(urdf: Path | None, limits: str | None) -> list[Path]:
     return files
 
 
-def check_robot_options(urdf: Path | None, limits: str | None) -> None:
-    """Fail early (before reading a large log) on a limits file or preset that cannot be used, or a missing URDF."""
-    from impact.robot import load_limits, preset_limits
-
-    if urdf is not None and not Path(urdf).is_file():
-        raise InputError(f"--urdf {urdf}: file not found")
-    if limits is not None:
-        load_limits(limits) if Path(limits).suffix == ".toml" else preset_limits(limits)
-
-
 def build_robot(urdf: Path | None, tool_frame: str | None, limits: str | None, payload_mass: float = 0.0,
                 robot: str = "panda", f_t_ee: str | None = None):
     """A RobotModel from the shared CLI options (see :func:`impact.robot.presets.resolve_robot`)."""

@@ -15,10 +15,10 @@ from impact.cli.common import (
     ToolFrameOption,
     UrdfOption,
     build_robot,
-    check_robot_options,
     err_console,
     parse_vector,
     print_json,
+    result_line,
     robot_inputs,
     say,
 )
@@ -160,7 +160,6 @@ def register(app: typer.Typer) -> None:
         # every output checked before any work (nothing is written on a failure), none may be an input
         outputs = check_outputs({"-o": output, "--plot": plot}, force,
                                 inputs=[*logs, *robot_inputs(urdf, limits)])
-        check_robot_options(urdf, limits)
         missing = [str(p) for p in logs if not p.exists()]
         if missing:
             raise InputError(f"log not found: {', '.join(missing)}")
@@ -175,8 +174,8 @@ def register(app: typer.Typer) -> None:
         result = identify_log(log, robot, opt)
         doc = build_document(log, result, opt, name or Path(logs[0]).name.split(".")[0])
         if not json_out:
-            for line in summary_lines(result):
-                say(line)
+            for line in summary_lines(result):  # the result on stdout, its warnings on stderr
+                (say if line.startswith("warning:") else result_line)(line)
         with outputs.staged() as stage:  # all outputs or none
             if output is not None:
                 write_material(stage[output], doc)

@@ -16,9 +16,11 @@ from impact.cli.common import (
     UrdfOption,
     build_robot,
     err_console,
+    out_console,
     parse_vector,
     print_json,
     robot_inputs,
+    say,
 )
 from impact.cli.bounds import MAX_CONSTRAINED_POINTS, MAX_HORIZON, MAX_SUBSTEPS, at_most
 from impact.errors import InputError
@@ -54,7 +56,7 @@ def _material(material: Path | None, stiffness: float | None, damping: float | N
 def _print_human(res, robust_label: str | None, nominal, q: np.ndarray, position: np.ndarray) -> None:
     from rich.table import Table
 
-    c = err_console
+    c = out_console  # the result: on stdout (`impact plan ... > plan.txt` keeps it)
     c.print(f"configuration q = [{', '.join(f'{v:.4f}' for v in q)}] rad; tool at "
             f"[{', '.join(f'{v:.4f}' for v in position)}] m")
     if not res.optimal:
@@ -235,4 +237,4 @@ def register(app: typer.Typer) -> None:
         else:
             _print_human(res, label, nominal, qv, pos)
             if plot is not None and res.trajectory is not None:
-                err_console.print(f"  plot written to {plot}")
+                say(f"wrote {plot}")
