@@ -17,6 +17,7 @@ from impact.cli.common import (
     UrdfOption,
     build_robot,
     err_console,
+    out_console,
     parse_vector,
     print_json,
     robot_inputs,
@@ -253,7 +254,7 @@ def impact_command(
         print_json(result)
         return
     s = result["run"]
-    err_console.print(
+    out_console.print(
         f"contact detected at {_fmt(run.contact_time, unit=' s')} (tool touched at {_fmt(run.touch_time, unit=' s')}); "
         f"pre-impact velocity {_fmt(run.pre_impact_velocity, '.4f', ' m/s')}, looked-up limit "
         f"{_fmt(run.v_limit_at_contact, '.4f', ' m/s')}, planner optimum at the contact pose "
@@ -262,24 +263,24 @@ def impact_command(
         highlight=False)
     if "posture_at_contact" in result and "joint_distance_rad" in result["posture_at_contact"]:
         g = result["posture_at_contact"]
-        err_console.print(
+        out_console.print(
             f"configuration at the touch vs the table's node configuration there: {g['joint_distance_rad']:.2e} rad "
             f"(largest joint {g['joint_max_rad']:.2e} rad); self-motion |N qd| "
             f"{result['self_motion_at_contact_rad_s']:.2e} rad/s"
             + (f"; robust optimum {result['robust_optimum_at_contact_m_s']:.4f} m/s (ratio "
                f"{result['pre_impact_over_robust_optimum']:.3f})" if "pre_impact_over_robust_optimum" in result
                else ""), highlight=False)
-    err_console.print(
+    out_console.print(
         f"penetration peak {s['max_penetration_m'] * 1e3:.1f} mm of {s['allowed_penetration_m'] * 1e3:.1f} mm; "
         f"force {s['final_force_n']:.1f} N (reference {_fmt(s['force_reference_n'], '.1f', ' N')}), steady from "
         f"{_fmt(s['steady_force_time_s'], unit=' s')}; effective mass {s['effective_mass_range_kg'][0]:.2f} .. "
         f"{s['effective_mass_range_kg'][1]:.2f} kg", highlight=False)
     largest = s["limits"]["largest"]
-    err_console.print("largest ratio to each limit: " + ", ".join(f"{k} {v:.3f}" for k, v in largest.items())
+    out_console.print("largest ratio to each limit: " + ", ".join(f"{k} {v:.3f}" for k, v in largest.items())
                       + f"; violations: {', '.join(s['limits']['violations']) or 'none'}", highlight=False)
     if base_run is not None:
         b = result["baseline"]
-        err_console.print(
+        out_console.print(
             f"baseline at {b['speed_m_s']:.3f} m/s ({b['rule']}): contact at {_fmt(base_run.contact_time, unit=' s')}, "
             f"steady force from {_fmt(base_run.steady_force_time(), unit=' s')}; time ratios (impact-aware / baseline): "
             f"contact {_fmt(result.get('contact_time_ratio'))}, steady force {_fmt(result.get('steady_force_time_ratio'))}",
@@ -371,7 +372,7 @@ def campaign_command(
         return
     for name, rep in reports.items():
         d = rep.to_dict()
-        err_console.print(
+        out_console.print(
             f"{name} ({d['materials']}{'' if name == 'main' else f' +-{shift:.0%} stiffness'}): "
             f"{d['runs']} runs, {d['violations']} with a violation; largest ratios: "
             + ", ".join(f"{k} {v:.3f}" for k, v in d["largest"].items())
