@@ -853,13 +853,14 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
     complete = len(results) == lat.chunk_count
     status_counts: dict[str, int] = {}
     if complete:
-        sidecar.check_unchanged()  # a limits file or URDF edited during the build: no table of mixed inputs
-        channels, info = assemble(lat, results)
-        status_counts = info["sample_status_counts"]
-        meta = table_metadata(spec, {"samples": info["samples"], "sample_status_counts": status_counts,
-                                     "posture": info["posture"],
-                                     "inputs": as_metadata(sidecar.inputs)})
-        write_table(out, lat.axes, channels, meta, force=force)
+        with _stop_on_signals():  # SIGTERM while assembling or writing: no table, the chunks kept, no staging left
+            sidecar.check_unchanged()  # a limits file or URDF edited during the build: no table of mixed inputs
+            channels, info = assemble(lat, results)
+            status_counts = info["sample_status_counts"]
+            meta = table_metadata(spec, {"samples": info["samples"], "sample_status_counts": status_counts,
+                                         "posture": info["posture"],
+                                         "inputs": as_metadata(sidecar.inputs)})
+            write_table(out, lat.axes, channels, meta, force=force)
         sidecar.remove()
     return BuildReport(out, complete, spec.node_count(), total, lat.chunk_count, resumed, computed, seconds, how,
                        status_counts, sidecar.discarded)
