@@ -65,7 +65,7 @@ def learn(
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """The learning procedure (paper Sec. VI): above the object, a slow sinusoidal penetration, impacts."""
-    from impact.atomic import check_writable
+    from impact.atomic import check_outputs
     from impact.franka.connection import RobotLink
     from impact.franka.control import CartesianImpedance
     from impact.franka.loop import run
@@ -77,8 +77,7 @@ def learn(
     _confirm(dry_run, yes_move)
     if output is None and not dry_run:
         raise InputError("give -o LOG (the rosbag2 folder the run writes)")
-    if output is not None:
-        check_writable(output, force)
+    check_outputs({"-o": output}, force, folders=["-o"])  # a folder: replaced only if it is a log impact wrote
     p_s = parse_vector(surface, 3, "--surface")
     n = parse_vector(normal, 3, "--normal")
     n = n / np.linalg.norm(n)
@@ -138,9 +137,9 @@ def impact(
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """The Fig. 4 experiment: approach along n at the table's speed, touch, regulate the force, retreat."""
-    from impact.atomic import check_writable
+    from impact.atomic import check_outputs
     from impact.franka.connection import RobotLink
-    from impact.franka.control import CartesianImpedance
+    from impact.franka.control import CartesianImpedance, braking_direction
     from impact.franka.loop import run
     from impact.franka.procedures import ImpactConfig, ImpactTask
     from impact.franka.recorder import Recorder
@@ -152,8 +151,7 @@ def impact(
     _confirm(dry_run, yes_move)
     if output is None and not dry_run:
         raise InputError("give -o LOG (the rosbag2 folder the run writes)")
-    if output is not None:
-        check_writable(output, force)
+    check_outputs({"-o": output}, force, inputs=[table], folders=["-o"])  # never the table; a folder only if ours
     T = parse_f_t_ee(f_t_ee)
     robot = resolve_robot("fr3", f_t_ee=T)
     rt = RobotTable.open(table, robot, label, stiffness, damping, max_penetration)
@@ -176,7 +174,8 @@ def impact(
             f"{v_top:.3f} m/s); nothing moved")
         return
     cfg = ImpactConfig(normal=tuple(n), contact=tuple(p_c), force=f_des, speed_scale=speed_scale)
-    task = ImpactTask(cfg, start, rt.lookup)
+    braking = braking_direction(robot, rt.start_configuration(robot, p_c), n, fraction=0.95)
+    task = ImpactTask(cfg, start, rt.lookup, rt.posture, braking)
     rec = Recorder(robot.joint_names)
     mon = LimitsMonitor(robot.limits, dt=1e-3, max_penetration=z_max)
     state = {"t": None, "dq": None}
@@ -204,6 +203,66 @@ def impact(
     if not summary["completed"]:
         raise InputError(f"the run stopped before its end: {summary['reason']}; the robot is stopped, the log {path} "
                          f"holds {len(rec)} cycles")
+
+
+@app.command("move")
+def move(
+    host: HostOption,
+    table: Annotated[Path | None, typer.Option("--table", help="Move to this table's posture at --position.")] = None,
+    position: Annotated[str | None, typer.Option("--position", help="X,Y,Z m: tool position (with --table).")] = None,
+    q: Annotated[str | None, typer.Option("--q", help="Q1,...,Q7 rad: joint angles to move to (instead of --table).")] = None,
+    speed: Annotated[float, typer.Option("--speed", help="Peak joint speed of the move, rad/s.", min=0.01, max=1.0)] = 0.4,
+    speed_scale: ScaleOption = 1.0,
+    yes_move: YesOption = False,
+    dry_run: DryOption = False,
+    f_t_ee: FTEEOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """A joint-space move (minimum jerk, torque control), e.g. to a table's posture above the contact."""
+    from impact.franka.connection import RobotLink
+    from impact.franka.control import CartesianImpedance
+    from impact.franka.loop import run
+    from impact.franka.procedures import MoveTask
+    from impact.franka.recorder import Recorder
+    from impact.franka.safety import SafetyLimits, SafetyMonitor
+    from impact.franka.tables import RobotTable
+    from impact.robot.presets import parse_f_t_ee, resolve_robot
+
+    _confirm(dry_run, yes_move)
+    robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee))
+    if (table is None) == (q is None):
+        raise InputError("give either --table with --position, or --q")
+    if table is not None:
+        if position is None:
+            raise InputError("--table needs --position X,Y,Z (the tool position to move to)")
+        rt = RobotTable.open(table, robot, None, 1.0, 1.0, 1.0)
+        goal = rt.start_configuration(robot, parse_vector(position, 3, "--position"))
+    else:
+        goal = parse_vector(q, robot.nq, "--q")  # type: ignore[arg-type]
+    goal = robot.check_configuration(goal)
+    link = RobotLink(host)
+    s = link.read()
+    _check_start(robot, s)
+    controller = CartesianImpedance(robot)
+    start = controller.tool_state(s.q, s.dq)
+    end = robot.tool_position(goal)
+    if dry_run:
+        say(f"dry run: from q = {np.round(s.q, 4).tolist()} to {np.round(goal, 4).tolist()} rad (tool "
+            f"{np.round(start.position, 4).tolist()} -> {np.round(end, 4).tolist()} m); nothing moved")
+        return
+    lo = np.minimum(start.position, end) - 0.4
+    hi = np.maximum(start.position, end) + 0.4
+    limits = SafetyLimits(tuple(lo), tuple(hi), max_speed=1.0, max_force=30.0, max_penetration=1.0, max_duration=30.0)
+    task = MoveTask(start, s.q, goal, speed * speed_scale)
+    rec = Recorder(robot.joint_names)
+    far = start.position - np.array([0.0, 0.0, 10.0])  # no material: a surface far below
+    outcome = run(link, controller, task, SafetyMonitor(limits, far, np.array([0.0, 0.0, -1.0])), rec)
+    final = link.read()
+    summary = {"completed": outcome.completed, "reason": outcome.reason, "duration_s": outcome.duration,
+               "q": final.q.tolist(), "error_rad": float(np.abs(final.q - goal).max())}
+    _report(summary, json_out)
+    if not outcome.completed:
+        raise InputError(f"the move stopped before its end: {outcome.reason}; the robot is stopped")
 
 
 def _report(summary: dict, json_out: bool) -> None:

@@ -74,7 +74,10 @@ def describe_exception(exc: BaseException) -> str:
                 "which has no Python bindings")
     if isinstance(exc, lib.ControlException):
         return f"the robot stopped the motion: {text}"
-    return f"libfranka: {text}"
+    if isinstance(exc, (lib.CommandException, lib.InvalidOperationException, lib.RealtimeException,
+                        lib.FrankaException)):
+        return f"libfranka: {text}"
+    return f"the control loop failed ({type(exc).__name__}: {text})"
 
 
 class RobotLink:

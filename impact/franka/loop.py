@@ -14,7 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from impact.franka.connection import RobotLink, describe_exception, sample
-from impact.franka.control import CartesianImpedance, ToolState
+from impact.franka.control import CartesianImpedance, JointImpedance, ToolState
 from impact.franka.recorder import Recorder
 from impact.franka.safety import SafetyMonitor
 
@@ -25,6 +25,10 @@ class Reference:
     v_d: np.ndarray  # m/s
     a_d: np.ndarray  # m/s^2
     f_ff: np.ndarray | None = None  # N, force the robot is to exert on the environment
+    q_null: np.ndarray | None = None  # rad, posture target in the null space
+    q_joint: tuple[np.ndarray, np.ndarray] | None = None  # (q_d, dq_d): a joint-space move instead
+    free_axis: np.ndarray | None = None  # unit axis along which only a_d acts (no position/velocity feedback)
+    qdd: np.ndarray | None = None  # rad/s^2: a joint acceleration commanded directly (braking)
 
 
 class Task(Protocol):
@@ -49,6 +53,7 @@ def run(link: RobotLink, controller: CartesianImpedance, task: Task, monitor: Sa
     lib = link.lib
     reason, completed, t, cycles = "", False, 0.0, 0
     ctrl = None
+    joint = JointImpedance(controller)
     try:
         ctrl = link.robot.start_torque_control()
         state, _ = ctrl.readOnce()
@@ -72,17 +77,23 @@ def run(link: RobotLink, controller: CartesianImpedance, task: Task, monitor: Sa
                 recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
                 completed, reason = True, "completed"
                 break
-            tau = controller.torque(s.q, s.dq, tool, ref.x_d, ref.v_d, ref.a_d, task.R_d, ref.f_ff)
+            if ref.qdd is not None:
+                tau = controller.joint_acceleration(s.q, s.dq, ref.qdd, s.wrench[:3])
+            elif ref.q_joint is not None:
+                tau = joint.torque(s.q, s.dq, *ref.q_joint)
+            else:
+                tau = controller.torque(s.q, s.dq, tool, ref.x_d, ref.v_d, ref.a_d, task.R_d, ref.f_ff, ref.q_null,
+                                         ref.free_axis, s.wrench[:3])
             recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, tau)
             if on_cycle is not None:
                 on_cycle(s, tool, tau, controller)
             ctrl.writeOnce(lib.Torques(tau.tolist()))
             cycles += 1
             state, _ = ctrl.readOnce()
+    except KeyboardInterrupt:
+        reason = "interrupted (Ctrl-C)"
     except Exception as exc:  # noqa: BLE001 - libfranka's exceptions and anything else end the motion
-        reason = describe_exception(exc) if ctrl is not None or not isinstance(exc, KeyboardInterrupt) else "interrupted"
-        if isinstance(exc, KeyboardInterrupt):
-            reason = "interrupted (Ctrl-C)"
+        reason = describe_exception(exc)
     finally:
         _finish(ctrl, lib, controller)
         link.stop()

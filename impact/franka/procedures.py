@@ -138,10 +138,13 @@ class ImpactConfig:
     force: float  # f_des, N
     threshold: float = 2.0  # N
     speed_scale: float = 1.0  # <= 1
-    acceleration: float = 3.0  # m/s^2, largest acceleration of the approach reference
-    jerk: float = 60.0  # m/s^3
+    speed_factor: float = 0.95  # the approach aims at this share of the looked-up speed (braking is torque-rate
+    # limited and kept below the acceleration limits, where the table's optimum assumes them reached at once)
+    acceleration: float = 1.5  # m/s^2, largest acceleration of the approach reference
+    jerk: float = 30.0  # m/s^3
     admittance: float = 0.01  # m/s per N of force error
     hold_s: float = 0.5
+    brake_ramp_speed: float = 0.05  # m/s along n below which the braking acceleration ramps to zero
     retreat: float = 0.05  # m
     retreat_s: float = 0.8
 
@@ -149,9 +152,14 @@ class ImpactConfig:
 class ImpactTask:
     """Approach at the looked-up speed, touch, regulate the force, retreat."""
 
-    def __init__(self, cfg: ImpactConfig, start: ToolState, lookup) -> None:
-        """``lookup(position, q) -> (speed m/s, ok, status)`` is the table's posture-checked lookup."""
+    def __init__(self, cfg: ImpactConfig, start: ToolState, lookup, posture=None, braking=None) -> None:
+        """``lookup(position, q) -> (speed m/s, ok, status)`` is the table's posture-checked lookup;
+        ``posture(position, q) -> q_target`` the table's posture there (held in the null space)."""
         self.cfg = cfg
+        self.posture = posture
+        # braking = (a m/s^2, qdd rad/s^2): the deceleration along n at the contact and its joint accelerations
+        self.braking = braking
+        self.q_null: np.ndarray | None = None
         self.n = np.asarray(cfg.normal, float) / np.linalg.norm(cfg.normal)
         self.R_d = start.rotation.copy()
         self.lookup = lookup
@@ -179,16 +187,21 @@ class ImpactTask:
                 self.pre_impact_speed = float(n @ tool.velocity)
                 self.contact_position = tool.position.copy()
                 self.table_speed_at_contact = self.looked_up[-1] / cfg.speed_scale if self.looked_up else 0.0
-                self.phase, self.t_phase = "force", t
                 self.x_d = tool.position.copy()
                 self.v = float(n @ tool.velocity)
+                if self.braking is not None and self.braking[0] > 0:  # decelerate at the robot's own limit;
+                    self.phase, self.t_phase = "brake", t  # the material's force adds to it
+                    return Reference(self.x_d.copy(), zero, zero, qdd=self.braking[1])
+                self.phase, self.t_phase = "force", t
                 return self.reference_force(dt, fn, tool)
             speed, ok, status = self.lookup(tool.position, q)
             if not ok:
                 self.stop_reason = f"the table gives no safe speed at {np.round(tool.position, 4).tolist()} m ({status})"
                 return None
             self.looked_up.append(speed)
-            target = speed * cfg.speed_scale
+            if self.posture is not None:
+                self.q_null = self.posture(tool.position, q)
+            target = speed * cfg.speed_scale * cfg.speed_factor
             # jerk- and acceleration-limited tracking of the looked-up speed
             a_want = np.clip((target - self.v) / max(dt, 1e-3), -cfg.acceleration, cfg.acceleration)
             self.a = float(np.clip(a_want, self.a - cfg.jerk * dt, self.a + cfg.jerk * dt))
@@ -196,7 +209,18 @@ class ImpactTask:
                 self.a = (target - self.v) / max(dt, 1e-3)
             self.v = max(0.0, self.v + self.a * dt)
             self.x_d = self.x_d + n * self.v * dt
-            return Reference(self.x_d.copy(), n * self.v, n * self.a)
+            return Reference(self.x_d.copy(), n * self.v, n * self.a, q_null=self.q_null)
+        if self.phase == "brake":
+            if float(n @ tool.velocity) <= 0.0:  # stopped in the material: regulate the force
+                self.phase, self.t_phase = "force", t
+                self.x_d = tool.position.copy()
+                self.R_d = tool.rotation.copy()  # the orientation was free while braking: hold where it is
+                return self.reference_force(dt, fn, tool)
+            self.x_d = tool.position.copy()
+            # full braking until the speed along n is low, then proportionally less: the command reaches the
+            # plain bias torque at rest, within the torque rate (no kick when the force regulation takes over)
+            ramp = min(1.0, float(n @ tool.velocity) / cfg.brake_ramp_speed)
+            return Reference(self.x_d.copy(), zero, zero, qdd=self.braking[1] * ramp)
         if self.phase == "force":
             if t - self.t_phase >= cfg.hold_s:
                 self.phase, self.t_phase = "retreat", t
@@ -208,7 +232,7 @@ class ImpactTask:
             self.x_d = x
             if t - self.t_phase >= cfg.retreat_s + 0.2:
                 return None
-            return Reference(x, v, a)
+            return Reference(x, v, a, q_null=self.q_null)
         raise AssertionError(self.phase)
 
     def reference_force(self, dt: float, fn: float, tool: ToolState) -> Reference:
@@ -217,4 +241,23 @@ class ImpactTask:
         cfg, n = self.cfg, self.n
         v_cmd = float(np.clip(cfg.admittance * (cfg.force - fn), -0.05, 0.05))
         self.x_d = self.x_d + n * v_cmd * dt
-        return Reference(self.x_d.copy(), n * v_cmd, np.zeros(3), n * cfg.force)
+        return Reference(self.x_d.copy(), n * v_cmd, np.zeros(3), n * cfg.force, q_null=self.q_null)
+
+
+class MoveTask:
+    """A joint-space minimum-jerk move to ``q_goal`` (peak joint speed ``speed`` rad/s), then a short settle."""
+
+    def __init__(self, start: ToolState, q_start: np.ndarray, q_goal: np.ndarray, speed: float = 0.4,
+                 settle_s: float = 0.5) -> None:
+        self.R_d = start.rotation.copy()
+        self.q0 = np.asarray(q_start, float)
+        self.q1 = np.asarray(q_goal, float)
+        self.T = move_time(float(np.abs(self.q1 - self.q0).max()), speed)
+        self.settle_s = settle_s
+
+    def reference(self, t: float, tool: ToolState, force: np.ndarray, q: np.ndarray) -> Reference | None:
+        if t > self.T + self.settle_s:
+            return None
+        q_d, dq_d, _ = min_jerk(self.q0, self.q1, self.T, t)
+        zero = np.zeros(3)
+        return Reference(tool.position.copy(), zero, zero, q_joint=(q_d, dq_d))

@@ -57,7 +57,7 @@ class RobotTable:
                     raise InputError(f"{path} has a {a.name} axis: give --{a.name.replace('_', '-')}")
                 coords[a.name] = float(given[a.name])  # type: ignore[arg-type]
             z_max = float(coords.get("max_penetration", spec.material_fixed.get("max_penetration", 0.0)))
-        if table.posture_checked() is False:
+        if not table.posture_checked:
             raise InputError(f"{path} holds no posture data (built before posture certification); rebuild it so "
                              "that the posture of the robot can be checked against it")
         return cls(table, spec, robot, coords, z_max)
@@ -75,6 +75,25 @@ class RobotTable:
         """Posture-checked safe speed at the tool position, m/s."""
         r = self.table.lookup_checked_one(self._point(position), q)
         return float(r.value), bool(r.ok), r.status.name
+
+    def posture(self, position: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """The table's node posture interpolated at the tool position (joints it records; the others as ``q``)."""
+        out = np.array(q, dtype=float)
+        posture = getattr(self.table, "_posture", None)
+        if posture is None:
+            return out
+        point = self._point(position)
+        for j, name in zip(*posture):
+            r = self.table.lookup_one(point, channel=name)
+            if r.ok:
+                out[j] = r.value
+        return out
+
+    def start_configuration(self, robot, position: np.ndarray) -> np.ndarray:
+        """Joint angles of the table's posture at a tool position: the build's own IK (same reference and options)."""
+        spec = self.spec
+        return robot.inverse_kinematics(np.asarray(position, float), self.normal, q_ref=np.array(spec.q_ref),
+                                        tol=spec.ik_tolerance, posture_gain=spec.ik_posture_gain)
 
     def path_speed_max(self, start: np.ndarray, contact: np.ndarray) -> float:
         """Every point of the approach (5 mm apart) must be covered; the largest safe speed on it, m/s."""
