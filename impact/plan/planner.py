@@ -14,7 +14,7 @@ import numpy as np
 
 from impact.errors import PlanError
 from impact.material import Material
-from impact.plan import solvers
+from impact.plan import fast, solvers
 from impact.plan.between_samples import BetweenSamples, evaluate, substep_rows
 from impact.plan.binding import Binding, LimitSource, decode, encode
 from impact.plan.discretize import discretize
@@ -28,6 +28,7 @@ DEFAULT_NORMAL = np.array([0.0, 0.0, -1.0])
 SECONDARY = ("force", "effort", "none")
 BETWEEN = ("off", "report", "fine", "tighten")
 POLYGON_METHODS = ("direct", "bretl-lall")
+CORES = ("reference", "fast")
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,7 @@ class PlanOptions:
     feasibility_tolerance: float = 1e-7  # normalised rows: a solver answer violating more is refused
     cartesian: bool = False  # also map the Cartesian tool velocity/acceleration limits
     binding: bool = True  # find which limit binds (from the LP multipliers)
+    core: str = "reference"  # "reference" (plain Python/numpy) | "fast" (impact.plan.fast, compiled, certified)
 
     def __post_init__(self) -> None:
         if self.horizon < 1:
@@ -69,6 +71,8 @@ class PlanOptions:
         if self.substeps < 1 or self.evaluation_substeps < 1:
             raise PlanError("substeps must be at least 1")
         solvers.check_backend(self.solver)
+        if self.core not in CORES:
+            raise PlanError(f"core must be one of {', '.join(CORES)}, got {self.core!r}")
 
 
 @dataclass(frozen=True)
@@ -90,15 +94,18 @@ class Planner:
         self.robot = robot
         self.options = options or PlanOptions()
         self._structure = Eq15Structure(self.options.horizon)
+        self._fast = _fast_path(robot, self.options)
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state.pop("_structure")
+        state.pop("_fast", None)
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._structure = Eq15Structure(self.options.horizon)
+        self._fast = _fast_path(self.robot, self.options)
 
     def with_options(self, **changes) -> "Planner":
         """A planner with some options changed (rebuilds the structure only if the horizon changes)."""
@@ -107,6 +114,7 @@ class Planner:
         new.options = replace(self.options, **changes)
         new._structure = self._structure if new.options.horizon == self.options.horizon else Eq15Structure(
             new.options.horizon)
+        new._fast = _fast_path(self.robot, new.options)
         return new
 
     # -- stages ---------------------------------------------------------------
@@ -163,6 +171,10 @@ class Planner:
         ``limits`` (from :meth:`limits` at the same ``q``, ``normal``, ``qd``) skips their computation.
         """
         o = self.options
+        if self._fast is not None and limits is None and qd0 is None and qdd0 is None and (qd is None or not np.any(qd)):
+            fast = self._fast.solve(q, material, normal)
+            if fast is not None:  # certified; otherwise the reference path below answers
+                return fast
         clock = time.perf_counter
         t0 = clock()
         cl = limits if limits is not None else self.limits(q, normal, qd, qd0, qdd0)
@@ -284,6 +296,16 @@ class Planner:
         if z_dual is None:
             y, z_dual, used = self._primary(lp)
         return y, z_dual, lp, used
+
+
+def _fast_path(robot, options: PlanOptions):
+    """The fast path of ``options.core == "fast"`` for these options, or None (reference path only)."""
+    if options.core != "fast" or not fast.handles(options):
+        return None
+    if not fast.available():
+        raise PlanError("core='fast' needs the compiled planner core, which is not built; reinstall the package "
+                        "(pip install -e .) or use core='reference'")
+    return fast.FastPath(robot, options)
 
 
 def _trajectory(pred: Prediction, x: np.ndarray) -> Trajectory:

@@ -1,0 +1,178 @@
+"""The fast path (PlanOptions(core="fast"), impact/plan/fast.py and its compiled core) against the reference path
+and against the independent LP of tests/plan_reference.py (scipy HiGHS over every joint row at every step)."""
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from impact.errors import PlanError
+from impact.material import Material
+from impact.plan import PlanOptions, Planner, PlanStatus
+from impact.plan import fast
+from impact.robot import READY_POSE, RobotModel
+from plan_reference import trajectory_violation
+from test_plan_lp import N_CASES, random_cases
+
+if not fast.available():  # a broken build must fail loudly, not skip
+    raise ImportError("impact.plan._fastcore is not built: pip install -e . compiles it")
+
+DICE = Material("dice", 1000.0, 20.0, 0.05)
+
+
+@pytest.fixture(scope="module")
+def cases(robot):
+    return random_cases(robot, N_CASES)  # the 200-case correctness set of test_plan_lp.py
+
+
+def _planners(robot, f_max, store, **kw):
+    key = (f_max, tuple(sorted(kw.items())))
+    if key not in store:
+        store[key] = (Planner(robot, PlanOptions(force_max=f_max, **kw)),
+                      Planner(robot, PlanOptions(force_max=f_max, core="fast", **kw)))
+    return store[key]
+
+
+def test_fast_path_agrees_with_the_reference_and_the_independent_lp(robot, cases):
+    """On the 200 cases: v_max within 1e-9 (relative) of the reference path and of HiGHS over the rows as written,
+    never above HiGHS's optimum beyond that, the same status and binding limit; most cases certified by the
+    fast path itself (not handed back to the reference)."""
+    store: dict = {}
+    certified = worst_ref = worst_highs = 0.0
+    for q, normal, mat, f_max, terms, ref in cases:
+        plain, quick = _planners(robot, f_max, store)
+        a, b = plain.solve(q, mat, normal=normal), quick.solve(q, mat, normal=normal)
+        assert b.status is a.status
+        if ref.status == 2:
+            assert b.status is PlanStatus.INFEASIBLE and b.v_max == 0.0
+            continue
+        certified += b.solver == fast.SOLVER_LABEL
+        scale = max(abs(a.v_max), 1e-3)
+        worst_ref = max(worst_ref, abs(b.v_max - a.v_max) / scale)
+        worst_highs = max(worst_highs, abs(b.v_max - max(ref.v, 0.0)) / scale)
+        assert b.v_max <= max(ref.v, 0.0) + 1e-9 * scale, (b.v_max, ref.v)
+        assert abs(b.v_max - a.v_max) <= 1e-9 * scale, (b.v_max, a.v_max)
+        assert b.binding is a.binding and b.binding_detail == a.binding_detail
+        assert b.effective_mass == pytest.approx(a.effective_mass, rel=1e-12)
+        assert b.velocity_bounds == pytest.approx(a.velocity_bounds, rel=1e-12)
+        assert b.n_inequalities == a.n_inequalities
+        np.testing.assert_allclose(b.polygon.vertices, a.polygon.vertices, rtol=1e-9, atol=1e-9)
+        assert b.polygon.codes.tolist() == a.polygon.codes.tolist()
+    n_feasible = sum(ref.status == 0 for *_, ref in cases)
+    print(f"fast path: {certified:.0f} of {n_feasible} feasible cases certified by the core; worst relative "
+          f"difference {worst_ref:.1e} to the reference path, {worst_highs:.1e} to HiGHS")
+    assert worst_highs <= 1e-9
+    assert certified >= 0.9 * n_feasible
+
+
+def test_fast_path_trajectory_keeps_every_limit_and_matches_the_reference_plan(robot, cases):
+    """The secondary QP (DAQP, as in the reference) on the core's rows: every plan keeps every joint limit
+    (checked on the rows written independently) and has the reference plan's force cost to 1e-6 except on a
+    few ill-conditioned QPs, where DAQP's own answer moves with round-off of the rows (measured: 2 of 200
+    cases, -7.5 % and +1.2 %; the QP's Hessian is regularised at 1e-8 only, see docs/plan.md)."""
+    store: dict = {}
+    worst: dict[str, float] = {}
+    differ, n = [], 0
+    for q, normal, mat, f_max, terms, ref in cases:
+        if ref.status != 0:
+            continue
+        plain, quick = _planners(robot, f_max, store)
+        a, b = plain.solve(q, mat, normal=normal), quick.solve(q, mat, normal=normal)
+        viol = trajectory_violation(b.trajectory, terms.J, terms.M, terms.h, robot.limits, mat.stiffness,
+                                    mat.damping, mat.max_penetration, ref.A, ref.B, f_max)
+        for key, v in viol.items():
+            worst[key] = max(worst.get(key, 0.0), v)
+        assert b.trajectory.zd[0] >= b.v_max - 2e-7
+        cost_a, cost_b = (float(np.sum((60.0 - r.trajectory.f) ** 2)) for r in (a, b))
+        if abs(cost_b - cost_a) > 1e-6 * max(cost_a, 1.0):
+            differ.append((cost_b - cost_a) / cost_a)
+        n += 1
+    for key, v in worst.items():
+        assert v <= 1e-6, (key, v)
+    print(f"secondary plans: {len(differ)} of {n} differ in force cost by more than 1e-6: {differ}")
+    assert len(differ) <= 0.03 * n and all(abs(r) < 0.15 for r in differ)
+
+
+def test_fast_path_certificate_and_lp_against_highs_on_its_own_rows(robot, cases):
+    """The core's simplex vertex on its own rows equals HiGHS on the same rows; a perturbed answer or
+    multipliers fail the certificate (so they would go to the reference path)."""
+    quick = Planner(robot, PlanOptions(core="fast", secondary="none"))
+    core = quick._fast
+    checked = 0
+    for q, normal, mat, f_max, terms, ref in cases[:40]:
+        if ref.status != 0 or f_max is not None:
+            continue
+        res = quick.solve(q, mat, normal=normal)
+        if res.solver != fast.SOLVER_LABEL:
+            continue
+        rows = res.n_inequalities - 2 - 2  # the z_1 rows are counted, the two terminal zd rows are eliminated
+        G, hv = core._G[:rows].copy(), core._hv[:rows].copy()
+        y, lam = core._y.copy(), core._lam[:rows].copy()
+        assert core._certified(G, hv, y, lam, 1e-7)
+        c = np.zeros(G.shape[1])
+        c[0] = -1.0
+        sol = linprog(c, A_ub=G, b_ub=hv, bounds=(None, None), method="highs",
+                      options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+        assert sol.status == 0
+        assert y[0] == pytest.approx(sol.x[0], rel=1e-9, abs=1e-12)
+        above = y.copy()
+        above[0] += 1e-6  # a speed above the optimum breaks a row or the duality gap
+        assert not core._certified(G, hv, above, lam, 1e-7)
+        skewed = lam.copy()
+        skewed[np.argmax(lam)] *= 0.5  # multipliers that no longer prove optimality
+        assert not core._certified(G, hv, y, skewed, 1e-7)
+        checked += 1
+    assert checked >= 15
+
+
+def test_cases_outside_the_core_go_to_the_reference_path(robot):
+    """qd != 0, an infeasible configuration, a soft spring (ZOH series branch) and unsupported options are
+    answered by the reference path (its solver label), with the reference's numbers."""
+    quick = Planner(robot, PlanOptions(core="fast", secondary="none"))
+    plain = Planner(robot, PlanOptions(secondary="none"))
+    q = np.array(READY_POSE)
+    qd = np.array([0.0, 0.3, 0.0, -0.2, 0.0, 0.1, 0.0])
+    a, b = plain.solve(q, DICE, qd=qd), quick.solve(q, DICE, qd=qd)
+    assert b.solver == "daqp" and b.v_max == a.v_max
+    soft = Material("soft", 1e-3, 0.0, 0.05)  # k/m dt^2 < 1e-4: the reference's augmented exponential
+    a, b = plain.solve(q, soft), quick.solve(q, soft)
+    assert b.solver == "daqp" and b.v_max == a.v_max
+    weak = RobotModel(limits=robot.limits.scaled(torque=0.1))  # cannot hold gravity: infeasible, with a reason
+    a = Planner(weak, PlanOptions(secondary="none")).solve(q, DICE)
+    b = Planner(weak, PlanOptions(core="fast", secondary="none")).solve(q, DICE)
+    assert b.status is a.status is PlanStatus.INFEASIBLE and b.v_max == 0.0 and b.reason == a.reason
+    assert "torque" in b.reason
+    for options in (PlanOptions(core="fast", between_samples="report"), PlanOptions(core="fast", cartesian=True),
+                    PlanOptions(core="fast", polygon="bretl-lall"), PlanOptions(core="fast", solver="piqp")):
+        assert Planner(robot, options)._fast is None
+    with pytest.raises(PlanError, match="core"):
+        PlanOptions(core="compiled")
+
+
+def test_fast_planner_pickles_and_answers_the_same(robot):
+    """Sent to a worker process, a fast planner rebuilds its buffers and gives the same plan."""
+    quick = Planner(robot, PlanOptions(core="fast"))
+    again = pickle.loads(pickle.dumps(quick))
+    a, b = quick.solve(np.array(READY_POSE), DICE), again.solve(np.array(READY_POSE), DICE)
+    assert a.solver == b.solver == fast.SOLVER_LABEL
+    assert a.v_max == b.v_max and a.binding_detail == b.binding_detail
+    np.testing.assert_array_equal(a.trajectory.zd, b.trajectory.zd)
+    assert a.v_max == pytest.approx(0.892, abs=1e-3)  # docs/plan.md: the dice at the ready pose
+
+
+def test_effort_secondary_matches_the_reference(robot, cases):
+    """The effort objective (sum u_i^2) written by the core gives the reference's plan cost."""
+    store: dict = {}
+    n = 0
+    for q, normal, mat, f_max, terms, ref in cases[:30]:
+        if ref.status != 0:
+            continue
+        plain, quick = _planners(robot, f_max, store, secondary="effort")
+        a, b = plain.solve(q, mat, normal=normal), quick.solve(q, mat, normal=normal)
+        assert abs(b.v_max - a.v_max) <= 1e-9 * max(a.v_max, 1e-3)
+        cost_a, cost_b = (float(np.sum(r.trajectory.u ** 2)) for r in (a, b))
+        assert cost_b == pytest.approx(cost_a, rel=1e-6, abs=1e-9)
+        n += 1
+    assert n >= 20
