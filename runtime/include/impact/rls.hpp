@@ -23,6 +23,16 @@ struct MaterialEstimate {
   bool valid;        // false until (S S^T + lambda I) is well conditioned
 };
 
+/// 95 % confidence interval of the estimate: k in [stiffness_lo, stiffness_hi], d in [damping_lo, damping_hi].
+/// From the residuals of the fit (white-noise model): +-1.96 standard errors, sigma^2 = SSE / (n - 2),
+/// Cov = sigma^2 (S S^T + lambda I)^-1. It covers measurement noise only, not a model error (for example
+/// a penetration measured from the contact detection instead of the true surface).
+struct MaterialInterval {
+  double stiffness_lo, stiffness_hi;  // N/m
+  double damping_lo, damping_hi;      // N s/m
+  bool valid;                         // false until estimate() is valid and more than 3 samples are in
+};
+
 class RecursiveLeastSquares {
  public:
   /// `lambda`: Tikhonov regularisation added to the diagonal of S S^T (units of z^2 and zd^2:
@@ -35,6 +45,8 @@ class RecursiveLeastSquares {
   void reset() noexcept {
     ss_ = {0.0, 0.0, 0.0};
     fs_ = {0.0, 0.0};
+    ff_ = 0.0;
+    weight_ = 0.0;
     count_ = 0;
   }
 
@@ -48,6 +60,8 @@ class RecursiveLeastSquares {
     ss_[2] = r * ss_[2] + zd * zd;
     fs_[0] = r * fs_[0] + f * z;    // (21): [f z, f zd]
     fs_[1] = r * fs_[1] + f * zd;
+    ff_ = r * ff_ + f * f;          // for the residual sum of squares (interval95)
+    weight_ = r * weight_ + 1.0;    // effective sample count
     ++count_;
     return true;
   }
@@ -64,6 +78,22 @@ class RecursiveLeastSquares {
     return {k, d, true};
   }
 
+  /// 95 % interval of the current estimate (see MaterialInterval). No allocation, no exception.
+  MaterialInterval interval95() const noexcept {
+    const MaterialEstimate e = estimate();
+    if (!e.valid || !(weight_ > 3.0)) return {0.0, 0.0, 0.0, 0.0, false};
+    const double k = e.stiffness, d = e.damping;
+    // SSE = sum (f - k z - d zd)^2 expanded over the accumulated sums
+    double sse = ff_ - 2.0 * (k * fs_[0] + d * fs_[1]) + k * k * ss_[0] + 2.0 * k * d * ss_[1] + d * d * ss_[2];
+    if (!(sse > 0.0)) sse = 0.0;  // rounding of an exact fit
+    const double s2 = sse / (weight_ - 2.0);
+    const double a = ss_[0] + lambda_, b = ss_[1], c = ss_[2] + lambda_;
+    const double det = a * c - b * b;
+    const double hk = 1.96 * std::sqrt(s2 * c / det), hd = 1.96 * std::sqrt(s2 * a / det);
+    if (!std::isfinite(hk) || !std::isfinite(hd)) return {0.0, 0.0, 0.0, 0.0, false};
+    return {k - hk, k + hk, d - hd, d + hd, true};
+  }
+
   std::size_t count() const noexcept { return count_; }
   /// (S S^T) as [zz, z zd, zd zd] and (F S^T) as [f z, f zd].
   const std::array<double, 3>& ss() const noexcept { return ss_; }
@@ -74,6 +104,8 @@ class RecursiveLeastSquares {
   double forgetting_;
   std::array<double, 3> ss_{{0.0, 0.0, 0.0}};
   std::array<double, 2> fs_{{0.0, 0.0}};
+  double ff_ = 0.0;
+  double weight_ = 0.0;
   std::size_t count_ = 0;
 };
 
