@@ -276,7 +276,8 @@ class Table {
   const std::vector<std::uint8_t>& node_status() const noexcept { return status_; }
 
   /// Conservative safe velocity (m/s) at x[0..dims()-1], in the table's axis order
-  /// (discrete axes take the node index as a double).
+  /// (discrete axes take the node index as a double). Valid only at the table's node postures:
+  /// a robot uses lookup_checked() with its measured joint angles.
   Result lookup(const double* x) const noexcept { return lookup(x, v_safe_); }
 
   /// Interpolated value of a float32 channel (v_safe gets the margin and clamps).
@@ -391,7 +392,8 @@ class Table {
   /// Lookup from libfranka's O_T_EE (column-major 4x4, translation at [12], [13], [14], m) filling
   /// the axes named x, y, z; `others` fills the remaining axes in table order (n_others of them,
   /// e.g. stiffness and damping estimated online, or a material index). The table's tool point must
-  /// be the EE frame of O_T_EE.
+  /// be the EE frame of O_T_EE. Not posture-checked: valid only at the table's node postures (a robot
+  /// uses lookup_checked() with its measured joint angles).
   Result lookup_pose(const std::array<double, 16>& O_T_EE, const double* others = nullptr,
                      std::size_t n_others = 0) const noexcept {
     if (!open_) return {0.0f, Status::NotOpen};
