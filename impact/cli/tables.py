@@ -307,7 +307,9 @@ def lookup(
         print_json(answer)
         return
     if status == Status.OK:
-        result_line(f"v_safe = {value:.4f} m/s (status ok; margin {table.margin:.3g} m/s)")
+        checked = "posture checked" if measured is not None else \
+            "posture not checked: valid only at the table's node posture; give --q"
+        result_line(f"v_safe = {value:.4f} m/s (status ok; margin {table.margin:.3g} m/s; {checked})")
     else:
         result_line(f"v_safe = 0 m/s: status {status.name.lower()}" +
                     (f" ({answer['reason']})" if "reason" in answer else ""))
