@@ -136,8 +136,10 @@ def _refine(fun, grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
     return best, i
 
 
-def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S) -> LatencyEstimate:
-    """The delay in ``[-max_latency, max_latency]`` that minimises the fit residual (FitError at the edge)."""
+def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
+                     local: float | None = None) -> LatencyEstimate:
+    """The delay in ``[-max_latency, max_latency]`` that minimises the fit residual (FitError at the edge);
+    with ``local``, the best within ``+-local`` of zero only (a refinement after a delay was removed)."""
     scan = _Scan(data, max_latency)
     step = min(max(data.step_s / 2.0, 1e-4), 1e-3, max_latency / 4.0)
     n_grid = int(np.ceil(max_latency / step))
@@ -145,10 +147,12 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S)
     sums = [scan.sums(float(tau)) for tau in grid]
     rss = np.array([_rss_theta(A.sum(0), b.sum(0), c.sum())[0] for A, b, c in sums])
     K = len(scan.t)
+    if local is not None:
+        rss = np.where(np.abs(grid) <= local, rss, np.inf)
     i_best = int(np.argmin(rss))
     dof = max(K - 2 - scan.n_groups, 1)
     rmse_grid = np.sqrt(np.maximum(rss, 0.0) / K)
-    if i_best in (0, len(grid) - 1):
+    if local is None and i_best in (0, len(grid) - 1):
         inner = rss[1:-1].min() if len(grid) > 2 else rss[i_best]
         # a minimum at the edge only counts when it is clearly lower than anything inside
         if inner - rss[i_best] > 4.0 * rss[i_best] / dof:
@@ -212,3 +216,15 @@ def replace_latency(est: LatencyEstimate, total_s: float) -> LatencyEstimate:
 
     shift = total_s - est.latency_s
     return replace(est, latency_s=total_s, ci95=(est.ci95[0] + shift, est.ci95[1] + shift), grid_s=est.grid_s + shift)
+
+
+def other_minima(est: LatencyEstimate, tolerance: float = 0.03) -> list[float]:
+    """Other local minima of the residual curve whose RMSE is within ``tolerance`` of the best (s):
+    a delay of a few samples can fit about as well as its mirror image when the contacts are short."""
+    r = est.rmse_grid
+    out = []
+    for i in range(1, len(r) - 1):
+        if r[i] <= r[i - 1] and r[i] <= r[i + 1] and r[i] <= (1 + tolerance) * est.rmse_best:
+            if abs(est.grid_s[i] - est.latency_s) > 2.0 * (est.grid_s[1] - est.grid_s[0]):
+                out.append(float(est.grid_s[i]))
+    return out

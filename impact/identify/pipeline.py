@@ -31,7 +31,8 @@ CONTACT_GAP_S = 0.04  # a time gap longer than this (and GAP_FACTOR x the median
 QUATERNION_TOLERANCE = 1e-3  # | |q| - 1 | allowed in logged orientations
 CLEARLY_BETTER = 1.1  # a frame reading wins on the data when the other's RMSE is this many times larger
 MIN_SCAN_SPEED_SPREAD = 2e-3  # m/s: with less spread of the speed along n a delay is not identifiable
-LATENCY_SIGNIFICANT_SE = 2.6  # a delay estimate is removed when it is this many standard errors from zero
+LATENCY_LOCAL_S = 0.003  # s, after a delay is removed, what remains is looked for within +- this
+LATENCY_SIGNIFICANT_SE = 2.0  # a delay estimate is removed when it is this many standard errors from zero
 RESIDUAL_NOISE_RATIO = 2.0  # fit RMSE above this many free-motion noise levels: the model mismatch is reported
 
 
@@ -389,20 +390,33 @@ def _with_latency(prep: _Prepared, opt: IdentifyOptions, res: IdentifyResult, to
     # accelerations tell them apart. A delay the data do not support clearly (|tau| < SIGNIFICANT_SE
     # standard errors) is not removed, but the intervals widen to cover it.
     significant = abs(est.latency_s) > LATENCY_SIGNIFICANT_SE * est.se_s
-    offset = prep.offset_ns + (int(round(est.latency_s * 1e9)) if significant else 0)
-    total = est.latency_s
+    offset = prep.offset_ns
     if significant:
-        # the first scan used the contact samples chosen without the delay; choose them again with it
-        # removed and scan what remains (twice at most), so that the samples do not bias the delay
-        for _ in range(2):
-            again = _identify_at(prep, opt, res.reading, offset, topics, final=False)
-            assert again.scan is not None
-            rest = L.estimate_latency(again.scan, opt.max_latency)
-            total += rest.latency_s
-            offset += int(round(rest.latency_s * 1e9))
-            est = L.replace_latency(rest, total)
-            if abs(rest.latency_s) < 0.05 * max(est.se_s, 1e-5):
-                break
+        # The first scan used the contact samples chosen without the delay: choose them again with it
+        # removed and scan what remains (twice at most), so that the samples do not bias the delay.
+        # Other minima about as low (short contacts, a few samples long) are followed the same way and
+        # the delay whose own fit leaves the smallest residual is kept.
+        best_fit: tuple[float, int, L.LatencyEstimate] | None = None
+        for start in [est.latency_s, *L.other_minima(est)]:
+            off = prep.offset_ns + int(round(start * 1e9))
+            total, cand = start, est
+            try:
+                for _ in range(2):
+                    again = _identify_at(prep, opt, res.reading, off, topics, final=False)
+                    assert again.scan is not None
+                    rest = L.estimate_latency(again.scan, opt.max_latency, local=LATENCY_LOCAL_S)
+                    total += rest.latency_s
+                    off += int(round(rest.latency_s * 1e9))
+                    cand = L.replace_latency(rest, total)
+                    if abs(rest.latency_s) < 0.05 * max(cand.se_s, 1e-5):
+                        break
+                rmse = _identify_at(prep, opt, res.reading, off, topics, final=False).stats.rmse
+            except FitError:
+                continue
+            if best_fit is None or rmse < best_fit[0]:
+                best_fit = (rmse, off, cand)
+        if best_fit is not None:
+            _, offset, est = best_fit
     new = _identify_at(prep, opt, res.reading, offset, topics, final=True)
     new.notes = list(res.notes) + [n for n in new.notes if n not in res.notes]
     new.frame_choice = res.frame_choice
