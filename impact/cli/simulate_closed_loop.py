@@ -187,6 +187,8 @@ def impact_command(
                          duration=duration, settle_after_contact=settle, sensing=sensing,
                          strict_acceleration=strict_acceleration)
     result: dict[str, Any] = {"run": run.summary(), "speed_source": source}
+    if table is not None:  # cycles whose posture the table refused: the planner at the measured posture answered
+        result["posture_fallback_fraction"] = limit.fallbacks / max(1, limit.lookups)
     optimum = None
     if run.touch_index is not None:
         from impact.plan import plan_robust
