@@ -56,8 +56,8 @@ def _mode_text(mode: int) -> str:
     return f"{stat.S_IMODE(mode):04o}"
 
 
-def folder_problem(folder: Path) -> str | None:
-    """Why nothing can be written into ``folder`` (None when it can)."""
+def folder_problem(folder: Path, probe: bool = True) -> str | None:
+    """Why nothing can be written into ``folder`` (None when it can); ``probe``: also make and remove a folder."""
     if not folder.exists():
         return f"folder {folder} does not exist; create it first"
     if not folder.is_dir():
@@ -66,6 +66,8 @@ def folder_problem(folder: Path) -> str | None:
     if not mode & stat.S_IWUSR or not os.access(folder, os.W_OK | os.X_OK):
         return (f"folder {folder} is read-only (mode {_mode_text(mode)}); make it writable "
                 f"(chmod u+w {folder}) or write the output elsewhere")
+    if not probe:
+        return None
     try:  # the mode bits do not tell everything (read-only mounts, quotas, ACLs)
         probe = tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=folder)
     except OSError as exc:
@@ -114,12 +116,15 @@ def _rosbag2_folder_of_ours(folder: Path) -> str | None:
 
 
 def check_output(path: Path | str, force: bool, *, inputs: Iterable[Path | str | None] = (),
-                 folder: bool = False, flag: str = "--force") -> OutputTarget:
+                 folder: bool = False, flag: str = "--force", probe: bool = True) -> OutputTarget:
     """Check that ``path`` may be written (see the module's rules); raise :class:`OutputError` if not.
 
     ``inputs``: the command's input files and folders (None entries are
     skipped). ``folder``: the writer produces a folder (a rosbag2 log). ``flag``:
     the command's option that allows overwriting, named in the message.
+    ``probe``: make and remove a folder in the target's folder to prove it is
+    writable (a command's check before its work; a library write skips it and
+    reports the write's own failure).
     """
     given = Path(path)
     link = given.is_symlink()
@@ -148,7 +153,7 @@ def check_output(path: Path | str, force: bool, *, inputs: Iterable[Path | str |
                 raise OutputError(f"{via} is read-only (mode {_mode_text(st.st_mode)}); impact does not replace "
                                   f"read-only files: make it writable (chmod u+w {target}) or choose another output")
             mode = stat.S_IMODE(st.st_mode)
-    problem = folder_problem(target.parent)
+    problem = folder_problem(target.parent, probe)
     if problem:
         raise OutputError(f"cannot write {via}: {problem}")
     real = Path(os.path.realpath(target))
@@ -258,27 +263,46 @@ class Outputs:
 def _raise_as_output_error(exc: BaseException, stage: "Stage") -> None:
     """A write failure of the file system (full disk, read-only mount) becomes one clean message."""
     if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES,
-                                                  errno.EPERM, errno.EFBIG):
+                                                  errno.EPERM, errno.EFBIG, errno.EIO):
         names = ", ".join(str(t.given) for t in stage.targets)
         raise OutputError(f"cannot write {names}: {exc.strerror}; nothing was written: free space or write "
                           "elsewhere") from None
 
 
 class Stage:
-    """Staging paths ``<target folder>/.impact-stage-XXXX/<name>``: the final name, so writers that name files
-    after it (rosbag2 storage files) or pick a format by the suffix do the right thing."""
+    """Where a command's writers put its outputs before the commit.
+
+    A file output is staged as ``<target folder>/.impact-stage-XXXX-<name>``
+    (same suffix, so writers that pick a format by it do the right thing); a
+    folder output (rosbag2) as ``<target folder>/.impact-stage-XXXX/<name>``,
+    keeping its final name, which its storage files are named after.
+    """
 
     def __init__(self, targets: list[OutputTarget], force: bool, flag: str = "--force") -> None:
         self.targets = targets
         self.force = force
         self.flag = flag
-        self._dirs: dict[Path, Path] = {}  # given -> staging folder
+        self._paths: dict[Path, Path] = {}  # given -> staged path
+        self._dirs: list[Path] = []  # staging folders made here
 
     def __getitem__(self, given: Path | str) -> Path:
         t = self._target(Path(given))
-        if t.given not in self._dirs:
-            self._dirs[t.given] = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=t.target.parent))
-        return self._dirs[t.given] / t.target.name
+        if t.given not in self._paths:
+            if t.folder:
+                d = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=t.target.parent))
+                self._dirs.append(d)
+                self._paths[t.given] = d / t.target.name
+            else:
+                self._paths[t.given] = self._free_name(t.target, "-")
+        return self._paths[t.given]
+
+    @staticmethod
+    def _free_name(target: Path, tag: str) -> Path:
+        """A hidden unused name beside ``target`` (reserved, then released: some writers refuse an existing file)."""
+        fd, name = tempfile.mkstemp(prefix=STAGE_PREFIX, suffix=f"{tag}{target.name}", dir=target.parent)
+        os.close(fd)
+        os.unlink(name)
+        return Path(name)
 
     def _target(self, given: Path) -> OutputTarget:
         for t in self.targets:
@@ -287,50 +311,80 @@ class Stage:
         raise KeyError(f"{given} was not checked as an output of this command")  # a programming error
 
     def discard(self) -> None:
-        for d in self._dirs.values():
+        for p in self._paths.values():
+            _remove(p)
+        for d in self._dirs:
             shutil.rmtree(d, ignore_errors=True)
+        self._paths.clear()
         self._dirs.clear()
+
+    def _backup(self, t: OutputTarget) -> Path:
+        """Move what is at the target aside (beside it, same file system) until every output is in place."""
+        if t.folder:
+            d = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=t.target.parent))
+            self._dirs.append(d)
+            old = d / t.target.name
+        else:
+            old = self._free_name(t.target, "-replaced-")
+        os.rename(t.target, old)
+        return old
 
     def commit(self) -> None:
         """Rename every staged output onto its target; on a failure put back what was there."""
-        staged = [(t, self._dirs[t.given]) for t in self.targets if t.given in self._dirs]
+        staged = [(t, self._paths[t.given]) for t in self.targets if t.given in self._paths]
         try:
-            for t, d in staged:
-                new = d / t.target.name
+            for t, new in staged:
                 if not os.path.lexists(new):
                     raise OutputError(f"internal: the writer of {t.given} produced nothing")
                 # the world may have changed since the check (another process): check again
-                check_output(t.given, self.force, folder=t.folder, flag=self.flag)
+                check_output(t.given, self.force, folder=t.folder, flag=self.flag, probe=False)
                 if not new.is_dir():
                     os.chmod(new, t.mode if t.mode is not None else _new_file_mode())
                 _fsync_path(new)
         except BaseException:
             self.discard()
             raise
-        done: list[tuple[OutputTarget, Path, Path | None]] = []  # target, staging folder, what was replaced
+        done: list[tuple[OutputTarget, Path | None]] = []  # outputs in place, and what each replaced (moved aside)
         try:
-            for t, d in staged:
-                old = None
-                if os.path.lexists(t.target):
-                    old = d / (".replaced-" + t.target.name)
-                    os.rename(t.target, old)  # kept until every output is in place
-                done.append((t, d, old))
-                os.replace(d / t.target.name, t.target)
-        except BaseException:
-            for t, _d, old in reversed(done):
-                with contextlib.suppress(OSError):
+            for t, new in staged:
+                old = self._backup(t) if os.path.lexists(t.target) else None
+                try:
+                    os.replace(new, t.target)
+                except BaseException:
                     if old is not None:
-                        if os.path.lexists(t.target):
-                            _remove(t.target)
-                        os.rename(old, t.target)
-                    else:
-                        _remove(t.target)
-            self.discard()
+                        os.rename(old, t.target)  # put this one back at once
+                    raise
+                done.append((t, old))
+        except BaseException:
+            self._roll_back(done)
             raise
-        for folder in {t.target.parent for t, _d in staged}:
+        for folder in {t.target.parent for t, _new in staged}:
             with contextlib.suppress(OSError):
                 _fsync_dir(folder)
+        for _t, old in done:
+            if old is not None:
+                _remove(old)  # a replaced file, or a replaced folder that was checked to be impact's own log
         self.discard()
+
+    def _roll_back(self, done: list[tuple[OutputTarget, Path | None]]) -> None:
+        """Take the new outputs away and put back what they replaced; a backup that cannot be put back is left
+        where it is (a hidden name beside its target), never deleted."""
+        keep: list[Path] = []
+        for t, old in reversed(done):
+            try:
+                _remove(t.target)
+                if old is not None:
+                    os.rename(old, t.target)
+            except OSError:
+                if old is not None:
+                    keep.append(old)
+        for p in self._paths.values():
+            _remove(p)
+        for d in self._dirs:
+            if not any(k.is_relative_to(d) for k in keep):
+                shutil.rmtree(d, ignore_errors=True)
+        self._paths.clear()
+        self._dirs.clear()
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -345,13 +399,13 @@ def _fsync_dir(folder: Path) -> None:
 # single outputs (library writers)
 @contextlib.contextmanager
 def atomic_path(path: Path | str, force: bool = False, suffix: str = "") -> Iterator[Path]:
-    """Yield a staging path for ``path`` (same name, hidden folder beside it); commit it on success.
+    """Yield a staging path for ``path`` (a hidden name beside it, same suffix); commit it on success.
 
-    ``suffix`` is accepted for compatibility: the staging path keeps the
+    ``suffix`` is accepted for compatibility: the staging path ends with the
     output's own name, hence its suffix.
     """
     del suffix
-    outputs = Outputs({"output": check_output(path, force)}, force)
+    outputs = Outputs({"output": check_output(path, force, probe=False)}, force)
     with outputs.staged() as stage:
         yield stage[Path(path)]
 

@@ -193,3 +193,28 @@ def test_simulate_impact_writes_no_log_when_its_plot_cannot_be_written(tmp_path,
                 str(ro / "fig.png"), "--no-baseline")
     assert r.exit_code == 2 and "read-only" in r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ro"] and list(ro.iterdir()) == []
+
+
+def test_a_rename_that_fails_half_way_puts_every_output_back(tmp_path, monkeypatch):
+    """Fault injection on the real file system: the second of three renames fails (as a full or vanished disk
+    would make it); the first output is taken back, every old file is restored byte for byte."""
+    paths = [tmp_path / f"{n}.txt" for n in "abc"]
+    for p in paths[:2]:
+        p.write_text(f"old {p.stem}")
+    outputs = check_outputs({f"--{p.stem}": p for p in paths}, force=True)
+    real_replace = os.replace
+    calls = []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise OSError(5, "Input/output error")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises(OSError, match="Input/output error"), outputs.staged() as stage:
+        for p in paths:
+            stage[p].write_text(f"new {p.stem}")
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert [p.read_text() for p in paths[:2]] == ["old a", "old b"] and not paths[2].exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
