@@ -172,6 +172,7 @@ def impact_command(
         problem = corridor_problem(robot, limit, path.q, every=10)
         if problem:
             raise InputError(problem)
+        limit.lookups = limit.fallbacks = 0  # count the run's cycles only
         source = f"table {table.source} (material {label})"
     else:
         limit = PlannerSpeedLimit(planner, planned, n, every=replan_every)
