@@ -257,7 +257,11 @@ class Outputs:
             stage.discard()
             _raise_as_output_error(exc, stage)
             raise
-        stage.commit()
+        try:
+            stage.commit()
+        except OSError as exc:  # already rolled back: nothing of this command's outputs is in place
+            _raise_as_output_error(exc, stage)
+            raise
 
 
 def _raise_as_output_error(exc: BaseException, stage: "Stage") -> None:

@@ -212,7 +212,7 @@ def test_a_rename_that_fails_half_way_puts_every_output_back(tmp_path, monkeypat
         return real_replace(src, dst)
 
     monkeypatch.setattr(os, "replace", replace)
-    with pytest.raises(OSError, match="Input/output error"), outputs.staged() as stage:
+    with pytest.raises(OutputError, match="Input/output error; nothing was written"), outputs.staged() as stage:
         for p in paths:
             stage[p].write_text(f"new {p.stem}")
     monkeypatch.setattr(os, "replace", real_replace)
