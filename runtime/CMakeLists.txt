@@ -45,9 +45,20 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/impactConfig.cmake ${CMAKE_CURRENT_BIN
 set(IMPACT_WARNINGS $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-Wall -Wextra -Wpedantic -Wconversion -Wshadow>)
 
 if(IMPACT_BUILD_EXAMPLES)
+  # The approach controller on a stand-in robot (no libfranka; run by ctest).
   add_executable(panda_loop examples/panda_loop.cpp)
   target_link_libraries(panda_loop PRIVATE impact::table)
   target_compile_options(panda_loop PRIVATE ${IMPACT_WARNINGS})
+  # The same controller in franka::Robot::control, only where libfranka's CMake package is found.
+  find_package(Franka QUIET)
+  if(Franka_FOUND)
+    add_executable(franka_loop examples/franka_loop.cpp)
+    target_link_libraries(franka_loop PRIVATE impact::table Franka::Franka)
+    target_compile_options(franka_loop PRIVATE ${IMPACT_WARNINGS})
+    message(STATUS "impact examples: libfranka ${Franka_VERSION} found, building franka_loop")
+  else()
+    message(STATUS "impact examples: libfranka not found (find_package(Franka)), franka_loop is not built")
+  endif()
 endif()
 
 if(IMPACT_BUILD_BENCH)
