@@ -3,7 +3,10 @@
 The server (tests/franka_sim_launcher.py) simulates the FR3 v2 bodies with a tool tip 0.1 m beyond the
 flange and an exact Kelvin-Voigt block (k = 1000 N/m, d = 20 N s/m) below it; its force estimate is the
 block's force with libfranka's sign. `impact robot learn` drives the procedure through pylibfranka and
-`impact identify` (defaults) must find the block's k and d within 5 % from the robot's own log.
+`impact identify` (defaults) must find the block's k and d within 5 % from the robot's own log; a small
+FR3 table is built from that material, and `impact robot impact` hits the block 10 times in a row at
+>= 0.9 of the table's speed with no limit violation and a penetration (read back from the log with
+rosbags, against the block's true surface) <= z_max. Bad inputs move nothing.
 If franka-sim or pylibfranka cannot be installed these tests FAIL with the reason (no skip).
 """
 from __future__ import annotations
@@ -82,6 +85,21 @@ def _impact(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
     return subprocess.run([*IMPACT, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
 
 
+def _read_tool_z(log: Path) -> list[float]:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([log]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/tool_pose"]
+        return [reader.deserialize(raw, c.msgtype).pose.position.z for c, _, raw in reader.messages(connections=conns)]
+
+
+def _q_now() -> list[float]:
+    import pylibfranka
+
+    robot = pylibfranka.Robot("127.0.0.1", pylibfranka.RealtimeConfig.kIgnore)
+    return list(robot.read_once().q)
+
+
 def test_refuses_to_move_without_confirmation_and_unreachable_host(tmp_path):
     r = _impact("robot", "learn", "--host", "127.0.0.1", "--surface", SURFACE, "-o", str(tmp_path / "log"))
     assert r.returncode == 2 and "--yes-move" in r.stderr and not (tmp_path / "log").exists()
@@ -89,10 +107,17 @@ def test_refuses_to_move_without_confirmation_and_unreachable_host(tmp_path):
     assert r.returncode == 2 and "robot" in r.stderr.lower() and len(r.stderr.strip().splitlines()) == 1
 
 
-def test_learn_then_identify_finds_the_block(sim_server, tmp_path):
-    log = tmp_path / "learn_log"
+@pytest.fixture(scope="module")
+def learned(sim_server, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("learned")
+    log = folder / "learn_log"
     r = _impact("robot", "learn", "--host", "127.0.0.1", "--surface", SURFACE, "--f-t-ee", TOOL, "--yes-move",
                 "-o", str(log), "--json")
+    return folder, log, r
+
+
+def test_learn_then_identify_finds_the_block(learned):
+    folder, log, r = learned
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     assert summary["completed"] and len(summary["impacts"]) == 3
@@ -104,3 +129,84 @@ def test_learn_then_identify_finds_the_block(sim_server, tmp_path):
     fit = json.loads(r.stdout)
     assert fit["stiffness"] == pytest.approx(K, rel=0.05)
     assert fit["damping"] == pytest.approx(D, rel=0.05)
+
+
+GRID = """
+[robot]
+robot = "fr3"
+f_t_ee = [0.0, 0.0, 0.1]
+[configuration]
+mode = "position"
+x = { min = 0.43, max = 0.47, count = 2 }
+y = { min = -0.02, max = 0.02, count = 2 }
+z = { min = 0.29, max = 0.57, count = 5 }
+[material]
+files = ["block.toml"]
+[contact]
+normal = [0.0, 0.0, -1.0]
+force = 10.0
+[build]
+interior = "none"
+"""
+
+
+@pytest.fixture(scope="module")
+def fr3_table(learned):
+    folder, log, r = learned
+    assert r.returncode == 0, r.stderr
+    material = folder / "block.toml"
+    r = _impact("identify", str(log), "--max-penetration", "0.03", "-o", str(material), "--name", "block")
+    assert r.returncode == 0, r.stderr
+    (folder / "grid.toml").write_text(GRID)
+    table = folder / "fr3.table"
+    r = _impact("tables", "build", str(folder / "grid.toml"), "-o", str(table))
+    assert r.returncode == 0, r.stderr
+    return folder, table
+
+
+def test_impact_ten_runs_at_the_table_speed(fr3_table):
+    folder, table = fr3_table
+    z_max = 0.03
+    surface_z = float(SURFACE.split(",")[2])
+    for run in range(10):
+        r = _impact("robot", "move", "--host", "127.0.0.1", "--table", str(table), "--position", "0.45,0,0.55",
+                    "--f-t-ee", TOOL, "--yes-move", "--json")
+        assert r.returncode == 0, r.stderr
+        log = folder / f"impact_{run}"
+        r = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(table), "--contact", SURFACE,
+                    "--f-t-ee", TOOL, "--f-des", "10", "--yes-move", "-o", str(log), "--json")
+        assert r.returncode == 0, f"run {run}: {r.stderr}"
+        s = json.loads(r.stdout)
+        assert s["completed"], s["reason"]
+        assert s["ratio_to_table"] >= 0.9, f"run {run}: pre-impact {s['pre_impact_speed']} m/s"
+        assert s["limits"]["violations"] == [], f"run {run}: {s['limits']['violations']}"
+        assert max(s["limits"]["largest"][k] for k in ("qd", "qdd", "tau", "tau_rate")) <= 1.0
+        # the true penetration, from the robot's own log and the block's true surface
+        depth = surface_z - min(_read_tool_z(log))
+        assert 0.0 < depth <= z_max, f"run {run}: penetration {depth} m"
+
+
+def test_bad_table_and_start_move_nothing(fr3_table, tmp_path):
+    folder, table = fr3_table
+    r = _impact("robot", "move", "--host", "127.0.0.1", "--table", str(table), "--position", "0.45,0,0.55",
+                "--f-t-ee", TOOL, "--yes-move")
+    assert r.returncode == 0, r.stderr
+    q0 = _q_now()
+    # a table for another tool
+    r = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(table), "--contact", SURFACE,
+                "--f-t-ee", "0,0,0.12", "--yes-move", "-o", str(tmp_path / "a"))
+    assert r.returncode == 2 and "another tool" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    # a table for another robot (the Panda)
+    panda = folder / "panda_grid.toml"
+    panda.write_text(GRID.replace('robot = "fr3"\nf_t_ee = [0.0, 0.0, 0.1]\n', ""))
+    r = _impact("tables", "build", str(panda), "-o", str(folder / "panda.table"))
+    assert r.returncode == 0, r.stderr
+    r = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(folder / "panda.table"), "--contact",
+                SURFACE, "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "b"))
+    assert r.returncode == 2 and "panda" in r.stderr
+    # a start pose outside the table's grid (the contact 5 cm beside it)
+    r = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(table), "--contact", "0.50,0,0.3",
+                "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "c"))
+    assert r.returncode == 2 and "start pose" in r.stderr
+    assert not any((tmp_path / x).exists() for x in "abc")
+    assert max(abs(a - b) for a, b in zip(_q_now(), q0)) < 1e-3  # nothing moved
