@@ -1,11 +1,13 @@
 """Benchmark of one full plan solve (limits, polygon, LP, secondary QP), back ends side by side.
 
-    .venv/bin/python bench/plan.py [--n 1000] [--solvers daqp,piqp,highs] [--highs-n 100]
+    .venv/bin/python bench/plan.py [--n 1000] [--solvers daqp,fast,piqp,highs] [--highs-n 100]
                                    [--baseline REV] [--blas-threads 1|default|1,default]
 
 Prints the median time of each stage over N random configurations and materials, the ratio
 of the median full solve to the 1 ms budget in which the paper re-solved online, and the goal
-of 0.25 ms. Every column runs in its own worker process on the same configurations, and the
+of 0.25 ms. ``fast`` is the fast path (``PlanOptions(core="fast")``, impact/plan/fast.py: compiled core,
+certified simplex LP, DAQP secondary QP) beside the reference path ``daqp``: both in the same run, with
+their ratio, p99 and how many fast solves the core certified itself. Every column runs in its own worker process on the same configurations, and the
 workers take turns in blocks of 50 solves, so that the load of the shared machine hits all
 columns alike: compare the columns, not absolute numbers.
 
@@ -61,8 +63,21 @@ def worker(n: int, solvers: list[str], secondary: str) -> None:
     from impact.robot import RobotModel
 
     robot = RobotModel()
-    planners = {s: Planner(robot, PlanOptions(solver=s.split("-")[0], via_qpsolvers=s.endswith("-qpsolvers"),
-                                              secondary=secondary)) for s in solvers}
+    try:
+        from impact.plan import fast
+
+        certified = fast.SOLVER_LABEL
+    except ImportError:  # a --baseline tree from before the fast path: its "fast" column is its daqp path
+        fast, certified = None, None
+
+    def options(s: str) -> PlanOptions:
+        if s == "fast" and fast is not None:
+            return PlanOptions(core="fast", secondary=secondary)
+        if s == "fast":
+            return PlanOptions(secondary=secondary)
+        return PlanOptions(solver=s.split("-")[0], via_qpsolvers=s.endswith("-qpsolvers"), secondary=secondary)
+
+    planners = {s: Planner(robot, options(s)) for s in solvers}
     todo = cases(robot, n)
     for p in planners.values():  # warm up (imports, first calls)
         for q, mat in todo[:5]:
@@ -79,7 +94,8 @@ def worker(n: int, solvers: list[str], secondary: str) -> None:
                     c0 = time.process_time()
                     res = p.solve(q, mat)
                     cpu = time.process_time() - c0
-                    rows.append([res.timings.get(k, 0.0) for k in STAGES] + [cpu, res.v_max])
+                    rows.append([res.timings.get(k, 0.0) for k in STAGES] + [cpu, res.v_max,
+                                                                             float(res.solver == certified)])
                 out[s] = rows
             print(json.dumps(out), flush=True)
         elif req["kind"] == "gauge":
@@ -143,8 +159,9 @@ def export_revision(rev: str, into: Path) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=1000, help="random configurations (default 1000)")
-    ap.add_argument("--solvers", default="daqp,daqp-qpsolvers,piqp,highs",
-                    help="back ends to compare (daqp-qpsolvers: DAQP through qpsolvers' interface)")
+    ap.add_argument("--solvers", default="daqp,fast,daqp-qpsolvers,piqp,highs",
+                    help="back ends to compare (daqp-qpsolvers: DAQP through qpsolvers' interface; fast: the fast "
+                         "path, core='fast')")
     ap.add_argument("--highs-n", type=int, default=100, help="configurations for HiGHS (slow; default 100)")
     ap.add_argument("--secondary", default="force", help="force | effort | none")
     ap.add_argument("--baseline", default=None, help="git revision to compare with (before/after columns)")
@@ -171,6 +188,7 @@ def main() -> None:
     print(f"{len(workers)} worker process(es), OPENBLAS_NUM_THREADS = {args.blas_threads} of the workers "
           f"('default': the library's choice); blocks of {BLOCK} solves in turn", flush=True)
     gauge_before = workers[0].ask(kind="gauge")["us"]
+    load_before = os.getloadavg()
     data = {(w.label, s): [] for w in workers for s in solvers}
     for start in range(0, args.n, BLOCK):
         stop = min(start + BLOCK, args.n)
@@ -179,6 +197,7 @@ def main() -> None:
             for s, rows in w.ask(kind="solve", start=start, stop=stop, solvers=todo).items():
                 data[(w.label, s)].extend(rows)
     gauge_after = workers[0].ask(kind="gauge")["us"]
+    load_after = os.getloadavg()
     bretl = workers[-1].ask(kind="bretl", n=200)
     for w in workers:
         w.close()
@@ -190,9 +209,9 @@ def main() -> None:
         width = max(12, *(len(lab) + 2 for lab, _ in cols))
         print(f"\n{s} (n = {cols[0][1].shape[0]})" + ("; ratio = now / baseline, same BLAS setting" if pairs else ""))
         print(f"{'stage':<14}" + "".join(f"{lab:>{width}}" for lab, _ in cols) + "".join(f"{'ratio':>8}" for _ in pairs))
-        for i, k in enumerate(STAGES + ("p90 total", "CPU total")):
-            if k == "p90 total":
-                meds = [1e6 * np.percentile(a[:, 6], 90) for _, a in cols]
+        for i, k in enumerate(STAGES + ("p90 total", "p99 total", "CPU total")):
+            if k in ("p90 total", "p99 total"):
+                meds = [1e6 * np.percentile(a[:, 6], int(k[1:3])) for _, a in cols]
             elif k == "CPU total":  # column 7: process_time of the whole call
                 meds = [1e6 * np.median(a[:, 7]) for _, a in cols]
             else:
@@ -215,8 +234,21 @@ def main() -> None:
         m = min(a.size, b.size)
         diff = np.max(np.abs(a[:m] - b[:m]) / np.maximum(np.abs(b[:m]), 1e-3))
         print(f"largest relative difference of v_max, {s} vs {solvers[0]} ({ref_lab}): {diff:.1e}")
+    if "fast" in solvers and "daqp" in solvers:
+        print("\nfast path vs reference path (daqp), same run, same cases, alternating blocks:")
+        for w in workers:
+            a, b = np.array(data[(w.label, "daqp")]), np.array(data[(w.label, "fast")])
+            m = min(a.shape[0], b.shape[0])
+            diff = np.max(np.abs(b[:m, 8] - a[:m, 8]) / np.maximum(np.abs(a[:m, 8]), 1e-3))
+            print(f"  {w.label}: median {1e6 * np.median(b[:, 6]):.1f} / {1e6 * np.median(a[:, 6]):.1f} us = "
+                  f"{np.median(b[:, 6]) / np.median(a[:, 6]):.2f}; p99 {1e6 * np.percentile(b[:, 6], 99):.1f} / "
+                  f"{1e6 * np.percentile(a[:, 6], 99):.1f} us; CPU median {np.median(b[:, 7]) / np.median(a[:, 7]):.2f}"
+                  f"; certified by the core {int(b[:, 9].sum())} of {b.shape[0]}; largest relative v_max "
+                  f"difference {diff:.1e}; goal 0.1 ms: {1e3 * np.median(b[:, 6]) / 0.1:.2f} x")
     print(f"load gauge (100 products of 20 x 20 matrices): {gauge_before:.0f} us before, {gauge_after:.0f} us after "
           "(compare between runs: higher means a busier machine)")
+    print(f"load average (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in load_before)} before, "
+          f"{', '.join(f'{x:.2f}' for x in load_after)} after, on {os.cpu_count()} cores")
     print(f"limits incl. polygon, median of 200 ({workers[-1].label}): direct {1e6 * bretl['direct']:.1f} us, "
           f"Bretl-Lall (daqp LPs of eq. 12) {1e6 * bretl['bretl']:.1f} us")
 

@@ -176,3 +176,40 @@ def test_effort_secondary_matches_the_reference(robot, cases):
         assert cost_b == pytest.approx(cost_a, rel=1e-6, abs=1e-9)
         n += 1
     assert n >= 20
+
+
+def test_core_qp_is_certified_and_gives_daqps_optimum(robot, cases):
+    """The secondary QP by Goldfarb-Idnani in the core: KKT-certified on most cases, with DAQP's objective
+    (DAQP on the same arrays) where both are certain; a perturbed answer fails the KKT check."""
+    from impact.plan import solvers
+
+    quick = Planner(robot, PlanOptions(core="fast"))
+    core = quick._fast
+    certified = total = 0
+    worst = 0.0
+    for q, normal, mat, f_max, terms, ref in cases[:60]:
+        if ref.status != 0 or f_max is not None:
+            continue
+        res = quick.solve(q, mat, normal=normal)
+        if res.solver != fast.SOLVER_LABEL:
+            continue
+        rows = res.n_inequalities - 4
+        G, hv = core._G[:rows + 1].copy(), core._hv[:rows + 1].copy()  # the LP's rows and the floor on zd_1
+        H, g = core._H.copy(), core._g.copy()
+        x, lam, work = np.zeros(G.shape[1]), np.zeros(rows + 1), np.zeros(core._work.size)
+        total += 1
+        if core._core.qp(H, g, G, hv, rows + 1, G.shape[1], x, lam, work) < 0 or not core._kkt(G, hv, x, lam):
+            continue
+        certified += 1
+        sol = solvers.solve(H, g, G, hv, solver="daqp")
+        assert sol.found
+        obj_gi, obj_daqp = (0.5 * v @ H @ v + g @ v for v in (x, sol.x))
+        if float((G @ sol.x - hv).max()) <= 1e-10:  # DAQP's answer feasible to round-off: it cannot be lower
+            assert obj_gi <= obj_daqp + 1e-9 * max(1.0, abs(obj_daqp))
+        worst = max(worst, abs(obj_gi - obj_daqp) / max(1.0, abs(obj_daqp)))
+        moved = x.copy()
+        moved[1] += 1e-4  # off the optimum: stationarity or a row breaks
+        assert not core._kkt(G, hv, moved, lam)
+    print(f"core QP: {certified} of {total} certified; worst relative objective difference to DAQP {worst:.1e}")
+    assert certified >= 0.9 * total and total >= 25
+    assert worst <= 1e-6

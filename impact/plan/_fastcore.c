@@ -11,6 +11,8 @@
  *   (explicit basis inverse, Dantzig pricing, Bland's rule after degenerate steps) and returns
  *   the vertex and its multipliers; the Python side certifies the answer (primal feasibility,
  *   dual feasibility, duality gap) and falls back to the reference path when it cannot.
+ * qp(...) solves the secondary QP by Goldfarb & Idnani's dual active-set method; the Python side
+ *   checks its KKT conditions and otherwise solves the QP with DAQP, as the reference does.
  * Any case this core does not handle exactly like the reference returns a negative code:
  * the caller then runs the reference path. */
 #define PY_SSIZE_T_CLEAN
@@ -571,6 +573,166 @@ out:
     return PyLong_FromLong(rc);
 }
 
+/* qp(H, g, G, hv, m, n, x, lam, work) -> iterations (>= 0) or a negative code (-20 H not positive definite,
+ * -21 infeasible, -22 iteration limit, -23 work buffer too small).
+ * min 1/2 x'Hx + g'x s.t. G x <= hv by the dual active-set method of Goldfarb & Idnani (1983): from the
+ * unconstrained minimum, the most violated row is added in turn (partial steps drop rows whose multiplier
+ * would turn negative), with J = L^-T Q and the upper-triangular R of the active normals updated by Givens
+ * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). */
+static PyObject *qp(PyObject *self, PyObject *args) {
+    PyObject *oH, *og, *oG, *ohv, *ox, *olam, *owork;
+    int m, n;
+    if (!PyArg_ParseTuple(args, "OOOOiiOOO", &oH, &og, &oG, &ohv, &m, &n, &ox, &olam, &owork)) return NULL;
+    if (m < 1 || n < 1) { PyErr_SetString(PyExc_ValueError, "_fastcore.qp: sizes"); return NULL; }
+    Py_buffer b[7];
+    PyObject *objs[7] = {oH, og, oG, ohv, ox, olam, owork};
+    Py_ssize_t sizes[7] = {(Py_ssize_t)n * n, n, (Py_ssize_t)m * n, m, n, m, 1};
+    int writable[7] = {0, 0, 0, 0, 1, 1, 1}, got = 0;
+    for (; got < 7; got++) if (!get_buffer(objs[got], &b[got], writable[got], sizes[got], 8)) break;
+    if (got < 7) { for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]); return NULL; }
+    const double *H = b[0].buf, *g = b[1].buf, *G = b[2].buf, *hv = b[3].buf;
+    double *x = b[4].buf, *lam = b[5].buf, *W = b[6].buf;
+    long rc = 0;
+    Py_ssize_t need = 3 * (Py_ssize_t)n * n + 4 * (Py_ssize_t)n + 3 * (Py_ssize_t)m + 2 * n;
+    if (b[6].len / 8 < need) { rc = -23; goto out; }
+    double *Lc = W, *J = Lc + (size_t)n * n, *R = J + (size_t)n * n, *d = R + (size_t)n * n, *z = d + n, *r = z + n;
+    double *u = r + n, *slack = u + n, *act = slack + m; /* act: active set (row indices as doubles) */
+    /* rows have unit norm, so a step t z moves every slack by at most t |z|: a row's slack is recomputed only
+     * when its last exact value minus the distance moved since (moved - seen[i]) may be negative */
+    double *seen = act + 2 * n, moved = 0.0;
+    /* H = L L^T */
+    for (int j = 0; j < n; j++) {
+        for (int i = j; i < n; i++) {
+            double s2 = H[(size_t)i * n + j];
+            for (int l = 0; l < j; l++) s2 -= Lc[(size_t)i * n + l] * Lc[(size_t)j * n + l];
+            if (i == j) { if (s2 <= 0.0) { rc = -20; goto out; } Lc[(size_t)j * n + j] = sqrt(s2); }
+            else Lc[(size_t)i * n + j] = s2 / Lc[(size_t)j * n + j];
+        }
+    }
+    /* J = L^-T (upper triangular): column j of J is row j of L^-1; L^-1 by forward substitution */
+    memset(J, 0, sizeof(double) * (size_t)n * n);
+    for (int c = 0; c < n; c++) { /* solve L w = e_c; w is column c of L^-1 = row c of J... stored J[i][c'] */
+        for (int i = 0; i < n; i++) {
+            double s2 = (i == c) ? 1.0 : 0.0;
+            for (int l = c; l < i; l++) s2 -= Lc[(size_t)i * n + l] * J[(size_t)c * n + l];
+            J[(size_t)c * n + i] = (i < c) ? 0.0 : s2 / Lc[(size_t)i * n + i];
+        }
+    }
+    /* now J[c][i] = (L^-1)[i][c], i.e. J (row-major) = (L^-1)^T = L^-T */
+    /* x = -H^-1 g = -J J^T g */
+    for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 += J[(size_t)i * n + j] * g[i]; d[j] = s2; }
+    for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = 0; j < n; j++) s2 += J[(size_t)i * n + j] * d[j]; x[i] = -s2; }
+    for (int i = 0; i < m; i++) {
+        const double *gi = G + (size_t)i * n;
+        double s2 = hv[i];
+        for (int j = 0; j < n; j++) s2 -= gi[j] * x[j];
+        slack[i] = s2;
+        seen[i] = 0.0;
+    }
+    int q = 0, it = 0;
+    const int max_it = 4 * (m + n);
+    const double viol_tol = 1e-12;
+    for (;;) {
+        /* step 1: the most violated row off the active set */
+        int p = -1;
+        double worst = -viol_tol;
+        for (int i = 0; i < m; i++) {
+            if (slack[i] - (moved - seen[i]) >= -viol_tol) continue; /* cannot be violated */
+            if (seen[i] != moved) {
+                const double *gi = G + (size_t)i * n;
+                double s2 = hv[i];
+                for (int j = 0; j < n; j++) s2 -= gi[j] * x[j];
+                slack[i] = s2;
+                seen[i] = moved;
+            }
+            if (slack[i] < worst) {
+                int active = 0;
+                for (int a = 0; a < q; a++) if ((int)act[a] == i) { active = 1; break; }
+                if (!active) { worst = slack[i]; p = i; }
+            }
+        }
+        if (p < 0) break;
+        double up = 0.0; /* multiplier of p */
+        const double *gp = G + (size_t)p * n;
+        for (;;) {
+            if (++it > max_it) { rc = -22; goto out; }
+            /* d = J^T n_p with n_p = -G_p (GI's rows are n'x >= b) */
+            for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 -= J[(size_t)i * n + j] * gp[i]; d[j] = s2; }
+            /* z = J_2 d_2, r = R^-1 d_1 */
+            double zz = 0.0;
+            for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = q; j < n; j++) s2 += J[(size_t)i * n + j] * d[j]; z[i] = s2; zz -= s2 * gp[i]; }
+            for (int i = q - 1; i >= 0; i--) {
+                double s2 = d[i];
+                for (int j = i + 1; j < q; j++) s2 -= R[(size_t)i * n + j] * r[j];
+                r[i] = s2 / R[(size_t)i * n + i];
+            }
+            int k = -1;
+            double t1 = INFINITY, t2 = INFINITY;
+            for (int a = 0; a < q; a++) if (r[a] > 0.0 && u[a] / r[a] < t1) { t1 = u[a] / r[a]; k = a; }
+            double znorm = 0.0;
+            for (int i = 0; i < n; i++) znorm = fmax(znorm, fabs(z[i]));
+            if (znorm > 1e-14 && zz > 1e-300) t2 = -slack[p] / zz;
+            double t = fmin(t1, t2);
+            if (!isfinite(t)) { rc = -21; goto out; }
+            if (isfinite(t2)) { /* primal and dual step */
+                double zn = 0.0;
+                for (int i = 0; i < n; i++) { x[i] += t * z[i]; zn += z[i] * z[i]; }
+                moved += t * sqrt(zn) * (1.0 + 1e-12);
+                double s2 = hv[p]; /* the slack of p, exact */
+                for (int j = 0; j < n; j++) s2 -= gp[j] * x[j];
+                slack[p] = s2;
+                seen[p] = moved;
+            }
+            for (int a = 0; a < q; a++) u[a] -= t * r[a];
+            up += t;
+            if (t == t2) { /* full step: add p (Givens on d_2, applied to the columns of J) */
+                for (int j = n - 1; j > q; j--) {
+                    if (d[j] == 0.0) continue;
+                    double rho = hypot(d[j - 1], d[j]), c = d[j - 1] / rho, sn = d[j] / rho;
+                    for (int i = 0; i < n; i++) {
+                        double a1 = J[(size_t)i * n + j - 1], a2 = J[(size_t)i * n + j];
+                        J[(size_t)i * n + j - 1] = c * a1 + sn * a2;
+                        J[(size_t)i * n + j] = -sn * a1 + c * a2;
+                    }
+                    d[j - 1] = rho; d[j] = 0.0;
+                }
+                for (int i = 0; i <= q; i++) R[(size_t)i * n + q] = d[i];
+                if (fabs(d[q]) < 1e-14) { rc = -24; goto out; }
+                act[q] = p; u[q] = up; q++;
+                break;
+            }
+            /* partial step: drop active row k (its multiplier reached 0), restore R by Givens */
+            for (int a = k; a < q - 1; a++) {
+                act[a] = act[a + 1]; u[a] = u[a + 1];
+                for (int i = 0; i <= a + 1; i++) R[(size_t)i * n + a] = R[(size_t)i * n + a + 1];
+            }
+            q--;
+            for (int a = k; a < q; a++) { /* zero R[a+1][a] */
+                double x1 = R[(size_t)a * n + a], x2 = R[(size_t)(a + 1) * n + a];
+                if (x2 == 0.0) continue;
+                double rho = hypot(x1, x2), c = x1 / rho, sn = x2 / rho;
+                for (int j = a; j < q; j++) {
+                    double r1 = R[(size_t)a * n + j], r2 = R[(size_t)(a + 1) * n + j];
+                    R[(size_t)a * n + j] = c * r1 + sn * r2;
+                    R[(size_t)(a + 1) * n + j] = -sn * r1 + c * r2;
+                }
+                R[(size_t)(a + 1) * n + a] = 0.0;
+                for (int i = 0; i < n; i++) {
+                    double a1 = J[(size_t)i * n + a], a2 = J[(size_t)i * n + a + 1];
+                    J[(size_t)i * n + a] = c * a1 + sn * a2;
+                    J[(size_t)i * n + a + 1] = -sn * a1 + c * a2;
+                }
+            }
+        }
+    }
+    memset(lam, 0, sizeof(double) * m);
+    for (int a = 0; a < q; a++) lam[(int)act[a]] = u[a];
+    rc = it;
+out:
+    for (int i = 0; i < 7; i++) PyBuffer_Release(&b[i]);
+    return PyLong_FromLong(rc);
+}
+
 static PyObject *layout(PyObject *self, PyObject *args) {
     int h;
     if (!PyArg_ParseTuple(args, "i", &h)) return NULL;
@@ -584,6 +746,7 @@ static PyObject *layout(PyObject *self, PyObject *args) {
 static PyMethodDef methods[] = {
     {"prepare", prepare, METH_VARARGS, "Limits, polygon and the rows of eq. 15 for one solve (see fast.py)."},
     {"lp", lp, METH_VARARGS, "max y_0 s.t. G y <= hv by a dense primal simplex (see fast.py)."},
+    {"qp", qp, METH_VARARGS, "min 1/2 x'Hx + g'x s.t. G x <= hv by Goldfarb-Idnani (see fast.py)."},
     {"layout", layout, METH_VARARGS, "Offsets of the output buffer for a horizon."},
     {NULL, NULL, 0, NULL}};
 

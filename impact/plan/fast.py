@@ -14,7 +14,10 @@ of the problem instead of general array code:
 * the LP ``max zd_1``: a dense primal simplex in the core, whose answer is **certified** here
   (every row kept to the feasibility tolerance, multipliers non-negative, stationarity and
   duality gap below 1e-10): a certified vertex is the LP optimum, whatever the back end;
-* binding limit and secondary QP (DAQP) exactly as the reference does them.
+* the secondary QP: Goldfarb-Idnani's dual active-set method in the core, its answer certified
+  here (KKT: rows kept, multipliers >= 0, stationarity and complementarity below 1e-9), else
+  DAQP on the same arrays, as in the reference;
+* the binding limit: the reference's aggregation of the LP multipliers.
 
 Whenever the core does not handle a case (qd != 0, self-motion references, Cartesian limits,
 Bretl-Lall, sub-sample constraints, a polygon left to the careful construction, a degenerate
@@ -44,6 +47,7 @@ if TYPE_CHECKING:  # the planner imports this module; only its types are needed 
 
 SOLVER_LABEL = "simplex (certified)"  # what PlanResult.solver says: the LP that gave v_max
 CERTIFY_TOL = 1e-10  # stationarity residual and duality gap of the LP certificate (rows of unit norm)
+KKT_TOL = 1e-9  # stationarity and complementarity of the secondary QP's answer (unit Hessian diagonal)
 _SECONDARY_CODE = {"none": 0, "force": 1, "effort": 2}
 
 
@@ -78,10 +82,11 @@ class FastPath:
         self._out = np.zeros(lay["total"])
         self._codes = np.zeros(lay["codes_total"], dtype=np.int64)
         self._y = np.zeros(h)
+        self._x = np.zeros(h)
         rows_max = (lay["hv"] - lay["G"]) // h
         self._rows_max = rows_max
         self._lam = np.zeros(rows_max)
-        self._work = np.zeros(3 * h * h + 3 * rows_max + 4 * h + 8)  # see _fastcore.lp
+        self._work = np.zeros(3 * h * h + 4 * rows_max + 8 * h + 8)  # see _fastcore.lp and .qp
         out = self._out
         n1 = h + 1
         self._G = out[lay["G"]:lay["G"] + rows_max * h].reshape(rows_max, h)
@@ -178,6 +183,15 @@ class FastPath:
         gap = float(hv @ lam) - float(y[0])
         return float(np.abs(r).max()) <= CERTIFY_TOL and abs(gap) <= CERTIFY_TOL * max(1.0, abs(float(y[0])))
 
+    def _kkt(self, G: np.ndarray, hv: np.ndarray, x: np.ndarray, lam: np.ndarray) -> bool:
+        """The QP's optimality conditions: rows kept, multipliers >= 0, ``H x + g + G^T lam = 0``, complementarity
+        (the objective is scaled to a unit Hessian diagonal, the rows to unit norm)."""
+        slack = hv - G @ x
+        if float(-slack.min()) > self.options.feasibility_tolerance or float(lam.min()) < -CERTIFY_TOL:
+            return False
+        grad = self._H @ x + self._g + lam @ G
+        return float(np.abs(grad).max()) <= KKT_TOL and abs(float(lam @ slack)) <= KKT_TOL
+
     def _T(self) -> np.ndarray:
         h = self.options.horizon
         T = np.eye(h + 1, h)
@@ -185,11 +199,16 @@ class FastPath:
         return T
 
     def _secondary(self, rows: int, v_floor: float) -> np.ndarray | None:
-        """The lexicographic QP of the reference (:func:`impact.plan.mpc.secondary_problem`), on the core's rows."""
+        """The lexicographic QP of the reference (:func:`impact.plan.mpc.secondary_problem`) on the core's rows:
+        Goldfarb-Idnani in the core, its answer certified (KKT), else DAQP as in the reference."""
         G, hv = self._G[:rows + 1], self._hv[:rows + 1]
         G[-1] = 0.0
         G[-1, 0] = -1.0  # -zd_1 <= -v_floor
         hv[-1] = -v_floor
+        x, lam = self._x, self._lam[:rows + 1]
+        if self._core.qp(self._H, self._g, G, hv, rows + 1, self.options.horizon, x, lam, self._work) >= 0 and \
+                self._kkt(G, hv, x, lam):
+            return x.copy()
         sol = solvers.solve(self._H, self._g, G, hv, solver="daqp")
         if not sol.found or float((G @ sol.x - hv).max()) > self.options.feasibility_tolerance:
             return None
