@@ -296,5 +296,5 @@ def upper_bound(z: np.ndarray, zd: np.ndarray, f: np.ndarray, k: float, d: float
     if sel.sum() < 5:
         return None
     ratio = (f[sel] - d * zd[sel] - 2.0 * noise) / z[sel]
-    k_up = max(float(np.quantile(ratio, quantile)), float(k))
+    k_up = max(float(np.quantile(ratio, quantile, method="higher")), float(k))
     return UpperBound(k_up, float(d), quantile, zmin, float(z.max()))

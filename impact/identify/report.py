@@ -118,7 +118,13 @@ def build_document(log: LogData, res: IdentifyResult, opt: IdentifyOptions, name
     else:
         material = Material(name=name, stiffness=res.stiffness, damping=res.damping, max_penetration=res.max_penetration,
                             stiffness_ci95=tuple(s.stiffness_ci95), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]
-    return MaterialDocument(material, fit_table(res, opt), provenance_table(log, res))
+    fit = fit_table(res, opt)
+    if opt.upper_bound and res.upper_bound is not None:
+        # the file's interval is the written material's (plan --robust reads it); the fit's is kept beside it
+        fit["least_squares_stiffness"] = _f(res.stiffness)
+        fit["least_squares_stiffness_ci95"] = fit["stiffness_ci95"]
+        fit["stiffness_ci95"] = [_f(v) for v in material.stiffness_ci95]  # type: ignore[union-attr]
+    return MaterialDocument(material, fit, provenance_table(log, res))
 
 
 def as_json(doc: MaterialDocument) -> dict[str, Any]:
