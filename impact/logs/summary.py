@@ -98,9 +98,17 @@ def summarize_log(path: Path | str) -> LogSummary:
     except LogError:
         raise
     except Exception as exc:  # the readers raise many types for damaged files
-        raise LogError(f"cannot read {path} as {fmt}: {_damage(exc)}; re-copy or re-record the log "
-                       "(for a rosbag2 folder, `ros2 bag reindex` rebuilds damaged metadata)") from None
+        raise LogError(f"cannot read {path} as {fmt}: {_damage(exc)}; {_REMEDY.get(fmt, _REMEDY['csv'])}") from None
     return LogSummary(path, fmt, topics)
+
+
+_REMEDY = {
+    "rosbag2-mcap": "re-copy the log, or rebuild its metadata with `ros2 bag reindex`",
+    "rosbag2-sqlite3": "re-copy the log, or rebuild its metadata with `ros2 bag reindex`",
+    "ros1": "re-copy the bag, or rebuild its index with `rosbag reindex`",
+    "mcap": "re-copy the file, or salvage its readable messages with `mcap recover`",
+    "csv": "re-copy or re-export the log",
+}
 
 
 def _damage(exc: Exception) -> str:
@@ -111,6 +119,10 @@ def _damage(exc: Exception) -> str:
         return "it ends in the middle of a record (truncated, or a length field is corrupted)"
     if name == "RecordLengthLimitExceeded" or "exceeds limit" in text:
         return "a record claims a length beyond any real file (a corrupted length field)"
+    if "no channel record found" in text or "no schema record found" in text:
+        return f"a message refers to a record the file never defines ({text}): the file is corrupted"
+    if "Invalid data stream" in text or "decompress" in text.lower():
+        return "a compressed chunk cannot be decompressed: the file is corrupted"
     if "magic" in text.lower() or name == "InvalidMagic":
         return "it does not start (or end) with the format's magic bytes: not this format, or truncated"
     return f"{name}: {text}" if text else f"{name} (no detail from the reader)"
