@@ -730,7 +730,8 @@ class Table {
       const Channel& c = channels[i];
       for (std::size_t j = 0; j < i; ++j)
         if (channels[j].name == c.name) return fail(OpenStatus::BadLayout, src + ": channel names repeat", msg);
-      const bool is_float_std = c.name == "v_safe" || c.name == "v_max" || c.name == "effective_mass";
+      const bool is_float_std = c.name == "v_safe" || c.name == "v_max" || c.name == "effective_mass" ||
+                                c.name == "posture_tolerance";  // standard channels, as impact.tables.format
       const bool is_code_std = c.name == "status" || c.name == "binding";
       if (c.name.empty() || (is_float_std && c.dtype != DType::Float32) || (is_code_std && c.dtype != DType::UInt8))
         return fail(OpenStatus::BadLayout, src + ": channel " + c.name + " has the wrong dtype", msg);
