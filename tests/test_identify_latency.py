@@ -124,3 +124,31 @@ def test_scan_finds_a_known_shift_on_synthetic_data():
     assert est.latency_s == pytest.approx(tau, abs=3 * est.se_s + 1e-5)
     assert est.ci95[0] <= tau <= est.ci95[1]
     assert est.dtheta_dtau[1] == pytest.approx(k, rel=0.1)  # d moves by k per second of delay
+
+
+def test_forces_a_thousand_times_too_large_are_flagged_loudly(cli, tmp_path):
+    """Issue 9, item 17: a force in the wrong unit (x1000) must not give a material with only an
+    onset warning: the per-segment fits that disagree in sign, the noise above the threshold and
+    the residual far above the noise are all said."""
+    import pandas as pd
+    from pathlib import Path
+
+    df = pd.read_csv(Path(__file__).resolve().parents[1] / "sample_logs" / "foam.csv")
+    for c in ("force_x_N", "force_y_N", "force_z_N"):
+        df[c] = df[c] * 1000.0
+    path = tmp_path / "kN_as_N.csv"
+    df.to_csv(path, index=False)
+    r = cli("identify", str(path), "--json")
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    warnings = " ".join(doc["fit"]["warnings"])
+    assert "PER-SEGMENT FITS DISAGREE IN SIGN" in warnings and doc["fit"]["segments_disagree_in_sign"]
+    assert "check the units of the force" in warnings
+    assert "above half the contact threshold" in warnings
+    assert "times the sensor noise" in warnings
+    negative = [s for s in doc["fit"]["per_segment"] if s["samples"] >= 20 and s["stiffness"] <= 0]
+    assert negative and doc["stiffness"] > 0
+    # the same log in newtons raises none of these
+    good = cli("identify", str(Path(__file__).resolve().parents[1] / "sample_logs" / "foam.csv"), "--json")
+    gw = " ".join(json.loads(good.stdout)["fit"]["warnings"])
+    assert "DISAGREE IN SIGN" not in gw and "contact threshold" not in gw and "times the sensor noise" not in gw

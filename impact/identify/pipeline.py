@@ -901,6 +901,11 @@ def _final_warnings(res: IdentifyResult, opt: IdentifyOptions) -> None:
             f"k = {res.stiffness:.4g} N/m. Do not use this material before finding why: the force may not come "
             "from this contact, its scale or sign may be wrong (check the units of the force), or the material "
             "does not follow f = k z + d zd")
+    if res.noise_n > 0.5 * opt.threshold:
+        res.warnings.append(
+            f"the force noise in free motion ({res.noise_n:.3g} N) is above half the contact threshold "
+            f"({opt.threshold:g} N): sensor noise alone may count as contact. Check the force's units (N) and "
+            "scale, or raise --threshold")
     trend = res.depth
     if trend is not None and trend.significant and abs(trend.k_deep - trend.k_shallow) > 0.2 * abs(res.stiffness):
         way = "grows" if trend.k_deep > trend.k_shallow else "falls"
