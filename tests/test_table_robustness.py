@@ -49,6 +49,16 @@ def _table(meta_room: int = 0) -> bytes:
                                "status": status}, meta, margin=0.001)
 
 
+def _posture_table() -> bytes:
+    """A joint table with node postures and a posture tolerance (standard channel, float32)."""
+    axes = [Axis.regular("panda_joint2", "rad", -0.5, 0.5, 3), Axis.regular("stiffness", "N/m", 1e3, 4e3, 2)]
+    chans = {"v_safe": np.array([[0.4, 0.3], [0.5, 0.2], [0.6, 0.1]], np.float32), "status": np.zeros((3, 2), np.uint8),
+             "posture_tolerance": np.full((3, 2), 0.02, np.float32)}
+    for i in range(7):
+        chans[f"q_node_{i}"] = np.full((3, 2), 0.1 * i, np.float32)
+    return encode_table(axes, chans, {"spec": {"mode": "joint"}}, units={f"q_node_{i}": "rad" for i in range(7)})
+
+
 def _meta_span(data: bytes) -> tuple[int, int]:
     """(offset, length) of the metadata JSON."""
     meta_len = struct.unpack_from("<I", data, 40)[0]
@@ -302,9 +312,16 @@ def test_python_and_cpp_readers_accept_and_refuse_the_same_files(tmp_path):
     binary = _check_file_binary()
     rng = np.random.default_rng(20260911)
     files: list[bytes] = []
-    for good in (_table(), _table(meta_room=40), _with_metadata(b'{"a":[{"b":[1,2,{"c":"\\u00e9"}]}],"d":-1.5e-7}')):
+    for good in (_table(), _table(meta_room=40), _with_metadata(b'{"a":[{"b":[1,2,{"c":"\\u00e9"}]}],"d":-1.5e-7}'),
+                 _posture_table()):
         files.append(good)
-        files += _mutants(good, rng, 1000)
+        files += _mutants(good, rng, 800)
+    # posture_tolerance is a standard float32 channel in both readers: as uint8 (block size fitted) it is refused
+    as_codes = bytearray(_posture_table())
+    at = as_codes.index(b"\x11\x00posture_tolerance\x03\x00rad") + 24
+    as_codes[at] = 2
+    struct.pack_into("<Q", as_codes, at + 12, 6)
+    files.append(_with_crc(as_codes))
     files += [_with_metadata(t) for t in (*REFUSED_METADATA.values(), *ACCEPTED_METADATA.values())]
     for old, new in ((b"\x01\x00x", b"\x01\x00\xff"), (b"\x06\x00cup \xc3\xa9", b"\x06\x00cup \xed\xa0"),
                      (b"\x06\x00status", b"\x06\x00st\xc3\xa9us"), (b"\x06\x00status", b"\x06\x00st\xe2\x82us")):
