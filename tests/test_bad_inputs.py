@@ -81,6 +81,11 @@ def work(tmp_path_factory) -> Path:
     (w / "nan_grid.toml").write_text(GRID.replace("max = 0.50", "max = nan"))
     (w / "huge_grid.toml").write_text(GRID.replace("count = 2 }\ny", "count = 100000000 }\ny"))
     (w / "bad_limits.toml").write_text("[limits\n")
+    bag = (SAMPLE_LOGS / "suction_franka_state.bag").read_bytes()
+    (w / "half.bag").write_bytes(bag[: len(bag) // 2])
+    mcap = bytearray((SAMPLE_LOGS / "soft_soft.mcap").read_bytes())
+    mcap[12] ^= 0xFF  # a byte of the first record's length field
+    (w / "flipped.mcap").write_bytes(bytes(mcap))
     shutil.copy(w / "t.table", w / "ro.table")
     os.chmod(w / "ro.table", 0o444)
     (w / "a_folder").mkdir()
@@ -268,6 +273,8 @@ CASES: list[tuple[str, list[str], list[str]]] = [
     ("info-nan-time", ["simulate", "info", "{w}/nan_time.csv"], ["log_time_ns", "row 1"]),
     ("info-folder-without-metadata", ["simulate", "info", "{w}/a_folder"], ["metadata.yaml"]),
     ("info-metadata-under-a-file", ["simulate", "info", "{w}/notes.txt/metadata.yaml"], ["not found"]),
+    ("info-half-bag", ["simulate", "info", "{w}/half.bag"], ["half.bag", "rosbag reindex"]),
+    ("info-flipped-length-mcap", ["simulate", "info", "{w}/flipped.mcap"], ["length field", "mcap recover"]),
     ("info-unknown-suffix", ["simulate", "info", "{w}/notes.txt"], ["cannot tell the format"]),
     ("info-truncated-mcap", ["simulate", "info", "{w}/robot_run/robot_run_0.mcap"], ["robot_run_0.mcap"]),
     # -- simulate impact / campaign
