@@ -600,6 +600,8 @@ static PyObject *qp(PyObject *self, PyObject *args) {
     /* rows have unit norm, so a step t z moves every slack by at most t |z|: a row's slack is recomputed only
      * when its last exact value minus the distance moved since (moved - seen[i]) may be negative */
     double *seen = act + 2 * n, moved = 0.0;
+    /* J is stored by columns (JX(i, j) = J_ij), so that its column operations run over contiguous memory */
+#define JX(i, j) J[(size_t)(j) * n + (i)]
     /* H = L L^T */
     for (int j = 0; j < n; j++) {
         for (int i = j; i < n; i++) {
@@ -611,17 +613,16 @@ static PyObject *qp(PyObject *self, PyObject *args) {
     }
     /* J = L^-T (upper triangular): column j of J is row j of L^-1; L^-1 by forward substitution */
     memset(J, 0, sizeof(double) * (size_t)n * n);
-    for (int c = 0; c < n; c++) { /* solve L w = e_c; w is column c of L^-1 = row c of J... stored J[i][c'] */
+    for (int c = 0; c < n; c++) { /* solve L w = e_c: w = column c of L^-1 = row c of J = L^-T */
         for (int i = 0; i < n; i++) {
             double s2 = (i == c) ? 1.0 : 0.0;
-            for (int l = c; l < i; l++) s2 -= Lc[(size_t)i * n + l] * J[(size_t)c * n + l];
-            J[(size_t)c * n + i] = (i < c) ? 0.0 : s2 / Lc[(size_t)i * n + i];
+            for (int l = c; l < i; l++) s2 -= Lc[(size_t)i * n + l] * JX(c, l);
+            JX(c, i) = (i < c) ? 0.0 : s2 / Lc[(size_t)i * n + i];
         }
     }
-    /* now J[c][i] = (L^-1)[i][c], i.e. J (row-major) = (L^-1)^T = L^-T */
     /* x = -H^-1 g = -J J^T g */
-    for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 += J[(size_t)i * n + j] * g[i]; d[j] = s2; }
-    for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = 0; j < n; j++) s2 += J[(size_t)i * n + j] * d[j]; x[i] = -s2; }
+    for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 += JX(i, j) * g[i]; d[j] = s2; }
+    for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = 0; j < n; j++) s2 += JX(i, j) * d[j]; x[i] = -s2; }
     for (int i = 0; i < m; i++) {
         const double *gi = G + (size_t)i * n;
         double s2 = hv[i];
@@ -657,10 +658,12 @@ static PyObject *qp(PyObject *self, PyObject *args) {
         for (;;) {
             if (++it > max_it) { rc = -22; goto out; }
             /* d = J^T n_p with n_p = -G_p (GI's rows are n'x >= b) */
-            for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 -= J[(size_t)i * n + j] * gp[i]; d[j] = s2; }
+            for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 -= JX(i, j) * gp[i]; d[j] = s2; }
             /* z = J_2 d_2, r = R^-1 d_1 */
             double zz = 0.0;
-            for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = q; j < n; j++) s2 += J[(size_t)i * n + j] * d[j]; z[i] = s2; zz -= s2 * gp[i]; }
+            memset(z, 0, sizeof(double) * n);
+            for (int j = q; j < n; j++) { const double dj = d[j], *cj = &JX(0, j); for (int i = 0; i < n; i++) z[i] += dj * cj[i]; }
+            for (int i = 0; i < n; i++) zz -= z[i] * gp[i];
             for (int i = q - 1; i >= 0; i--) {
                 double s2 = d[i];
                 for (int j = i + 1; j < q; j++) s2 -= R[(size_t)i * n + j] * r[j];
@@ -690,9 +693,9 @@ static PyObject *qp(PyObject *self, PyObject *args) {
                     if (d[j] == 0.0) continue;
                     double rho = hypot(d[j - 1], d[j]), c = d[j - 1] / rho, sn = d[j] / rho;
                     for (int i = 0; i < n; i++) {
-                        double a1 = J[(size_t)i * n + j - 1], a2 = J[(size_t)i * n + j];
-                        J[(size_t)i * n + j - 1] = c * a1 + sn * a2;
-                        J[(size_t)i * n + j] = -sn * a1 + c * a2;
+                        double a1 = JX(i, j - 1), a2 = JX(i, j);
+                        JX(i, j - 1) = c * a1 + sn * a2;
+                        JX(i, j) = -sn * a1 + c * a2;
                     }
                     d[j - 1] = rho; d[j] = 0.0;
                 }
@@ -718,13 +721,14 @@ static PyObject *qp(PyObject *self, PyObject *args) {
                 }
                 R[(size_t)(a + 1) * n + a] = 0.0;
                 for (int i = 0; i < n; i++) {
-                    double a1 = J[(size_t)i * n + a], a2 = J[(size_t)i * n + a + 1];
-                    J[(size_t)i * n + a] = c * a1 + sn * a2;
-                    J[(size_t)i * n + a + 1] = -sn * a1 + c * a2;
+                    double a1 = JX(i, a), a2 = JX(i, a + 1);
+                    JX(i, a) = c * a1 + sn * a2;
+                    JX(i, a + 1) = -sn * a1 + c * a2;
                 }
             }
         }
     }
+#undef JX
     memset(lam, 0, sizeof(double) * m);
     for (int a = 0; a < q; a++) lam[(int)act[a]] = u[a];
     rc = it;
