@@ -165,6 +165,9 @@ def check_output(path: Path | str, force: bool, *, inputs: Iterable[Path | str |
                               "the input: choose another output path")
         if real.is_dir() and Path(os.path.realpath(inp)).is_relative_to(real):
             raise OutputError(f"output folder {via} holds the input {inp}; choose another output path")
+        if real.exists() and os.path.isdir(inp) and real.is_relative_to(os.path.realpath(inp)):
+            raise OutputError(f"output {via} is a file of the input folder {inp}; writing it would change the "
+                              "input: choose another output path")
     return OutputTarget(given, target, exists, mode, folder)
 
 

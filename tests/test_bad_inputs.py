@@ -127,6 +127,8 @@ CASES: list[tuple[str, list[str], list[str]]] = [
      ["also an input", "foam.csv"]),
     ("identify-output-link-to-input", ["identify", "{w}/foam.csv", "-o", "{w}/link_to_log.csv", "--force"],
      ["also an input"]),
+    ("identify-output-in-input-folder", ["identify", "{w}/robot_run", "-o", "{w}/robot_run/metadata.yaml",
+                                         "--force"], ["input folder"]),
     ("identify-output-is-folder", ["identify", "{w}/foam.csv", "-o", "{w}/userdir", "--force"],
      ["is a folder", "userdir"]),
     ("identify-output-link-to-folder", ["identify", "{w}/foam.csv", "-o", "{w}/link_to_dir", "--force"],
