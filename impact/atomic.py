@@ -13,8 +13,9 @@ The rules every command follows (docs/outputs.md):
 * The folder that receives an output must exist and be writable (its mode bits
   are honoured even for root).
 * An output that is one of the command's inputs (the same file after resolving
-  symlinks and hard links), or a folder that holds one, is refused; so are two
-  outputs of one command that name the same file.
+  symlinks and hard links), an existing file inside an input folder, or a
+  folder that holds an input, is refused; so are two outputs of one command
+  that name the same file.
 * Outputs are written into a hidden staging folder beside their target,
   fsynced, then renamed onto their targets together at the end; a failure (or
   Ctrl-C) before that leaves no output behind, and a failure during the renames
