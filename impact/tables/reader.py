@@ -204,6 +204,9 @@ class Table:
         """
         spec = self._float_channel(channel)
         qstatus, base, ts = self._locate_one(point)
+        return self._answer_one(spec, qstatus, base, ts)
+
+    def _answer_one(self, spec: Channel, qstatus: int, base: int, ts: list[float]) -> PointResult:
         corners = self._flat[spec.name][base + self._corner_offsets]  # (2**m,) float32
         value = _reduce_one(corners, ts)
         if spec.name == "v_safe" and value == value:  # (a NaN corner makes the whole value NaN either way)
@@ -275,7 +278,9 @@ class Table:
         written before posture certification). The coordinate and node statuses come first. Same decisions,
         bit for bit, as ``Table::lookup_checked`` in C++.
         """
-        result = self.lookup_one(point, channel)
+        spec = self._float_channel(channel)
+        qstatus, base, ts = self._locate_one(point)
+        result = self._answer_one(spec, qstatus, base, ts)  # lookup_one(point, channel)
         if not result.ok:
             return result
         if self._posture is None:
@@ -284,15 +289,22 @@ class Table:
         if len(q) <= max(joints, default=-1):
             raise TableError(f"{self.source}: a posture-checked lookup needs the measured angles of joints "
                              f"0..{max(joints)} (robot order), got {len(q)}")
-        _qstatus, base, ts = self._locate_one(point)
         idx = base + self._corner_offsets
         tol = float(self._flat["posture_tolerance"][idx].min())
-        for j, name in zip(joints, names):
+        stack = self.__dict__.get("_posture_stack")
+        if stack is None:  # (nodes, joints) float32: one gather per lookup
+            stack = np.ascontiguousarray(np.stack([self._flat[name] for name in names], axis=1))
+            self.__dict__["_posture_stack"] = stack
+        v = stack[idx]  # (2**m, joints) float32, corner b in row b
+        one = np.float32(1.0)
+        for t in reversed(np.array(ts, dtype=np.float32)) if ts else ():  # as _reduce_one, all joints at once
+            v = (one - t) * v[0::2] + t * v[1::2]
+        qhat = v[0].tolist()
+        for k, j in enumerate(joints):
             qj = float(q[j])
             if not math.isfinite(qj):
                 return PointResult(0.0, Status.NOT_FINITE)
-            qhat = float(_reduce_one(self._flat[name][idx], ts))
-            if not abs(qj - qhat) <= tol:
+            if not abs(qj - qhat[k]) <= tol:
                 return PointResult(0.0, Status.POSTURE_MISMATCH)
         return result
 
@@ -415,7 +427,8 @@ def _posture_channels(contents: TableContents) -> tuple[tuple[int, ...], tuple[s
     for c in contents.channels:
         if c.name.startswith(POSTURE_CHANNEL_PREFIX) and c.dtype == DType.FLOAT32:
             digits = c.name[len(POSTURE_CHANNEL_PREFIX):]
-            if digits.isdigit() and len(digits) <= 2 and str(int(digits)) == digits:
+            if 1 <= len(digits) <= 2 and all(ch in "0123456789" for ch in digits) \
+                    and str(int(digits)) == digits:
                 found.append((int(digits), c.name))
     found.sort()
     return tuple(j for j, _ in found), tuple(n for _, n in found)
