@@ -35,8 +35,8 @@ def test_sensor_latency_delays_stamps_and_log_times(robot):
 @pytest.mark.parametrize("pair_name", ["foam", "suction", "soft-soft"])
 def test_latency_removed_without_flags(robot, pair_name):
     """The issue's goal: 0-10 ms of hidden latency, no flags: k within 1 %, d within 3 %.
-    Observed over the 12 logs here (seeded): k within 0.3 %, d within 3 % in 11, the worst
-    3.1 % (suction, 10 ms: its delay estimate is 0.23 ms short, and a delay error moves d by
+    Observed over the 12 logs here (seeded): k within 0.25 %, d within 3 % in 11, the worst
+    3.1 % (suction, 10 ms: its delay estimate is 0.25 ms long, and a delay error moves d by
     k = 4000 N/m times it); so: every d within 4 %, at most one per material beyond 3 %."""
     from impact.sim.pairs import PAIRS
 
