@@ -578,18 +578,30 @@ out:
  * min 1/2 x'Hx + g'x s.t. G x <= hv by the dual active-set method of Goldfarb & Idnani (1983): from the
  * unconstrained minimum, the most violated row is added in turn (partial steps drop rows whose multiplier
  * would turn negative), with J = L^-T Q and the upper-triangular R of the active normals updated by Givens
- * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). */
+ * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). An optional prefer (m):
+ * violated rows with prefer[i] != 0 are added before the others (the LP's active rows: any order of
+ * violated rows converges, this one takes half the iterations here). */
 static PyObject *qp(PyObject *self, PyObject *args) {
-    PyObject *oH, *og, *oG, *ohv, *ox, *olam, *owork;
+    PyObject *oH, *og, *oG, *ohv, *ox, *olam, *owork, *opref = NULL;
     int m, n;
-    if (!PyArg_ParseTuple(args, "OOOOiiOOO", &oH, &og, &oG, &ohv, &m, &n, &ox, &olam, &owork)) return NULL;
+    if (!PyArg_ParseTuple(args, "OOOOiiOOO|O", &oH, &og, &oG, &ohv, &m, &n, &ox, &olam, &owork, &opref)) return NULL;
+    Py_buffer bpref;
+    const double *prefer = NULL;
+    if (opref && opref != Py_None) {
+        if (!get_buffer(opref, &bpref, 0, m, 8)) return NULL;
+        prefer = bpref.buf;
+    }
     if (m < 1 || n < 1) { PyErr_SetString(PyExc_ValueError, "_fastcore.qp: sizes"); return NULL; }
     Py_buffer b[7];
     PyObject *objs[7] = {oH, og, oG, ohv, ox, olam, owork};
     Py_ssize_t sizes[7] = {(Py_ssize_t)n * n, n, (Py_ssize_t)m * n, m, n, m, 1};
     int writable[7] = {0, 0, 0, 0, 1, 1, 1}, got = 0;
     for (; got < 7; got++) if (!get_buffer(objs[got], &b[got], writable[got], sizes[got], 8)) break;
-    if (got < 7) { for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]); return NULL; }
+    if (got < 7) {
+        for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+        if (prefer) PyBuffer_Release(&bpref);
+        return NULL;
+    }
     const double *H = b[0].buf, *g = b[1].buf, *G = b[2].buf, *hv = b[3].buf;
     double *x = b[4].buf, *lam = b[5].buf, *W = b[6].buf;
     long rc = 0;
@@ -636,7 +648,8 @@ static PyObject *qp(PyObject *self, PyObject *args) {
     for (;;) {
         /* step 1: the most violated row off the active set */
         int p = -1;
-        double worst = -viol_tol;
+        double worst = -viol_tol, worst_pref = -viol_tol;
+        int p_pref = -1;
         for (int i = 0; i < m; i++) {
             if (slack[i] - (moved - seen[i]) >= -viol_tol) continue; /* cannot be violated */
             if (seen[i] != moved) {
@@ -651,7 +664,13 @@ static PyObject *qp(PyObject *self, PyObject *args) {
                 for (int a = 0; a < q; a++) if ((int)act[a] == i) { active = 1; break; }
                 if (!active) { worst = slack[i]; p = i; }
             }
+            if (prefer && prefer[i] != 0.0 && slack[i] < worst_pref) {
+                int active = 0;
+                for (int a = 0; a < q; a++) if ((int)act[a] == i) { active = 1; break; }
+                if (!active) { worst_pref = slack[i]; p_pref = i; }
+            }
         }
+        if (p_pref >= 0) p = p_pref;
         if (p < 0) break;
         double up = 0.0; /* multiplier of p */
         const double *gp = G + (size_t)p * n;
@@ -734,6 +753,7 @@ static PyObject *qp(PyObject *self, PyObject *args) {
     rc = it;
 out:
     for (int i = 0; i < 7; i++) PyBuffer_Release(&b[i]);
+    if (prefer) PyBuffer_Release(&bpref);
     return PyLong_FromLong(rc);
 }
 
