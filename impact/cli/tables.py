@@ -358,6 +358,7 @@ def verify(
     report, comparison = verify_table(table_file, samples, seed, tolerance, workers)
     out = report.to_dict()
     violations = report.violations
+    report2 = None
     if certify:
         margin = certify_file(table_file, report, safety_factor)
         # the same points and optima, looked up in the rewritten file
@@ -371,13 +372,17 @@ def verify(
     if json_out:
         print_json(out)
     else:
-        c = report.conservatism_median
+        def ratios(r) -> str:
+            if r.conservatism_median is None:
+                return "n/a"
+            return f"median {r.conservatism_median:.3f}, 5th percentile {r.conservatism_p05:.3f}"
+
         result_line(
             f"{table_file}: {report.samples} random points ({report.solved} solved, {report.unreachable} unreachable); "
             f"violations {report.violations} (tolerance {report.tolerance:g} m/s); worst overshoot "
-            f"{report.worst_overshoot:+.6f} m/s; conservatism (median lookup/optimum) "
-            + (f"{c:.3f}" if c is not None else "n/a")
-            + (f"; margin now {out['certified_margin']:.6g} m/s, violations after: {violations}" if certify else ""))
+            f"{report.worst_overshoot:+.6f} m/s; lookup/optimum {ratios(report)}"
+            + (f"; margin now {out['certified_margin']:.6g} m/s, violations after: {violations}, lookup/optimum "
+               f"after: {ratios(report2)}" if report2 is not None else ""))
     if violations:
         raise typer.Exit(1)
 

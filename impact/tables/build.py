@@ -33,7 +33,6 @@ from impact.atomic import check_writable, write_bytes_atomic
 from impact.errors import ModelError, TableError, UnreachableError
 from impact.tables.conservative import (
     allowed_odd_counts,
-    conservative_nodes,
     nodes_of,
     refined_shape,
     round_down_float32,
@@ -49,6 +48,7 @@ from impact.tables.posture import (
     recorded_tolerance,
 )
 from impact.tables.inputs import as_metadata
+from impact.tables.node_fit import PROGRAMME_RULES, node_values
 
 CONSERVATIVE_RULE = (
     "v_safe(node) = min over the cells touching the node of the cell minimum; cell minimum = min of the exact "
@@ -713,7 +713,7 @@ def assemble(lat: Lattice, results: dict[int, ChunkResult]) -> tuple[dict[str, n
     node_v = nodes_of(v, lat.continuous)
     if not np.all(np.isfinite(node_v)):
         raise TableError("internal: a node was not solved")  # pragma: no cover - the lattice includes every node
-    safe = conservative_nodes(v_cert.reshape(shape), lat.continuous)  # posture-certified samples, cell rule
+    safe = node_values(lat.spec.node_rule, v_cert.reshape(shape), lat.continuous)  # posture-certified samples
     node_status = nodes_of(status.reshape(shape), lat.continuous)
     channels = {
         "v_safe": round_down_float32(safe),
@@ -790,7 +790,8 @@ def table_metadata(spec: GridSpec, extra: dict[str, Any]) -> dict[str, Any]:
         "mode": spec.mode,
         "planner": {"horizon": spec.horizon, "dt": spec.dt, "f_des": spec.force, "force_max": spec.force_max,
                     "solver": spec.solver, "between_samples": spec.between_samples, "secondary": "none"},
-        "conservative": {"rule": CONSERVATIVE_RULE, "interior": spec.interior},
+        "conservative": {"rule": PROGRAMME_RULES.get(spec.node_rule, CONSERVATIVE_RULE),
+                         "node_rule": spec.node_rule, "interior": spec.interior},
         "margin_source": "none (0 m/s until `impact tables verify --certify`)",
         "binding_codes": {str(int(b)): b.name.lower() for b in Binding},
         "status_codes": {str(int(s)): s.name.lower() for s in Status},

@@ -28,6 +28,7 @@ from impact.errors import ImpactError, TableError
 
 SPEC_VERSION = 1
 INTERIOR_LEVELS = ("none", "centres", "faces", "edges", "all")
+NODE_RULES = ("min", "lp", "lp_subcell")  # build.node_rule: impact.tables.node_fit
 POSITION_AXES = ("x", "y", "z")
 MATERIAL_PARAMETERS = ("stiffness", "damping", "max_penetration")
 DEFAULT_POSTURE_TOLERANCE = 0.02  # rad, configuration.posture_tolerance
@@ -97,6 +98,7 @@ class GridSpec:
     # rad: a posture-checked lookup accepts measured joint angles this close to the node postures; the build
     # certifies the values for it (impact.tables.posture). 0 = no posture may differ (every checked lookup refuses).
     posture_tolerance: float = DEFAULT_POSTURE_TOLERANCE
+    node_rule: str = "min"  # node values from the samples: "min" (plain) | "lp" | "lp_subcell" (tables.node_fit)
     extra: dict[str, Any] = field(default_factory=dict)
 
     # -- derived -------------------------------------------------------------
@@ -140,6 +142,7 @@ class GridSpec:
         d.setdefault("robot", "panda")
         d["f_t_ee"] = tuple(d["f_t_ee"]) if d.get("f_t_ee") is not None else None
         d.setdefault("posture_tolerance", 0.0)  # specs written before posture certification: none certified
+        d.setdefault("node_rule", "min")  # specs written before the node programme: the plain rule
         d["config_axes"] = tuple(RangeAxis(**a) for a in d["config_axes"])
         d["material_axes"] = tuple(RangeAxis(**a) for a in d["material_axes"])
         d["materials"] = tuple(
@@ -165,7 +168,7 @@ _SECTION_KEYS = {
     "material": {"files", "stiffness", "damping", "max_penetration"},
     "contact": {"normal", "force", "force_max"},
     "planner": {"horizon", "dt", "solver", "between_samples"},
-    "build": {"interior", "robust", "chunk_size"},
+    "build": {"interior", "robust", "chunk_size", "node_rule"},
 }
 _RANGE_KEYS = {"min", "max", "count"}
 
@@ -406,13 +409,21 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     if not isinstance(robust, bool):
         raise TableError("grid spec: build.robust must be true or false")
     chunk_size = _integer("build.chunk_size", build.get("chunk_size", 32), 1)
+    node_rule = build.get("node_rule", "min")
+    if node_rule not in NODE_RULES:
+        raise TableError(f"grid spec: build.node_rule = {node_rule!r}; choose \"min\" (the minimum over the cells "
+                         "touching a node), \"lp\" or \"lp_subcell\" (the node programmes, docs/tables.md)")
+    if node_rule != "min" and interior == "none":
+        raise TableError(f"grid spec: build.node_rule = {node_rule!r} needs samples inside the cells (with "
+                         "build.interior = \"none\" it would interpolate the corner optima, which overshoots): "
+                         "set build.interior = \"faces\" or \"all\", or node_rule = \"min\"")
 
     spec = GridSpec(
         mode=mode, config_axes=config_axes, q_ref=q_ref, materials=materials, material_axes=material_axes,
         material_fixed=fixed, normal=normal, force=force, force_max=force_max, horizon=horizon, dt=dt,
         solver=solver, between_samples=between, urdf=urdf, tool_frame=tool_frame, limits=limits,
         payload_mass=payload_mass, robot=robot_name, f_t_ee=f_t_ee, interior=interior, robust=robust, chunk_size=chunk_size, ik_tolerance=ik_tol,
-        ik_posture_gain=ik_gain, posture_tolerance=posture_tol,
+        ik_posture_gain=ik_gain, posture_tolerance=posture_tol, node_rule=node_rule,
     )
     _check_robust(spec)
     _check_size(spec)
