@@ -175,7 +175,9 @@ static int get_buffer(PyObject *o, Py_buffer *b, int writable, Py_ssize_t need, 
 
 /* prepare(J, M, hvec, qd_max, qdd_max, tau_max, k, d, z_max, dt, f_max, f_des, secondary, horizon, out, codes)
  * returns the number of LP rows (> 0), or a negative code: -1 polygon left to the reference, -2 singular
- * contact Jacobian, -3 ZOH branch not handled, -4 a row without direction, -5 origin outside (0 not feasible). */
+ * contact Jacobian, -3 ZOH branch not handled, -4 a contradiction (a row without direction that fails),
+ * -5 holding still infeasible, -6 a polygon the box-and-clip leaves to the careful construction,
+ * -7 a non-finite input. */
 static PyObject *prepare(PyObject *self, PyObject *args) {
     PyObject *oJ, *oM, *oh, *oqd, *oqdd, *otau, *oout, *ocodes;
     double k, d, z_max, dt, f_max, f_des;
@@ -206,6 +208,16 @@ static PyObject *prepare(PyObject *self, PyObject *args) {
     double *out = bout.buf, *S = out + L.scal;
     long long *codes = bcodes.buf, *pcodes = codes + 4 * (Py_ssize_t)h + (Py_ssize_t)VERT_MAX * h + 1;
 
+    if (!(isfinite(k) && isfinite(d) && isfinite(z_max) && isfinite(dt) && dt > 0.0 && !isinf(f_max))) {
+        rc = -7; /* the reference words the error (or the infeasibility) */
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < n * n; i++) if (!isfinite(M[i])) { rc = -7; goto done; }
+    for (Py_ssize_t i = 0; i < n; i++)
+        if (!(isfinite(J[i]) && isfinite(hv7[i]) && isfinite(qd_max[i]) && isfinite(qdd_max[i]) && isfinite(tau_max[i]))) {
+            rc = -7;
+            goto done;
+        }
     /* effective mass (J M^-1 J^T)^-1 by Cholesky of the symmetric M (upper triangle from CRBA) */
     double Lm[NJ_MAX * NJ_MAX], w[NJ_MAX], JJ = 0.0;
     for (int i = 0; i < n; i++) JJ += J[i] * J[i];

@@ -178,7 +178,7 @@ class FastPath:
     def _certified(G: np.ndarray, hv: np.ndarray, y: np.ndarray, lam: np.ndarray, feas_tol: float) -> bool:
         """Primal feasibility (every row to ``feas_tol``), dual feasibility (multipliers >= 0), stationarity
         ``G^T lam = e_0`` and the duality gap ``hv . lam - y_0``: together they prove ``y_0`` is the LP optimum."""
-        if float((G @ y - hv).max()) > feas_tol or float(lam.min()) < -CERTIFY_TOL:
+        if not (float((G @ y - hv).max()) <= feas_tol and float(lam.min()) >= -CERTIFY_TOL):  # NaN fails too
             return False
         r = lam @ G
         r[0] -= 1.0
@@ -189,8 +189,8 @@ class FastPath:
         """The QP's optimality conditions: rows kept, multipliers >= 0, ``H x + g + G^T lam = 0``, complementarity
         (the objective is scaled to a unit Hessian diagonal, the rows to unit norm)."""
         slack = hv - G @ x
-        if float(-slack.min()) > self.options.feasibility_tolerance or float(lam.min()) < -CERTIFY_TOL:
-            return False
+        if not (float(-slack.min()) <= self.options.feasibility_tolerance and float(lam.min()) >= -CERTIFY_TOL):
+            return False  # (NaN fails too)
         grad = self._H @ x + self._g + lam @ G
         return float(np.abs(grad).max()) <= KKT_TOL and abs(float(lam @ slack)) <= KKT_TOL
 
