@@ -94,3 +94,33 @@ def test_sigterm_ends_the_workers_at_once_and_the_resume_gives_the_clean_bytes(t
     clean = tmp_path / "clean.table"
     build_table(spec, clean, workers=1, progress=False)
     assert out.read_bytes() == clean.read_bytes()
+
+
+def test_sigterm_to_a_pooled_verify_leaves_no_worker(tmp_path):
+    """`tables verify --workers 2` solves its points in a pool too: SIGTERM ends the workers with it."""
+    write_material(tmp_path / "dice.toml", MaterialDocument(Material("dice", 1000.0, 20.0, 0.05)))
+    (tmp_path / "grid.toml").write_text(GRID.replace('interior = "faces"', 'interior = "none"')
+                                        .replace("count = 5", "count = 2"))
+    table = tmp_path / "t.table"
+    build_table(load_grid(tmp_path / "grid.toml"), table, workers=1, progress=False)
+    before = table.read_bytes()
+    impact = Path(sys.executable).with_name("impact")
+    proc = subprocess.Popen([str(impact), "tables", "verify", str(table), "--samples", "4000", "--workers", "2",
+                             "--certify"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    below: set[int] = set()
+    while time.monotonic() < deadline and proc.poll() is None and len(below) < 3:
+        below = descendants(proc.pid)
+        time.sleep(0.05)
+    assert proc.poll() is None and len(below) >= 3, "the verification ended before its pool started"
+    time.sleep(1.0)  # the workers are solving now
+    stopped = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=10)  # returns once no process holds the pipes any more
+    assert time.monotonic() - stopped < 5.0 and proc.returncode != 0
+    for _ in range(50):
+        if not any(alive(p) for p in below):
+            break
+        time.sleep(0.1)
+    assert not any(alive(p) for p in below)
+    assert table.read_bytes() == before  # not certified: the run was stopped before its end

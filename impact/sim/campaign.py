@@ -317,8 +317,11 @@ def run_campaign(robot_args: dict, table_path: Path | str, planned: Material, cf
             if progress:
                 progress(i + 1, len(cases))
     else:
-        with ProcessPoolExecutor(workers, initializer=_init_worker,
-                                 initargs=(str(table_path), robot_args, planned, label, cfg)) as pool:
+        from impact.pools import ending
+
+        # ending: SIGTERM, Ctrl-C or an error ends the workers at once (none left computing)
+        with ending(ProcessPoolExecutor(workers, initializer=_init_worker,
+                                        initargs=(str(table_path), robot_args, planned, label, cfg))) as pool:
             for i, outcome in enumerate(pool.map(_run_case, cases, chunksize=1)):
                 outcomes.append(outcome)
                 if progress:

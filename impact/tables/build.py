@@ -31,6 +31,9 @@ import numpy as np
 
 from impact.atomic import check_writable, write_bytes_atomic
 from impact.errors import ModelError, TableError, UnreachableError
+from impact.pools import SignalInterrupt as BuildInterrupted  # SIGTERM/SIGHUP stopped a build (chunks kept)
+from impact.pools import end_workers as _end_workers
+from impact.pools import stop_on_signals as _stop_on_signals
 from impact.tables.conservative import (
     allowed_odd_counts,
     nodes_of,
@@ -547,56 +550,6 @@ def _pool_worker_init() -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     single_threaded_blas()
-
-
-class BuildInterrupted(KeyboardInterrupt):
-    """SIGTERM (or SIGHUP) stopped a build: the workers were ended, the finished chunks are kept."""
-
-    def __init__(self, signum: int) -> None:
-        import signal
-
-        super().__init__(signum)
-        self.signum = signum
-        self.signal_name = signal.Signals(signum).name
-
-
-@contextlib.contextmanager
-def _stop_on_signals() -> Iterator[None]:
-    """SIGTERM and SIGHUP raise :class:`BuildInterrupted` in the main thread (SIGINT stays KeyboardInterrupt),
-    so the scheduler's clean-up runs: without it the default action kills only this process and leaves the
-    pool's workers computing, holding the caller's pipes."""
-    import signal
-
-    if threading.current_thread() is not threading.main_thread():
-        yield  # signals are delivered to the main thread only; nothing to install here
-        return
-
-    def stop(signum: int, _frame: object) -> None:
-        raise BuildInterrupted(signum)
-
-    wanted = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
-    previous = {sig: signal.signal(sig, stop) for sig in wanted}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _end_workers(pool: ProcessPoolExecutor, grace_s: float = 2.0) -> None:
-    """Stop a pool now: cancel what has not started, terminate the running workers (SIGTERM, then SIGKILL)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())  # the executor has no public handle
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in processes:
-        with contextlib.suppress(Exception):
-            proc.terminate()
-    deadline = time.monotonic() + grace_s
-    for proc in processes:
-        with contextlib.suppress(Exception):
-            proc.join(max(0.0, deadline - time.monotonic()))
-            if proc.is_alive():
-                proc.kill()
-                proc.join(1.0)
 
 
 def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:

@@ -151,11 +151,13 @@ def compare(table: Table, points: np.ndarray, workers: int = 1) -> Comparison:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        from impact.pools import ending
         from impact.tables.build import _pool_worker_init
 
         parts = np.array_split(points, min(len(points), 4 * workers))
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_pool_worker_init) as pool:
+        # ending: SIGTERM, Ctrl-C or an error ends the workers at once (none left computing)
+        with ending(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_pool_worker_init)) as pool:
             answers = list(pool.map(exact_optima, [spec_json] * len(parts), parts))
         optimum = np.concatenate([a[0] for a in answers])
         reachable = np.concatenate([a[1] for a in answers])
