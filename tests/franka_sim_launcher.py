@@ -9,6 +9,8 @@ FR3_MJCF, and starts franka-sim's server on 127.0.0.1 without the gripper. Two h
 - each step applies the block's force f = max(0, k z + d zd) along -n at the tool tip (z = n.(p - surface))
   as joint torques J^T f, and publishes O_F_ext_hat_K = +f n, the force the robot exerts on the block
   (libfranka's sign: pressing down gives O_F_ext_hat_K[2] < 0), K_F_ext_hat_K and tau_ext_hat_filtered.
+With --protocol-version other than 10 it answers Connect as a robot of that version does (incompatible
+library version), for the test of a protocol mismatch.
 """
 from __future__ import annotations
 
@@ -40,6 +42,8 @@ def main() -> None:
     ap.add_argument("--stiffness", type=float, required=True)
     ap.add_argument("--damping", type=float, required=True)
     ap.add_argument("--tool", type=float, default=0.1)
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--protocol-version", type=int, default=10, help="10: FR3 (libfranka >= 0.18); 5: a Panda")
     a = ap.parse_args()
     scene = write_scene(Path(a.bodies), Path(a.scene), a.tool)
     os.environ["FR3_MJCF"] = str(scene)
@@ -107,7 +111,16 @@ def main() -> None:
                 time.sleep(self.dt)
 
     sim = BlockSim(model_path=scene)
-    server = FrankaSimServer(host="127.0.0.1", physics_sim=sim, enable_gripper=False)
+    server = FrankaSimServer(host=a.host, physics_sim=sim, enable_gripper=False, protocol_version=a.protocol_version)
+    if a.protocol_version != 10:  # another robot's server: it answers Connect as a real one of that version does
+        from franka_sim.franka_protocol import ConnectStatus
+
+        plain = server.send_response
+
+        def refuse(client_socket, command, command_id, status, version):
+            plain(client_socket, command, command_id, ConnectStatus.kIncompatibleLibraryVersion, a.protocol_version)
+
+        server.send_response = refuse
     print("franka-sim block server ready", flush=True)
     try:
         server.start()

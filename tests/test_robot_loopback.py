@@ -44,10 +44,35 @@ def _sim_python() -> Path:
     return py
 
 
-def _port_open(port: int) -> bool:
+def _port_open(port: int, host: str = "127.0.0.1") -> bool:
     with socket.socket() as s:
         s.settimeout(0.2)
-        return s.connect_ex(("127.0.0.1", port)) == 0
+        return s.connect_ex((host, port)) == 0
+
+
+def _start_server(py: Path, folder: Path, *extra: str) -> subprocess.Popen:
+    with open(folder / "server.log", "w") as log:  # the child keeps its own copy of the descriptor
+        return subprocess.Popen([str(py), str(ROOT / "tests" / "franka_sim_launcher.py"), "--scene", str(folder),
+                                 "--bodies", str(BODIES), "--surface", SURFACE, "--stiffness", str(K),
+                                 "--damping", str(D), "--tool", "0.1", *extra], stdout=log, stderr=subprocess.STDOUT)
+
+
+def _stop_server(proc: subprocess.Popen) -> None:
+    os.kill(proc.pid, signal.SIGTERM)  # stopped by its process id
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+
+
+def _wait_port(proc: subprocess.Popen, folder: Path, host: str = "127.0.0.1") -> None:
+    deadline = time.monotonic() + 60
+    while not _port_open(1337, host):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"franka-sim did not start: {(folder / 'server.log').read_text()[-2000:]}")
+        time.sleep(0.2)
 
 
 @pytest.fixture(scope="module")
@@ -62,23 +87,10 @@ def sim_server(tmp_path_factory):
         pytest.fail("port 1337 on 127.0.0.1 is taken: another franka server runs; stop it first")
     py = _sim_python()
     folder = tmp_path_factory.mktemp("franka_sim")
-    log = open(folder / "server.log", "w")
-    proc = subprocess.Popen([str(py), str(ROOT / "tests" / "franka_sim_launcher.py"), "--scene", str(folder),
-                             "--bodies", str(BODIES), "--surface", SURFACE, "--stiffness", str(K),
-                             "--damping", str(D), "--tool", "0.1"], stdout=log, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 60
-    while not _port_open(1337):
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            pytest.fail(f"franka-sim did not start: {(folder / 'server.log').read_text()[-2000:]}")
-        time.sleep(0.2)
+    proc = _start_server(py, folder)
+    _wait_port(proc, folder)
     yield folder
-    os.kill(proc.pid, signal.SIGTERM)  # stopped by its process id
-    try:
-        proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        os.kill(proc.pid, signal.SIGKILL)
-    log.close()
+    _stop_server(proc)
 
 
 def _impact(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
@@ -164,18 +176,19 @@ def fr3_table(learned):
     return folder, table
 
 
-def test_impact_ten_runs_at_the_table_speed(fr3_table):
+def test_impact_ten_runs_at_the_table_speed(fr3_table, cli):
+    """In-process through the real entry point (the `cli` fixture), so that 10 runs cost no interpreter starts."""
     folder, table = fr3_table
     z_max = 0.03
     surface_z = float(SURFACE.split(",")[2])
     for run in range(10):
-        r = _impact("robot", "move", "--host", "127.0.0.1", "--table", str(table), "--position", "0.45,0,0.55",
-                    "--f-t-ee", TOOL, "--yes-move", "--json")
-        assert r.returncode == 0, r.stderr
+        r = cli("robot", "move", "--host", "127.0.0.1", "--table", str(table), "--position", "0.45,0,0.55",
+                "--f-t-ee", TOOL, "--yes-move", "--json")
+        assert r.exit_code == 0, r.stderr
         log = folder / f"impact_{run}"
-        r = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(table), "--contact", SURFACE,
-                    "--f-t-ee", TOOL, "--f-des", "10", "--yes-move", "-o", str(log), "--json")
-        assert r.returncode == 0, f"run {run}: {r.stderr}"
+        r = cli("robot", "impact", "--host", "127.0.0.1", "--table", str(table), "--contact", SURFACE,
+                "--f-t-ee", TOOL, "--f-des", "10", "--yes-move", "-o", str(log), "--json")
+        assert r.exit_code == 0, f"run {run}: {r.stderr}"
         s = json.loads(r.stdout)
         assert s["completed"], s["reason"]
         assert s["ratio_to_table"] >= 0.9, f"run {run}: pre-impact {s['pre_impact_speed']} m/s"
@@ -210,3 +223,38 @@ def test_bad_table_and_start_move_nothing(fr3_table, tmp_path):
     assert r.returncode == 2 and "start pose" in r.stderr
     assert not any((tmp_path / x).exists() for x in "abc")
     assert max(abs(a - b) for a, b in zip(_q_now(), q0)) < 1e-3  # nothing moved
+
+
+def test_protocol_mismatch_is_one_clear_message(sim_server, tmp_path):
+    """A server of protocol 5 (a Panda's) on 127.0.0.2: refused at connect, nothing written."""
+    proc = _start_server(_sim_python(), tmp_path, "--host", "127.0.0.2", "--protocol-version", "5")
+    try:
+        _wait_port(proc, tmp_path, "127.0.0.2")
+        r = _impact("robot", "learn", "--host", "127.0.0.2", "--surface", SURFACE, "--yes-move",
+                    "-o", str(tmp_path / "log"))
+    finally:
+        _stop_server(proc)
+    assert r.returncode == 2 and "another protocol" in r.stderr and "server version: 5" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "log").exists()
+
+
+def test_abnormal_end_stops_the_robot_and_keeps_the_log(fr3_table, tmp_path):
+    """A software limit (penetration 4 mm, below the procedure's depth) ends the learning run: exit 2, the robot
+    stopped and answering, and the log holds every cycle read."""
+    import re
+
+    folder, table = fr3_table
+    r = _impact("robot", "move", "--host", "127.0.0.1", "--table", str(table), "--position", "0.45,0,0.4",
+                "--f-t-ee", TOOL, "--yes-move")
+    assert r.returncode == 0, r.stderr
+    log = tmp_path / "aborted"
+    r = _impact("robot", "learn", "--host", "127.0.0.1", "--surface", SURFACE, "--f-t-ee", TOOL, "--yes-move",
+                "--max-penetration", "0.004", "-o", str(log))
+    assert r.returncode == 2 and "penetration" in r.stderr and "robot is stopped" in r.stderr
+    cycles = int(re.search(r"holds (\d+) cycles", r.stderr).group(1))
+    assert cycles > 1000 and len(_read_tool_z(log)) == cycles
+    depth = float(SURFACE.split(",")[2]) - min(_read_tool_z(log))
+    assert 0.004 <= depth < 0.006  # stopped the first cycle past the limit
+    q1 = _q_now()
+    time.sleep(0.5)
+    assert max(abs(a - b) for a, b in zip(_q_now(), q1)) < 1e-3  # at rest
