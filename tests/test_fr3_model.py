@@ -220,3 +220,50 @@ def test_cli_plan_with_robot_fr3(capsys):
 def test_errors_are_impact_errors():
     with pytest.raises(ImpactError):
         resolve_robot("fr3", limits="nonexistent")
+
+
+GRID_FR3 = """
+[robot]
+robot = "fr3"
+f_t_ee = [0.0, 0.0, 0.1]
+[configuration]
+mode = "position"
+x = { min = 0.40, max = 0.50, count = 2 }
+y = { min = -0.05, max = 0.05, count = 2 }
+z = { min = 0.25, max = 0.35, count = 2 }
+[material]
+stiffness = { min = 900.0, max = 1100.0, count = 2 }
+damping = 20.0
+max_penetration = 0.03
+[build]
+interior = "none"
+"""
+
+
+def test_grid_spec_robot_fr3_builds_an_fr3_table(tmp_path, cli):
+    """`[robot] robot = "fr3"` in a grid spec: the table's nodes carry the FR3 model's effective mass with the
+    tool F_T_EE, computed here independently at the build's IK configuration of a node."""
+    import tomllib
+
+    from impact.tables.grid import parse_grid
+    from impact.tables.reader import Table
+
+    spec = parse_grid(tomllib.loads(GRID_FR3))
+    assert (spec.robot, spec.tool_frame, spec.limits) == ("fr3", "fr3_ee", "fr3")
+    assert np.allclose(np.array(spec.f_t_ee).reshape(4, 4).T, parse_f_t_ee("0,0,0.1"))
+    legacy = parse_grid(tomllib.loads(GRID_FR3.replace('robot = "fr3"\nf_t_ee = [0.0, 0.0, 0.1]\n', "")))
+    assert (legacy.robot, legacy.tool_frame, legacy.f_t_ee) == ("panda", "panda_hand_tcp", None)
+    (tmp_path / "g.toml").write_text(GRID_FR3)
+    r = cli("tables", "build", str(tmp_path / "g.toml"), "-o", str(tmp_path / "t.table"))
+    assert r.exit_code == 0, r.stderr
+    table = Table.open(tmp_path / "t.table")
+    robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee("0,0,0.1"))
+    node = np.array([0.40, -0.05, 0.25])
+    q = robot.inverse_kinematics(node, np.array(spec.normal), q_ref=np.array(spec.q_ref), tol=spec.ik_tolerance,
+                                 posture_gain=spec.ik_posture_gain)
+    assert np.allclose(robot.tool_position(q), node, atol=1e-5)
+    got = table.lookup_one([0.40, -0.05, 0.25, 900.0], channel="effective_mass")
+    assert got.ok and got.value == pytest.approx(robot.effective_mass(q, spec.normal), rel=1e-5)
+    panda = resolve_robot().effective_mass(resolve_robot().inverse_kinematics(node, np.array(spec.normal)),
+                                           spec.normal)
+    assert abs(got.value - panda) > 0.05  # and it is not the Panda's
