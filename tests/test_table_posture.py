@@ -121,7 +121,9 @@ def test_first_order_box_minimum_is_the_corner_minimum_of_a_linear_function():
     samples = perturbed_postures(q0, range(7), r, np.full(7, -5.0), np.full(7, 5.0))
     assert len(samples) == 15
     corners = min(f(q0 + r * np.array(s)) for s in np.ndindex(*(2,) * 7) for s in [np.array(s) * 2 - 1])
-    assert first_order_box_minimum(f(q0), [f(q) for q in samples[1:]]) == pytest.approx(corners, abs=1e-12)
+    values = [f(q) for q in samples[1:]]
+    assert first_order_box_minimum(f(q0), values, allowance=1.0) == pytest.approx(corners, abs=1e-12)
+    assert first_order_box_minimum(f(q0), values) == pytest.approx(max(0.0, 0.7 + 2 * (corners - 0.7)), abs=1e-12)
     # clipped at a joint limit: the box ends there
     clipped = perturbed_postures(q0, [0], r, q0 - 0.01, q0 + 1.0)
     assert clipped[2][0] == pytest.approx(q0[0] - 0.01)

@@ -80,7 +80,8 @@ def test_node_values_equal_direct_planner_solves(serial, robot, planner):
 
 
 def posture_certified(robot, planner, position, material, r: float = 0.02) -> float:
-    """The optimum lowered over the posture tolerance box: f0 + sum_j min(0, f(q +- r e_j) - f0), direct solves."""
+    """The optimum lowered over the posture tolerance box: f0 + 2 sum_j min(0, f(q +- r e_j) - f0), direct solves
+    (the factor: impact.tables.posture.DROP_ALLOWANCE, checked in test_posture_certificate.py)."""
     f0, q = exact(robot, planner, position, material)
     drop = 0.0
     for j in range(7):
@@ -90,7 +91,7 @@ def posture_certified(robot, planner, position, material, r: float = 0.02) -> fl
             qj[j] = np.clip(q[j] + sign * r, robot.limits.q_min[j], robot.limits.q_max[j])
             pair.append(planner.solve(qj, material, normal=np.array([0.0, 0.0, -1.0])).v_max - f0)
         drop += min(0.0, *pair)
-    return max(0.0, f0 + drop)
+    return max(0.0, f0 + 2.0 * drop)
 
 
 def test_v_safe_is_the_minimum_over_touching_cells_of_direct_solves(serial, robot, planner):

@@ -18,13 +18,19 @@ of :mod:`impact.tables.conservative`):
 * the planner is solved at the sample posture ``q0`` (``f0``) and at
   ``q0 +- r e_j`` for every free joint ``j`` (clipped to the joint limits:
   a posture beyond a limit cannot occur);
-* the sample's certified value is the first-order minimum over the box
-  ``|q - q0|_inf <= r`` (exact when ``v_max`` is linear in ``q`` over the box,
-  and a lower bound of the box-corner minimum when ``v_max`` is concave there,
-  as a minimum of smooth limits is at a kink)::
+* the sample's certified value takes the first-order drop over the box
+  ``|q - q0|_inf <= r`` (the sum of each joint's worse one-sided change) twice::
 
-      v_cert = max(0, f0 + sum_j min(0, f(q0 + r e_j) - f0, f(q0 - r e_j) - f0))
+      v_cert = max(0, f0 + 2 sum_j min(0, f(q0 + r e_j) - f0, f(q0 - r e_j) - f0))
 
+  The first-order drop alone is exact only where ``v_max`` is linear in ``q``
+  over the box, and it is not a bound: on 40 random Panda postures and
+  materials (r = 0.02 rad), the smallest planner optimum found at box corners
+  and random interior postures fell below ``f0 + drop`` in 22 cases, by up to
+  1.26 times the first-order drop (the cross terms of the joints'
+  curvature). The factor ``DROP_ALLOWANCE`` = 2 covers that with room;
+  ``tests/test_posture_certificate.py`` checks it against the planner at
+  corners and random postures of the box, and that factor 1 fails there.
   A perturbed solve that fails counts as 0 (so ``v_cert = 0``).
 
 The cell rule then takes the minimum of ``v_cert`` over each cell's samples, so
@@ -45,9 +51,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+DROP_ALLOWANCE = 2.0  # the first-order drop over the box, counted this many times (see the module text)
 ROUNDING_SLACK = 1e-6  # rad: float32 rounding of the stored postures (< 4.8e-7 rad for |q| < 8 rad) and more
 CERTIFICATION_RULE = (
-    "v_cert(sample) = max(0, f0 + sum_j min(0, f(q0 + r e_j) - f0, f(q0 - r e_j) - f0)) over the free joints j "
+    "v_cert(sample) = max(0, f0 + 2 sum_j min(0, f(q0 + r e_j) - f0, f(q0 - r e_j) - f0)) over the free joints j "
     "(perturbations clipped to the joint limits, failed solves count as 0), before the cell rule; recorded "
     "tolerance = max(0, r - e - 1e-6 rad) with e the measured interpolation error of the node postures"
 )
@@ -77,14 +84,15 @@ def perturbed_postures(q0: np.ndarray, joints: Sequence[int], radius: float, q_m
     return out
 
 
-def first_order_box_minimum(f0: float, perturbed: Sequence[float]) -> float:
-    """``max(0, f0 + sum_j min(0, f_j+ - f0, f_j- - f0))`` from values ordered as :func:`perturbed_postures`."""
+def first_order_box_minimum(f0: float, perturbed: Sequence[float], allowance: float = DROP_ALLOWANCE) -> float:
+    """``max(0, f0 + allowance * sum_j min(0, f_j+ - f0, f_j- - f0))`` from values ordered as
+    :func:`perturbed_postures` (``allowance`` 1: the plain first-order minimum)."""
     if len(perturbed) % 2:
         raise ValueError("perturbed values come in +/- pairs")
     drop = 0.0
     for k in range(0, len(perturbed), 2):
         drop += min(0.0, perturbed[k] - f0, perturbed[k + 1] - f0)
-    return max(0.0, f0 + drop)
+    return max(0.0, f0 + allowance * drop)
 
 
 def interpolation_error(config_q: np.ndarray, solved: np.ndarray, joints: Sequence[int]) -> float:
