@@ -34,7 +34,8 @@ def _box(surface: np.ndarray, text: str | None) -> tuple[tuple[float, ...], tupl
     return tuple(v[:3]), tuple(v[3:])
 
 
-def _check_start(robot, sample, ready_tol: float = 0.6) -> None:
+def _check_start(robot, sample) -> None:
+    """The measured configuration inside the joint limits and the robot at rest (nothing moves otherwise)."""
     robot.check_configuration(sample.q)
     if np.any(np.abs(sample.dq) > 0.02):
         raise InputError(f"the robot is moving (|dq| up to {np.abs(sample.dq).max():.3f} rad/s); start from rest")
