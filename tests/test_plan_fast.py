@@ -196,17 +196,11 @@ def test_core_qp_is_certified_and_gives_daqps_optimum(robot, cases):
         rows = res.n_inequalities - 4
         G, hv = core._G[:rows + 1].copy(), core._hv[:rows + 1].copy()  # the LP's rows and the floor on zd_1
         H, g = core._H.copy(), core._g.copy()
-        prefer = np.zeros(rows + 1)
-        prefer[:rows] = core._lam[:rows]  # the LP's multipliers, as the fast path passes them
         x, lam, work = np.zeros(G.shape[1]), np.zeros(rows + 1), np.zeros(core._work.size)
         total += 1
         if core._core.qp(H, g, G, hv, rows + 1, G.shape[1], x, lam, work) < 0 or not core._kkt(G, hv, x, lam):
             continue
         certified += 1
-        x2, lam2 = np.zeros_like(x), np.zeros_like(lam)  # another order of adding rows: the same optimum
-        assert core._core.qp(H, g, G, hv, rows + 1, G.shape[1], x2, lam2, work, prefer) >= 0
-        assert core._kkt(G, hv, x2, lam2)
-        assert 0.5 * x2 @ H @ x2 + g @ x2 == pytest.approx(0.5 * x @ H @ x + g @ x, rel=1e-9, abs=1e-12)
         sol = solvers.solve(H, g, G, hv, solver="daqp")
         assert sol.found
         obj_gi, obj_daqp = (0.5 * v @ H @ v + g @ v for v in (x, sol.x))

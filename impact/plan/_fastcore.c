@@ -55,6 +55,17 @@ static Layout layout_of(int h) {
 #define CODE(kind, joint, up) ((long long)(kind) * 1000 + 2 * ((joint) + 1) + ((up) ? 1 : 0))
 enum { K_PEN = 1, K_VEL = 2, K_TAU = 3, K_ACC = 4, K_FORCE = 5, K_CONTACT = 6 };
 
+
+/* a . b with four independent partial sums (a summation order of its own: the hot loops are dot products,
+ * and one running sum waits on the latency of every addition) */
+static inline double dot(const double *a, const double *b, int n) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int j = 0;
+    for (; j + 4 <= n; j += 4) { s0 += a[j] * b[j]; s1 += a[j + 1] * b[j + 1]; s2 += a[j + 2] * b[j + 2]; s3 += a[j + 3] * b[j + 3]; }
+    for (; j < n; j++) s0 += a[j] * b[j];
+    return (s0 + s1) + (s2 + s3);
+}
+
 /* ---- eqs. 12-13: joint rows and the direct polygon ----------------------------------------- */
 typedef struct { double a, b, g; long long c; } Row;
 
@@ -497,9 +508,7 @@ static PyObject *lp(PyObject *self, PyObject *args) {
         if (since >= 32) { /* refactor: drift of the product-form updates */
             if (!refactor(G, hv, basis, n, BT, y, scratch)) { rc = -14; goto out; }
             for (int r = 0; r < m; r++) {
-                const double *gr = G + (Py_ssize_t)r * n;
-                double sr = hv[r];
-                for (int j = 0; j < n; j++) sr -= gr[j] * y[j];
+                double sr = hv[r] - dot(G + (Py_ssize_t)r * n, y, n);
                 slack[r] = inb[r] != 0.0 ? 0.0 : sr;
             }
             since = 0; fresh = 1;
@@ -532,9 +541,7 @@ static PyObject *lp(PyObject *self, PyObject *args) {
         double tmax = INFINITY;
         for (int r = 0; r < m; r++) {
             if (inb[r] != 0.0) { Gd[r] = 0.0; continue; }
-            const double *gr = G + (Py_ssize_t)r * n;
-            double s2 = 0.0;
-            for (int j = 0; j < n; j++) s2 += gr[j] * d[j];
+            double s2 = dot(G + (Py_ssize_t)r * n, d, n);
             Gd[r] = s2;
             if (s2 > eps_p) { double t = (fmax(slack[r], 0.0) + harris) / s2; if (t < tmax) tmax = t; }
         }
@@ -555,12 +562,7 @@ static PyObject *lp(PyObject *self, PyObject *args) {
         if (basis[sel] >= 0.0) { int lv = (int)basis[sel]; inb[lv] = 0.0; slack[lv] = t; }
         /* basis row sel := G[enter]: alpha_j = G_enter . (column j of B^-1) */
         const double *ge = G + (Py_ssize_t)enter * n;
-        for (int j = 0; j < n; j++) {
-            const double *cj = BT + (Py_ssize_t)j * n;
-            double s2 = 0.0;
-            for (int q = 0; q < n; q++) s2 += ge[q] * cj[q];
-            alpha[j] = s2;
-        }
+        for (int j = 0; j < n; j++) alpha[j] = dot(ge, BT + (Py_ssize_t)j * n, n);
         double piv = alpha[sel];
         if (fabs(piv) < 1e-12) { rc = -11; goto out; }
         double *cs = BT + (Py_ssize_t)sel * n;
@@ -590,40 +592,28 @@ out:
  * min 1/2 x'Hx + g'x s.t. G x <= hv by the dual active-set method of Goldfarb & Idnani (1983): from the
  * unconstrained minimum, the most violated row is added in turn (partial steps drop rows whose multiplier
  * would turn negative), with J = L^-T Q and the upper-triangular R of the active normals updated by Givens
- * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). An optional prefer (m):
- * violated rows with prefer[i] != 0 are added before the others (the LP's active rows: any order of
- * violated rows converges, this one takes half the iterations here). */
+ * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). */
 static PyObject *qp(PyObject *self, PyObject *args) {
-    PyObject *oH, *og, *oG, *ohv, *ox, *olam, *owork, *opref = NULL;
+    PyObject *oH, *og, *oG, *ohv, *ox, *olam, *owork;
     int m, n;
-    if (!PyArg_ParseTuple(args, "OOOOiiOOO|O", &oH, &og, &oG, &ohv, &m, &n, &ox, &olam, &owork, &opref)) return NULL;
-    Py_buffer bpref;
-    const double *prefer = NULL;
-    if (opref && opref != Py_None) {
-        if (!get_buffer(opref, &bpref, 0, m, 8)) return NULL;
-        prefer = bpref.buf;
-    }
+    if (!PyArg_ParseTuple(args, "OOOOiiOOO", &oH, &og, &oG, &ohv, &m, &n, &ox, &olam, &owork)) return NULL;
     if (m < 1 || n < 1) { PyErr_SetString(PyExc_ValueError, "_fastcore.qp: sizes"); return NULL; }
     Py_buffer b[7];
     PyObject *objs[7] = {oH, og, oG, ohv, ox, olam, owork};
     Py_ssize_t sizes[7] = {(Py_ssize_t)n * n, n, (Py_ssize_t)m * n, m, n, m, 1};
     int writable[7] = {0, 0, 0, 0, 1, 1, 1}, got = 0;
     for (; got < 7; got++) if (!get_buffer(objs[got], &b[got], writable[got], sizes[got], 8)) break;
-    if (got < 7) {
-        for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
-        if (prefer) PyBuffer_Release(&bpref);
-        return NULL;
-    }
+    if (got < 7) { for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]); return NULL; }
     const double *H = b[0].buf, *g = b[1].buf, *G = b[2].buf, *hv = b[3].buf;
     double *x = b[4].buf, *lam = b[5].buf, *W = b[6].buf;
     long rc = 0;
-    Py_ssize_t need = 3 * (Py_ssize_t)n * n + 4 * (Py_ssize_t)n + 3 * (Py_ssize_t)m + 2 * n;
+    Py_ssize_t need = 3 * (Py_ssize_t)n * n + 4 * (Py_ssize_t)n + 4 * (Py_ssize_t)m + 2 * n;
     if (b[6].len / 8 < need) { rc = -23; goto out; }
     double *Lc = W, *J = Lc + (size_t)n * n, *R = J + (size_t)n * n, *d = R + (size_t)n * n, *z = d + n, *r = z + n;
     double *u = r + n, *slack = u + n, *act = slack + m; /* act: active set (row indices as doubles) */
     /* rows have unit norm, so a step t z moves every slack by at most t |z|: a row's slack is recomputed only
      * when its last exact value minus the distance moved since (moved - seen[i]) may be negative */
-    double *seen = act + 2 * n, moved = 0.0;
+    double *seen = act + 2 * n, moved = 0.0, *inA = seen + m; /* inA[i] != 0: row i is active */
     /* J is stored by columns (JX(i, j) = J_ij), so that its column operations run over contiguous memory */
 #define JX(i, j) J[(size_t)(j) * n + (i)]
     /* H = L L^T */
@@ -653,6 +643,7 @@ static PyObject *qp(PyObject *self, PyObject *args) {
         for (int j = 0; j < n; j++) s2 -= gi[j] * x[j];
         slack[i] = s2;
         seen[i] = 0.0;
+        inA[i] = 0.0;
     }
     int q = 0, it = 0;
     const int max_it = 4 * (m + n);
@@ -660,36 +651,23 @@ static PyObject *qp(PyObject *self, PyObject *args) {
     for (;;) {
         /* step 1: the most violated row off the active set */
         int p = -1;
-        double worst = -viol_tol, worst_pref = -viol_tol;
-        int p_pref = -1;
+        double worst = -viol_tol;
         for (int i = 0; i < m; i++) {
             if (slack[i] - (moved - seen[i]) >= -viol_tol) continue; /* cannot be violated */
             if (seen[i] != moved) {
-                const double *gi = G + (size_t)i * n;
-                double s2 = hv[i];
-                for (int j = 0; j < n; j++) s2 -= gi[j] * x[j];
-                slack[i] = s2;
+                slack[i] = hv[i] - dot(G + (size_t)i * n, x, n);
                 seen[i] = moved;
             }
-            if (slack[i] < worst) {
-                int active = 0;
-                for (int a = 0; a < q; a++) if ((int)act[a] == i) { active = 1; break; }
-                if (!active) { worst = slack[i]; p = i; }
-            }
-            if (prefer && prefer[i] != 0.0 && slack[i] < worst_pref) {
-                int active = 0;
-                for (int a = 0; a < q; a++) if ((int)act[a] == i) { active = 1; break; }
-                if (!active) { worst_pref = slack[i]; p_pref = i; }
-            }
+            if (inA[i] != 0.0) continue;
+            if (slack[i] < worst) { worst = slack[i]; p = i; }
         }
-        if (p_pref >= 0) p = p_pref;
         if (p < 0) break;
         double up = 0.0; /* multiplier of p */
         const double *gp = G + (size_t)p * n;
         for (;;) {
             if (++it > max_it) { rc = -22; goto out; }
             /* d = J^T n_p with n_p = -G_p (GI's rows are n'x >= b) */
-            for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 -= JX(i, j) * gp[i]; d[j] = s2; }
+            for (int j = 0; j < n; j++) d[j] = -dot(&JX(0, j), gp, n);
             /* z = J_2 d_2, r = R^-1 d_1 */
             double zz = 0.0;
             memset(z, 0, sizeof(double) * n);
@@ -712,9 +690,7 @@ static PyObject *qp(PyObject *self, PyObject *args) {
                 double zn = 0.0;
                 for (int i = 0; i < n; i++) { x[i] += t * z[i]; zn += z[i] * z[i]; }
                 moved += t * sqrt(zn) * (1.0 + 1e-12);
-                double s2 = hv[p]; /* the slack of p, exact */
-                for (int j = 0; j < n; j++) s2 -= gp[j] * x[j];
-                slack[p] = s2;
+                slack[p] = hv[p] - dot(gp, x, n); /* the slack of p, exact */
                 seen[p] = moved;
             }
             for (int a = 0; a < q; a++) u[a] -= t * r[a];
@@ -732,10 +708,11 @@ static PyObject *qp(PyObject *self, PyObject *args) {
                 }
                 for (int i = 0; i <= q; i++) R[(size_t)i * n + q] = d[i];
                 if (fabs(d[q]) < 1e-14) { rc = -24; goto out; }
-                act[q] = p; u[q] = up; q++;
+                act[q] = p; u[q] = up; inA[p] = 1.0; q++;
                 break;
             }
             /* partial step: drop active row k (its multiplier reached 0), restore R by Givens */
+            inA[(int)act[k]] = 0.0;
             for (int a = k; a < q - 1; a++) {
                 act[a] = act[a + 1]; u[a] = u[a + 1];
                 for (int i = 0; i <= a + 1; i++) R[(size_t)i * n + a] = R[(size_t)i * n + a + 1];
@@ -765,7 +742,6 @@ static PyObject *qp(PyObject *self, PyObject *args) {
     rc = it;
 out:
     for (int i = 0; i < 7; i++) PyBuffer_Release(&b[i]);
-    if (prefer) PyBuffer_Release(&bpref);
     return PyLong_FromLong(rc);
 }
 

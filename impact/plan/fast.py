@@ -14,8 +14,7 @@ of the problem instead of general array code:
 * the LP ``max zd_1``: a dense primal simplex in the core, whose answer is **certified** here
   (every row kept to the feasibility tolerance, multipliers non-negative, stationarity and
   duality gap below 1e-10): a certified vertex is the LP optimum, whatever the back end;
-* the secondary QP: Goldfarb-Idnani's dual active-set method in the core (the rows active at the
-  LP's vertex are added first: half the iterations), its answer certified
+* the secondary QP: Goldfarb-Idnani's dual active-set method in the core, its answer certified
   here (KKT: rows kept, multipliers >= 0, stationarity and complementarity below 1e-9), else
   DAQP on the same arrays, as in the reference;
 * the binding limit: the reference's aggregation of the LP multipliers.
@@ -88,7 +87,7 @@ class FastPath:
         self._rows_max = rows_max
         self._lam = np.zeros(rows_max)  # the LP's multipliers
         self._lamq = np.zeros(rows_max)  # the secondary QP's
-        self._work = np.zeros(3 * h * h + 4 * rows_max + 8 * h + 8)  # see _fastcore.lp and .qp
+        self._work = np.zeros(3 * h * h + 5 * rows_max + 8 * h + 8)  # see _fastcore.lp and .qp
         out = self._out
         n1 = h + 1
         self._G = out[lay["G"]:lay["G"] + rows_max * h].reshape(rows_max, h)
@@ -208,9 +207,7 @@ class FastPath:
         G[-1, 0] = -1.0  # -zd_1 <= -v_floor
         hv[-1] = -v_floor
         x, lam = self._x, self._lamq[:rows + 1]
-        prefer = self._lam[:rows + 1]  # the LP's multipliers: rows active at its vertex are added first
-        prefer[-1] = 0.0
-        if self._core.qp(self._H, self._g, G, hv, rows + 1, self.options.horizon, x, lam, self._work, prefer) >= 0 \
+        if self._core.qp(self._H, self._g, G, hv, rows + 1, self.options.horizon, x, lam, self._work) >= 0 \
                 and self._kkt(G, hv, x, lam):
             return x.copy()
         sol = solvers.solve(self._H, self._g, G, hv, solver="daqp")
