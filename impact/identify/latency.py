@@ -136,19 +136,29 @@ def _refine(fun, grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
     return best, i
 
 
+def _parabola(grid: np.ndarray, values: np.ndarray) -> float:
+    """Vertex of the parabola through the lowest grid point and its neighbours."""
+    i = int(np.argmin(values))
+    if i == 0 or i == len(grid) - 1:
+        return float(grid[i])
+    y0, y1, y2 = values[i - 1], values[i], values[i + 1]
+    den = y0 - 2.0 * y1 + y2
+    h = grid[1] - grid[0]
+    return float(grid[i] + (0.5 * h * (y0 - y2) / den if den > 0 else 0.0))
+
+
 def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
                      local: float | None = None) -> LatencyEstimate:
     """The delay in ``[-max_latency, max_latency]`` that minimises the fit residual (FitError at the edge);
     with ``local``, the best within ``+-local`` of zero only (a refinement after a delay was removed)."""
     scan = _Scan(data, max_latency)
     step = min(max(data.step_s / 2.0, 1e-4), 1e-3, max_latency / 4.0)
-    n_grid = int(np.ceil(max_latency / step))
-    grid = np.linspace(-max_latency, max_latency, 2 * n_grid + 1)
+    span = max_latency if local is None else min(local, max_latency)
+    n_grid = int(np.ceil(span / step))
+    grid = np.linspace(-span, span, 2 * n_grid + 1)
     sums = [scan.sums(float(tau)) for tau in grid]
     rss = np.array([_rss_theta(A.sum(0), b.sum(0), c.sum())[0] for A, b, c in sums])
     K = len(scan.t)
-    if local is not None:
-        rss = np.where(np.abs(grid) <= local, rss, np.inf)
     i_best = int(np.argmin(rss))
     dof = max(K - 2 - scan.n_groups, 1)
     rmse_grid = np.sqrt(np.maximum(rss, 0.0) / K)
@@ -187,8 +197,7 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
             w[j] = 0.0
             r_j = np.array([_rss_theta((A_g[i] * w[:, None, None]).sum(0), (b_g[i] * w[:, None]).sum(0),
                                        float((c_g[i] * w).sum()))[0] for i in np.flatnonzero(near)])
-            tj, _ = _refine(lambda tau, w=w: scan.rss(tau, w), g_near, r_j)
-            jack.append(tj)
+            jack.append(_parabola(g_near, r_j))
     if jack:
         m = len(jack)
         se_jack = float(np.sqrt((m - 1) / m * np.sum((np.array(jack) - np.mean(jack)) ** 2)))

@@ -397,7 +397,8 @@ def _with_latency(prep: _Prepared, opt: IdentifyOptions, res: IdentifyResult, to
         # Other minima about as low (short contacts, a few samples long) are followed the same way and
         # the delay whose own fit leaves the smallest residual is kept.
         best_fit: tuple[float, int, L.LatencyEstimate] | None = None
-        for start in [est.latency_s, *L.other_minima(est)]:
+        starts = [est.latency_s, *L.other_minima(est)]
+        for start in starts:
             off = prep.offset_ns + int(round(start * 1e9))
             total, cand = start, est
             try:
@@ -410,7 +411,8 @@ def _with_latency(prep: _Prepared, opt: IdentifyOptions, res: IdentifyResult, to
                     cand = L.replace_latency(rest, total)
                     if abs(rest.latency_s) < 0.05 * max(cand.se_s, 1e-5):
                         break
-                rmse = _identify_at(prep, opt, res.reading, off, topics, final=False).stats.rmse
+                rmse = (_identify_at(prep, opt, res.reading, off, topics, final=False).stats.rmse
+                        if len(starts) > 1 else 0.0)  # one candidate: nothing to compare
             except FitError:
                 continue
             if best_fit is None or rmse < best_fit[0]:
@@ -750,9 +752,7 @@ def _scan_kinematics(method: str, robot, native: tuple[Stream, np.ndarray] | Non
     their noise (which would ripple the residual with the sample period)."""
     if native is None:
         t_s, zn, vn = t_w, pos @ n, vel @ n
-        lengths = [b - a for a, b in windows]
         splits = _pieces(windows, t_w)
-        del lengths
     else:
         kin, tk = native
         pad = max_latency + WINDOW_MARGIN_S
