@@ -21,11 +21,19 @@ class RobotTable:
     @classmethod
     def open(cls, path: Path, robot, label: str | None, stiffness: float | None, damping: float | None,
              max_penetration: float | None) -> "RobotTable":
+        import json
+
+        from impact.tables.grid import GridSpec
         from impact.tables.reader import Table
-        from impact.tables.verify import _spec_of
 
         table = Table.open(path)
-        spec = _spec_of(table)
+        stored = table.metadata.get("spec")
+        if not isinstance(stored, dict):
+            raise InputError(f"{path} holds no grid spec (not built by `impact tables build`); the robot needs one")
+        try:
+            spec = GridSpec.from_json(json.dumps(stored))
+        except (TypeError, KeyError, ValueError) as exc:
+            raise InputError(f"{path} was written by another version of impact ({exc}); rebuild it") from None
         if spec.robot != "fr3":
             raise InputError(f"{path} was built for robot {spec.robot!r}, not the FR3; build it with "
                              "[robot] robot = 'fr3' and this tool's f_t_ee")
@@ -34,10 +42,9 @@ class RobotTable:
         T_robot = robot.model.frames[robot.tool_id].placement
         parent = robot.model.frames[robot.model.frames[robot.tool_id].parentFrame].placement
         F_T_EE = (parent.inverse() * T_robot).homogeneous
-        T_table = np.eye(4) if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
-        if spec.f_t_ee is None:
-            from impact.robot.presets import FRANKA_HAND_F_T_EE
-            T_table = FRANKA_HAND_F_T_EE
+        from impact.robot.presets import FRANKA_HAND_F_T_EE
+
+        T_table = FRANKA_HAND_F_T_EE if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
         if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, atol=1e-6):
             raise InputError(f"{path} was built for another tool (F_T_EE translation "
                              f"{np.round(T_table[:3, 3], 4).tolist()} m, frame {spec.tool_frame}); this robot's tool is "
