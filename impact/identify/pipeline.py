@@ -375,6 +375,11 @@ def _choose_reading(prep: _Prepared, opt: IdentifyOptions, readings: list[F.Read
     if clear and labelled is not None and labelled[0] is not best_r:
         best.frame_warnings.append(f"the log's frame labels say {labelled[0].label}, but the data fit {best_r.label} "
                              f"much better ({describe}); check the frame ids, or give --wrench-frame / --pose-frames")
+    failed_labelled = [r for r, res, _ in tried if res is None and r.by_labels]
+    if failed_labelled:
+        best.frame_warnings.append(f"the log's frame labels say {failed_labelled[0].label}, but read so the data do "
+                                   f"not fit ({describe}); used {best_r.label}. Check the frame ids, or give "
+                                   "--wrench-frame / --pose-frames")
     if any(res is None for _, res, _ in tried):
         failed = [f"{r.label} ({msg.split('. ')[0]})" for r, res, msg in tried if res is None]
         best.notes.append("readings that do not fit: " + "; ".join(failed))
