@@ -29,8 +29,8 @@ $IMPACT identify sample_logs/soft_soft.mcap --name soft_soft --max-penetration 0
   -o "$OUT/materials/soft_soft.toml" --plot "$OUT/figures/identify_soft_soft.png" --force
 
 step "3/6 plan: maximum safe pre-impact velocity on the foam at (0.45, 0, 0.30) m"
-$IMPACT plan --position 0.45,0,0.30 --material "$OUT/materials/foam.toml" --force 60 \
-  --plot "$OUT/figures/plan_foam.png" --overwrite
+$IMPACT plan --position 0.45,0,0.30 --material "$OUT/materials/foam.toml" --f-des 60 \
+  --plot "$OUT/figures/plan_foam.png" --force
 
 step "4/6 tables: a robust table over the approach corridor to (0.36, 0, 0.06) m, then verify it"
 cat > "$OUT/grid.toml" <<TOML

@@ -38,7 +38,7 @@ def test_human_output_and_plot(cli, tmp_path):
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     again = cli("plan", "--q", Q, *DICE, "--plot", str(png))
     assert again.exit_code == 2 and "exists" in again.stderr
-    assert cli("plan", "--q", Q, *DICE, "--plot", str(png), "--overwrite").exit_code == 0
+    assert cli("plan", "--q", Q, *DICE, "--plot", str(png), "--force").exit_code == 0
 
 
 def test_material_file_and_robust(cli, tmp_path):

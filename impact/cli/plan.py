@@ -31,7 +31,7 @@ HELP = (
     "The robot's joint velocity, acceleration and torque limits are mapped to the contact direction at the "
     "configuration (--q, rad, or --position, m, solved by inverse kinematics): velocity bounds (eq. 10) and an "
     "acceleration/force polygon (eqs. 12-13). Then the penetration plan of eq. 15 over --horizon steps of --dt s "
-    "maximises the velocity at contact (an LP) and, keeping that optimum, brings the force to --force N (a QP).\n\n"
+    "maximises the velocity at contact (an LP) and, keeping that optimum, brings the force to --f-des N (a QP).\n\n"
     "The material is a file written by `impact identify` (--material) or given as --stiffness k (N/m), --damping "
     "d (N s/m) and --max-penetration z_max (m). --robust plans against the nominal point and the corners and "
     "centre of the file's 95 % intervals and reports the smallest velocity (never above the nominal one). An infeasible problem prints v_max = 0 and the reason (exit 0). "
@@ -156,7 +156,7 @@ def register(app: typer.Typer) -> None:
             "--max-penetration", help="Allowed penetration z_max, m (>= 0).", show_default=False)] = None,
         normal: Annotated[str, typer.Option("--normal", help="Contact normal into the material, x,y,z (unit or not).")
                           ] = "0,0,-1",
-        force: Annotated[float, typer.Option("--force", help="Desired contact force f_des of the secondary QP, N.",
+        f_des: Annotated[float, typer.Option("--f-des", help="Desired contact force f_des of the secondary QP, N.",
                                              min=0.0)] = 60.0,
         force_max: Annotated[float | None, typer.Option("--force-max", help="Upper bound on the contact force, N.",
                                                         min=0.0, show_default=False)] = None,
@@ -181,7 +181,7 @@ def register(app: typer.Typer) -> None:
         json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
         plot: Annotated[Path | None, typer.Option("--plot", help="Draw velocity, force and penetration to a PNG.",
                                                   show_default=False)] = None,
-        overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing --plot file.")] = False,
+        force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --plot file.")] = False,
         urdf: UrdfOption = None,
         tool_frame: ToolFrameOption = None,
         limits: LimitsOption = None,
@@ -205,10 +205,9 @@ def register(app: typer.Typer) -> None:
         mat = _material(material, stiffness, damping, max_penetration)
         if robust and material is None:
             raise InputError("--robust needs --material FILE with stiffness_ci95/damping_ci95 intervals")
-        outputs = check_outputs({"--plot": plot}, overwrite, inputs=[material, *robot_inputs(urdf, limits)],
-                                flag="--overwrite")
+        outputs = check_outputs({"--plot": plot}, force, inputs=[material, *robot_inputs(urdf, limits)])
         n = unit(parse_vector(normal, 3, "--normal"), "--normal")
-        options = PlanOptions(horizon=horizon, dt=dt, f_des=force, secondary=secondary, force_max=force_max,
+        options = PlanOptions(horizon=horizon, dt=dt, f_des=f_des, secondary=secondary, force_max=force_max,
                               solver=solver, between_samples=between, substeps=substeps, polygon=polygon)
         robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
         if q is not None:
@@ -224,7 +223,7 @@ def register(app: typer.Typer) -> None:
         pos = robot.tool_position(qv)
         if plot is not None and res.trajectory is not None:
             with outputs.staged() as stage:
-                plot_plan(stage[plot], res, res.material or mat, force, False)
+                plot_plan(stage[plot], res, res.material or mat, f_des, False)
         if json_out:
             out = res.to_dict()
             out["configuration"] = qv
