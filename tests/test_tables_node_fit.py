@@ -176,3 +176,10 @@ def test_grid_spec_node_rule(tmp_path):
         load_grid(tmp_path / "g.toml")
     (tmp_path / "g.toml").write_text(GRID.replace('node_rule = "{rule}"\n', "").format())
     assert load_grid(tmp_path / "g.toml").node_rule == "min"  # the plain rule stays the default
+
+
+def test_programme_build_is_deterministic(built, tmp_path):
+    """The same spec gives the same bytes (HiGHS is deterministic; no time or host in the file)."""
+    (tmp_path / "lp.toml").write_text(GRID.format(rule="lp"))
+    build_table(load_grid(tmp_path / "lp.toml"), tmp_path / "again.table", workers=1, progress=False)
+    assert (tmp_path / "again.table").read_bytes() == built["lp"].read_bytes()

@@ -56,6 +56,8 @@ LP_SUBCELL_RULE = (
     "exactly; float32 rounded down"
 )
 PROGRAMME_RULES = {"lp": LP_RULE, "lp_subcell": LP_SUBCELL_RULE}  # the metadata's description of each
+_SIMPLEX_NODES = 2000  # up to this many nodes per slice HiGHS' simplex, above it its interior point method:
+# on a 5-D slice of 12 000 nodes and 46 047 samples the simplex took over 300 s, the interior point 15 s
 _TIGHTEN = 1e-7  # m/s: the programme's right-hand side lowered by this (above HiGHS' feasibility tolerance)
 
 
@@ -143,12 +145,14 @@ def fit_slice(points: np.ndarray, values: np.ndarray, floor: np.ndarray,
     # variables u = v - v_min >= 0; rows W u <= f - W v_min (>= 0 up to rounding: v_min is feasible)
     rhs = np.maximum(0.0, f - W @ v0 - _TIGHTEN)
     c = -integral_weights(shape, continuous).ravel()
+    coo = W.tocoo()
     node_cap = np.full(len(v0), np.inf)
-    np.minimum.at(node_cap, W.tocoo().col, (rhs[W.tocoo().row] / W.tocoo().data))  # a row bounds each of its nodes
-    res = linprog(c, A_ub=W, b_ub=rhs, bounds=np.column_stack([np.zeros(len(v0)), node_cap]), method="highs")
+    np.minimum.at(node_cap, coo.col, rhs[coo.row] / coo.data)  # every row also bounds each of its nodes alone
+    method = "highs" if len(v0) <= _SIMPLEX_NODES else "highs-ipm"
+    res = linprog(c, A_ub=W, b_ub=rhs, bounds=np.column_stack([np.zeros(len(v0)), node_cap]), method=method)
     if res.status != 0 or res.x is None:
-        raise TableError(f"node rule 'lp': HiGHS did not solve the node programme ({res.message}); "
-                         "build with build.node_rule = \"min\" instead")
+        raise TableError(f"node programme: HiGHS ({method}) did not solve it ({res.message}); build with "
+                         "build.node_rule = \"min\" instead")
     v = v0 + np.clip(res.x, 0.0, None)
     return _repair(W, v, v0, f).reshape(shape)
 
