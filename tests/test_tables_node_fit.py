@@ -183,3 +183,23 @@ def test_programme_build_is_deterministic(built, tmp_path):
     (tmp_path / "lp.toml").write_text(GRID.format(rule="lp"))
     build_table(load_grid(tmp_path / "lp.toml"), tmp_path / "again.table", workers=1, progress=False)
     assert (tmp_path / "again.table").read_bytes() == built["lp"].read_bytes()
+
+
+def test_verify_prints_median_and_5th_percentile_before_and_after_the_margin(built, planner, cli, tmp_path):
+    import re
+
+    path = tmp_path / "lp.table"
+    path.write_bytes(built["lp"].read_bytes())
+    r = cli("tables", "verify", str(path), "--samples", "12", "--seed", "3", "--workers", "1", "--certify")
+    assert r.exit_code == 0, r.stderr
+    found = re.findall(r"median (\d\.\d{3}), 5th percentile (\d\.\d{3})", r.stdout)
+    assert len(found) == 2, r.stdout  # before and after the margin
+    # the figures against the planner's optima at the same points (random_points with the same seed)
+    table = Table.open(path)
+    points = random_points(table, 12, seed=3)
+    exact = np.array([optimum(planner, *p) for p in points])
+    raw = table.with_margin(0.0).lookup(points).value / exact
+    after = table.lookup(points).value / exact
+    for (median, p05), ratio in zip(found, (raw, after)):
+        assert float(median) == pytest.approx(np.median(ratio), abs=6e-4)
+        assert float(p05) == pytest.approx(np.percentile(ratio, 5), abs=6e-4)
