@@ -6,6 +6,11 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BUILD="${IMPACT_CPP_BUILD:-$ROOT/runtime/build}"
 PYTHON="${PYTHON:-python}"
 command -v cmake >/dev/null || { echo "cmake is not installed: apt-get install cmake g++" >&2; exit 2; }
+# clang++ is required, not optional (the sanitizer build and the fuzz run below): no skipping.
+command -v clang++ >/dev/null || {
+  echo "clang++ is not installed: make test builds the C++ runtime with sanitizers and runs its fuzzer with clang (apt-get install clang libclang-rt-14-dev)" >&2
+  exit 2
+}
 GEN=()
 if command -v ninja >/dev/null; then GEN=(-G Ninja); fi
 if [ -f "$BUILD/CMakeCache.txt" ] && ! grep -q "CMAKE_GENERATOR:INTERNAL=${GEN[1]:-Unix Makefiles}" "$BUILD/CMakeCache.txt"; then
@@ -24,11 +29,7 @@ cmake --build "$BUILD/consumer" >/dev/null
 
 # Sanitizers (clang++): the same ctest suite built with AddressSanitizer and UndefinedBehaviorSanitizer in its
 # own folder, then a libFuzzer run over Table::open_bytes and every lookup (runtime/fuzz/fuzz_table.cpp) for a
-# bounded time. Any report fails the run. clang++ is required, not optional: there is no skipping here.
-command -v clang++ >/dev/null || {
-  echo "clang++ is not installed: make test builds the C++ runtime with sanitizers and runs its fuzzer with clang (apt-get install clang libclang-rt-14-dev)" >&2
-  exit 2
-}
+# bounded time. Any report fails the run.
 ASAN_BUILD="${IMPACT_CPP_ASAN_BUILD:-$BUILD-asan}"
 SAN_FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1"
 export ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
