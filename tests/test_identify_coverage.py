@@ -68,7 +68,8 @@ def test_intervals_cover_the_truth_90_to_99_percent(coverage_results):
 
 @pytest.mark.slow
 def test_latency_recovered_and_stiffness_close(coverage_results):
-    """Without any flag, over all 60 logs: k within 1.5 % (rates down to 100 Hz, noise up to 0.8 N);
+    """Without any flag, over all 60 logs: k within 1.5 % (rates down to 100 Hz, noise up to 0.8 N),
+    no hysteresis or sign-disagreement warning on these Kelvin-Voigt materials;
     each delay estimate's 95 % interval (or, when it was not removed, the zero it kept, within
     half a millisecond of the truth) holds the simulated latency in at least 90 % of the logs."""
     lat_hits = []
@@ -77,4 +78,7 @@ def test_latency_recovered_and_stiffness_close(coverage_results):
         assert res.latency is not None
         lo, hi = res.latency.ci95
         lat_hits.append(lo <= draw["latency"] <= hi or abs(res.clock_offset_s - draw["latency"]) < 5e-4)
+        # a Kelvin-Voigt material has no hysteresis: loading and unloading fitted apart agree
+        assert not any("loading and unloading differ" in w for w in res.warnings), draw
+        assert not any("DISAGREE IN SIGN" in w for w in res.warnings), draw
     assert np.mean(lat_hits) >= 0.9

@@ -80,6 +80,11 @@ def test_tissue_bag_fits_with_defaults(tissue):
     assert trend["significant"] and trend["stiffness_shallow"] != trend["stiffness_deep"]
     ub = fit["upper_bound"]
     assert ub["stiffness"] >= m["stiffness"]
+    # loading and unloading fitted apart: the tissue lets go far more softly than it is pressed (hysteresis)
+    phases = {ph["phase"]: ph for ph in fit["phases"]}
+    assert set(phases) == {"loading", "unloading"}
+    assert phases["unloading"]["stiffness"] < 0.75 * phases["loading"]["stiffness"]
+    assert "loading and unloading differ" in warnings
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the same plot as the other logs
 
 

@@ -298,3 +298,28 @@ def upper_bound(z: np.ndarray, zd: np.ndarray, f: np.ndarray, k: float, d: float
     ratio = (f[sel] - d * zd[sel] - 2.0 * noise) / z[sel]
     k_up = max(float(np.quantile(ratio, quantile, method="higher")), float(k))
     return UpperBound(k_up, float(d), quantile, zmin, float(z.max()))
+
+
+@dataclass(frozen=True)
+class PhaseFit:
+    """The fit of the loading (zd > 0) or the unloading (zd < 0) samples alone."""
+
+    phase: str  # "loading" | "unloading"
+    samples: int
+    stiffness: float  # N/m
+    damping: float  # N s/m
+
+
+def phase_fits(z: np.ndarray, zd: np.ndarray, f: np.ndarray, regularization: float = DEFAULT_REGULARIZATION,
+               dead_band: float = 0.1) -> list[PhaseFit]:
+    """Loading and unloading fitted apart (eq. 18 on each): a hysteresis shows as two stiffnesses.
+    Samples with ``|zd|`` under ``dead_band`` x the largest ``|zd|`` (holds) belong to neither."""
+    if len(zd) == 0:
+        return []
+    top = float(np.max(np.abs(zd)))
+    out = []
+    for name, sel in (("loading", zd > dead_band * top), ("unloading", zd < -dead_band * top)):
+        if sel.sum() >= 20:
+            k, d = batch_fit(z[sel], zd[sel], f[sel], regularization)
+            out.append(PhaseFit(name, int(sel.sum()), float(k), float(d)))
+    return out

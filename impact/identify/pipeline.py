@@ -33,6 +33,7 @@ CLEARLY_BETTER = 1.1  # a frame reading wins on the data when the other's RMSE i
 MIN_SCAN_SPEED_SPREAD = 2e-3  # m/s: with less spread of the speed along n a delay is not identifiable
 LATENCY_LOCAL_S = 0.003  # s, after a delay is removed, what remains is looked for within +- this
 LATENCY_SIGNIFICANT_SE = 2.0  # a delay estimate is removed when it is this many standard errors from zero
+HYSTERESIS_SHARE = 0.25  # loading and unloading stiffness further apart than this share of k are reported
 RESIDUAL_NOISE_RATIO = 2.0  # fit RMSE above this many free-motion noise levels: the model mismatch is reported
 
 
@@ -105,6 +106,7 @@ class IdentifyResult:
     depth: FIT.DepthTrend | None = None
     upper_bound: FIT.UpperBound | None = None
     frame_warnings: list[str] = field(default_factory=list)
+    phases: list[FIT.PhaseFit] = field(default_factory=list)
 
 
 def _fail_no_contact(mag: np.ndarray, threshold: float, raw: np.ndarray) -> FitError:
@@ -896,6 +898,14 @@ def _final_warnings(res: IdentifyResult, opt: IdentifyOptions) -> None:
     res.warnings = list(res.frame_warnings) + res.warnings
     res.depth = FIT.depth_trend(data.z if data.depth is None else data.depth, data.zd, data.f, data.group, s.segments)
     res.upper_bound = FIT.upper_bound(data.z, data.zd, data.f, res.stiffness, res.damping, res.noise_n)
+    res.phases = FIT.phase_fits(data.z, data.zd, data.f, opt.regularization)
+    if len(res.phases) == 2:
+        load, unload = res.phases
+        if abs(load.stiffness - unload.stiffness) > HYSTERESIS_SHARE * abs(res.stiffness):
+            res.warnings.append(
+                f"loading and unloading differ: k = {load.stiffness:.4g} N/m pressing in ({load.samples} samples), "
+                f"{unload.stiffness:.4g} N/m letting go ({unload.samples} samples), fitted apart: the material "
+                "dissipates more than a Kelvin-Voigt damper (hysteresis, as real tissue does)")
     # per-segment fits that disagree in sign with the whole
     ks = [(g.index, g.stiffness) for g in res.segments if g.samples >= 20 and np.isfinite(g.stiffness)]
     neg = [(j, kj) for j, kj in ks if kj <= 0]

@@ -64,6 +64,8 @@ def fit_table(res: IdentifyResult, opt: IdentifyOptions) -> dict[str, Any]:
             "max_depth_m": _f(res.upper_bound.max_depth), "written_as_material": bool(opt.upper_bound)},
         "depth_range_m": None if opt.depth_range is None else [_f(v) for v in opt.depth_range],
         "free_motion_noise_N": _f(res.noise_n),
+        "phases": [{"phase": ph.phase, "samples": ph.samples, "stiffness": _f(ph.stiffness), "damping": _f(ph.damping)}
+                   for ph in res.phases],
         "segments_disagree_in_sign": bool(any(g.samples >= 20 and g.stiffness <= 0 for g in res.segments)),
         "warnings": list(res.warnings),
         "notes": list(res.notes),
@@ -152,6 +154,10 @@ def summary_lines(res: IdentifyResult) -> list[str]:
     lines.append(f"  per-segment stiffness: {len(ks)} segments" + (
         f", {min(ks):.4g} .. {max(ks):.4g} N/m (spread {np.std(ks, ddof=1):.3g} N/m)" if len(ks) > 1 else
         " (one segment: no spread)"))
+    if res.phases:
+        lines.append("  loading / unloading fitted apart: " + ", ".join(
+            f"{ph.phase} k = {ph.stiffness:.4g} N/m, d = {ph.damping:.4g} N s/m ({ph.samples} samples)"
+            for ph in res.phases))
     if res.frame_choice:
         lines.append(f"  wrench frame: {res.frame_choice}")
     if res.depth is not None:
