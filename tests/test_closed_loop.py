@@ -12,7 +12,8 @@ from impact.material import Material
 from impact.robot import PANDA_LIMITS
 from impact.sim.closed_loop import ControllerConfig, FixedSpeedLimit, ImpactController, interval_of_rows
 from impact.sim.contact import KelvinVoigtBlock
-from impact.sim.experiment import Sensing, approach_path, approach_start, run_impact
+from impact.sim.experiment import approach_path, approach_start, run_impact
+from impact.sim.sensors import SensorConfig
 from impact.sim.limits_monitor import LimitsMonitor, combine
 
 N = np.array([0.0, 0.0, -1.0])
@@ -91,7 +92,7 @@ def test_approach_path_retraces_to_the_ik_contact_pose(robot):
 
 
 # -- closed-loop runs ---------------------------------------------------------------
-def _run(robot, v, height=0.2, material=DICE, true_k=None, f_des=40.0, duration=1.2, sensing=Sensing(seed=1)):
+def _run(robot, v, height=0.2, material=DICE, true_k=None, f_des=40.0, duration=1.2, sensing=SensorConfig(seed=1)):
     q_start, q_contact = approach_start(robot, CONTACT, N, height)
     block = KelvinVoigtBlock(true_k or material.stiffness, material.damping, surface=CONTACT, normal=N)
     ctl = ImpactController(robot, N, FixedSpeedLimit(v), material, ControllerConfig(f_des=f_des))
@@ -165,7 +166,7 @@ def test_contact_time_and_pre_impact_velocity_agree_with_the_recorded_log(robot,
 
 def test_force_controller_reaches_its_reference_and_the_true_material_may_differ(robot, v_max):
     run, _ = _run(robot, 0.8 * v_max, true_k=1.2 * DICE.stiffness, f_des=30.0, duration=1.5,
-                  sensing=Sensing.ideal())
+                  sensing=SensorConfig.ideal())
     assert run.contact_time is not None and not run.limits.violated, run.limits.violations
     assert np.mean(run.f_true[-50:]) == pytest.approx(30.0, abs=1.0)
     # the steady penetration follows the true stiffness, not the planned one
@@ -180,7 +181,7 @@ def test_planner_speed_limit_every_cycle_tracks_the_optimum(robot, planner):
     block = KelvinVoigtBlock(DICE.stiffness, DICE.damping, surface=CONTACT, normal=N)
     ctl = ImpactController(robot, N, limit, DICE, ControllerConfig(f_des=40.0))
     run = run_impact(robot, q_start, block, ctl, DICE.max_penetration, duration=0.8, settle_after_contact=0.15,
-                     sensing=Sensing.ideal())
+                     sensing=SensorConfig.ideal())
     assert limit.solves == run.detection_index  # one solve per approach cycle, none in contact
     assert run.touch_index is not None
     optimum = planner.solve(run.q[run.touch_index], DICE, N).v_max
@@ -238,7 +239,7 @@ def test_approach_arrives_in_the_node_configuration_with_no_self_motion(robot):
         block = KelvinVoigtBlock(DICE.stiffness, DICE.damping, surface=CONTACT, normal=N)
         ctl = ImpactController(robot, N, FixedSpeedLimit(0.6), DICE, config, posture_path=ref)
         run = run_impact(robot, q_start, block, ctl, DICE.max_penetration, duration=1.2, settle_after_contact=0.05,
-                         sensing=Sensing(seed=3))
+                         sensing=SensorConfig(seed=3))
         i = run.touch_index
         gap = posture_gap(robot, run.q[i], N, posture)
         # the recomputed node configuration is the IK solution at the touch position

@@ -7,18 +7,18 @@ import pytest
 
 from impact.errors import InputError
 from impact.robot import READY_POSE
-from impact.sim.sensors import SensorConfig, Sensors, Trajectory
+from impact.sim.sensors import SensorConfig, Sensors, TrueTrajectory
 
 N_SAMPLES = 20000
 
 
-def _still_trajectory(robot, force=(1.0, -2.0, 15.0)) -> Trajectory:
+def _still_trajectory(robot, force=(1.0, -2.0, 15.0)) -> TrueTrajectory:
     """The arm at rest at READY_POSE pressed by a constant force, 20 s at 1 kHz."""
     n = N_SAMPLES
     q = np.tile(READY_POSE, (n, 1))
     F = np.tile(np.asarray(force, float), (n, 1))
     pos = np.tile(robot.tool_position(READY_POSE), (n, 1))
-    return Trajectory(time=np.arange(n) * 1e-3, q=q, qd=np.zeros((n, 7)), tau=np.tile(robot.gravity(READY_POSE), (n, 1)),
+    return TrueTrajectory(time=np.arange(n) * 1e-3, q=q, qd=np.zeros((n, 7)), tau=np.tile(robot.gravity(READY_POSE), (n, 1)),
                       force=F, z=np.full(n, 0.01), zd=np.zeros(n), f=np.full(n, 15.0), position=pos,
                       phase=np.zeros(n, dtype=np.int8))
 

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
@@ -23,6 +23,9 @@ from impact.cli.common import (
     robot_inputs,
 )
 
+if TYPE_CHECKING:
+    from impact.sim.impact_experiment import ImpactResult
+
 TABLE_HELP = ("Safe-velocity table (from `impact tables build`): the safe pre-impact speed is looked up in it every "
               "1 ms cycle at the tool position, through the runtime reader. Its position box must cover the whole "
               "approach corridor.")
@@ -31,41 +34,6 @@ MATERIAL_HELP = ("Planned material file (from `impact identify`): k (N/m), d (N 
                  "names the table's material (its name is the label; default: the table's first material).")
 STRICT_HELP = ("Count the arm's physical joint acceleration above its limit as a violation too (default: the "
                "commanded acceleration is checked, as Franka defines its limits; the physical one is reported).")
-
-
-def _table_material(table: Any, label: str | None):
-    """The planned material stored in a table's metadata (discrete axis), and its label."""
-    from impact.errors import InputError
-    from impact.material import Material
-
-    entries = table.metadata.get("spec", {}).get("materials", [])
-    if not entries:
-        raise InputError(f"{table.source} has continuous material axes; give the planned material with --material")
-    chosen = entries[0] if label is None else next((e for e in entries if e["label"] == label), None)
-    if chosen is None:
-        raise InputError(f"{table.source} has no material labelled {label!r}; labels: "
-                         f"{', '.join(e['label'] for e in entries)}")
-    ci = {k: (tuple(chosen[k]) if chosen.get(k) else None) for k in ("stiffness_ci95", "damping_ci95")}
-    return Material(chosen["label"], chosen["stiffness"], chosen["damping"], chosen["max_penetration"], **ci), \
-        chosen["label"]
-
-
-def _planned(table_path: Path | None, material_path: Path | None, label: str | None):
-    from impact.errors import InputError
-    from impact.material import read_material
-
-    if table_path is None and material_path is None:
-        raise InputError("give --table FILE (look the safe speed up) or --material FILE (plan it every cycle)")
-    table = None
-    if table_path is not None:
-        from impact.tables import Table
-
-        table = Table.open(table_path)
-    if material_path is not None:
-        material = read_material(material_path)
-        return table, material, label or (material.name if table is not None else None)
-    material, label = _table_material(table, label)
-    return table, material, label
 
 
 def _fmt(value: float | None, spec: str = ".3f", unit: str = "") -> str:
@@ -138,15 +106,9 @@ def impact_command(
     """
     from impact.atomic import check_outputs
     from impact.errors import InputError
-    from impact.material import Material
-    from impact.plan import PlanOptions, Planner
-    from impact.sim.baseline import guarded_speed_from_planner, guarded_speed_from_table
-    from impact.sim.closed_loop import (ControllerConfig, ImpactController, PlannerSpeedLimit, TableSpeedLimit,
-                                        posture_fallback)
-    from impact.sim.contact import KelvinVoigtBlock
-    from impact.sim.experiment import (NodePosture, Sensing, corridor_problem, planned_approach, posture_gap,
-                                       run_impact, self_motion, signals_table, table_plan_options, write_run_log)
     from impact.logs.writers import FORMATS
+    from impact.sim.impact_experiment import ImpactSetup, prepare_impact, run_prepared
+    from impact.sim.planned import planned_material
 
     if log_format not in FORMATS:
         raise InputError(f"unknown --log-format {log_format!r}; choose one of {', '.join(FORMATS)}")
@@ -157,106 +119,46 @@ def impact_command(
                             inputs=[table_path, material_path, *robot_inputs(urdf, limits)],
                             folders=["--log"] if log_format.startswith("rosbag2") else [])
     robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
-    table, planned, label = _planned(table_path, material_path, label)
-    n = parse_vector(normal, 3, "--normal")
-    p_contact = parse_vector(contact, 3, "--contact")
-    # in table mode: the table's own node placement and planner settings (as its nodes were computed)
-    posture = NodePosture.of_table(table) if table is not None else NodePosture()
-    planner = Planner(robot, table_plan_options(table) if table is not None else PlanOptions(f_des=f_des))
-    k_true = (planned.stiffness if true_stiffness is None else true_stiffness) * stiffness_scale
-    d_true = planned.damping if true_damping is None else true_damping
-    block = KelvinVoigtBlock(k_true, d_true, surface=p_contact, normal=n)
-    q_start, q_contact, path = planned_approach(robot, p_contact, n, height, posture=posture)
-    if table is not None:
-        limit = TableSpeedLimit(table, planned, label, fallback=posture_fallback(table, robot, planned, n))
-        problem = corridor_problem(robot, limit, path.q, every=10)
-        if problem:
-            raise InputError(problem)
-        limit.lookups = limit.fallbacks = 0  # count the run's cycles only
-        source = f"table {table.source} (material {label})"
-    else:
-        limit = PlannerSpeedLimit(planner, planned, n, every=replan_every)
-        source = f"planner every {replan_every} cycle(s), material {planned.name}"
-    sensing = Sensing.ideal() if no_noise else Sensing(seed=seed)
-    config = ControllerConfig(f_des=f_des, accel_fraction=accel_fraction)
-    err_console.print(f"impact experiment: start {height:.3f} m above {np.round(p_contact, 3).tolist()} m, "
-                      f"safe speed from {source}; true material k = {k_true:g} N/m, d = {d_true:g} N s/m",
-                      highlight=False)
-    with err_console.status("simulating the impact-aware run (1 kHz)"):
-        run = run_impact(robot, q_start, block, ImpactController(robot, n, limit, planned, config, posture_path=path),
-                         planned.max_penetration,
-                         duration=duration, settle_after_contact=settle, sensing=sensing,
-                         strict_acceleration=strict_acceleration)
-    result: dict[str, Any] = {"run": run.summary(), "speed_source": source}
-    if table is not None:  # cycles whose posture the table refused: the planner at the measured posture answered
-        result["posture_fallback_fraction"] = limit.fallbacks / max(1, limit.lookups)
-    optimum = None
-    if run.touch_index is not None:
-        from impact.plan import plan_robust
-
-        q_touch, qd_touch = run.q[run.touch_index], run.qd[run.touch_index]
-        plan_at_contact = planner.solve(q_touch, planned, n)
-        optimum = plan_at_contact.v_max
-        result["planner_optimum_at_contact_m_s"] = optimum
-        result["planner_binding_at_contact"] = plan_at_contact.binding_detail
-        if run.pre_impact_velocity is not None and optimum > 0:
-            result["pre_impact_over_optimum"] = run.pre_impact_velocity / optimum
-        # the self-motion N qd at the touch: the planner (and every table node) assumes qd0 = N qd = 0
-        result["self_motion_at_contact_rad_s"] = self_motion(robot, q_touch, qd_touch, n)
-        if table is not None:
-            if table.metadata.get("spec", {}).get("robust"):
-                robust_optimum = plan_robust(planner, q_touch, planned, normal=n)[0].v_max
-                result["robust_optimum_at_contact_m_s"] = robust_optimum
-                if run.pre_impact_velocity is not None and robust_optimum > 0:
-                    result["pre_impact_over_robust_optimum"] = run.pre_impact_velocity / robust_optimum
-            # the configuration at the touch against the table's node configuration at that tool position
-            result["posture_at_contact"] = posture_gap(robot, q_touch, n, posture)
-    else:
-        plan_at_contact = None
-    base_run = None
-    if baseline:
-        if baseline_speed is not None:
-            from impact.sim.baseline import GuardedSpeed
-
-            guard = GuardedSpeed(baseline_speed, "given with --baseline-speed")
-        elif table is not None:
-            guard = guarded_speed_from_table(table, robot.tool_position(q_contact), planned)
-        else:
-            from impact.sim.pairs import PAIRS
-
-            presets = [Material(p.name, p.stiffness, p.damping, p.max_penetration) for p in PAIRS.values()]
-            guard = guarded_speed_from_planner(planner, q_contact, [planned, *presets], n)
-        with err_console.status(f"simulating the baseline at {guard.value:.3f} m/s"):
-            base_run = run_impact(robot, q_start, block,
-                                  ImpactController(robot, n, guard.speed_limit(), planned, config,
-                                                   posture_path=path),
-                                  planned.max_penetration, duration=max(duration, 3.0 * height / guard.value + 2.0),
-                                  settle_after_contact=settle, sensing=sensing,
-                                  strict_acceleration=strict_acceleration)
-        b = base_run.summary()
-        result["baseline"] = {"speed_m_s": guard.value, "rule": guard.rule, "candidates_m_s": guard.candidates,
-                              "run": b}
-        if run.contact_time and base_run.contact_time:
-            result["contact_time_ratio"] = run.contact_time / base_run.contact_time
-        ts, tb = run.steady_force_time(), base_run.steady_force_time()
-        if ts and tb:
-            result["steady_force_time_ratio"] = ts / tb
+    planned = planned_material(table_path, material_path, label)
+    setup = ImpactSetup(
+        contact=tuple(parse_vector(contact, 3, "--contact")), normal=tuple(parse_vector(normal, 3, "--normal")),
+        height=height, f_des=f_des, true_stiffness=true_stiffness, true_damping=true_damping,
+        stiffness_scale=stiffness_scale, baseline=baseline, baseline_speed=baseline_speed,
+        accel_fraction=accel_fraction, replan_every=replan_every, duration=duration, settle=settle, seed=seed,
+        noise=not no_noise, strict_acceleration=strict_acceleration)
+    prepared = prepare_impact(robot, planned, setup)
+    err_console.print(f"impact experiment: start {height:.3f} m above {np.round(setup.contact, 3).tolist()} m, "
+                      f"safe speed from {prepared.source}; true material k = {prepared.block.stiffness:g} N/m, "
+                      f"d = {prepared.block.damping:g} N s/m", highlight=False)
+    outcome = run_prepared(prepared, status=err_console.status)
+    result = outcome.to_dict()
     with outputs.staged() as stage:
         if log is not None:
-            summary = write_run_log(run, robot, stage[log], log_format, False, seed)
+            from impact.sim.experiment import write_run_log
+
+            summary = write_run_log(outcome.run, robot, stage[log], log_format, False, seed)
             result["log"] = {"path": str(log), "format": summary.format, "bytes": summary.bytes}
         if signals is not None:
-            signals_table(run).to_csv(stage[signals], index=False, float_format="%.9g")
+            from impact.sim.experiment import signals_table
+
+            signals_table(outcome.run).to_csv(stage[signals], index=False, float_format="%.9g")
             result["signals"] = str(signals)
         if plot is not None:
             from impact.sim.figures import fig4
 
-            fig4(run, stage[plot], robot.limits, base_run, plan_at_contact, force=False)
+            fig4(outcome.run, stage[plot], robot.limits, outcome.baseline.run if outcome.baseline else None,
+                 outcome.plan_at_contact, force=False)
             result["figure"] = str(plot)
     if json_out:
         print_json(result)
         return
-    s = result["run"]
+    _render(outcome, result)
+
+
+def _render(outcome: "ImpactResult", result: dict[str, Any]) -> None:
+    """The experiment's numbers as a few lines of text on stdout (what was written: on stderr)."""
+    run, s = outcome.run, result["run"]
+    optimum = None if outcome.at_contact is None else outcome.at_contact.optimum_m_s
     out_console.print(
         f"contact detected at {_fmt(run.contact_time, unit=' s')} (tool touched at {_fmt(run.touch_time, unit=' s')}); "
         f"pre-impact velocity {_fmt(run.pre_impact_velocity, '.4f', ' m/s')}, looked-up limit "
@@ -281,8 +183,8 @@ def impact_command(
     largest = s["limits"]["largest"]
     out_console.print("largest ratio to each limit: " + ", ".join(f"{k} {v:.3f}" for k, v in largest.items())
                       + f"; violations: {', '.join(s['limits']['violations']) or 'none'}", highlight=False)
-    if base_run is not None:
-        b = result["baseline"]
+    if outcome.baseline is not None:
+        b, base_run = result["baseline"], outcome.baseline.run
         out_console.print(
             f"baseline at {b['speed_m_s']:.3f} m/s ({b['rule']}): contact at {_fmt(base_run.contact_time, unit=' s')}, "
             f"steady force from {_fmt(base_run.steady_force_time(), unit=' s')}; time ratios (impact-aware / baseline): "
@@ -291,7 +193,6 @@ def impact_command(
     for key in ("log", "signals", "figure"):
         if key in result:
             err_console.print(f"wrote {result[key]['path'] if key == 'log' else result[key]}", highlight=False)
-
 
 def campaign_command(
     table_path: Annotated[Path, typer.Option("--table", help="Safe-velocity table; contact points are drawn inside "
@@ -309,7 +210,7 @@ def campaign_command(
     shift: Annotated[float, typer.Option("--shift", help="Second report with the true stiffness this much "
                                          "stiffer/softer than planned (0.2 = 20 %); 0 skips it.", min=0.0,
                                          max=0.9)] = 0.2,
-    forces: Annotated[str, typer.Option("--forces", help="Desired forces to cycle through, N.")] = "20,40,60",
+    forces: Annotated[str, typer.Option("--f-des", help="Desired contact forces f_des to cycle through, N (comma-separated).")] = "20,40,60",
     height_min: Annotated[float, typer.Option("--height-min", help="Lowest start height above the contact, m.",
                                               min=0.01)] = 0.15,
     height_max: Annotated[float, typer.Option("--height-max", help="Highest start height above the contact, m.",
@@ -349,8 +250,10 @@ def campaign_command(
     check_outputs({"-o": output}, force, inputs=[table_path, material_path, *robot_inputs(urdf, limits)])
     build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)  # fail early on bad robot options
     robot_args = _robot_args(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
-    table, planned, label = _planned(table_path, material_path, label)
-    cfg = CampaignConfig(runs=runs, seed=seed, forces=tuple(parse_vector(forces, None, "--forces")),
+    from impact.sim.planned import planned_material
+
+    planned = planned_material(table_path, material_path, label)
+    cfg = CampaignConfig(runs=runs, seed=seed, forces=tuple(parse_vector(forces, None, "--f-des")),
                          height_range=(height_min, height_max), materials=materials,
                          strict_acceleration=strict_acceleration)
     reports = {}
@@ -359,7 +262,7 @@ def campaign_command(
     with Progress(*columns, console=err_console, transient=True) as bar:
         for name, c in plans:
             task = bar.add_task(f"{name} ({c.materials})", total=c.runs)
-            reports[name] = run_campaign(robot_args, table_path, planned, c, label, workers,
+            reports[name] = run_campaign(robot_args, table_path, planned.material, c, planned.label, workers,
                                          progress=lambda done, total, task=task: bar.update(task, completed=done))
     main = reports["main"].to_dict()
     if "shifted" in reports:

@@ -11,6 +11,6 @@ from impact.sim.plant import Plant, StepResult, ToolState
 
 __all__ = ["ContactState", "KelvinVoigtBlock", "Plant", "StepResult", "ToolState"]
 # Heavier pieces are imported from their modules: impact.sim.controllers (CartesianImpedance,
-# ImpedanceGains, GravityCompensation), impact.sim.sensors (SensorConfig, Sensors, Trajectory),
+# ImpedanceGains, GravityCompensation), impact.sim.sensors (SensorConfig, Sensors, TrueTrajectory),
 # impact.sim.pairs (ContactPair, PAIRS, contact_pair), impact.sim.learning (ProcedureConfig,
 # simulate_learning, SimulatedLog, GroundTruth).

@@ -31,12 +31,17 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from impact.errors import ImpactError, InputError
 from impact.material import Material
+from impact.robot.model import RobotModel
 from impact.sim.limits_monitor import LimitReport, combine
+
+if TYPE_CHECKING:
+    from impact.tables import Table
 
 MATERIAL_MODES = ("interval", "nominal", "shifted")
 
@@ -185,7 +190,7 @@ class CampaignReport:
 
 
 # -- drawing the cases ---------------------------------------------------------
-def _position_box(table) -> list[tuple[float, float]]:
+def _position_box(table: "Table") -> list[tuple[float, float]]:
     box = []
     for name in ("x", "y", "z"):
         try:
@@ -211,7 +216,7 @@ def _true_material(planned: Material, cfg: CampaignConfig, rng: np.random.Genera
     return float(rng.uniform(k_lo, k_hi)), float(rng.uniform(max(d_lo, 0.0), d_hi))
 
 
-def draw_cases(robot, table, planned: Material, cfg: CampaignConfig, label: str | None = None
+def draw_cases(robot: RobotModel, table: "Table", planned: Material, cfg: CampaignConfig, label: str | None = None
                ) -> tuple[list[Case], int]:
     """``runs`` cases whose start pose is valid and whose approach the table covers; and the redraw count."""
     from impact.sim.closed_loop import TableSpeedLimit, posture_fallback
@@ -267,12 +272,13 @@ def _run_case(case: Case) -> RunOutcome:
     return simulate_case(w["robot"], w["table"], w["planned"], case, w["cfg"], w["label"])
 
 
-def simulate_case(robot, table, planned: Material, case: Case, cfg: CampaignConfig,
+def simulate_case(robot: RobotModel, table: "Table", planned: Material, case: Case, cfg: CampaignConfig,
                   label: str | None = None) -> RunOutcome:
     """Simulate one drawn case with the table's speed limit."""
     from impact.sim.closed_loop import ControllerConfig, ImpactController, TableSpeedLimit, posture_fallback
     from impact.sim.contact import KelvinVoigtBlock
-    from impact.sim.experiment import NodePosture, Sensing, planned_approach, posture_gap, run_impact, self_motion
+    from impact.sim.experiment import NodePosture, planned_approach, posture_gap, run_impact, self_motion
+    from impact.sim.sensors import SensorConfig
 
     normal = np.asarray(cfg.normal, dtype=float)
     posture = NodePosture.of_table(table)
@@ -283,7 +289,7 @@ def simulate_case(robot, table, planned: Material, case: Case, cfg: CampaignConf
                                       posture_path=path)
         block = KelvinVoigtBlock(case.stiffness, case.damping, surface=np.asarray(case.contact_position),
                                  normal=normal)
-        sensing = Sensing(seed=case.seed) if cfg.sensor_noise else Sensing.ideal()
+        sensing = SensorConfig(seed=case.seed) if cfg.sensor_noise else SensorConfig.ideal()
         run = run_impact(robot, q_start, block, controller, planned.max_penetration, duration=cfg.duration,
                          settle_after_contact=cfg.settle_after_contact, sensing=sensing,
                          strict_acceleration=cfg.strict_acceleration)

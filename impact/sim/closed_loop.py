@@ -49,13 +49,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from impact.errors import InputError
 from impact.material import Material
 from impact.robot.model import RobotModel, unit
+
+if TYPE_CHECKING:
+    from impact.plan import Planner
+    from impact.tables import Table
 
 
 class Phase(IntEnum):
@@ -89,7 +93,7 @@ class FixedSpeedLimit:
         return SpeedLimitAnswer(float(self.value), True, "ok")
 
 
-def table_point(table: Any, position: np.ndarray, material: Material, label: str | None = None) -> np.ndarray:
+def table_point(table: "Table", position: np.ndarray, material: Material, label: str | None = None) -> np.ndarray:
     """The query of a table (in its axis order) for a tool position (m) and a material.
 
     Position axes ``x, y, z`` take the tool position; a discrete material axis
@@ -125,7 +129,7 @@ class TableSpeedLimit:
     which keeps the limit continuous where the posture enters the tolerance near the contact.
     """
 
-    table: Any  # impact.tables.Table
+    table: "Table"
     material: Material
     label: str | None = None  # label on a discrete material axis (default: material.name)
     fallback: SpeedLimit | None = None  # asked when the table refuses the measured posture
@@ -154,7 +158,7 @@ class TableSpeedLimit:
         return SpeedLimitAnswer(float(answer.value) if ok else 0.0, ok, "ok" if ok else answer.status.name)
 
 
-def posture_fallback(table: Any, robot: RobotModel, material: Material, normal: np.ndarray) -> "PlannerSpeedLimit":
+def posture_fallback(table: "Table", robot: RobotModel, material: Material, normal: np.ndarray) -> "PlannerSpeedLimit":
     """The planner at the measured posture with the table's settings (robust if the table is): the safe
     answer where the table's posture check refuses (every cycle: a held value would not be exact)."""
     from impact.plan import Planner
@@ -168,7 +172,7 @@ def posture_fallback(table: Any, robot: RobotModel, material: Material, normal: 
 class PlannerSpeedLimit:
     """``v_max`` of the MPC solved at the current configuration, every ``every`` calls (held between)."""
 
-    planner: Any  # impact.plan.Planner
+    planner: "Planner"
     material: Material
     normal: np.ndarray
     every: int = 1

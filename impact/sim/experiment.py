@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,23 +33,13 @@ from impact.sim.closed_loop import Command, ImpactController, Phase
 from impact.sim.contact import KelvinVoigtBlock
 from impact.sim.limits_monitor import LimitReport, LimitsMonitor
 from impact.sim.plant import Plant
+from impact.sim.sensors import SensorConfig, Sensors, TrueTrajectory
+
+if TYPE_CHECKING:
+    from impact.plan import PlanOptions
+    from impact.tables import Table
 
 PAPER_START_HEIGHT = 0.46  # m above the contact (paper, Sec. VI)
-
-
-@dataclass(frozen=True)
-class Sensing:
-    """Noise (standard deviations) and rates of what the controller measures."""
-
-    encoder_noise_rad: float = 2e-5
-    velocity_noise_rad_s: float = 2e-3
-    force_noise_n: float = 0.3  # on the normal force
-    force_rate_hz: float = 500.0  # force sensor rate; held between samples
-    seed: int = 0
-
-    @staticmethod
-    def ideal() -> "Sensing":
-        return Sensing(0.0, 0.0, 0.0, 1000.0, 0)
 
 
 @dataclass(frozen=True)
@@ -60,7 +51,7 @@ class NodePosture:
     posture_gain: float = 0.5  # null-space step toward q_ref per IK iteration
 
     @staticmethod
-    def of_table(table) -> "NodePosture":
+    def of_table(table: "Table") -> "NodePosture":
         """The node placement recorded in a table's metadata (its grid spec)."""
         spec = table.metadata.get("spec", {})
         if spec.get("mode", "position") != "position":
@@ -100,7 +91,7 @@ def self_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray, normal: np.nda
     return float(np.linalg.norm(qd - J * (float(J @ qd) / float(J @ J))))
 
 
-def table_plan_options(table):
+def table_plan_options(table: "Table") -> "PlanOptions":
     """The planner settings a table was built with (its grid spec), for comparisons at its nodes."""
     from impact.plan import PlanOptions
 
@@ -302,9 +293,13 @@ class ImpactRun:
 
 
 class _Sensors:
-    """Per-cycle measurement of the true state (seeded; force sampled at its own rate)."""
+    """Per-cycle measurement of the true state (seeded; force sampled at its own rate).
 
-    def __init__(self, sensing: Sensing, dt: float) -> None:
+    The controller sees encoder angles and velocities with the configuration's noise and the normal force with
+    ``force_noise_n`` (one axis of the force sensor), held between the force sensor's samples.
+    """
+
+    def __init__(self, sensing: SensorConfig, dt: float) -> None:
         self.s = sensing
         self.rng = np.random.default_rng(sensing.seed)
         self.every = max(1, int(round(1.0 / (sensing.force_rate_hz * dt))))
@@ -323,7 +318,8 @@ class _Sensors:
 
 def run_impact(robot: RobotModel, q_start: np.ndarray, block: KelvinVoigtBlock, controller: ImpactController,
                max_penetration: float, duration: float = 3.0, settle_after_contact: float | None = 1.2,
-               sensing: Sensing = Sensing(), dt: float = 1e-3, strict_acceleration: bool = False) -> ImpactRun:
+               sensing: SensorConfig = SensorConfig(), dt: float = 1e-3,
+               strict_acceleration: bool = False) -> ImpactRun:
     """Simulate one impact experiment; stop ``settle_after_contact`` s after detection (or at ``duration``)."""
     if not duration > 0:
         raise InputError(f"duration {duration} s must be positive")
@@ -384,9 +380,7 @@ SIGNAL_COLUMNS = ("time_s", "phase", "zd_m_s", "v_limit_m_s", "v_ref_m_s", "f_tr
 def run_log(run: ImpactRun, robot: RobotModel, seed: int = 0):
     """The run as a :class:`~impact.sim.learning.SimulatedLog` (streams measured by the shared sensor model)."""
     from impact.sim.learning import GroundTruth, SimulatedLog
-    from impact.sim.sensors import SensorConfig, Sensors, Trajectory
-
-    traj = Trajectory(time=run.t, q=run.q, qd=run.qd, tau=run.tau_applied, force=run.force, z=run.z, zd=run.zd,
+    traj = TrueTrajectory(time=run.t, q=run.q, qd=run.qd, tau=run.tau_applied, force=run.force, z=run.z, zd=run.zd,
                       f=run.f_true, position=run.position, phase=run.phase.astype(np.int64))
     config = SensorConfig(seed=seed)
     measured = Sensors(robot, config).measure(traj, 1.0 / run.dt)

@@ -36,7 +36,7 @@ from impact.sim.sensors import (
     PoseStream,
     SensorConfig,
     Sensors,
-    Trajectory,
+    TrueTrajectory,
     WrenchStream,
 )
 
@@ -122,7 +122,7 @@ class SimulatedLog:
     pose: PoseStream
     franka: FrankaStateStream
     truth: GroundTruth
-    trajectory: Trajectory
+    trajectory: TrueTrajectory
 
 
 # -- reference along n ----------------------------------------------------
@@ -237,7 +237,7 @@ def simulate_learning(
         Z[i], ZD[i], F[i] = r.contact.z, r.contact.zd, r.contact.f
         if progress is not None and (i % report_every == 0 or i == steps - 1):
             progress(i + 1, steps)
-    traj = Trajectory(T, Q, QD, TAU, FORCE, Z, ZD, F, POS, phase)
+    traj = TrueTrajectory(T, Q, QD, TAU, FORCE, Z, ZD, F, POS, phase)
     meas = Sensors(robot, sensors).measure(traj, sim_rate_hz=1.0 / procedure.dt)
 
     onsets = np.flatnonzero((Z[1:] > 0) & (Z[:-1] <= 0)) + 1

@@ -1,6 +1,6 @@
 """Realistic sensing of a simulated run: noise, bias, own rates, clock offsets.
 
-The simulation produces a ground-truth :class:`Trajectory` at its own rate
+The simulation produces a ground-truth :class:`TrueTrajectory` at its own rate
 (1 kHz). :class:`Sensors` turns it into the streams a real set-up records:
 
 - joints (``joint_rate_hz``): encoder angles ``q + N(0, encoder_noise)``,
@@ -43,7 +43,7 @@ DEFAULT_EPOCH_NS = 1_700_000_000_000_000_000  # 2023-11-14T22:13:20Z: log times 
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class TrueTrajectory:
     """Ground truth of a run at the simulation rate (one row per control period)."""
 
     time: np.ndarray  # (N,) s
@@ -97,6 +97,13 @@ class SensorConfig:
             raise InputError(f"clock offset {self.clock_offset_s} s is not finite")
         if not np.isfinite(self.force_latency_s) or not 0.0 <= self.force_latency_s <= 1.0:
             raise InputError(f"force latency {self.force_latency_s} s must be between 0 and 1 s")
+
+    @staticmethod
+    def ideal(seed: int = 0) -> "SensorConfig":
+        """Noise-free sensors, the force sensor at the 1 kHz control rate."""
+        return SensorConfig(force_rate_hz=1000.0, encoder_noise_rad=0.0, velocity_noise_rad_s=0.0,
+                            joint_torque_noise_nm=0.0, external_torque_noise_nm=0.0, force_noise_n=0.0,
+                            moment_noise_nm=0.0, seed=seed)
 
 
 @dataclass(frozen=True)
@@ -183,7 +190,7 @@ def decimation(sim_rate_hz: float, rate_hz: float, what: str) -> int:
 
 
 class Sensors:
-    """Measures a ground-truth :class:`Trajectory` as configured."""
+    """Measures a ground-truth :class:`TrueTrajectory` as configured."""
 
     def __init__(self, robot: RobotModel, config: SensorConfig = SensorConfig()) -> None:
         self.robot = robot
@@ -221,7 +228,7 @@ class Sensors:
         stamp_ns = log_ns + int(round(offset_s * 1e9))
         return stamp_ns, log_ns
 
-    def measure(self, traj: Trajectory, sim_rate_hz: float = 1000.0) -> Measurements:
+    def measure(self, traj: TrueTrajectory, sim_rate_hz: float = 1000.0) -> Measurements:
         cfg, n = self.config, self.robot.nq
         rng = np.random.default_rng(cfg.seed)
         bias = np.asarray(cfg.force_bias_n, dtype=float)

@@ -275,8 +275,7 @@ class _Evaluator:
 
         spec = self.spec
         if spec.discrete_materials:
-            m = spec.materials[int(coords["material"])]
-            return Material(m.label, m.stiffness, m.damping, m.max_penetration, m.stiffness_ci95, m.damping_ci95)
+            return spec.materials[int(coords["material"])].material
         params = dict(spec.material_fixed)
         params.update({k: float(v) for k, v in coords.items()})
         return Material("grid", params["stiffness"], params["damping"], params["max_penetration"])

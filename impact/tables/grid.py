@@ -20,11 +20,14 @@ import math
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from impact.errors import ImpactError, TableError
+
+if TYPE_CHECKING:
+    from impact.material import Material
 
 SPEC_VERSION = 1
 INTERIOR_LEVELS = ("none", "centres", "faces", "edges", "all")
@@ -65,6 +68,27 @@ class MaterialEntry:
     stiffness_ci95: tuple[float, float] | None = None
     damping_ci95: tuple[float, float] | None = None
     source: str = ""  # the file it was read from (informative only)
+
+    @staticmethod
+    def of(material: "Material", source: str = "") -> "MaterialEntry":
+        """The entry of a material read from the file ``source`` (its name is the label)."""
+        return MaterialEntry(material.name, float(material.stiffness), float(material.damping),
+                             float(material.max_penetration), material.stiffness_ci95, material.damping_ci95,
+                             source=source)
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> "MaterialEntry":
+        """An entry as stored in a table's spec (JSON: intervals as lists)."""
+        return MaterialEntry(**{**d, "stiffness_ci95": _tuple(d.get("stiffness_ci95")),
+                                "damping_ci95": _tuple(d.get("damping_ci95"))})
+
+    @property
+    def material(self) -> "Material":
+        """The :class:`~impact.material.Material` this label stands for (the planner's input)."""
+        from impact.material import Material
+
+        return Material(self.label, self.stiffness, self.damping, self.max_penetration, self.stiffness_ci95,
+                        self.damping_ci95)
 
 
 @dataclass(frozen=True)
@@ -145,10 +169,7 @@ class GridSpec:
         d.setdefault("node_rule", "min")  # specs written before the node programme: the plain rule
         d["config_axes"] = tuple(RangeAxis(**a) for a in d["config_axes"])
         d["material_axes"] = tuple(RangeAxis(**a) for a in d["material_axes"])
-        d["materials"] = tuple(
-            MaterialEntry(**{**m, "stiffness_ci95": _tuple(m["stiffness_ci95"]), "damping_ci95": _tuple(m["damping_ci95"])})
-            for m in d["materials"]
-        )
+        d["materials"] = tuple(MaterialEntry.from_dict(m) for m in d["materials"])
         d["q_ref"] = tuple(d["q_ref"])
         d["normal"] = tuple(d["normal"])
         return GridSpec(**d)
@@ -483,8 +504,7 @@ def _read_materials(files: Any, base: Path) -> tuple[MaterialEntry, ...]:
             m = read_material(p)
         except ImpactError as exc:
             raise TableError(f"grid spec: material.files[{i}]: {exc}") from None
-        entries.append(MaterialEntry(m.name, float(m.stiffness), float(m.damping), float(m.max_penetration),
-                                     m.stiffness_ci95, m.damping_ci95, source=str(name)))
+        entries.append(MaterialEntry.of(m, source=str(name)))
     labels = [e.label for e in entries]
     dupes = sorted({lb for lb in labels if labels.count(lb) > 1})
     if dupes:
