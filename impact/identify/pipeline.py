@@ -20,6 +20,7 @@ from impact.identify import fit as FIT
 from impact.identify import frames as F
 from impact.identify import latency as L
 from impact.identify import timebase as TB
+from impact.identify.smoothing import smooth_pieces
 from impact.identify.streams import JointStream, LogData, PoseStream, Stream, WrenchStream
 
 BASE_FRAME_NAMES = {"", "world", "base", "base_link", "map", "odom", "O (base)"}
@@ -773,14 +774,7 @@ def _scan_kinematics(method: str, robot, native: tuple[Stream, np.ndarray] | Non
         p, v, _ = _kinematics(method, robot, kin, rows, tk, "base", None, scratch, win or [(0, 0)])
         t_s, zn, vn = tk[rows], p @ n, v @ n
         splits = _pieces(win, t_s) if win else np.array([], dtype=int)
-    from scipy.signal import savgol_filter
-
-    zn_s, vn_s = zn.copy(), vn.copy()
-    for piece in np.split(np.arange(len(t_s)), splits):
-        if len(piece) >= 7:
-            zn_s[piece] = savgol_filter(zn[piece], 7, 2)
-            vn_s[piece] = savgol_filter(vn[piece], 7, 2)
-    return t_s, zn_s, vn_s
+    return t_s, smooth_pieces(zn, splits), smooth_pieces(vn, splits)  # = savgol_filter(., 7, 2) per piece
 
 
 def _contact_breaks(t: np.ndarray) -> np.ndarray:
