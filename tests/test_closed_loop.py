@@ -142,7 +142,7 @@ def test_three_times_the_safe_speed_is_reported_unsafe(robot, v_max):
 def test_contact_time_and_pre_impact_velocity_agree_with_the_recorded_log(robot, safe_run, tmp_path):
     import pandas as pd
 
-    from impact.sim.experiment import write_run_log
+    from impact.sim.recording import write_run_log
 
     run, _ = safe_run
     out = tmp_path / "run.csv"

@@ -134,12 +134,12 @@ def impact_command(
     result = outcome.to_dict()
     with outputs.staged() as stage:
         if log is not None:
-            from impact.sim.experiment import write_run_log
+            from impact.sim.recording import write_run_log
 
             summary = write_run_log(outcome.run, robot, stage[log], log_format, False, seed)
             result["log"] = {"path": str(log), "format": summary.format, "bytes": summary.bytes}
         if signals is not None:
-            from impact.sim.experiment import signals_table
+            from impact.sim.recording import signals_table
 
             signals_table(outcome.run).to_csv(stage[signals], index=False, float_format="%.9g")
             result["signals"] = str(signals)

@@ -19,7 +19,7 @@ import numpy as np
 
 from impact.errors import InputError
 from impact.material import Material
-from impact.sim.closed_loop import FixedSpeedLimit, table_point
+from impact.sim.speed_limits import FixedSpeedLimit, table_point
 
 if TYPE_CHECKING:
     from impact.plan import Planner

@@ -219,7 +219,7 @@ def _true_material(planned: Material, cfg: CampaignConfig, rng: np.random.Genera
 def draw_cases(robot: RobotModel, table: "Table", planned: Material, cfg: CampaignConfig, label: str | None = None
                ) -> tuple[list[Case], int]:
     """``runs`` cases whose start pose is valid and whose approach the table covers; and the redraw count."""
-    from impact.sim.closed_loop import TableSpeedLimit, posture_fallback
+    from impact.sim.speed_limits import TableSpeedLimit, posture_fallback
     from impact.sim.experiment import NodePosture, approach_path, corridor_problem
 
     posture = NodePosture.of_table(table)
@@ -275,7 +275,8 @@ def _run_case(case: Case) -> RunOutcome:
 def simulate_case(robot: RobotModel, table: "Table", planned: Material, case: Case, cfg: CampaignConfig,
                   label: str | None = None) -> RunOutcome:
     """Simulate one drawn case with the table's speed limit."""
-    from impact.sim.closed_loop import ControllerConfig, ImpactController, TableSpeedLimit, posture_fallback
+    from impact.sim.closed_loop import ControllerConfig, ImpactController
+    from impact.sim.speed_limits import TableSpeedLimit, posture_fallback
     from impact.sim.contact import KelvinVoigtBlock
     from impact.sim.experiment import NodePosture, planned_approach, posture_gap, run_impact, self_motion
     from impact.sim.sensors import SensorConfig

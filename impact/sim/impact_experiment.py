@@ -21,7 +21,8 @@ from impact.errors import InputError
 from impact.material import Material
 from impact.robot.model import RobotModel
 from impact.sim.baseline import GuardedSpeed
-from impact.sim.closed_loop import ControllerConfig, ImpactController, PosturePath, SpeedLimit, TableSpeedLimit
+from impact.sim.closed_loop import ControllerConfig, ImpactController, PosturePath
+from impact.sim.speed_limits import SpeedLimit, TableSpeedLimit
 from impact.sim.contact import KelvinVoigtBlock
 from impact.sim.experiment import ImpactRun, NodePosture
 from impact.sim.planned import PlannedMaterial
@@ -165,7 +166,7 @@ class ImpactResult:
 def _speed_limit(robot: RobotModel, planned: PlannedMaterial, planner: "Planner", normal: np.ndarray,
                  path: PosturePath, replan_every: int) -> tuple[SpeedLimit, str]:
     """The table's speed (refused when it does not cover the approach) or the planner's, and its description."""
-    from impact.sim.closed_loop import PlannerSpeedLimit, posture_fallback
+    from impact.sim.speed_limits import PlannerSpeedLimit, posture_fallback
     from impact.sim.experiment import corridor_problem
 
     table, material = planned.table, planned.material

@@ -1,0 +1,153 @@
+"""Where the closed loop's safe pre-impact velocity comes from, every 1 ms cycle (a :class:`SpeedLimit`).
+
+- :class:`TableSpeedLimit`: the runtime table reader's posture-checked lookup at the
+  measured ``q`` and tool position, falling back (:func:`posture_fallback`) to the
+  planner at that posture where the table refuses it;
+- :class:`PlannerSpeedLimit`: the MPC (eq. 15) solved at the current configuration;
+- :class:`FixedSpeedLimit`: one speed everywhere (the guarded baseline).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from impact.errors import InputError
+from impact.material import Material
+from impact.robot.model import RobotModel, unit
+
+if TYPE_CHECKING:
+    from impact.plan import Planner
+    from impact.tables import Table
+
+
+@dataclass(frozen=True)
+class SpeedLimitAnswer:
+    value: float  # m/s, >= 0 (0 when not ok)
+    ok: bool
+    status: str  # "ok", or why there is no speed (e.g. "OUT_OF_RANGE")
+
+
+class SpeedLimit(Protocol):
+    """The largest robot-safe pre-impact velocity at the current state (m/s)."""
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer: ...
+
+
+@dataclass
+class FixedSpeedLimit:
+    """One speed everywhere (the baseline's guarded approach)."""
+
+    value: float  # m/s
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
+        return SpeedLimitAnswer(float(self.value), True, "ok")
+
+
+def table_point(table: "Table", position: np.ndarray, material: Material, label: str | None = None) -> np.ndarray:
+    """The query of a table (in its axis order) for a tool position (m) and a material.
+
+    Position axes ``x, y, z`` take the tool position; a discrete material axis
+    takes the index of ``label`` (default: the material's name); continuous
+    ``stiffness``, ``damping``, ``max_penetration`` axes take the material's values.
+    """
+    from impact.tables.format import AxisKind
+
+    point = np.empty(len(table.axes))
+    for i, axis in enumerate(table.axes):
+        if axis.name in ("x", "y", "z"):
+            point[i] = position["xyz".index(axis.name)]
+        elif axis.kind == AxisKind.DISCRETE:
+            point[i] = table.label_index(i, label or material.name)
+        elif axis.name in ("stiffness", "damping", "max_penetration"):
+            point[i] = getattr(material, axis.name)
+        else:
+            raise InputError(f"table axis {axis.name!r} is neither a position nor a material axis; "
+                             "the closed-loop simulation looks tables up by tool position and material")
+    return point
+
+
+@dataclass
+class TableSpeedLimit:
+    """``v_safe`` from a safe-velocity table through the runtime reader, one posture-checked lookup per call.
+
+    The lookup takes the measured joint angles (:meth:`impact.tables.Table.lookup_checked_one`): a table
+    answers only for postures within its certified tolerance of its node postures. When it refuses the
+    posture (``POSTURE_MISMATCH``, or ``POSTURE_UNAVAILABLE`` for a table built before posture
+    certification), the answer is the ``fallback``'s (e.g. :func:`posture_fallback`: the planner at the
+    measured posture), or 0 m/s without one. With ``cap_with_table`` the fallback's answer is capped by the
+    table's (unchecked) value at the position: a cap, never a promise (the answer stays <= the fallback's),
+    which keeps the limit continuous where the posture enters the tolerance near the contact.
+    """
+
+    table: "Table"
+    material: Material
+    label: str | None = None  # label on a discrete material axis (default: material.name)
+    fallback: SpeedLimit | None = None  # asked when the table refuses the measured posture
+    cap_with_table: bool = True  # min(fallback, table value at the position) on a refused posture
+    lookups: int = field(default=0, init=False)
+    fallbacks: int = field(default=0, init=False)  # calls answered by the fallback
+
+    def __post_init__(self) -> None:
+        table_point(self.table, np.zeros(3), self.material, self.label)  # fail early on a bad label
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
+        from impact.tables.format import Status
+
+        point = table_point(self.table, position, self.material, self.label)
+        answer = self.table.lookup_checked_one(point, q)
+        self.lookups += 1
+        if answer.status in (Status.POSTURE_MISMATCH, Status.POSTURE_UNAVAILABLE) and self.fallback is not None:
+            self.fallbacks += 1
+            other = self.fallback(q, qd, position)
+            value = other.value if other.ok else 0.0
+            if self.cap_with_table:
+                plain = self.table.lookup_one(point)  # ok here: the coordinates and the cell passed the check
+                value = min(value, float(plain.value)) if plain.ok else value
+            return SpeedLimitAnswer(value, other.ok, f"{answer.status.name} -> fallback {other.status}")
+        ok = answer.status == 0
+        return SpeedLimitAnswer(float(answer.value) if ok else 0.0, ok, "ok" if ok else answer.status.name)
+
+
+def posture_fallback(table: "Table", robot: RobotModel, material: Material, normal: np.ndarray) -> "PlannerSpeedLimit":
+    """The planner at the measured posture with the table's settings (robust if the table is): the safe
+    answer where the table's posture check refuses (every cycle: a held value would not be exact)."""
+    from impact.plan import Planner
+    from impact.sim.experiment import table_plan_options
+
+    robust = bool(table.metadata.get("spec", {}).get("robust", False))
+    return PlannerSpeedLimit(Planner(robot, table_plan_options(table)), material, unit(normal), robust=robust)
+
+
+@dataclass
+class PlannerSpeedLimit:
+    """``v_max`` of the MPC solved at the current configuration, every ``every`` calls (held between)."""
+
+    planner: "Planner"
+    material: Material
+    normal: np.ndarray
+    every: int = 1
+    use_velocity: bool = False  # pass the current qd to the planner (default: qd = 0, the table's case)
+    robust: bool = False  # plan against the material's 95 % intervals (impact.plan.plan_robust)
+    _calls: int = field(default=0, init=False)
+    _last: SpeedLimitAnswer | None = field(default=None, init=False)
+    solves: int = field(default=0, init=False)
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
+        if self._last is None or self._calls % self.every == 0:
+            if self.robust:
+                from impact.plan import plan_robust
+
+                result = plan_robust(self.planner, q, self.material, normal=self.normal,
+                                     qd=qd if self.use_velocity else None)[0]
+            else:
+                result = self.planner.solve(q, self.material, self.normal, qd if self.use_velocity else None)
+            self.solves += 1
+            v = float(result.v_max)
+            from impact.plan import PlanStatus  # lazy, as the other impact.plan imports of this module
+
+            ok = result.status is PlanStatus.OPTIMAL and v > 0.0
+            self._last = SpeedLimitAnswer(max(v, 0.0), ok, "ok" if ok else str(getattr(result, "reason", "infeasible")))
+        self._calls += 1
+        return self._last
