@@ -17,7 +17,7 @@ step() { printf '\n\033[1m== %s\033[0m\n' "$*"; }
 step "1/6 sample logs: what they hold"
 for f in sample_logs/foam_rosbag2_mcap sample_logs/foam.csv sample_logs/suction_rosbag2_sqlite3 \
          sample_logs/suction_franka_state.bag sample_logs/soft_soft.mcap sample_logs/soft_soft.parquet; do
-  $IMPACT simulate info "$f"
+  $IMPACT logs info "$f"
 done
 
 step "2/6 identify: stiffness and damping of each contact pair"

@@ -270,15 +270,15 @@ CASES: list[tuple[str, list[str], list[str]]] = [
                                 "300"], ["divide"]),
     ("logs-bias-two-numbers", ["simulate", "logs", "-o", "{w}/out/l.csv", "--format", "csv", "--force-bias",
                                "1,2"], ["--force-bias"]),
-    ("info-missing", ["simulate", "info", "{w}/none.mcap"], ["not found"]),
-    ("info-empty-csv", ["simulate", "info", "{w}/empty.csv"], ["empty.csv"]),
-    ("info-nan-time", ["simulate", "info", "{w}/nan_time.csv"], ["log_time_ns", "row 1"]),
-    ("info-folder-without-metadata", ["simulate", "info", "{w}/a_folder"], ["metadata.yaml"]),
-    ("info-metadata-under-a-file", ["simulate", "info", "{w}/notes.txt/metadata.yaml"], ["not found"]),
-    ("info-half-bag", ["simulate", "info", "{w}/half.bag"], ["half.bag", "rosbag reindex"]),
-    ("info-flipped-length-mcap", ["simulate", "info", "{w}/flipped.mcap"], ["length field", "mcap recover"]),
-    ("info-unknown-suffix", ["simulate", "info", "{w}/notes.txt"], ["cannot tell the format"]),
-    ("info-truncated-mcap", ["simulate", "info", "{w}/robot_run/robot_run_0.mcap"], ["robot_run_0.mcap"]),
+    ("info-missing", ["logs", "info", "{w}/none.mcap"], ["not found"]),
+    ("info-empty-csv", ["logs", "info", "{w}/empty.csv"], ["empty.csv"]),
+    ("info-nan-time", ["logs", "info", "{w}/nan_time.csv"], ["log_time_ns", "row 1"]),
+    ("info-folder-without-metadata", ["logs", "info", "{w}/a_folder"], ["metadata.yaml"]),
+    ("info-metadata-under-a-file", ["logs", "info", "{w}/notes.txt/metadata.yaml"], ["not found"]),
+    ("info-half-bag", ["logs", "info", "{w}/half.bag"], ["half.bag", "rosbag reindex"]),
+    ("info-flipped-length-mcap", ["logs", "info", "{w}/flipped.mcap"], ["length field", "mcap recover"]),
+    ("info-unknown-suffix", ["logs", "info", "{w}/notes.txt"], ["cannot tell the format"]),
+    ("info-truncated-mcap", ["logs", "info", "{w}/robot_run/robot_run_0.mcap"], ["robot_run_0.mcap"]),
     # -- simulate impact / campaign
     ("impact-no-source", ["simulate", "impact"], ["--table", "--material"]),
     ("impact-missing-table", ["simulate", "impact", "--table", "{w}/none.table"], ["none.table"]),
@@ -295,16 +295,16 @@ CASES: list[tuple[str, list[str], list[str]]] = [
                                   "--force"], ["also an input"]),
     ("campaign-read-only-folder", ["simulate", "campaign", "--table", "{w}/t.table", "-o", "{w}/ro/c.json"],
      ["read-only"]),
-    ("campaign-bad-forces", ["simulate", "campaign", "--table", "{w}/t.table", "--forces", "20,abc"],
-     ["--forces"]),
+    ("campaign-bad-forces", ["simulate", "campaign", "--table", "{w}/t.table", "--f-des", "20,abc"],
+     ["--f-des"]),
 ]
 
 
 def test_the_corpus_is_large_and_covers_every_command():
     assert len(CASES) >= 60 and len({c[0] for c in CASES}) == len(CASES)
-    commands = {" ".join(a[:2]) if a[0] in ("tables", "simulate") else a[0] for _, a, _ in CASES}
+    commands = {" ".join(a[:2]) if a[0] in ("tables", "simulate", "logs") else a[0] for _, a, _ in CASES}
     assert commands == {"identify", "plan", "tables build", "tables verify", "tables lookup", "tables inspect",
-                        "tables export", "tables plot", "simulate logs", "simulate info", "simulate impact",
+                        "tables export", "tables plot", "simulate logs", "logs info", "simulate impact",
                         "simulate campaign"}
 
 

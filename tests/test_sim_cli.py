@@ -1,4 +1,4 @@
-"""`impact simulate logs` and `impact simulate info` through the real entry point."""
+"""`impact simulate logs` and `impact logs info` through the real entry point."""
 from __future__ import annotations
 
 import json
@@ -19,7 +19,7 @@ def test_logs_then_info_json(cli, tmp_path):
     assert summary["topics"]["joint"]["count"] == int((df["stream"] == "joint").sum()) == 800
     assert summary["topics"]["wrench"]["count"] == int((df["stream"] == "wrench").sum()) == 400
 
-    info = cli("simulate", "info", str(out), "--json")
+    info = cli("logs", "info", str(out), "--json")
     assert info.exit_code == 0, info.stderr
     data = json.loads(info.stdout)
     rates = {t["name"]: t["rate_hz"] for t in data["topics"]}
@@ -37,21 +37,21 @@ def test_human_output_of_info_on_a_rosbag2_folder(cli, tmp_path):
     r = cli("simulate", "logs", "--pair", "suction", "-o", str(out), "--duration", "0.5", "--joint-rate", "500")
     assert r.exit_code == 0, r.stderr
     assert "k = 4000 N/m" in r.stderr
-    info = cli("simulate", "info", str(out / "metadata.yaml"))  # the folder, or its metadata file
+    info = cli("logs", "info", str(out / "metadata.yaml"))  # the folder, or its metadata file
     assert info.exit_code == 0
     assert "/joint_states" in info.stdout and "500.0" in info.stdout
 
 
 def test_bad_input_gives_one_clear_error(cli, tmp_path):
-    missing = cli("simulate", "info", str(tmp_path / "nope.mcap"))
+    missing = cli("logs", "info", str(tmp_path / "nope.mcap"))
     assert missing.exit_code == 2 and "not found" in missing.stderr
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x89MCAP0\r\n" + b"garbage" * 10)
-    bad = cli("simulate", "info", str(junk))
+    bad = cli("logs", "info", str(junk))
     assert bad.exit_code == 2 and "cannot read" in bad.stderr and "Traceback" not in bad.stderr
     unknown = tmp_path / "x.txt"
     unknown.write_text("1,2,3")
-    assert "cannot tell the format" in cli("simulate", "info", str(unknown)).stderr
+    assert "cannot tell the format" in cli("logs", "info", str(unknown)).stderr
     custom = cli("simulate", "logs", "--pair", "custom", "-o", str(tmp_path / "c.csv"), "--format", "csv")
     assert custom.exit_code == 2 and "--stiffness" in custom.stderr
     fmt = cli("simulate", "logs", "-o", str(tmp_path / "c.x"), "--format", "hdf5")
@@ -66,12 +66,12 @@ def test_bad_input_gives_one_clear_error(cli, tmp_path):
 
 def test_info_on_third_party_logs(cli, shared_dir):
     """Logs that impact did not write: a real KUKA ROS 1 bag and a compressed rosbag2 without definitions."""
-    r = cli("simulate", "info", str(shared_dir / "real_logs/ros1_iiwa_joint_wrench/torque_diff.bag"), "--json")
+    r = cli("logs", "info", str(shared_dir / "real_logs/ros1_iiwa_joint_wrench/torque_diff.bag"), "--json")
     assert r.exit_code == 0, r.stderr
     topics = {t["name"]: t for t in json.loads(r.stdout)["topics"]}
     assert topics["/iiwa/joint_states"]["count"] == 5563 and topics["/cartesian_wrench_tool"]["count"] == 1177
     assert topics["/iiwa/joint_states"]["type"] == "sensor_msgs/msg/JointState"
     assert 150 < topics["/iiwa/joint_states"]["rate_hz"] < 250  # ~200 Hz
-    compressed = cli("simulate", "info", str(shared_dir / "real_logs/rosbag2/assembled_file_compression"), "--json")
+    compressed = cli("logs", "info", str(shared_dir / "real_logs/rosbag2/assembled_file_compression"), "--json")
     assert compressed.exit_code == 0, compressed.stderr
     assert json.loads(compressed.stdout)["format"] == "rosbag2-sqlite3"

@@ -14,6 +14,7 @@ import typer
 
 from impact import __version__
 from impact.cli import identify as identify_cli
+from impact.cli import logs as logs_cli
 from impact.cli import plan as plan_cli
 from impact.cli import robot as robot_cli
 from impact.cli import simulate as simulate_cli
@@ -29,14 +30,15 @@ app = typer.Typer(
         "from penetration logs; [bold]plan[/] maps the robot's joint limits to the contact direction "
         "and finds the largest pre-impact velocity (m/s) that keeps them; [bold]tables[/] "
         "precomputes that velocity over a grid of poses and materials for a 1 kHz runtime; "
-        "[bold]simulate[/] writes realistic logs and checks impacts in closed loop.\n\n"
+        "[bold]simulate[/] writes realistic logs and checks impacts in closed loop; [bold]logs info[/] "
+        "summarises a log.\n\n"
         "All quantities are SI: m, s, kg, N, N m, rad. The contact normal n points into the material "
         "(default 0,0,-1: straight down)."
     ),
     no_args_is_help=True,
     rich_markup_mode="rich",
     pretty_exceptions_enable=False,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, PowerShell); offline
 )
 
 
@@ -60,6 +62,7 @@ plan_cli.register(app)
 app.add_typer(tables_cli.app, name="tables")
 app.add_typer(simulate_cli.app, name="simulate")
 app.add_typer(robot_cli.app, name="robot")
+app.add_typer(logs_cli.app, name="logs")
 
 
 def _usage_line(exc) -> str:

@@ -1,11 +1,14 @@
 """Pieces shared by the CLI commands: robot options, output, parsing."""
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
+import tempfile
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
 import numpy as np
 import typer
@@ -30,6 +33,65 @@ def result_line(text: str) -> None:
     """One plain result line on stdout (what a command reports, so that `impact ... > file` keeps it)."""
     sys.stdout.write(text.rstrip("\n") + "\n")
     sys.stdout.flush()
+
+
+# -- `-` as a path: standard output for an output, standard input for an input ----------------
+STD = "-"
+T = TypeVar("T")
+
+
+def is_std(path: Path | str | None) -> bool:
+    """True when ``path`` is ``-`` (standard output for an output option, standard input for an input)."""
+    return path is not None and str(path) == STD
+
+
+def file_outputs(outputs: Mapping[str, Path | None], json_out: bool = False) -> dict[str, Path | None]:
+    """The outputs that are files (``-`` left out, to be checked by :func:`impact.atomic.check_outputs`).
+
+    At most one output may be ``-``, and not with ``--json``: standard output carries one thing.
+    """
+    std = [option for option, path in outputs.items() if is_std(path)]
+    if len(std) > 1:
+        raise InputError(f"{' and '.join(std)} are both '-': standard output can carry one output only; "
+                         "write the others to files")
+    if std and json_out:
+        raise InputError(f"{std[0]} - and --json both write to standard output; write {std[0]} to a file or "
+                         "leave --json out")
+    return {option: (None if is_std(path) else path) for option, path in outputs.items()}
+
+
+def write_stdout(write: Callable[[Path], T], suffix: str) -> T:
+    """Run ``write(path)`` on a temporary file named ``*suffix`` and copy its bytes to standard output."""
+    with tempfile.TemporaryDirectory(prefix="impact-stdout-") as folder:
+        path = Path(folder) / f"stdout{suffix}"
+        value = write(path)
+        data = path.read_bytes()
+    sys.stdout.flush()
+    binary = getattr(sys.stdout, "buffer", None)
+    if binary is not None:
+        binary.write(data)
+        binary.flush()
+    else:  # a text-only stream (an in-process capture): text outputs still arrive whole
+        sys.stdout.write(data.decode("utf-8", errors="replace"))
+        sys.stdout.flush()
+    return value
+
+
+@contextlib.contextmanager
+def reports_to_stderr(active: bool) -> Iterator[None]:
+    """While ``active`` (an output goes to stdout), what a command would report on stdout goes to stderr."""
+    if not active:
+        yield
+        return
+    with contextlib.redirect_stdout(sys.stderr):
+        yield
+
+
+def read_stdin_to(suffix: str, folder: Path) -> Path:
+    """Standard input saved as ``folder/stdin<suffix>`` (for an input given as ``-``)."""
+    path = folder / f"stdin{suffix}"
+    path.write_bytes(sys.stdin.buffer.read())
+    return path
 
 
 def parse_vector(text: str, size: int | None, what: str) -> np.ndarray:

@@ -16,11 +16,15 @@ from impact.cli.common import (
     UrdfOption,
     build_robot,
     err_console,
+    file_outputs,
+    is_std,
     parse_vector,
     print_json,
+    reports_to_stderr,
     result_line,
     robot_inputs,
     say,
+    write_stdout,
 )
 from impact.errors import InputError
 
@@ -70,10 +74,12 @@ def register(app: typer.Typer) -> None:
     def identify(
         logs: Annotated[list[Path], typer.Argument(help="Log file(s) or rosbag2 folder(s) of one experiment.",
                                                    show_default=False)],
-        output: Annotated[Path | None, typer.Option("-o", "--output", help="Material file to write (TOML).")] = None,
+        output: Annotated[Path | None, typer.Option("-o", "--output", help="Material file to write (TOML); - writes it "
+                                                    "to stdout (the fit's report then goes to stderr).")] = None,
         force: Annotated[bool, typer.Option("--force", help="Overwrite existing output files.")] = False,
         json_out: Annotated[bool, typer.Option("--json", help="Print the result as one JSON object on stdout.")] = False,
-        plot: Annotated[Path | None, typer.Option("--plot", help="Draw data, fitted plane and residuals to a PNG.")] = None,
+        plot: Annotated[Path | None, typer.Option("--plot", help="Draw data, fitted plane and residuals: PNG, "
+                                                  "PDF or SVG by the extension; - writes a PNG to stdout.")] = None,
         name: Annotated[str | None, typer.Option("--name", help="Material name (default: the first log's name).")] = None,
         max_penetration: Annotated[float | None, typer.Option(
             "--max-penetration", help="Allowed deformation z_max, m (default: the largest observed, with a warning).",
@@ -158,8 +164,13 @@ def register(app: typer.Typer) -> None:
             depth_range=_depth_range(depth_range), upper_bound=upper_bound,
         )
         # every output checked before any work (nothing is written on a failure), none may be an input
-        outputs = check_outputs({"-o": output, "--plot": plot}, force,
+        from impact.figure_files import figure_format
+
+        std_out = is_std(output) or is_std(plot)  # one output on stdout: the report goes to stderr
+        outputs = check_outputs(file_outputs({"-o": output, "--plot": plot}, json_out), force,
                                 inputs=[*logs, *robot_inputs(urdf, limits)])
+        if plot is not None:
+            figure_format(plot)
         missing = [str(p) for p in logs if not p.exists()]
         if missing:
             raise InputError(f"log not found: {', '.join(missing)}")
@@ -174,18 +185,23 @@ def register(app: typer.Typer) -> None:
         result = identify_log(log, robot, opt)
         doc = build_document(log, result, opt, name or Path(logs[0]).name.split(".")[0])
         if not json_out:
-            for line in summary_lines(result):  # the result on stdout, its warnings on stderr
-                (say if line.startswith("warning:") else result_line)(line)
-        with outputs.staged() as stage:  # all outputs or none
-            if output is not None:
-                write_material(stage[output], doc)
-            if plot is not None:
-                from impact.identify.plot import draw
+            with reports_to_stderr(std_out):
+                for line in summary_lines(result):  # the result on stdout, its warnings on stderr
+                    (say if line.startswith("warning:") else result_line)(line)
+        from impact.identify.plot import draw
 
+        with outputs.staged() as stage:  # all outputs or none
+            if output is not None and not is_std(output):
+                write_material(stage[output], doc)
+            if plot is not None and not is_std(plot):
                 draw(result, stage[plot])
+        if is_std(output):
+            write_stdout(lambda p: write_material(p, doc), ".toml")
+        elif is_std(plot):
+            write_stdout(lambda p: draw(result, p), ".png")
         if not json_out:
             for path in (output, plot):
-                if path is not None:
+                if path is not None and not is_std(path):
                     say(f"wrote {path}")
         if json_out:
             print_json(as_json(doc))

@@ -15,12 +15,16 @@ from impact.cli.common import (
     ToolFrameOption,
     UrdfOption,
     build_robot,
-    err_console,
+    file_outputs,
+    is_std,
     out_console,
     parse_vector,
     print_json,
+    read_stdin_to,
+    reports_to_stderr,
     robot_inputs,
     say,
+    write_stdout,
 )
 from impact.cli.bounds import MAX_CONSTRAINED_POINTS, MAX_HORIZON, MAX_SUBSTEPS, at_most
 from impact.errors import InputError
@@ -46,6 +50,11 @@ def _material(material: Path | None, stiffness: float | None, damping: float | N
     if material is not None:
         if any(given):
             raise InputError("give either --material FILE or --stiffness/--damping/--max-penetration, not both")
+        if is_std(material):  # `impact identify LOG -o - | impact plan --material - ...`
+            import tempfile
+
+            with tempfile.TemporaryDirectory(prefix="impact-stdin-") as folder:
+                return read_material(read_stdin_to(".toml", Path(folder)))
         return read_material(material)
     if not all(given):
         raise InputError("give a material: --material FILE, or all of --stiffness K (N/m), --damping D (N s/m) "
@@ -96,6 +105,7 @@ def plot_plan(path: Path, res, material, f_des: float, overwrite: bool) -> None:
     import matplotlib.pyplot as plt
 
     from impact.atomic import atomic_path
+    from impact.figure_files import save_figure
 
     tr = res.trajectory
     fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
@@ -132,8 +142,8 @@ def plot_plan(path: Path, res, material, f_des: float, overwrite: bool) -> None:
     fig.suptitle(f"{material.name}: k = {material.stiffness:g} N/m, d = {material.damping:g} N s/m; "
                  f"binding: {res.binding_detail}", fontsize=9)
     fig.tight_layout()
-    with atomic_path(path, overwrite, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
+    with atomic_path(path, overwrite) as tmp:
+        save_figure(fig, tmp, dpi=120)
     plt.close(fig)
 
 
@@ -146,7 +156,7 @@ def register(app: typer.Typer) -> None:
         position: Annotated[str | None, typer.Option(
             "--position", help="Tool position X,Y,Z in the base frame, m (inverse kinematics, tool axis along n).",
             show_default=False)] = None,
-        material: Annotated[Path | None, typer.Option("--material", help="Material file (TOML) from `impact identify`.",
+        material: Annotated[Path | None, typer.Option("--material", help="Material file (TOML) from `impact identify`; - reads it from stdin.",
                                                       show_default=False)] = None,
         stiffness: Annotated[float | None, typer.Option("--stiffness", help="Stiffness k, N/m (> 0).",
                                                         show_default=False)] = None,
@@ -179,7 +189,8 @@ def register(app: typer.Typer) -> None:
         qd: Annotated[str | None, typer.Option("--qd", help="Current joint velocities, rad/s (default 0).",
                                                show_default=False)] = None,
         json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
-        plot: Annotated[Path | None, typer.Option("--plot", help="Draw velocity, force and penetration to a PNG.",
+        plot: Annotated[Path | None, typer.Option("--plot", help="Draw velocity, force and penetration to a "
+                                                  "figure: PNG, PDF or SVG by the extension; - writes a PNG to stdout.",
                                                   show_default=False)] = None,
         force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --plot file.")] = False,
         urdf: UrdfOption = None,
@@ -205,7 +216,12 @@ def register(app: typer.Typer) -> None:
         mat = _material(material, stiffness, damping, max_penetration)
         if robust and material is None:
             raise InputError("--robust needs --material FILE with stiffness_ci95/damping_ci95 intervals")
-        outputs = check_outputs({"--plot": plot}, force, inputs=[material, *robot_inputs(urdf, limits)])
+        from impact.figure_files import figure_format
+
+        outputs = check_outputs(file_outputs({"--plot": plot}, json_out), force,
+                                inputs=[None if is_std(material) else material, *robot_inputs(urdf, limits)])
+        if plot is not None:
+            figure_format(plot)
         n = unit(parse_vector(normal, 3, "--normal"), "--normal")
         options = PlanOptions(horizon=horizon, dt=dt, f_des=f_des, secondary=secondary, force_max=force_max,
                               solver=solver, between_samples=between, substeps=substeps, polygon=polygon)
@@ -222,8 +238,11 @@ def register(app: typer.Typer) -> None:
             res, label = plan_robust(planner, qv, mat, normal=n, qd=qdv)
         pos = robot.tool_position(qv)
         if plot is not None and res.trajectory is not None:
-            with outputs.staged() as stage:
-                plot_plan(stage[plot], res, res.material or mat, f_des, False)
+            if is_std(plot):
+                write_stdout(lambda p: plot_plan(p, res, res.material or mat, f_des, False), ".png")
+            else:
+                with outputs.staged() as stage:
+                    plot_plan(stage[plot], res, res.material or mat, f_des, False)
         if json_out:
             out = res.to_dict()
             out["configuration"] = qv
@@ -234,6 +253,7 @@ def register(app: typer.Typer) -> None:
                 out["nominal"] = nominal.to_dict()
             print_json(out)
         else:
-            _print_human(res, label, nominal, qv, pos)
-            if plot is not None and res.trajectory is not None:
+            with reports_to_stderr(is_std(plot)):
+                _print_human(res, label, nominal, qv, pos)
+            if plot is not None and res.trajectory is not None and not is_std(plot):
                 say(f"wrote {plot}")

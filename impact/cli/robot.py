@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from impact.cli.common import FTEEOption, parse_vector, print_json, say
+from impact.cli.common import FTEEOption, parse_vector, print_json, result_line
 from impact.errors import InputError
 
 app = typer.Typer(help=(
@@ -98,7 +98,7 @@ def learn(
         raise InputError(f"the tool at {np.round(start.position, 4).tolist()} m is outside the workspace box {lo} .. {hi}")
     cfg = LearnConfig(surface=tuple(p_s), normal=tuple(n), above=above, impact_speeds=v_imp, speed_scale=speed_scale)
     if dry_run:
-        say(f"dry run: robot at q = {np.round(s.q, 4).tolist()} rad, tool at {np.round(start.position, 4).tolist()} m; "
+        result_line(f"dry run: robot at q = {np.round(s.q, 4).tolist()} rad, tool at {np.round(start.position, 4).tolist()} m; "
             f"start pose and limits ok; nothing moved")
         return
     task = LearnTask(cfg, start)
@@ -170,7 +170,7 @@ def impact(
     limits = SafetyLimits(lo, hi, max_speed=v_top * speed_scale * 1.2 + 0.1, max_force=max_force,
                           max_penetration=z_max, max_duration=max_duration)
     if dry_run:
-        say(f"dry run: tool at {np.round(start.position, 4).tolist()} m, {np.linalg.norm(start.position - p_c):.3f} m "
+        result_line(f"dry run: tool at {np.round(start.position, 4).tolist()} m, {np.linalg.norm(start.position - p_c):.3f} m "
             f"above the contact; posture and the table's coverage of the path ok (largest safe speed on it "
             f"{v_top:.3f} m/s); nothing moved")
         return
@@ -248,7 +248,7 @@ def move(
     start = controller.tool_state(s.q, s.dq)
     end = robot.tool_position(goal)
     if dry_run:
-        say(f"dry run: from q = {np.round(s.q, 4).tolist()} to {np.round(goal, 4).tolist()} rad (tool "
+        result_line(f"dry run: from q = {np.round(s.q, 4).tolist()} to {np.round(goal, 4).tolist()} rad (tool "
             f"{np.round(start.position, 4).tolist()} -> {np.round(end, 4).tolist()} m); nothing moved")
         return
     lo = np.minimum(start.position, end) - 0.4
@@ -271,4 +271,4 @@ def _report(summary: dict, json_out: bool) -> None:
         print_json(summary)
     else:
         for k, v in summary.items():
-            say(f"{k}: {json.dumps(v, default=str) if isinstance(v, (dict, list)) else v}")
+            result_line(f"{k}: {json.dumps(v, default=str) if isinstance(v, (dict, list)) else v}")  # the result: stdout

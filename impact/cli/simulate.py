@@ -21,10 +21,8 @@ from impact.cli.common import (
     UrdfOption,
     build_robot,
     err_console,
-    out_console,
     parse_vector,
     print_json,
-    result_line,
     robot_inputs,
 )
 
@@ -161,37 +159,19 @@ def logs_command(
         f"{', '.join(f'{v:.3f}' for v in truth.pre_impact_velocities)} m/s", highlight=False)
 
 
-# -- simulate info --------------------------------------------------------
-@app.command("info")
+# -- simulate info: the deprecated spelling of `impact logs info` ------------
+@app.command("info", help="Deprecated: use `impact logs info LOG` (same output). Prints a log's topics, types, "
+             "counts, time range and rates.")
 def info_command(
     log: Annotated[Path, typer.Argument(help="A log: rosbag2 folder (or its metadata.yaml), .bag, .mcap, .csv, "
                                         ".parquet.", show_default=False)],
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")] = False,
 ) -> None:
-    """Print the topics (or table streams), message types, counts, time range and rates (Hz) of a log."""
-    from rich.table import Table
+    from impact.cli.common import say
+    from impact.cli.logs import show_info
 
-    from impact.logs.summary import summarize_log
-
-    summary = summarize_log(log)
-    if json_out:
-        print_json(summary.as_dict())
-        return
-    data = summary.as_dict()
-    duration = data["duration_s"]
-    table = Table(title=f"{summary.path} ({summary.format}, {0.0 if duration is None else duration:.3f} s)")
-    for col in ("topic", "type", "count", "start (s)", "end (s)", "rate (Hz)"):
-        table.add_column(col, justify="left" if col in ("topic", "type") else "right", overflow="fold")
-    t0 = summary.start_ns or 0
-    for t in summary.topics:
-        rate = t.rate_hz
-        table.add_row(t.name, t.msgtype, str(t.count),
-                      "" if t.start_ns is None else f"{(t.start_ns - t0) * 1e-9:.3f}",
-                      "" if t.end_ns is None else f"{(t.end_ns - t0) * 1e-9:.3f}",
-                      "" if rate is None else f"{rate:.1f}")
-    out_console.print(table)  # the result: on stdout, so that `impact simulate info LOG > FILE` keeps it
-    if t0:
-        result_line(f"log times start at {t0} ns since the epoch")
+    say("warning: `impact simulate info` is deprecated and will be removed; use `impact logs info` (same output)")
+    show_info(log, json_out)
 
 
 # -- other command modules register here ------------------------------------

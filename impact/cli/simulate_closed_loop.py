@@ -234,7 +234,7 @@ def campaign_command(
 ) -> None:
     """Safety campaign: N closed-loop impacts at the table's speed; the largest ratio to every limit.
 
-    Random contact points inside the table's box, start heights in [--height-min, --height-max] m (starts whose approach the table does not cover are redrawn), true materials inside the 95 % intervals (or nominal), desired forces cycling through --forces.
+    Random contact points inside the table's box, start heights in [--height-min, --height-max] m (starts whose approach the table does not cover are redrawn), true materials inside the 95 % intervals (or nominal), desired forces cycling through --f-des.
 
     Reports, over all runs, the largest ratio of joint velocity, acceleration, torque and torque rate to their limits and of the penetration to z_max, and the number of runs with any violation; then the same with the true stiffness --shift stiffer or softer than planned. See docs/closed-loop.md.
     """

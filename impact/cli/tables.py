@@ -390,42 +390,73 @@ def verify(
 @app.command()
 def export(
     table_file: TableArg,
-    csv: Annotated[Path | None, typer.Option("--csv", help="Write one row per node as CSV.",
+    csv: Annotated[Path | None, typer.Option("--csv", help="Write one row per node as CSV (- : stdout).",
                                              show_default=False)] = None,
-    parquet: Annotated[Path | None, typer.Option("--parquet", help="Write one row per node as Parquet.",
-                                                 show_default=False)] = None,
+    parquet: Annotated[Path | None, typer.Option(
+        "--parquet", help="Write one row per node as Parquet, with the margin, spec and provenance in its "
+        "metadata (- : stdout).", show_default=False)] = None,
+    npz: Annotated[Path | None, typer.Option(
+        "--npz", help="Write one array per column as NumPy .npz, with the same metadata (- : stdout).",
+        show_default=False)] = None,
     force: ForceOption = False,
+    json_out: JsonOption = False,
 ) -> None:
-    """Export the nodes (axis coordinates, every channel, code names) for analysis in pandas."""
+    """Export the nodes (axis coordinates, every channel, code names) for analysis in pandas or NumPy.
+
+    The column v_safe_lookup_m_per_s is what the runtime lookup answers at each node: the certified margin
+    applied (node value less the margin, never below 0; 0 where the status is not ok). Parquet and .npz also
+    carry the margin, the grid spec and the provenance (input digests, package versions) as impact.* metadata.
+    """
     from impact.atomic import check_outputs
+    from impact.cli.common import file_outputs, is_std, write_stdout
     from impact.tables.export import export_table
 
-    if (csv is None) == (parquet is None):
-        raise InputError("give exactly one of --csv OUT or --parquet OUT")
-    out, fmt = (csv, "csv") if csv is not None else (parquet, "parquet")
-    outputs = check_outputs({f"--{fmt}": out}, force, inputs=[table_file])
-    with outputs.staged() as stage:
-        rows = export_table(table_file, stage[out], fmt)
-    say(f"wrote {out}: {rows} rows")
+    given = {fmt: path for fmt, path in (("csv", csv), ("parquet", parquet), ("npz", npz)) if path is not None}
+    if len(given) != 1:
+        raise InputError("give exactly one of --csv OUT, --parquet OUT or --npz OUT")
+    (fmt, out), = given.items()
+    outputs = check_outputs(file_outputs({f"--{fmt}": out}, json_out), force, inputs=[table_file])
+    if is_std(out):
+        rows = write_stdout(lambda p: export_table(table_file, p, fmt), f".{fmt}")
+    else:
+        with outputs.staged() as stage:
+            rows = export_table(table_file, stage[out], fmt)
+    if json_out:
+        from impact.tables.reader import Table
+
+        print_json({"output": str(out), "format": fmt, "rows": rows, "margin_m_per_s": Table.open(table_file).margin})
+    elif not is_std(out):
+        say(f"wrote {out}: {rows} rows")
 
 
 @app.command()
 def plot(
     table_file: TableArg,
-    output: Annotated[Path, typer.Option("-o", "--output", help="PNG file to write.", show_default=False)],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Figure to write: PNG, PDF or SVG by the "
+                                         "extension; - writes a PNG to stdout.", show_default=False)],
     channel: Annotated[str, typer.Option("--channel", help="Channel to draw (v_safe, v_max, effective_mass).")
                        ] = "v_safe",
     material: Annotated[str | None, typer.Option("--material", help="Material label to draw (default: the first).",
                                                  show_default=False)] = None,
     force: ForceOption = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Draw velocity maps over the workspace: one heat map over the first two axes per slice of the third."""
     from impact.atomic import check_outputs
+    from impact.cli.common import file_outputs, is_std, write_stdout
+    from impact.figure_files import figure_format
     from impact.tables.plot import plot_table
 
     if channel in ("binding", "status"):
         raise TableError(f"--channel {channel} holds codes; draw v_safe, v_max or effective_mass")
-    outputs = check_outputs({"-o": output}, force, inputs=[table_file])
-    with outputs.staged() as stage:
-        plot_table(table_file, stage[output], channel=channel, material=material)
-    say(f"wrote {output}")
+    outputs = check_outputs(file_outputs({"-o": output}, json_out), force, inputs=[table_file])
+    fmt = figure_format(output, "-o")
+    if is_std(output):
+        write_stdout(lambda p: plot_table(table_file, p, channel=channel, material=material), ".png")
+    else:
+        with outputs.staged() as stage:
+            plot_table(table_file, stage[output], channel=channel, material=material)
+    if json_out:
+        print_json({"output": str(output), "format": fmt, "channel": channel, "material": material})
+    elif not is_std(output):
+        say(f"wrote {output}")

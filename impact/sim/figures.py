@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from impact.atomic import atomic_path
+from impact.figure_files import figure_format, save_figure
 from impact.sim.experiment import ImpactRun
 
 
@@ -29,6 +30,7 @@ def fig4(run: ImpactRun, path: Path | str, limits, baseline: ImpactRun | None = 
     import matplotlib.pyplot as plt
 
     path = Path(path)
+    figure_format(path)
     fig, axes = plt.subplots(4, 2, figsize=(12, 12), sharex=True)
     ax = axes.ravel()
     t = run.t
@@ -84,6 +86,7 @@ def fig4(run: ImpactRun, path: Path | str, limits, baseline: ImpactRun | None = 
             a.plot(t, ratios[:, j], color=colors[j], lw=1.0, label=f"joint {j + 1}")
         a.axhline(1.0, color="r", lw=1.0, ls="--")
         a.set_title(name)
+        a.set_ylabel("|value| / limit (1)")
         a.set_ylim(0.0, max(1.1, float(np.nanmax(ratios)) * 1.05))
     ax[3].legend(fontsize=7, ncol=4)
 
@@ -99,7 +102,7 @@ def fig4(run: ImpactRun, path: Path | str, limits, baseline: ImpactRun | None = 
         a.set_xlabel("time (s)")
     fig.suptitle(title or "Closed-loop impact at the maximum safe velocity (Pinocchio dynamics, 1 kHz)")
     fig.tight_layout()
-    with atomic_path(path, force, suffix=path.suffix) as tmp:
-        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    with atomic_path(path, force) as tmp:
+        save_figure(fig, tmp, dpi=110)
     plt.close(fig)
     return path

@@ -7,6 +7,7 @@ import numpy as np
 
 from impact.atomic import atomic_path
 from impact.errors import TableError
+from impact.figure_files import figure_format, save_figure
 from impact.tables.format import AxisKind, Status
 from impact.tables.reader import Table
 
@@ -37,7 +38,9 @@ def _layout(table: Table, material: str | None) -> tuple[list[int], int | None, 
 
 def plot_table(path: Path | str, out: Path | str, channel: str = "v_safe", material: str | None = None,
                max_slices: int = 6, force: bool = False) -> Path:
-    """Heat maps of ``channel`` over the first two continuous axes, one panel per node of the third (PNG)."""
+    """Heat maps of ``channel`` over the first two continuous axes, one panel per node of the third (PNG, PDF or
+    SVG by the extension of ``out``); the colour bar keys the channel's value and unit."""
+    figure_format(out, "-o")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -90,7 +93,7 @@ def plot_table(path: Path | str, out: Path | str, channel: str = "v_safe", mater
     label = ", ".join(parts)
     fig.suptitle(f"{Path(table.source).name}: {channel}" + (f" ({label})" if label else ""))
     out = Path(out)
-    with atomic_path(out, force, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110)
+    with atomic_path(out, force) as tmp:
+        save_figure(fig, tmp, dpi=110, option="-o")
     plt.close(fig)
     return out
