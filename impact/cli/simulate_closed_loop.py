@@ -118,6 +118,10 @@ def impact_command(
     outputs = check_outputs({"--log": log, "--signals": signals, "--plot": plot}, force,
                             inputs=[table_path, material_path, *robot_inputs(urdf, limits)],
                             folders=["--log"] if log_format.startswith("rosbag2") else [])
+    if plot is not None:  # PNG, PDF or SVG by the extension: refused now, not after the simulation
+        from impact.figure_files import figure_format
+
+        figure_format(plot)
     robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     planned = planned_material(table_path, material_path, label)
     setup = ImpactSetup(
