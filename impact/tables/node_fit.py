@@ -25,6 +25,11 @@ samples the interpolant may go above the optimum where the optimum bends more
 than the sampling resolves. ``impact tables verify --certify`` measures that
 and sets the margin (docs/tables.md, "Node rule").
 
+``lp_subcell`` bounds the lookup at every refined point by the smallest sample of the ``2^d`` sub-cells
+(half a cell per axis) touching it instead (:func:`subcell_bound`): the interpolant restricted to a sub-cell
+is multilinear there, so it then stays below that sub-cell's smallest sample everywhere in it, the plain
+rule's kind of guarantee at half the cell size.
+
 Discrete axes (material labels) are never interpolated across, so each
 combination of labels is a separate programme. HiGHS (through
 ``scipy.optimize.linprog``) solves them; its answer is then repaired in
