@@ -203,3 +203,31 @@ def test_verify_prints_median_and_5th_percentile_before_and_after_the_margin(bui
     for (median, p05), ratio in zip(found, (raw, after)):
         assert float(median) == pytest.approx(np.median(ratio), abs=6e-4)
         assert float(p05) == pytest.approx(np.percentile(ratio, 5), abs=6e-4)
+
+
+def test_lp_with_posture_tolerance_stays_below_the_planner_inside_the_tolerance_box(tmp_path, robot, planner):
+    """With the default posture tolerance, the lp table's checked lookup at every sample of the refined lattice
+    stays below the planner at postures anywhere in the recorded tolerance box (corners and random points)."""
+    (tmp_path / "p.toml").write_text(GRID.format(rule="lp").replace("posture_tolerance = 0.0",
+                                                                     "posture_tolerance = 0.02"))
+    build_table(load_grid(tmp_path / "p.toml"), tmp_path / "p.table", workers=1, progress=False)
+    table = Table.open(tmp_path / "p.table")
+    tol = float(table.metadata["posture"]["tolerance_rad"]) - 1e-5  # float32 postures
+    assert tol > 0.015
+    refined = [np.linspace(a.min, a.max, 2 * a.count - 1) for a in table.axes]
+    rng = np.random.default_rng(9)
+    worst, checked = -np.inf, 0
+    for p in grid_points(refined):
+        for draw in range(3):
+            q = Q_REF.copy()
+            q[3] = p[0]
+            step = rng.choice([-1.0, 1.0], size=7) if draw < 2 else rng.uniform(-1.0, 1.0, size=7)
+            q = q + tol * step
+            if np.any(q < robot.limits.q_min) or np.any(q > robot.limits.q_max):
+                continue
+            answer = table.lookup_checked_one(p, q)
+            assert answer.status == Status.OK
+            exact = float(planner.solve(q, Material("m", p[1], p[2], 0.03), normal=NORMAL).v_max)
+            worst = max(worst, answer.value - exact)
+            checked += 1
+    assert checked > 150 and worst <= SOLVE_ROUNDING, (checked, worst)
