@@ -152,3 +152,22 @@ def test_forces_a_thousand_times_too_large_are_flagged_loudly(cli, tmp_path):
     good = cli("identify", str(Path(__file__).resolve().parents[1] / "sample_logs" / "foam.csv"), "--json")
     gw = " ".join(json.loads(good.stdout)["fit"]["warnings"])
     assert "DISAGREE IN SIGN" not in gw and "contact threshold" not in gw and "times the sensor noise" not in gw
+
+
+def test_run_sums_equal_the_plain_segment_sums() -> None:
+    """The scan's contiguous-run sums (np.add.reduceat, force part once) equal the bincount version."""
+    from impact.identify.latency import _GroupBlocks, _segment_sums
+
+    rng = np.random.default_rng(11)
+    sizes = rng.integers(5, 400, 30)
+    group = np.repeat(np.arange(30), sizes)
+    group[group == 7] = 8  # a segment id left empty, as after dropping a short segment
+    z, v = rng.normal(0.01, 0.004, len(group)), rng.normal(0.0, 0.05, len(group))
+    f = 1000.0 * z + 20.0 * v + rng.normal(0, 0.3, len(group))
+    blocks = _GroupBlocks.of(group, f, 31)
+    assert blocks is not None
+    for got, ref in zip(blocks.sums(z, v), _segment_sums(z, v, f, group, 31)):
+        assert np.allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    shuffled = group.copy()
+    shuffled[:10] = 29  # segment 29 in two runs: the plain version is used
+    assert _GroupBlocks.of(shuffled, f, 31) is None

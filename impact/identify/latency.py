@@ -108,11 +108,14 @@ class _Scan:
         self.f = data.f[keep]
         self.group = data.group[keep]
         self.n_groups = data.n_groups
+        self._blocks = _GroupBlocks.of(self.group, self.f, self.n_groups)
 
     def sums(self, tau: float):
         ts = self.t - tau
         z = np.interp(ts, self.d.t_w, self.d.zn_w)
         v = np.interp(ts, self.d.t_w, self.d.vn_w)
+        if self._blocks is not None:
+            return self._blocks.sums(z, v)
         return _segment_sums(z, v, self.f, self.group, self.n_groups)
 
     def rss(self, tau: float, weights: np.ndarray | None = None) -> float:
@@ -120,6 +123,49 @@ class _Scan:
         if weights is not None:
             A, b, c = A * weights[:, None, None], b * weights[:, None], c * weights
         return _rss_theta(A.sum(axis=0), b.sum(axis=0), c.sum())[0]
+
+
+@dataclass(frozen=True)
+class _GroupBlocks:
+    """:func:`_segment_sums` for samples whose segments come in contiguous runs (as the fit gives them):
+    sums over runs by ``np.add.reduceat`` and the force's part, which the delay does not change, once.
+    The scan calls it about fifty times per estimate; ``tests/test_identify_latency.py`` checks it
+    equals the plain version."""
+
+    starts: np.ndarray  # first sample of each run
+    counts: np.ndarray  # samples per run
+    ids: np.ndarray  # segment of each run
+    n_groups: int
+    fd: np.ndarray  # force less its segment mean
+    c: np.ndarray  # (G,) sum of fd^2 per segment
+
+    @staticmethod
+    def of(group: np.ndarray, f: np.ndarray, n_groups: int) -> _GroupBlocks | None:
+        if len(group) == 0:
+            return None
+        starts = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
+        ids = group[starts]
+        if len(np.unique(ids)) != len(ids):
+            return None  # a segment in several runs: the plain version
+        counts = np.diff(np.concatenate([starts, [len(group)]]))
+        fd = f - np.repeat(np.add.reduceat(f, starts) / counts, counts)
+        c = np.zeros(n_groups)
+        c[ids] = np.add.reduceat(fd * fd, starts)
+        return _GroupBlocks(starts, counts, ids, n_groups, fd, c)
+
+    def sums(self, z: np.ndarray, v: np.ndarray):
+        X = np.stack([z, v], axis=1)
+        means = np.add.reduceat(X, self.starts, axis=0) / self.counts[:, None]
+        Xd = X - np.repeat(means, self.counts, axis=0)
+        products = np.stack([Xd[:, 0] * Xd[:, 0], Xd[:, 0] * Xd[:, 1], Xd[:, 1] * Xd[:, 1],
+                             Xd[:, 0] * self.fd, Xd[:, 1] * self.fd], axis=1)
+        per_run = np.add.reduceat(products, self.starts, axis=0)
+        A = np.zeros((self.n_groups, 2, 2))
+        b = np.zeros((self.n_groups, 2))
+        A[self.ids, 0, 0], A[self.ids, 0, 1], A[self.ids, 1, 1] = per_run[:, 0], per_run[:, 1], per_run[:, 2]
+        A[self.ids, 1, 0] = per_run[:, 1]
+        b[self.ids, 0], b[self.ids, 1] = per_run[:, 3], per_run[:, 4]
+        return A, b, self.c
 
 
 def _refine(fun, grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
