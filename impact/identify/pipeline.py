@@ -20,6 +20,7 @@ from impact.identify import fit as FIT
 from impact.identify import frames as F
 from impact.identify import latency as L
 from impact.identify import timebase as TB
+from impact.identify.motion_memo import MotionMemo
 from impact.identify.smoothing import smooth_pieces
 from impact.identify.streams import JointStream, LogData, PoseStream, Stream, WrenchStream
 
@@ -235,6 +236,7 @@ class _Prepared:
     offset_source: str  # "given" | "stamps" | "none"
     notes: list[str]
     pose: PoseStream | None
+    motion: MotionMemo | None = None  # forward kinematics of ``kin``, shared by the fits of the delay scan
 
 
 def _prepare(log: LogData, robot_factory: Callable[[], object] | None, opt: IdentifyOptions) -> _Prepared:
@@ -278,8 +280,10 @@ def _prepare(log: LogData, robot_factory: Callable[[], object] | None, opt: Iden
     pose = log.pose
     if method == "pose":
         pose = kin  # type: ignore[assignment]
+    motion = (MotionMemo(robot, kin.position, kin.velocity)  # type: ignore[attr-defined]
+              if method in ("joints", "torques") and isinstance(kin, JointStream) and robot is not None else None)
     return _Prepared(method, robot, kin, force_stream, separate, clock, clock_reason, timings, offset_ns, source,
-                     notes, pose)  # type: ignore[arg-type]
+                     notes, pose, motion)  # type: ignore[arg-type]
 
 
 def _check_quaternions(pose: PoseStream) -> None:
@@ -537,7 +541,8 @@ def _identify_at(prep: _Prepared, opt: IdentifyOptions, reading: F.Reading, offs
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
     windows = _windows(rough, margin, len(tv), breaks)
     W = np.concatenate([np.arange(a, b) for a, b in windows])
-    pos, vel, rot = _kinematics(method, robot, kin, idx_valid[W], t, frame_kind, prep.pose, notes, windows)
+    pos, vel, rot = _kinematics(method, robot, kin, idx_valid[W], t, frame_kind, prep.pose, notes, windows,
+                                prep.motion)
     Fw = Fc[W]
     if rot is not None:
         Fw = np.einsum("nij,nj->ni", rot, Fw)
@@ -857,7 +862,8 @@ def _pieces(windows: list[tuple[int, int]], t_rows: np.ndarray) -> np.ndarray:
 
 
 def _kinematics(method: str, robot, kin: Stream, rows: np.ndarray, t: np.ndarray, frame_kind: str,
-                pose: PoseStream | None, notes: list[str], windows: list[tuple[int, int]]):
+                pose: PoseStream | None, notes: list[str], windows: list[tuple[int, int]],
+                memo: MotionMemo | None = None):
     """Positions, velocities (base frame) and sensor rotations at ``rows`` of ``kin``."""
     splits = _pieces(windows, t[rows])
     if method in ("joints", "torques"):
@@ -867,7 +873,10 @@ def _kinematics(method: str, robot, kin: Stream, rows: np.ndarray, t: np.ndarray
         rot_frame = None
         if frame_kind.startswith("frame:"):
             rot_frame = robot.model.getFrameId(frame_kind[6:])
-        pos, vel, rot = tool_motion(robot, j.position, j.velocity, rot_frame, rows=rows)
+        if memo is not None and memo.q is j.position:
+            pos, vel, rot = memo.at(rows, rot_frame)
+        else:
+            pos, vel, rot = tool_motion(robot, j.position, j.velocity, rot_frame, rows=rows)
         if vel is None:
             notes.append(f"{j.topic} has no velocities: tool velocity from differentiated positions")
             vel = np.concatenate([_savgol_velocity(p, tt) for p, tt in
