@@ -7,13 +7,15 @@ N tool positions over a table-sized box, once per kernel set of
 :mod:`impact.robot.fastmath`: ``plain`` (numpy throughout), ``plain`` plus one
 tweak (``+cross``, ``+inv``, ``+clip``, ``+norm``) and ``all`` of them. The sets
 take turns in rounds on the same positions so that the load of the shared machine
-hits them alike (point by point, the order rotating each round); each set's best
-round total is printed (and the median) with the share of the plain time it saves. A tweak is worth keeping when it saves at least
+hits them alike (point by point, the order rotating each round); each set's time is
+the sum over positions of its best solve there (and of its median), printed with the
+share of the plain time it saves. A tweak is worth keeping when it saves at least
 10 % of the IK time. Every set must give the same configurations (checked, to
 1e-12 rad): the tweaks change speed, not answers.
 
-The candidates are defined here (the kept one, the cross product, is also impact.robot.fastmath.cross_fast;
-the others were removed from the package after this measurement: < 10 % of the IK time).
+The candidates are defined here; the kept ones (cross product, private inverse) are also
+impact.robot.fastmath.cross_fast / inv_fast, the others (clip, norm) were removed from the
+package after this measurement (< 10 % of the IK time).
 """
 from __future__ import annotations
 
@@ -76,18 +78,18 @@ def positions(n: int, seed: int = 0) -> np.ndarray:
 
 
 def one_round(robot, points: np.ndarray, sets: dict[str, IKKernels],
-              order: list[str]) -> tuple[dict[str, float], dict[str, np.ndarray]]:
-    """Each set's total time over the points; the sets alternate point by point (in ``order``)."""
+              order: list[str]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Each set's time per point (s); the sets alternate point by point (in ``order``)."""
     normal = np.array([0.0, 0.0, -1.0])
-    total = {name: 0.0 for name in sets}
+    times = {name: np.empty(len(points)) for name in sets}
     qs: dict[str, list[np.ndarray]] = {name: [] for name in sets}
-    for p in points:
+    for i, p in enumerate(points):
         for name in order:
             t0 = time.perf_counter()
             q = solve_ik(robot, p, normal, READY_POSE, tol=1e-6, posture_gain=0.5, kernels=sets[name])
-            total[name] += time.perf_counter() - t0
+            times[name][i] = time.perf_counter() - t0
             qs[name].append(q)
-    return total, {name: np.array(v) for name, v in qs.items()}
+    return times, {name: np.array(v) for name, v in qs.items()}
 
 
 def call_counts(robot, points: np.ndarray) -> dict[str, float]:
@@ -136,26 +138,28 @@ def main() -> None:
     robot = resolve_robot()
     points = positions(args.n)
     sets = kernel_sets()
-    times: dict[str, list[float]] = {name: [] for name in sets}
+    times: dict[str, list[np.ndarray]] = {name: [] for name in sets}
     answers: dict[str, np.ndarray] = {}
     order = list(sets)
     for k in range(args.rounds):
-        total, answers = one_round(robot, points, sets, order[k % len(order):] + order[:k % len(order)])
-        for name, dt in total.items():
+        per_point, answers = one_round(robot, points, sets, order[k % len(order):] + order[:k % len(order)])
+        for name, dt in per_point.items():
             times[name].append(dt)
     ref = answers["plain"]
     for name, qs in answers.items():
         gap = float(np.max(np.abs(qs - ref)))
         if gap > 1e-12:
             raise SystemExit(f"{name}: configurations differ from plain numpy by {gap:.3g} rad")
-    best = {name: min(t) for name, t in times.items()}  # the least disturbed round of each set
+    # each point's least disturbed solve over the rounds, summed: load bursts of the shared machine drop out
+    best = {name: float(np.min(np.array(t), axis=0).sum()) for name, t in times.items()}
+    median = {name: float(np.median(np.array(t), axis=0).sum()) for name, t in times.items()}
     report: dict[str, dict[str, float]] = {
-        name: {"best_s": t, "median_s": float(np.median(times[name])), "per_solve_us": t / args.n * 1e6,
+        name: {"best_s": t, "median_s": median[name], "per_solve_us": t / args.n * 1e6,
                "saves_fraction": 1.0 - t / best["plain"]} for name, t in best.items()}
     if args.json:
         print(json.dumps({"n": args.n, "rounds": args.rounds, "sets": report}, indent=2))
         return
-    print(f"IK of {args.n} positions, best of {args.rounds} rounds (numpy {np.__version__}); saves: share of "
+    print(f"IK of {args.n} positions, per position the best of {args.rounds} rounds, summed (numpy {np.__version__}); saves: share of "
           "the plain numpy time")
     for name, r in report.items():
         print(f"  {name:10s} {r['best_s'] * 1e3:8.1f} ms (median {r['median_s'] * 1e3:6.1f})  "
@@ -170,7 +174,7 @@ def main() -> None:
         on_top = 1.0 - top / report[f"all-{name}"]["best_s"]
         c_plain, c_fast = costs[name]
         estimate = counts[name] * (c_plain - c_fast) / t_plain
-        verdict = "keep" if estimate >= 0.10 else "< 10 %: plain numpy"
+        verdict = "keep" if min(alone, on_top) >= 0.10 else "< 10 %: plain numpy"
         print(f"  {name:6s} alone {alone:6.1%}  on top {on_top:6.1%}  estimate {estimate:6.1%} "
               f"({counts[name]:.0f} calls/solve, {c_plain * 1e6:.2f} -> {c_fast * 1e6:.2f} us)  {verdict}")
 

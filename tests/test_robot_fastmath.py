@@ -1,9 +1,9 @@
-"""The IK speed tweaks of impact.robot.fastmath give the same bits as their plain numpy versions."""
+"""The IK speed tweaks of impact.robot.fastmath (cross product, inverse) give the same bits as plain numpy."""
 from __future__ import annotations
 
 import numpy as np
 
-from impact.robot.fastmath import FAST, PLAIN, cross_fast
+from impact.robot.fastmath import FAST, PLAIN, cross_fast, inv_fast
 from impact.robot.ik import solve_ik
 from impact.robot.model import READY_POSE
 
@@ -18,6 +18,18 @@ def test_cross_product_matches_numpy_bit_for_bit():
         a, b = vectors[i], vectors[j]
         assert np.array_equal(cross_fast(a, b), np.cross(a, b))
         assert np.array_equal(cross_fast(a, a), np.zeros(3))  # a x a = 0 exactly, as numpy
+
+
+def test_inverse_matches_numpy_bit_for_bit(robot):
+    assert inv_fast is not np.linalg.inv, "numpy's private inverse is gone here: remove the tweak (bench/ik.py)"
+    rng = np.random.default_rng(3)
+    for _ in range(300):  # damped J J^T as the IK forms it, at random postures, plus ill-conditioned ones
+        J = robot.tool_jacobian(rng.uniform(robot.limits.q_min, robot.limits.q_max))
+        damping = 10.0 ** rng.uniform(-4, -1)
+        A = J @ J.T + damping**2 * np.eye(6)
+        assert np.array_equal(inv_fast(A), np.linalg.inv(A))
+        # and it is an inverse (independent of either implementation): A A^-1 = I to rounding
+        assert np.abs(A @ inv_fast(A) - np.eye(6)).max() < 1e-8 * np.linalg.cond(A)
 
 
 def test_ik_with_the_tweaks_equals_plain_numpy_ik(robot):

@@ -4,12 +4,12 @@ The IK loop (:mod:`impact.robot.ik`) works on 3-vectors, 7-vectors and a 6 x 6
 matrix, where numpy's per-call checks can cost more than the arithmetic. A tweak
 is kept here only while ``bench/ik.py`` shows it saves at least 10 % of the IK
 time; ``tests/test_robot_fastmath.py`` checks each against its plain version bit
-for bit. Measured (bench/ik.py, numpy 2.4, 2026-12): the cross product of two
-3-vectors, about 15 calls per solve, 33 us -> 0.6 us each, about 30 % of the IK
-time: kept. The private ``numpy.linalg._umath_linalg`` inverse (4 to 6 %), a
-min/max clip (1 to 4 %) and a dot-product norm (2 to 6 %) paid less than 10 %
-and were removed: the loop calls ``np.linalg.inv``, ``np.clip`` and
-``np.linalg.norm``.
+for bit. Measured (bench/ik.py, numpy 2.4, per position the best of 9 rounds, the
+sets interleaved): the cross product of two 3-vectors (about 14 calls per solve,
+32 us -> 0.6 us each) saves 41 % of the IK time; the private
+``numpy.linalg._umath_linalg`` inverse (13 calls, 7 us -> 3 us) 10-12 %: both
+kept. A min/max clip (5-7 %) and a dot-product norm (5-7 %) paid less than 10 %
+and were removed: the loop calls ``np.clip`` and ``np.linalg.norm``.
 
 :class:`IKKernels` bundles the operations the loop uses; :data:`PLAIN` is numpy
 throughout, :data:`FAST` the kept tweaks (the default of
@@ -42,6 +42,26 @@ def inv_plain(a: Matrix) -> Matrix:
     return np.linalg.inv(a)
 
 
+def _private_inverse() -> Callable[[Matrix], Matrix]:
+    """The gufunc ``np.linalg.inv`` calls, without its type and shape checks; ``np.linalg.inv`` itself when
+    numpy's private module is missing or answers differently on a probe matrix (it may move between releases)."""
+    try:
+        from numpy.linalg import _umath_linalg
+
+        def inverse(a: Matrix) -> Matrix:
+            return _umath_linalg.inv(a, signature="d->d")
+
+        probe = np.array([[4.0, 1.0], [1.0, 3.0]])
+        if np.array_equal(inverse(probe), np.linalg.inv(probe)):
+            return inverse
+    except Exception:  # noqa: BLE001 - any failure of the private path means: use the public one
+        pass
+    return np.linalg.inv
+
+
+inv_fast = _private_inverse()  # for float64 square matrices (the IK's 6 x 6 J J^T + l^2 I)
+
+
 def clip_plain(q: Vector, low: Vector, high: Vector) -> Vector:
     return np.clip(q, low, high)
 
@@ -61,4 +81,4 @@ class IKKernels:
 
 
 PLAIN = IKKernels()
-FAST = IKKernels(cross=cross_fast)
+FAST = IKKernels(cross=cross_fast, inv=inv_fast)
