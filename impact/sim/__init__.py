@@ -5,6 +5,11 @@
 - :mod:`impact.sim.controllers`: impedance controllers with gravity compensation.
 - :mod:`impact.sim.sensors`: noisy, biased, multi-rate sensing.
 - :mod:`impact.sim.learning`: the paper's learning procedure, as a simulated log.
+- :mod:`impact.sim.impact_experiment`: the Fig. 4 experiment as one call (:class:`ImpactSetup` ->
+  :class:`ImpactResult`), built from :mod:`~impact.sim.closed_loop` (the 1 kHz controller),
+  :mod:`~impact.sim.speed_limits` (table / planner / fixed safe speed), :mod:`~impact.sim.experiment`
+  (placing the robot, :func:`run_impact`), :mod:`~impact.sim.baseline`, :mod:`~impact.sim.recording`;
+  :mod:`impact.sim.campaign` repeats it.
 """
 from impact.sim.contact import ContactState, KelvinVoigtBlock
 from impact.sim.plant import Plant, StepResult, ToolState
