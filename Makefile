@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 DEMO_OUT ?= demo_out
 
-.PHONY: demo test test-python test-cpp bench install clean franka-sim
+.PHONY: demo test test-python test-python310 test-cpp bench install clean franka-sim
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,7 +29,24 @@ franka-sim: $(SIM_STAMP)
 demo: $(STAMP)
 	bash scripts/demo.sh $(DEMO_OUT)
 
-test: test-python test-cpp
+test: test-python test-python310 test-cpp
+
+# Python 3.10 (ROS 2 Humble's Python): a representative subset of the tests in its own venv, re-made when
+# pyproject.toml changes (identify on the sample logs, plan, a small table build and lookup, the CLI conventions;
+# about 1 min plus the venv's first install). Skipped with a message when no 3.10 interpreter is found.
+VENV310 ?= .venv310
+STAMP310 := $(VENV310)/.installed-stamp
+PY310_TESTS ?= tests/test_identify_samples.py tests/test_plan_cli.py tests/test_tables_cli.py tests/test_cli_conventions.py
+$(STAMP310): pyproject.toml
+	@if py=$$(bash scripts/python310.sh); then \
+		rm -rf $(VENV310) && $$py -m venv $(VENV310) && \
+		$(VENV310)/bin/python -m pip install --quiet --upgrade pip && \
+		$(VENV310)/bin/python -m pip install --quiet -e '.[dev]' && touch $(STAMP310); \
+	else echo "no Python 3.10 interpreter found (python3.10, pyenv): the 3.10 tests are skipped"; fi
+
+test-python310: $(STAMP310)
+	@if [ -f $(STAMP310) ]; then $(VENV310)/bin/python -m pytest -q -p no:cacheprovider $(PY310_TESTS); \
+	else echo "skipped: the Python 3.10 tests (no 3.10 venv)"; fi
 
 test-python: $(STAMP) $(SIM_STAMP)
 	$(PY) -m pytest -q
@@ -43,4 +60,4 @@ bench: $(STAMP)
 	bash scripts/bench.sh
 
 clean:
-	rm -rf $(VENV) runtime/build runtime/build-asan $(DEMO_OUT)
+	rm -rf $(VENV) $(VENV310) runtime/build runtime/build-asan $(DEMO_OUT)

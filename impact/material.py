@@ -18,7 +18,7 @@ Layout (written by ``impact identify``, read by ``impact plan`` and tables)::
 from __future__ import annotations
 
 import math
-import tomllib
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,11 @@ import tomli_w
 
 from impact.atomic import write_text_atomic
 from impact.errors import InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10 (ROS 2 Humble): tomli is the same parser, declared for it in pyproject.toml
+    import tomli as tomllib
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,11 @@ from pathlib import Path
 
 import pytest
 
+if sys.version_info < (3, 11):  # Python 3.10 (ROS 2 Humble): test modules import tomllib; tomli is the same parser
+    import tomli
+
+    sys.modules.setdefault("tomllib", tomli)
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 SAMPLE_LOGS = REPO / "sample_logs"

@@ -150,7 +150,9 @@ def test_ros1_franka_state_read_back_with_rosbags(robot, log, outputs, shared_di
 @pytest.mark.parametrize("fmt", ["csv", "parquet"])
 def test_tables_read_back_with_pandas(log, outputs, fmt):
     paths, _ = outputs
-    df = pd.read_csv(paths[fmt]) if fmt == "csv" else pd.read_parquet(paths[fmt])
+    # pandas < 3 (Python 3.10's): its default float converter can miss the last bit of a 17-digit value
+    exact = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+    df = pd.read_csv(paths[fmt], **exact) if fmt == "csv" else pd.read_parquet(paths[fmt])
     assert list(df.columns) == table_columns()
     assert np.all(np.diff(df["log_time_ns"].to_numpy()) >= 0)
     j = df[df["stream"] == "joint"]

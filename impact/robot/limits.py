@@ -6,13 +6,18 @@ m/s^3. Lower bounds are the negatives of the maxima except joint positions.
 from __future__ import annotations
 
 import math
-import tomllib
+import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from impact.errors import InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10 (ROS 2 Humble): tomli is the same parser, declared for it in pyproject.toml
+    import tomli as tomllib
 
 PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 

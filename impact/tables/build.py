@@ -574,8 +574,9 @@ def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
-    except ImportError:  # pragma: no cover - a declared dependency
-        raise TableError("--scheduler needs the 'distributed' package; pip install distributed") from None
+    except ImportError:  # the optional `cluster` extra
+        raise TableError("--scheduler needs Dask's distributed package, which is not installed; install the "
+                         "cluster extra: pip install 'impact[cluster]' (or build without --scheduler)") from None
     try:
         client = Client(address, timeout="10s")
     except (OSError, TimeoutError) as exc:

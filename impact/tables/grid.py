@@ -17,7 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
+import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,6 +25,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from impact.errors import ImpactError, TableError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10 (ROS 2 Humble): tomli is the same parser, declared for it in pyproject.toml
+    import tomli as tomllib
 
 if TYPE_CHECKING:
     from impact.material import Material

@@ -32,7 +32,10 @@ def _load(path: Path, fmt: str):
 
     try:
         if fmt == "csv":
-            return pd.read_csv(path, low_memory=False)
+            # pandas < 3 (the newest on Python 3.10) parses floats with a fast converter that can miss the last
+            # bit; round_trip reads a 17-digit CSV exactly, as pandas 3's default does
+            exact = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+            return pd.read_csv(path, low_memory=False, **exact)
         return pd.read_parquet(path)
     except FileNotFoundError:
         raise LogError(f"{path} not found") from None
