@@ -13,13 +13,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import SAMPLE_LOGS, run_cli
 
 from impact.material import Material, MaterialDocument, write_material
-from impact.plan import PlanOptions, Planner
+from impact.plan import Planner, PlanOptions
 from impact.robot import READY_POSE
 from impact.tables import Table
-
-from conftest import SAMPLE_LOGS, run_cli
 
 Q = ",".join(f"{v:.10f}" for v in READY_POSE)
 DICE = ["--stiffness", "1000", "--damping", "20", "--max-penetration", "0.05"]
@@ -214,9 +213,17 @@ def test_figure_axes_carry_units_and_colour_keys(table, tmp_path, robot):
         plot_table(table, tmp_path / "m.svg")
         res = Planner(robot, PlanOptions()).solve(READY_POSE, Material("x", 1000.0, 20.0, 0.05))
         plot_plan(tmp_path / "p.svg", res, Material("x", 1000.0, 20.0, 0.05), 60.0, False)
+        r = run_cli("identify", str(SAMPLE_LOGS / "foam.csv"), "--max-penetration", "0.05", "--plot",
+                    str(tmp_path / "fit.svg"))
+        assert r.exit_code == 0, r.stderr
     finally:
         plt.Figure.savefig = real_savefig
-    heat, plan = seen
+    heat, plan, fit = seen
+    fit_axes = [ax for ax in fit.axes if ax.get_label() != "<colorbar>"]
+    assert [ax.get_ylabel() for ax in fit.axes if ax.get_label() == "<colorbar>"] == ["contact segment (index)"]
+    assert fit_axes[0].get_xlabel() == "z (mm)" and fit_axes[0].get_zlabel() == "f (N)"
+    assert fit_axes[1].get_xlabel() == "time (s)" and "(N)" in fit_axes[1].get_ylabel()
+    assert all(ax.get_legend() is not None for ax in fit_axes)
     colorbar_labels = [ax.get_ylabel() for ax in heat.axes if ax.get_label() == "<colorbar>"]
     assert colorbar_labels == ["v_safe (m/s)"]
     for ax in heat.axes:

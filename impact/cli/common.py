@@ -8,13 +8,16 @@ import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import numpy as np
 import typer
 from rich.console import Console
 
 from impact.errors import InputError
+
+if TYPE_CHECKING:
+    from impact.robot.model import RobotModel
 
 # Results go to stdout (out_console, print_json); diagnostics, progress bars and "wrote FILE" to stderr
 # (err_console, say). Messages are printed as they are: no Rich markup or highlighting, so text in
@@ -169,9 +172,10 @@ def robot_inputs(urdf: Path | None, limits: str | None) -> list[Path]:
 
 
 def build_robot(urdf: Path | None, tool_frame: str | None, limits: str | None, payload_mass: float = 0.0,
-                robot: str = "panda", f_t_ee: str | None = None):
+                robot: str = "panda", f_t_ee: str | None = None) -> RobotModel:
     """A RobotModel from the shared CLI options (see :func:`impact.robot.presets.resolve_robot`)."""
     from impact.robot.presets import parse_f_t_ee, resolve_robot
 
-    return resolve_robot(robot, limits, urdf=urdf, tool_frame=tool_frame, f_t_ee=parse_f_t_ee(f_t_ee),
-                         payload_mass=payload_mass)
+    model: RobotModel = resolve_robot(robot, limits, urdf=urdf, tool_frame=tool_frame, f_t_ee=parse_f_t_ee(f_t_ee),
+                                      payload_mass=payload_mass)
+    return model

@@ -133,11 +133,11 @@ def register(app: typer.Typer) -> None:
         f_t_ee: FTEEOption = None,
     ) -> None:
         from impact.atomic import check_outputs
-        from impact.robot.model import unit
         from impact.identify.pipeline import IdentifyOptions, identify_log
         from impact.identify.readers import TopicRequest, read_log
         from impact.identify.report import as_json, build_document, summary_lines
         from impact.material import write_material
+        from impact.robot.model import unit
 
         choices = {"--method": (method, ("auto", "joints", "pose", "torques")),
                    "--force-sign": (force_sign, ("auto", "on-material", "on-robot")),

@@ -7,6 +7,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from impact.cli.bounds import MAX_CONSTRAINED_POINTS, MAX_HORIZON, MAX_SUBSTEPS, at_most
 from impact.cli.common import (
     FTEEOption,
     LimitsOption,
@@ -26,7 +27,6 @@ from impact.cli.common import (
     say,
     write_stdout,
 )
-from impact.cli.bounds import MAX_CONSTRAINED_POINTS, MAX_HORIZON, MAX_SUBSTEPS, at_most
 from impact.errors import InputError
 
 HELP = (
@@ -201,7 +201,7 @@ def register(app: typer.Typer) -> None:
         f_t_ee: FTEEOption = None,
     ) -> None:
         from impact.atomic import check_outputs
-        from impact.plan import PlanOptions, Planner, plan_robust
+        from impact.plan import Planner, PlanOptions, plan_robust
         from impact.robot.model import unit
 
         if (q is None) == (position is None):

@@ -103,9 +103,9 @@ def logs_command(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from impact.atomic import check_outputs
     from impact.errors import InputError
     from impact.logs.writers import FORMATS, write_log
-    from impact.atomic import check_outputs
     from impact.sim.learning import ProcedureConfig, simulate_learning
     from impact.sim.pairs import contact_pair
     from impact.sim.sensors import BASE_FRAME, SensorConfig

@@ -100,8 +100,9 @@ def _write_npz(frame: pd.DataFrame, meta: dict[str, str], path: Path) -> None:
         arrays[name] = col.astype(str) if col.dtype == object else col
     for key, value in meta.items():
         arrays[key] = np.array(value)
+    savez: Any = np.savez  # numpy's stub types **kwds as its allow_pickle flag
     with open(path, "wb") as fh:
-        np.savez(fh, **arrays)
+        savez(fh, **arrays)
 
 
 def export_table(path: Path | str, out: Path | str, fmt: str, force: bool = False) -> int:
