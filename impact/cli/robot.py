@@ -179,7 +179,6 @@ def impact(
     task = ImpactTask(cfg, start, rt.lookup, rt.posture, braking)
     rec = Recorder(robot.joint_names)
     mon = LimitsMonitor(robot.limits, dt=1e-3, max_penetration=z_max)
-    state = {"t": None, "dq": None}
 
     def on_cycle(sample, tool, tau, ctrl):
         z = float(n @ (tool.position - p_c)) if task.contact_position is None else float(
