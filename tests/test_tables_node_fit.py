@@ -176,6 +176,13 @@ def test_grid_spec_node_rule(tmp_path):
         load_grid(tmp_path / "g.toml")
     (tmp_path / "g.toml").write_text(GRID.replace('node_rule = "{rule}"\n', "").format())
     assert load_grid(tmp_path / "g.toml").node_rule == "min"  # the plain rule stays the default
+    big = GRID.format(rule="lp").replace("min = -2.6, max = -1.6, count = 3", "min = -2.6, max = -1.6, count = 101").replace(
+        "min = 300.0, max = 3000.0, count = 3", "min = 300.0, max = 3000.0, count = 101")
+    (tmp_path / "g.toml").write_text(big)  # 101 x 101 x 2 = 20 402 nodes in one programme
+    with pytest.raises(TableError, match="20402 nodes"):
+        load_grid(tmp_path / "g.toml")
+    (tmp_path / "g.toml").write_text(big.replace('node_rule = "lp"', 'node_rule = "min"'))
+    assert load_grid(tmp_path / "g.toml").node_count() == 20402
 
 
 def test_programme_build_is_deterministic(built, tmp_path):

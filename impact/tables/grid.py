@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 SPEC_VERSION = 1
 INTERIOR_LEVELS = ("none", "centres", "faces", "edges", "all")
 NODE_RULES = ("min", "lp", "lp_subcell")  # build.node_rule: impact.tables.node_fit
+MAX_PROGRAMME_NODES = 20_000  # nodes of one programme (one slice of the discrete axes) a node_rule other than min takes
 POSITION_AXES = ("x", "y", "z")
 MATERIAL_PARAMETERS = ("stiffness", "damping", "max_penetration")
 DEFAULT_POSTURE_TOLERANCE = 0.02  # rad, configuration.posture_tolerance
@@ -443,6 +444,12 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
         raise TableError(f"grid spec: build.node_rule = {node_rule!r} needs samples inside the cells (with "
                          "build.interior = \"none\" it would interpolate the corner optima, which overshoots): "
                          "set build.interior = \"faces\" or \"all\", or node_rule = \"min\"")
+    slice_nodes = math.prod(a.count for a in config_axes + material_axes)
+    if node_rule != "min" and slice_nodes > MAX_PROGRAMME_NODES:
+        raise TableError(f"grid spec: build.node_rule = {node_rule!r} solves one linear programme over the "
+                         f"{slice_nodes} nodes of the continuous axes, more than the {MAX_PROGRAMME_NODES} it is "
+                         "measured for (12 000 nodes: 15 s; 96 000 did not finish in 500 s): use fewer nodes "
+                         "or node_rule = \"min\"")
 
     spec = GridSpec(
         mode=mode, config_axes=config_axes, q_ref=q_ref, materials=materials, material_axes=material_axes,
