@@ -156,6 +156,10 @@ def test_dash_writes_exports_and_figures_to_stdout(table, tmp_path):
     assert not list(Path.cwd().glob("-"))  # no file named '-'
     both = shell("tables", "export", str(table), "--csv", "-", "--json")
     assert both.returncode == 2 and b"standard output" in both.stderr
+    for args in (["simulate", "logs", "-o", "-"], ["tables", "build", str(table.parent / "grid.toml"), "-o", "-"]):
+        refused = run_cli(*args)  # outputs that are files or folders only: `-` is refused, not a file named '-'
+        assert refused.exit_code == 2 and "cannot go to standard output" in refused.stderr, args
+        assert not Path("-").exists()
 
 
 def test_identify_to_stdout_pipes_into_plan_from_stdin(tmp_path):

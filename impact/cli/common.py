@@ -63,6 +63,15 @@ def file_outputs(outputs: Mapping[str, Path | None], json_out: bool = False) -> 
     return {option: (None if is_std(path) else path) for option, path in outputs.items()}
 
 
+def files_only(outputs: Mapping[str, Path | str | None]) -> Mapping[str, Path | str | None]:
+    """``outputs`` unchanged, after refusing ``-`` for outputs that are files or folders only (logs, tables)."""
+    for option, path in outputs.items():
+        if is_std(path):
+            raise InputError(f"{option} -: this output cannot go to standard output (docs/cli.md lists those that "
+                             "can); give a file path (./- for a file named '-')")
+    return outputs
+
+
 def write_stdout(write: Callable[[Path], T], suffix: str) -> T:
     """Run ``write(path)`` on a temporary file named ``*suffix`` and copy its bytes to standard output."""
     with tempfile.TemporaryDirectory(prefix="impact-stdout-") as folder:

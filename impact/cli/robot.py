@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from impact.cli.common import FTEEOption, parse_vector, print_json, result_line
+from impact.cli.common import FTEEOption, files_only, parse_vector, print_json, result_line
 from impact.errors import InputError
 
 app = typer.Typer(help=(
@@ -78,7 +78,7 @@ def learn(
     _confirm(dry_run, yes_move)
     if output is None and not dry_run:
         raise InputError("give -o LOG (the rosbag2 folder the run writes)")
-    check_outputs({"-o": output}, force, folders=["-o"])  # a folder: replaced only if it is a log impact wrote
+    check_outputs(files_only({"-o": output}), force, folders=["-o"])  # a folder: replaced only if it is a log impact wrote
     p_s = parse_vector(surface, 3, "--surface")
     n = parse_vector(normal, 3, "--normal")
     n = n / np.linalg.norm(n)
@@ -152,7 +152,7 @@ def impact(
     _confirm(dry_run, yes_move)
     if output is None and not dry_run:
         raise InputError("give -o LOG (the rosbag2 folder the run writes)")
-    check_outputs({"-o": output}, force, inputs=[table], folders=["-o"])  # never the table; a folder only if ours
+    check_outputs(files_only({"-o": output}), force, inputs=[table], folders=["-o"])  # never the table; a folder only if ours
     T = parse_f_t_ee(f_t_ee)
     robot = resolve_robot("fr3", f_t_ee=T)
     rt = RobotTable.open(table, robot, label, stiffness, damping, max_penetration)

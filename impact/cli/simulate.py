@@ -20,6 +20,7 @@ from impact.cli.common import (
     ToolFrameOption,
     UrdfOption,
     build_robot,
+    files_only,
     err_console,
     parse_vector,
     print_json,
@@ -116,7 +117,7 @@ def logs_command(
             "several logs instead")
     at_most("--repetitions", repetitions, MAX_REPETITIONS)
     # fail before a long simulation; a rosbag2 output is a folder, replaced only when it is one of ours
-    check_outputs({"-o": output}, force, inputs=robot_inputs(urdf, limits),
+    check_outputs(files_only({"-o": output}), force, inputs=robot_inputs(urdf, limits),
                   folders=["-o"] if fmt.startswith("rosbag2") else [])
     material = contact_pair(pair, stiffness, damping, max_penetration)
     robot = build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)

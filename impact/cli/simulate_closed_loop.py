@@ -17,6 +17,7 @@ from impact.cli.common import (
     UrdfOption,
     build_robot,
     err_console,
+    files_only,
     out_console,
     parse_vector,
     print_json,
@@ -115,7 +116,7 @@ def impact_command(
     at_most("--duration", duration, MAX_SIM_DURATION, "s", "simulated time at 1 kHz")
     at_most("--settle", settle, MAX_SIM_DURATION, "s", "simulated time at 1 kHz")
     # every output checked before the simulation; written all together at the end, or none
-    outputs = check_outputs({"--log": log, "--signals": signals, "--plot": plot}, force,
+    outputs = check_outputs(files_only({"--log": log, "--signals": signals, "--plot": plot}), force,
                             inputs=[table_path, material_path, *robot_inputs(urdf, limits)],
                             folders=["--log"] if log_format.startswith("rosbag2") else [])
     if plot is not None:  # PNG, PDF or SVG by the extension: refused now, not after the simulation
@@ -251,7 +252,7 @@ def campaign_command(
 
     at_most("--n", runs, MAX_CAMPAIGN_RUNS, "runs", "each is a closed-loop simulation of a few seconds")
     at_most("--workers", workers, MAX_WORKERS, "processes")
-    check_outputs({"-o": output}, force, inputs=[table_path, material_path, *robot_inputs(urdf, limits)])
+    check_outputs(files_only({"-o": output}), force, inputs=[table_path, material_path, *robot_inputs(urdf, limits)])
     build_robot(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)  # fail early on bad robot options
     robot_args = _robot_args(urdf, tool_frame, limits, payload_mass, robot_name, f_t_ee)
     from impact.sim.planned import planned_material

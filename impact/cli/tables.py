@@ -10,7 +10,7 @@ import numpy as np
 import typer
 
 from impact.cli.bounds import MAX_VERIFY_SAMPLES, MAX_WORKERS, at_most
-from impact.cli.common import err_console, parse_vector, print_json, result_line, say
+from impact.cli.common import err_console, files_only, parse_vector, print_json, result_line, say
 from impact.errors import InputError, TableError
 
 app = typer.Typer(
@@ -62,7 +62,7 @@ def build(
     spec = load_grid(grid)
     if robust is not None:
         spec = spec.with_robust(robust)
-    check_outputs({"-o": output}, force, inputs=_spec_inputs(grid, spec))  # before any work
+    check_outputs(files_only({"-o": output}), force, inputs=_spec_inputs(grid, spec))  # before any work
     lat = lattice(spec)
     if not json_out:
         err_console.print(
