@@ -22,7 +22,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 from impact.errors import InputError, LogError
+from impact.identify.kinds import FrameKind, Method
 from impact.identify.streams import PoseStream, Stream, WrenchStream
 
 WRENCH_FRAMES = ("auto", "base", "tool")
@@ -34,10 +37,11 @@ _BASE_PATTERN = re.compile(r"(^|[_/])(base|world|map|odom)([_/]|$)|link_?0$|^O \
 class Reading:
     """One way to read the wrench's frame."""
 
-    kind: str  # "base" | "pose" (rotate by the logged tool orientation) | "frame:NAME" (a model frame)
+    kind: FrameKind
     label: str  # for messages
     by_labels: bool  # the log's labels say so
     note: str
+    frame_name: str = ""  # the robot model's frame, for FrameKind.MODEL_FRAME
 
 
 def looks_like_base(name: str, base_names: set[str] | frozenset[str] = frozenset()) -> bool:
@@ -69,49 +73,48 @@ def pose_frame_names(pose: PoseStream, mode: str, base_names: set[str]) -> tuple
     return parent, child, []
 
 
-def candidate_readings(method: str, robot, wrench: Stream, pose: PoseStream | None, wrench_frame: str,
+def candidate_readings(method: Method, robot, wrench: Stream, pose: PoseStream | None, wrench_frame: str,
                        pose_frames: str, base_names: set[str]) -> tuple[list[Reading], list[str]]:
     """The readings of the wrench's frame to fit (one when given or unambiguous), and notes."""
-    base = Reading("base", "the base frame", True, "force in the base frame (no rotation)")
-    if method == "torques":
-        return [Reading("base", "the base frame", True, "force from the external joint torques, in the base frame")], []
+    base = Reading(FrameKind.BASE, "the base frame", True, "force in the base frame (no rotation)")
+    if method is Method.TORQUES:
+        return [Reading(FrameKind.BASE, "the base frame", True, "force from the external joint torques, in the base frame")], []
     assert isinstance(wrench, WrenchStream)
     fid = wrench.frame_id
     notes: list[str] = []
     pose_base = pose_tool = ""
-    if pose is not None and method == "pose":
+    if pose is not None and method is Method.POSE:
         pose_base, pose_tool, notes = pose_frame_names(pose, pose_frames, base_names)
 
     def tool_reading(by_labels: bool) -> Reading:
-        if method == "joints":
+        if method is Method.JOINTS:
             name = robot.tool_frame  # type: ignore[attr-defined]
-            return Reading(f"frame:{name}", f"the tool frame {name} (rotated with the robot model)", by_labels,
-                           f"force in a frame that turns with the tool: rotated to the base frame with the model's {name}")
-        return Reading("pose", "the tool frame (rotated by the pose orientation)", by_labels,
+            return Reading(FrameKind.MODEL_FRAME, f"the tool frame {name} (rotated with the robot model)", by_labels,
+                           f"force in a frame that turns with the tool: rotated to the base frame with the model's {name}",
+                           name)
+        return Reading(FrameKind.POSE, "the tool frame (rotated by the pose orientation)", by_labels,
                        f"force in the tool frame {fid or '(none)'}: rotated to the base frame by the pose orientation")
 
     def model_frame(name: str, by_labels: bool) -> Reading:
         frame = robot.model.frames[robot.model.getFrameId(name)]  # type: ignore[attr-defined]
-        import numpy as np
-
         if frame.parentJoint == 0 and np.allclose(frame.placement.rotation, np.eye(3)):
-            return Reading("base", "the base frame", by_labels, f"force in frame {name}, the robot's base frame")
-        return Reading(f"frame:{name}", f"frame {name} (rotated with the robot model)", by_labels,
-                       f"force in frame {name}, rotated to the base frame with the robot model")
+            return Reading(FrameKind.BASE, "the base frame", by_labels, f"force in frame {name}, the robot's base frame")
+        return Reading(FrameKind.MODEL_FRAME, f"frame {name} (rotated with the robot model)", by_labels,
+                       f"force in frame {name}, rotated to the base frame with the robot model", name)
 
     if wrench_frame == "base":
-        return [Reading("base", "the base frame", True, "force in the base frame (given: --wrench-frame base)")], notes
+        return [Reading(FrameKind.BASE, "the base frame", True, "force in the base frame (given: --wrench-frame base)")], notes
     if wrench_frame == "tool":
         r = tool_reading(True)
-        return [Reading(r.kind, r.label, True, r.note + " (given: --wrench-frame tool)")], notes
+        return [Reading(r.kind, r.label, True, r.note + " (given: --wrench-frame tool)", r.frame_name)], notes
     if wrench_frame != "auto":
-        if method == "joints":
+        if method is Method.JOINTS:
             if not robot.model.existFrame(wrench_frame):  # type: ignore[attr-defined]
                 raise InputError(f"--wrench-frame {wrench_frame!r}: the robot model has no such frame; give base, tool "
                                  "or one of the model's frames")
             return [model_frame(wrench_frame, True)], notes
         if wrench_frame == pose_base:
-            return [Reading("base", "the base frame", True, f"force in {wrench_frame}, the pose's base frame (given)")], notes
+            return [Reading(FrameKind.BASE, "the base frame", True, f"force in {wrench_frame}, the pose's base frame (given)")], notes
         if wrench_frame == pose_tool:
             return [tool_reading(True)], notes
         raise InputError(f"--wrench-frame {wrench_frame!r} is neither the pose's base frame {pose_base or '(none)'} "
@@ -119,12 +122,12 @@ def candidate_readings(method: str, robot, wrench: Stream, pose: PoseStream | No
     # -- auto --
     if wrench.in_base_frame:
         return [base], notes
-    if method == "joints":
+    if method is Method.JOINTS:
         if fid and robot.model.existFrame(fid):  # type: ignore[attr-defined]
             return [model_frame(fid, True)], notes
         if looks_like_base(fid, base_names):
-            return [Reading("base", "the base frame", True, f"force in frame {fid or '(none)'}: a base frame name")], notes
-        return [Reading("base", "the base frame", False, "force frame unknown: base frame"), tool_reading(False)], notes
+            return [Reading(FrameKind.BASE, "the base frame", True, f"force in frame {fid or '(none)'}: a base frame name")], notes
+        return [Reading(FrameKind.BASE, "the base frame", False, "force frame unknown: base frame"), tool_reading(False)], notes
     # pose method: the labels say base when the wrench's frame is the pose's base (or a base name), else the tool
     if fid and fid == pose_tool:
         label_base = False
@@ -132,5 +135,5 @@ def candidate_readings(method: str, robot, wrench: Stream, pose: PoseStream | No
         label_base = True
     else:
         label_base = False
-    return [Reading("base", "the base frame", label_base, f"force in frame {fid or '(none)'}: the base frame"),
+    return [Reading(FrameKind.BASE, "the base frame", label_base, f"force in frame {fid or '(none)'}: the base frame"),
             tool_reading(not label_base)], notes

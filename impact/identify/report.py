@@ -33,7 +33,7 @@ def fit_table(res: IdentifyResult, opt: IdentifyOptions) -> dict[str, Any]:
         "condition_number_raw": _f(s.condition_number_raw),
         "correlation_z_zd": _f(s.correlation_z_zd),
         "standard_errors": s.se_method,
-        "method": res.method,
+        "method": res.method.value,
         "regularization": _f(opt.regularization),
         "rls_stiffness": _f(res.rls_final[0]),
         "rls_damping": _f(res.rls_final[1]),

@@ -1,0 +1,220 @@
+"""Align streams: a log's streams cleaned, put on one clock and one time base (docs/identify.md,
+"Time base").
+
+:func:`prepare_streams` runs once per identification (method, clock, cleaning, the clock offset
+the stamps reveal); :func:`align_streams` runs once per fit, with the force stream's stamps moved
+by the offset being tried, and interpolates the other stream onto the slower one.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import LogError
+from impact.identify.kinematics import force_from_torques
+from impact.identify.kinds import Method
+from impact.identify.methods import check_units, choose_method, map_joints
+from impact.identify.motion_memo import MotionMemo
+from impact.identify.options import IdentifyOptions
+from impact.identify.streams import JointStream, LogData, PoseStream, Stream, WrenchStream
+from impact.identify.timebase import (ALIGN_TOLERANCE_S, GAP_FACTOR, StreamTiming, choose_clock, clean,
+                                      clock_offset_ns, resample, times_of)
+
+
+@dataclass(frozen=True)
+class PreparedStreams:
+    """A log's streams cleaned and on one clock, before any frame or delay is chosen."""
+
+    method: Method
+    robot: object
+    kin: Stream
+    force_stream: Stream
+    separate: bool  # force and kinematics are different streams (each with its own clock)
+    clock: str
+    clock_reason: str
+    timings: tuple[StreamTiming, ...]
+    offset_ns: int  # from --clock-offset or the stamps
+    offset_source: str  # "given" | "stamps" | "none"
+    notes: tuple[str, ...]
+    pose: PoseStream | None
+    motion: MotionMemo | None = None  # forward kinematics of ``kin``, shared by the fits of the delay scan
+
+
+def _load_robot(log: LogData, robot_factory: Callable[[], object] | None) -> tuple[object, tuple[str, ...] | None]:
+    if robot_factory is None or log.joints is None:
+        return None, None
+    robot = robot_factory()
+    return robot, tuple(robot.joint_names)  # type: ignore[attr-defined]  # a RobotModel
+
+
+def _clock_offset(kin: Stream, force_stream: Stream, clock: str, opt: IdentifyOptions,
+                  notes: list[str]) -> tuple[int, str]:
+    """The force stream's clock offset (ns) to remove, and where it comes from."""
+    if opt.clock_offset is not None:
+        notes.append(f"clock offset {opt.clock_offset * 1e3:.3f} ms of the force stream removed (given)")
+        return int(round(opt.clock_offset * 1e9)), "given"
+    if clock == "header" and opt.time == "auto":
+        off = clock_offset_ns(kin, force_stream)
+        if abs(off) > ALIGN_TOLERANCE_S * 1e9:
+            notes.append(
+                f"the header clock of {force_stream.topic} runs {off * 1e-6:.3f} ms ahead of {kin.topic}'s "
+                "(judged from the log times); removed"
+            )
+            return off, "stamps"
+    return 0, "none"
+
+
+def prepare_streams(log: LogData, robot_factory: Callable[[], object] | None,
+                    opt: IdentifyOptions) -> PreparedStreams:
+    """Choose the method and the clock; drop bad samples; find the clock offset the stamps reveal."""
+    notes = list(log.notes)
+    robot, model_names = _load_robot(log, robot_factory)
+    method, why = choose_method(log, opt.method, opt.joint_map, model_names)
+    notes += why
+    kin: Stream = log.joints if method.uses_joints else log.pose  # type: ignore[assignment]  # choose_method checked it
+    if method.uses_joints:
+        assert robot is not None and model_names is not None
+        kin = map_joints(log.joints, opt.joint_map, model_names)  # type: ignore[arg-type]  # checked above
+    check_units(kin)
+    force_stream: Stream = kin if method is Method.TORQUES else log.wrench  # type: ignore[assignment]  # checked
+    separate = force_stream is not kin and force_stream.topic != kin.topic
+    clock, clock_reason = choose_clock([kin, force_stream] if separate else [kin], opt.time)
+    kin_fields = ["position"] + (["velocity"] if method.uses_joints and kin.velocity is not None else [])  # type: ignore[attr-defined]  # a JointStream
+    if method is Method.TORQUES:
+        kin_fields.append("external_torque")
+    kin, kin_timing = clean(kin, clock, kin_fields, opt.max_bad_fraction)
+    timings = [kin_timing]
+    offset_ns, source = 0, "none"
+    if separate:
+        force_stream, f_timing = clean(force_stream, clock, ["force"], opt.max_bad_fraction)
+        timings.append(f_timing)
+        offset_ns, source = _clock_offset(kin, force_stream, clock, opt, notes)
+    pose = kin if method is Method.POSE else log.pose
+    motion = (MotionMemo(robot, kin.position, kin.velocity)  # type: ignore[attr-defined]  # a JointStream
+              if method.uses_joints and isinstance(kin, JointStream) and robot is not None else None)
+    return PreparedStreams(method, robot, kin, force_stream, separate, clock, clock_reason, tuple(timings),
+                           offset_ns, source, tuple(notes), pose, motion)  # type: ignore[arg-type]  # pose: a PoseStream
+
+
+@dataclass(frozen=True)
+class AlignedStreams:
+    """Kinematics and force on one time base (s since the first kinematic sample)."""
+
+    kin: Stream  # on the time base (interpolated onto a slower force stream)
+    native: tuple[Stream, np.ndarray] | None  # the kinematics at their own rate and times, when interpolated
+    t: np.ndarray  # s, the time base
+    step_s: float  # median step of the time base
+    note: str  # which stream sets the time base
+    timings: list[StreamTiming]
+    valid_rows: np.ndarray  # rows of the time base with a finite force
+    force: np.ndarray  # (N, 3) N, the force at them (sensor frame)
+    t_valid: np.ndarray  # s, their times
+
+
+def _torque_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int):
+    kin = prep.kin
+    t = (t_ns - t0) * 1e-9
+    force = force_from_torques(prep.robot, kin.position, kin.external_torque)  # type: ignore[arg-type, attr-defined]  # a JointStream
+    return kin, None, t, force, f"time base: {kin.topic} ({prep.clock} clock)", float(np.median(np.diff(t)))
+
+
+def _wrench_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int, offset_ns: int):
+    kin, clock, separate = prep.kin, prep.clock, prep.separate
+    w: WrenchStream = prep.force_stream  # type: ignore[assignment]  # not the torque method
+    tk = (t_ns - t0) * 1e-9
+    tf = (times_of(w, clock) - t0 - offset_ns) * 1e-9
+    med_f = float(np.median(np.diff(tf))) if len(tf) > 1 else 0.0
+    med_k = float(np.median(np.diff(tk)))
+    native = None
+    if separate and med_f > 1.2 * med_k:
+        # The force is the slower stream: interpolate the smooth kinematics onto its stamps
+        # (interpolating a force that jumps at impacts would smear the jumps).
+        inside = (tf >= tk[0]) & (tf <= tk[-1])
+        t = tf[inside]
+        native = (kin, tk)  # the scan of the delay interpolates the kinematics at their own rate
+        kin = resample_stream(kin, tk, t, GAP_FACTOR * med_k, t0)
+        force = w.force[inside]
+        note = f"time base: {w.topic} at {1 / med_f:.0f} Hz; {kin.topic} interpolated onto it ({clock} clock)"
+        step_s = med_f
+    else:
+        t = tk
+        force = resample(tf, w.force, t, max_step=GAP_FACTOR * med_f) if separate else w.force
+        note = f"time base: {kin.topic} at {1 / med_k:.0f} Hz" + (
+            f"; {w.topic} interpolated onto it" if separate else "") + f" ({clock} clock)"
+        step_s = med_k
+    if len(t) < 2 or not np.isfinite(force).all(axis=1).any():
+        raise LogError(
+            f"the force stream {w.topic} ({tf[0]:.3f} .. {tf[-1]:.3f} s) and the kinematic stream {kin.topic} "
+            f"({tk[0]:.3f} .. {tk[-1]:.3f} s, {clock} clock) do not overlap in time; try --time log"
+        )
+    return kin, native, t, force, note, step_s
+
+
+def align_streams(prep: PreparedStreams, offset_ns: int) -> AlignedStreams:
+    """One time base, the slower of the two streams, with the force's stamps moved by ``offset_ns``."""
+    timings = [StreamTiming(**tm.as_dict()) for tm in prep.timings]
+    for tm in timings[1:]:
+        tm.offset_removed_s = offset_ns * 1e-9
+    t_ns = times_of(prep.kin, prep.clock)
+    t0 = int(t_ns[0])
+    if prep.method is Method.TORQUES:
+        kin, native, t, force, note, step_s = _torque_base(prep, t_ns, t0)
+    else:
+        kin, native, t, force, note, step_s = _wrench_base(prep, t_ns, t0, offset_ns)
+    valid = np.isfinite(force).all(axis=1)
+    if valid.sum() < 2:
+        raise LogError(f"the force and kinematic streams do not overlap in time ({prep.clock} clock)")
+    idx_valid = np.flatnonzero(valid)
+    if len(idx_valid) == len(t):
+        force_valid, t_valid = force, t  # no copies when every sample has a force
+    else:
+        force_valid, t_valid = force[idx_valid], t[idx_valid]
+    return AlignedStreams(kin, native, t, step_s, note, timings, idx_valid, force_valid, t_valid)
+
+
+def resample_stream(stream: Stream, t_src: np.ndarray, t_dst: np.ndarray, max_step: float, t0: int) -> Stream:
+    """``stream`` interpolated at ``t_dst`` (s since ``t0``): linearly, orientations by slerp."""
+    kwargs = {}
+    for name in stream.__dataclass_fields__:
+        value = getattr(stream, name)
+        if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == len(stream):
+            if name in ("stamp_ns", "log_ns"):
+                value = (np.round(t_dst * 1e9) + t0).astype(np.int64)
+            elif name == "orientation":
+                value = slerp_quaternions(t_src, value, t_dst, max_step)
+            else:
+                flat = resample(t_src, value.reshape(len(value), -1), t_dst, max_step)
+                value = flat.reshape((len(t_dst), *value.shape[1:]))
+        kwargs[name] = value
+    return type(stream)(**kwargs)
+
+
+def slerp_quaternions(t_src: np.ndarray, quat: np.ndarray, t_dst: np.ndarray, max_step: float = np.inf) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) at ``t_dst``: each neighbour pair aligned to one hemisphere
+    (``q`` and ``-q`` are the same rotation), then spherical linear interpolation; NaN outside
+    ``t_src`` or across gaps longer than ``max_step``."""
+    q = np.asarray(quat, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    aligned = q.copy()
+    # hemisphere alignment: flip each quaternion whose dot product with its predecessor is negative
+    flips = np.concatenate([[False], np.einsum("ij,ij->i", q[1:], q[:-1]) < 0])
+    sign = np.where(np.logical_xor.accumulate(flips), -1.0, 1.0)
+    aligned *= sign[:, None]
+    idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, len(t_src) - 2)
+    t_a, t_b = t_src[idx], t_src[idx + 1]
+    span = t_b - t_a
+    u = np.clip(np.where(span > 0, (t_dst - t_a) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
+    qa, qb = aligned[idx], aligned[idx + 1]
+    cos = np.clip(np.einsum("ij,ij->i", qa, qb), -1.0, 1.0)
+    omega = np.arccos(cos)
+    so = np.sin(omega)
+    small = so < 1e-9
+    wa = np.where(small, 1.0 - u, np.sin((1.0 - u) * omega) / np.where(small, 1.0, so))
+    wb = np.where(small, u, np.sin(u * omega) / np.where(small, 1.0, so))
+    out = wa[:, None] * qa + wb[:, None] * qb
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    bad = (t_dst < t_src[0]) | (t_dst > t_src[-1]) | (span > max_step)
+    out[bad] = np.nan
+    return out

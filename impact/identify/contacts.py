@@ -1,0 +1,94 @@
+"""Detect contacts: the force's bias, and the rough contact segments found on ``|F - b|``
+(frame-free), grown into the windows the kinematics are computed on (docs/identify.md, "Contacts")."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import FitError
+from impact.identify.align import AlignedStreams
+from impact.identify.contact import Bias, estimate_bias, segments, smooth
+from impact.identify.options import IdentifyOptions
+from impact.identify.timebase import GAP_FACTOR
+
+MERGE_S = 0.005  # contact runs closer than this are one segment (s)
+WINDOW_MARGIN_S = 0.03  # kinematics are computed this far around each contact (s)
+SMOOTH_SAMPLES = 5  # moving average used to detect contacts (not in the fit)
+CONTACT_GAP_S = 0.04  # a time gap longer than this (and GAP_FACTOR x the median step) splits a contact segment (s)
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """The rough contacts of one fit, on the samples with a finite force (``AlignedStreams.t_valid``)."""
+
+    bias: Bias
+    force: np.ndarray  # (N, 3) N, the force with the bias removed (sensor frame)
+    merge: int  # samples: contact runs closer than this are one segment
+    rough: list[tuple[int, int]]  # rough contact segments
+    windows: list[tuple[int, int]]  # the segments grown by WINDOW_MARGIN_S, merged
+    window_rows: np.ndarray  # the samples of the windows, in order
+    where: np.ndarray  # each sample's index in window_rows (-1 outside the windows)
+    noise_n: float  # N, free-motion noise of the force (per-axis RMS)
+
+
+def contact_breaks(t: np.ndarray) -> np.ndarray:
+    """Gaps that split a contact segment: over GAP_FACTOR x the median step and over CONTACT_GAP_S."""
+    dt = np.diff(t)
+    med = float(np.median(dt)) if len(dt) else 0.0
+    return np.flatnonzero((dt > GAP_FACTOR * med) & (dt > CONTACT_GAP_S)) + 1
+
+
+def _grow(rough: list[tuple[int, int]], margin: int, n: int) -> list[tuple[int, int]]:
+    """Rough segments grown by ``margin`` samples, merged where they overlap."""
+    out: list[list[int]] = []
+    for a, b in rough:
+        a2, b2 = max(0, a - margin), min(n, b + margin)
+        if out and a2 <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], b2)
+        else:
+            out.append([a2, b2])
+    return [(a, b) for a, b in out]
+
+
+def _bias(force: np.ndarray, opt: IdentifyOptions) -> Bias:
+    """The given bias (with the noise of the free motion), or one estimated from free motion."""
+    if opt.force_bias is None:
+        return estimate_bias(force, opt.threshold)
+    bias = Bias(np.asarray(opt.force_bias, float), np.zeros(3), 0, True)
+    free0 = np.linalg.norm(force - bias.force, axis=1) < 0.5 * opt.threshold
+    if free0.sum() > 10:
+        bias.noise_std = force[free0].std(axis=0)
+    return bias
+
+
+def _no_contact(mag: np.ndarray, threshold: float, raw: np.ndarray) -> FitError:
+    return FitError(
+        f"no contact found: the force (bias removed) never exceeds the threshold {threshold:g} N; "
+        f"the largest force seen is {float(np.nanmax(mag)) if mag.size else 0.0:.3g} N "
+        f"(raw |F| up to {float(np.nanmax(np.linalg.norm(raw, axis=1))) if raw.size else 0.0:.3g} N). "
+        "Check the force topic, or lower --threshold"
+    )
+
+
+def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
+    """Bias, rough contacts where the smoothed ``|F - b|`` exceeds the threshold, and their windows."""
+    raw, tv = aligned.force, aligned.t_valid
+    bias = _bias(raw, opt)
+    force = raw - bias.force
+    mag = np.linalg.norm(force, axis=1)
+    dt_med = float(np.median(np.diff(tv)))
+    breaks = contact_breaks(tv)
+    merge = max(1, int(round(MERGE_S / dt_med)))
+    # detect on the force averaged over a few samples, so that noise alone does not count as contact
+    mag_s = np.linalg.norm(np.stack([smooth(force[:, i], SMOOTH_SAMPLES) for i in range(3)], axis=1), axis=1)
+    rough = [s for s in segments(mag_s > opt.threshold, breaks, merge) if s[1] - s[0] >= 2]
+    if not rough:
+        raise _no_contact(mag, opt.threshold, raw)
+    margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
+    windows = _grow(rough, margin, len(tv))
+    rows = np.concatenate([np.arange(a, b) for a, b in windows])
+    where = np.full(len(tv), -1)
+    where[rows] = np.arange(len(rows))
+    noise_n = float(np.sqrt(np.mean(bias.noise_std**2))) if bias.noise_std.size else 0.0
+    return Contacts(bias, force, merge, rough, windows, rows, where, noise_n)

@@ -1,0 +1,115 @@
+"""Fit: ``f = k z + d zd`` on the contact samples by the batch least squares of eq. 18, checked
+against the recursive eqs. 20-22, with statistics and per-segment fits (docs/identify.md, "Fit")."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import FitError
+from impact.identify.fit import (FitStatistics, RecursiveLeastSquares, SegmentFit, batch_fit, fit_statistics,
+                                 per_segment)
+from impact.identify.messages import Diagnostics
+from impact.identify.onsets import ContactSamples, Onsets
+from impact.identify.options import IdentifyOptions
+
+BIG_ONSET_SHIFT_M = 0.002  # onset corrections larger than this are reported
+
+
+@dataclass(frozen=True)
+class MaterialFit:
+    stiffness: float  # N/m
+    damping: float  # N s/m
+    stats: FitStatistics
+    rls_final: np.ndarray
+    rls_batch_max_difference: float
+    segments: list[SegmentFit]
+    max_penetration: float  # m
+    max_penetration_given: bool
+    observed_max_penetration: float  # m
+    samples: ContactSamples  # those fitted (within --depth-range)
+    depth: np.ndarray  # m, their penetration from the force onset (no fitted correction)
+
+
+def _restrict_depth(samples: ContactSamples, depth: np.ndarray, opt: IdentifyOptions,
+                    report: Diagnostics) -> tuple[ContactSamples, np.ndarray, float]:
+    """The samples within --depth-range, and the damping of the whole contact (>= 0; a narrow
+    depth range holds too little velocity to fit it)."""
+    assert opt.depth_range is not None
+    d_whole = max(float(batch_fit(samples.z, samples.zd, samples.f, opt.regularization)[1]), 0.0)
+    lo_z, hi_z = opt.depth_range
+    keep = (depth >= lo_z) & (depth <= hi_z)
+    if keep.sum() < max(10, opt.min_samples // 5):
+        raise FitError(
+            f"--depth-range {lo_z * 1e3:g}..{hi_z * 1e3:g} mm holds {int(keep.sum())} contact samples; the observed "
+            f"penetrations (from the force onset) are {float(depth.min()) * 1e3:.2f} .. {float(depth.max()) * 1e3:.2f} "
+            "mm. Choose a range inside them")
+    report.note(f"fit restricted to penetrations {lo_z * 1e3:g} .. {hi_z * 1e3:g} mm (--depth-range): "
+                f"{int(keep.sum())} samples")
+    return samples.take(keep), depth[keep], d_whole
+
+
+def _without_negative_damping(s: ContactSamples, n_groups: int, theta: np.ndarray, stats: FitStatistics,
+                              opt: IdentifyOptions, report: Diagnostics) -> tuple[np.ndarray, FitStatistics]:
+    """A damping significantly below zero is an error; one not significantly so is refitted as d = 0."""
+    d = float(theta[1])
+    if stats.damping_ci95[1] < 0:
+        raise FitError(
+            f"the fit gives damping d = {d:.4g} N s/m < 0 (95 % interval {stats.damping_ci95[0]:.3g} .. "
+            f"{stats.damping_ci95[1]:.3g}): the force lags the motion. Likely causes: a clock offset between the "
+            "force and the kinematics (try --time log or --clock-offset), a filtered (delayed) force signal, "
+            "or joint velocities that lead the positions"
+        )
+    report.warn(f"damping estimate {d:.3g} N s/m is negative but not significantly so; fitted k alone with d = 0")
+    k = float(np.dot(s.f, s.z) / (np.dot(s.z, s.z) + opt.regularization))
+    theta = np.array([k, 0.0])
+    return theta, fit_statistics(s.z, s.zd, s.f, theta, s.group, n_groups)
+
+
+def _segment_fits(s: ContactSamples, onsets: Onsets, reg: float) -> list[SegmentFit]:
+    per = per_segment(s.z, s.zd, s.f, s.group, onsets.n_segments, reg)
+    segs = []
+    for j, ((a, _), (m, kj, dj)) in enumerate(zip(onsets.spans, per)):
+        sel = s.group == j
+        if not sel.any():
+            continue
+        segs.append(SegmentFit(j, float(onsets.t_w[a]), m, kj, dj, float(s.z[sel].max()), float(s.f[sel].max()),
+                               float(onsets.shift[j])))
+    return segs
+
+
+def fit_material(onsets: Onsets, opt: IdentifyOptions, final: bool, report: Diagnostics) -> MaterialFit:
+    """The fit (``final``: a negative damping is an error or refitted with d = 0; else kept)."""
+    s = onsets.samples
+    depth = s.z - onsets.shift[s.group]  # m, from the onset where the force left its free-motion level
+    d_whole = None
+    if opt.depth_range is not None:
+        s, depth, d_whole = _restrict_depth(s, depth, opt, report)
+    G = onsets.n_segments
+    theta = batch_fit(s.z, s.zd, s.f, opt.regularization)  # eq. 18
+    trace = RecursiveLeastSquares(opt.regularization).update_many(s.z, s.zd, s.f)  # eqs. 20-22
+    rls_diff = float(np.max(np.abs(trace[-1] - theta) / np.maximum(np.abs(theta), 1e-12)))
+    if d_whole is not None:
+        # k over the depth range with d held at the whole contact's: k = sum (f - d zd) z / sum z^2
+        theta = np.array([float(np.dot(s.f - d_whole * s.zd, s.z) / (np.dot(s.z, s.z) + opt.regularization)), d_whole])
+        report.note(f"--depth-range: k fitted over the range with d held at the whole contact's {d_whole:.4g} N s/m")
+    stats = fit_statistics(s.z, s.zd, s.f, theta, s.group, G)
+    if theta[1] < 0 and final:
+        theta, stats = _without_negative_damping(s, G, theta, stats, opt, report)
+    report.warnings.extend(stats.warnings)
+    shift = onsets.shift
+    big = np.abs(shift) > BIG_ONSET_SHIFT_M
+    if big.any():
+        report.warn(f"{int(big.sum())} contact onset(s) moved by more than 2 mm (largest "
+                    f"{np.abs(shift).max() * 1e3:.2f} mm) by the fit: the first contact samples may not follow the "
+                    "linear model")
+    segs = _segment_fits(s, onsets, opt.regularization)
+    observed = float(s.z.max())
+    if opt.max_penetration is not None:
+        zmax, given = float(opt.max_penetration), True
+    else:
+        zmax, given = observed, False
+        report.warn(f"max_penetration set to the largest observed penetration {observed * 1e3:.2f} mm; "
+                    "give the allowed deformation with --max-penetration")
+    return MaterialFit(float(theta[0]), float(theta[1]), stats, trace[-1], rls_diff, segs, zmax, given, observed,
+                       s, depth)

@@ -1,0 +1,101 @@
+"""One fit of a log: the stages in order, with the force stream's stamps moved by a given offset
+and the wrench read in a given frame, and what the delay scan needs from it."""
+from __future__ import annotations
+
+import numpy as np
+
+from impact.identify.align import AlignedStreams, PreparedStreams, align_streams
+from impact.identify.contacts import CONTACT_GAP_S, WINDOW_MARGIN_S, Contacts, detect_contacts
+from impact.identify.frames import Reading
+from impact.identify.latency import ScanData
+from impact.identify.material_fit import MaterialFit, fit_material
+from impact.identify.messages import Diagnostics
+from impact.identify.methods import kinematics_for, window_pieces
+from impact.identify.onsets import Onsets, refine_onsets
+from impact.identify.options import IdentifyOptions
+from impact.identify.projection import Projection, project_on_normal
+from impact.identify.result import Dataset, IdentifyResult
+from impact.identify.smoothing import smooth_pieces
+from impact.identify.timebase import StreamTiming
+
+
+def timing_notes(timings: list[StreamTiming]) -> list[str]:
+    """What cleaning the streams dropped or reordered."""
+    notes = []
+    for tm in timings:
+        if tm.nonfinite_dropped:
+            notes.append(f"{tm.topic}: dropped {tm.nonfinite_dropped} samples with NaN or infinite values")
+        if tm.backwards:
+            notes.append(f"{tm.topic}: time went backwards {tm.backwards} times; samples sorted by time")
+        if tm.duplicates:
+            notes.append(f"{tm.topic}: dropped {tm.duplicates} samples with repeated stamps")
+        if tm.gaps:
+            notes.append(f"{tm.topic}: {tm.gaps} gaps (largest {tm.largest_gap_s * 1e3:.1f} ms); no segment spans "
+                         f"one longer than {CONTACT_GAP_S * 1e3:g} ms, no velocity is differentiated across one")
+    return notes
+
+
+def _scan_kinematics(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, proj: Projection,
+                     t_w: np.ndarray, max_latency: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, position and velocity along ``n`` for the delay scan: at the kinematic stream's own rate
+    (not interpolated onto a slower force stream) and smoothed by a zero-phase quadratic
+    Savitzky-Golay filter, so that interpolating them at a fraction of a sample does not change
+    their noise (which would ripple the residual with the sample period)."""
+    n, windows = proj.normal, contacts.windows
+    if aligned.native is None:
+        t_s, zn, vn = t_w, proj.position @ n, proj.velocity @ n
+        splits = window_pieces(windows, t_w)
+    else:
+        kin, tk = aligned.native
+        tv = aligned.t_valid
+        pad = max_latency + WINDOW_MARGIN_S
+        mask = np.zeros(len(tk), dtype=bool)
+        for a, b in windows:
+            mask |= (tk >= tv[a] - pad) & (tk <= tv[b - 1] + pad)
+        rows = np.flatnonzero(mask)
+        runs = np.flatnonzero(np.diff(rows) != 1) + 1
+        win = [(int(r[0]), int(r[-1]) + 1) for r in np.split(rows, runs)] if len(rows) else []
+        scratch: list[str] = []
+        motion = kinematics_for(prep.method, prep.robot, kin).motion(rows, tk, win or [(0, 0)], scratch)
+        t_s, zn, vn = tk[rows], motion.position @ n, motion.velocity @ n
+        splits = window_pieces(win, t_s) if win else np.array([], dtype=int)
+    return t_s, smooth_pieces(zn, splits), smooth_pieces(vn, splits)  # = savgol_filter(., 7, 2) per piece
+
+
+def scan_data(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, proj: Projection,
+              onsets: Onsets, fitted: MaterialFit, max_latency: float) -> ScanData:
+    """What a delay scan needs: the kinematics along n on the windows, and each fit sample's block."""
+    s, bounds, t_w = fitted.samples, onsets.bounds, onsets.t_w
+    blk_of = np.searchsorted(bounds, s.local, side="right") - 1
+    starts = t_w[bounds[:-1]]
+    ends = t_w[np.maximum(bounds[1:] - 1, 0)]
+    t_s, zn_s, vn_s = _scan_kinematics(prep, aligned, contacts, proj, t_w, max_latency)
+    return ScanData(t_w=t_s, zn_w=zn_s, vn_w=vn_s, block_start_s=starts[blk_of], block_end_s=ends[blk_of],
+                    t=s.t, f=s.f, group=s.group, n_groups=onsets.n_segments, step_s=aligned.step_s)
+
+
+def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offset_ns: int,
+             topics: dict[str, str], final: bool = True) -> IdentifyResult:
+    """One fit with the force stream's stamps moved by ``offset_ns`` and the wrench read in ``reading``
+    (``final``: a negative damping is an error or refitted with d = 0; else kept, a delay scan follows)."""
+    report = Diagnostics(notes=list(prep.notes))
+    aligned = align_streams(prep, offset_ns)
+    report.note(aligned.note)
+    contacts = detect_contacts(aligned, opt)
+    proj = project_on_normal(prep, aligned, contacts, reading, opt, report)
+    onsets = refine_onsets(aligned, contacts, proj, opt)
+    fitted = fit_material(onsets, opt, final, report)
+    report.notes.extend(timing_notes(aligned.timings))
+    s = fitted.samples
+    return IdentifyResult(
+        stiffness=fitted.stiffness, damping=fitted.damping, max_penetration=fitted.max_penetration,
+        max_penetration_given=fitted.max_penetration_given, observed_max_penetration=fitted.observed_max_penetration,
+        stats=fitted.stats, rls_final=fitted.rls_final, rls_batch_max_difference=fitted.rls_batch_max_difference,
+        segments=fitted.segments, method=prep.method, normal=proj.normal, normal_source=proj.normal_source,
+        force_sign=proj.sign, sign_source=proj.sign_source, bias=contacts.bias, clock=prep.clock,
+        clock_reason=prep.clock_reason, clock_offset_s=offset_ns * 1e-9, timings=aligned.timings,
+        topics=dict(topics), report=report, data=Dataset(s.t, s.z, s.zd, s.f, s.group, fitted.depth),
+        largest_force=float(np.max(proj.f)), reading=reading, frame_choice=reading.label,
+        scan=scan_data(prep, aligned, contacts, proj, onsets, fitted, opt.max_latency), noise_n=contacts.noise_n,
+        normal_angle_deg=proj.normal_angle_deg,
+    )

@@ -1,0 +1,166 @@
+"""Refine onsets: the fine contact segments on the normal force, each grown back to where the force
+leaves its free-motion level, and the samples chosen by the model's state with each segment's onset
+corrected by the fit (docs/identify.md, "Contacts" and "Fit")."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.errors import FitError
+from impact.identify.align import AlignedStreams
+from impact.identify.contact import extend_to_level, onset_fraction, segments, smooth
+from impact.identify.contacts import SMOOTH_SAMPLES, Contacts, contact_breaks
+from impact.identify.fit import onset_corrections
+from impact.identify.options import IdentifyOptions
+from impact.identify.projection import Projection
+
+MIN_SEGMENT_SAMPLES = 5
+ONSET_ROUNDS = 3  # onset corrections; the samples are chosen again between rounds
+
+
+@dataclass(frozen=True)
+class ContactSamples:
+    """The samples of the contact segments, one row each."""
+
+    z: np.ndarray  # m, penetration along n from the segment's (corrected) onset
+    zd: np.ndarray  # m/s
+    f: np.ndarray  # N, normal force
+    t: np.ndarray  # s
+    group: np.ndarray  # segment index
+    local: np.ndarray  # index among the window samples
+
+    def take(self, keep: np.ndarray) -> ContactSamples:
+        return ContactSamples(self.z[keep], self.zd[keep], self.f[keep], self.t[keep], self.group[keep],
+                              self.local[keep])
+
+
+@dataclass(frozen=True)
+class Segment:
+    start: int  # window sample
+    stop: int
+    block: int  # contiguous block of window samples holding it
+    onset: np.ndarray  # (3,) m, tool position where the force leaves its free-motion level
+
+
+@dataclass(frozen=True)
+class Onsets:
+    samples: ContactSamples
+    spans: list[tuple[int, int]]  # final sample range of each segment
+    shift: np.ndarray  # m, each segment's fitted onset correction
+    t_w: np.ndarray  # s, times of the window samples
+    bounds: np.ndarray  # starts of the contiguous blocks of window samples, and their end
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.spans)
+
+
+def _fine_segments(f: np.ndarray, pos: np.ndarray, local_breaks: np.ndarray, bounds: np.ndarray, merge: int,
+                   level: float, opt: IdentifyOptions) -> list[Segment]:
+    """Segments where ``f`` exceeds the threshold, grown to ``level`` within their blocks."""
+    f_smooth = smooth(f, SMOOTH_SAMPLES)
+    fine = [(a, b) for a, b in segments(f > opt.threshold, local_breaks, merge) if f_smooth[a:b].max() > opt.threshold]
+    out: list[Segment] = []
+    last_stop = 0
+    for a, b in fine:
+        if a < last_stop:
+            continue  # already inside the previous segment, grown to its free-motion level
+        blk = int(np.searchsorted(bounds, a, side="right") - 1)
+        lo, hi = max(int(bounds[blk]), last_stop), int(bounds[blk + 1])
+        a, b = extend_to_level(f, a, b, level, lo, hi)
+        if b - a < MIN_SEGMENT_SAMPLES:
+            continue
+        if a > lo:
+            frac = onset_fraction(f[a - 1], f[a], level)
+            p_c = pos[a - 1] + frac * (pos[a] - pos[a - 1])
+        else:
+            p_c = pos[a]
+        last_stop = b
+        out.append(Segment(a, b, blk, p_c))
+    return out
+
+
+def _regions(segs: list[Segment], bounds: np.ndarray) -> list[tuple[int, int]]:
+    """The samples each segment may grow over: its block, up to its neighbours in it."""
+    regions = []
+    for j, s in enumerate(segs):
+        r0 = segs[j - 1].stop if j > 0 and segs[j - 1].block == s.block else int(bounds[s.block])
+        r1 = segs[j + 1].start if j + 1 < len(segs) and segs[j + 1].block == s.block else int(bounds[s.block + 1])
+        regions.append((r0, r1))
+    return regions
+
+
+def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarray, proj: Projection,
+             t_w: np.ndarray) -> ContactSamples:
+    n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
+    parts = [((pos[a:b] - segs[j].onset) @ n + shift[j], vel[a:b] @ n, f[a:b], t_w[a:b], np.full(b - a, j),
+              np.arange(a, b)) for j, (a, b) in enumerate(spans)]
+    return ContactSamples(*(np.concatenate([p[i] for p in parts]) for i in range(6)))
+
+
+def _pushing_spans(segs: list[Segment], spans: list[tuple[int, int]], regions: list[tuple[int, int]],
+                   shift: np.ndarray, theta0: np.ndarray, proj: Projection) -> list[tuple[int, int]]:
+    """Each segment's samples chosen by the model's state (z > 0 and a pushing force k z + d zd > 0),
+    not by the noisy measured force: selecting on the measured force would truncate its noise."""
+    n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
+    new_spans = []
+    for j, ((a, b), (r0, r1)) in enumerate(zip(spans, regions)):
+        zz = (pos[r0:r1] - segs[j].onset) @ n + shift[j]
+        pushing = (zz > 0) & (theta0[0] * zz + theta0[1] * (vel[r0:r1] @ n) > 0)
+        peak = a + int(np.argmax(f[a:b])) - r0
+        if not pushing[peak]:
+            new_spans.append((a, b))
+            continue
+        s0 = peak
+        while s0 > 0 and pushing[s0 - 1]:
+            s0 -= 1
+        e0 = peak + 1
+        while e0 < len(pushing) and pushing[e0]:
+            e0 += 1
+        new_spans.append((r0 + s0, r0 + e0) if e0 - s0 >= MIN_SEGMENT_SAMPLES else (a, b))
+    return new_spans
+
+
+def _too_few(segs: list[Segment], total: int, proj: Projection, opt: IdentifyOptions) -> FitError:
+    return FitError(
+        f"too few contact samples: {total} samples in {len(segs)} contact segment(s) "
+        f"(need at least {opt.min_samples}, --min-samples); the largest force seen is {float(np.max(proj.f)):.3g} N. "
+        "Record longer or deeper contacts"
+    )
+
+
+def _non_positive_stiffness(k: float) -> FitError:
+    return FitError(
+        f"the fit gives stiffness k = {k:.4g} N/m <= 0: the force does not grow with the penetration. "
+        "Likely causes: a wrong contact normal (--normal points into the material), a wrong force sign "
+        "(--force-sign), a wrench frame read wrongly (--wrench-frame), or force and motion from different "
+        "contacts"
+    )
+
+
+def refine_onsets(aligned: AlignedStreams, contacts: Contacts, proj: Projection, opt: IdentifyOptions) -> Onsets:
+    """Fine segments and their onsets; the onset corrections of the fit, the samples chosen again."""
+    rows = contacts.window_rows
+    level = max(3.0 * contacts.noise_n, 0.05 * opt.threshold)
+    t_w = aligned.t_valid[rows]
+    local_breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+    local_breaks = np.union1d(local_breaks, contact_breaks(t_w)) if len(t_w) > 2 else local_breaks
+    bounds = np.concatenate([[0], local_breaks, [len(rows)]]).astype(int)
+    segs = _fine_segments(proj.f, proj.position, local_breaks, bounds, contacts.merge, level, opt)
+    total = int(sum(s.stop - s.start for s in segs))
+    if total < opt.min_samples:
+        raise _too_few(segs, total, proj, opt)
+    regions = _regions(segs, bounds)
+    spans = [(s.start, s.stop) for s in segs]
+    shift = np.zeros(len(segs))
+    for rnd in range(ONSET_ROUNDS):
+        s = _collect(segs, spans, shift, proj, t_w)
+        theta0, c = onset_corrections(s.z, s.zd, s.f, s.group, len(segs))
+        if not theta0[0] > 0:
+            raise _non_positive_stiffness(theta0[0])
+        shift = shift + c / theta0[0]  # each segment's reference moved to its estimated true onset
+        if rnd == ONSET_ROUNDS - 1:
+            break
+        spans = _pushing_spans(segs, spans, regions, shift, theta0, proj)
+    return Onsets(_collect(segs, spans, shift, proj, t_w), spans, shift, t_w, bounds)

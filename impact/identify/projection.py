@@ -1,0 +1,85 @@
+"""Project on the normal: the tool's motion on the contact windows, the wrench turned into the
+base frame, the contact normal ``n`` and the force's sign, and the normal force ``f = s n.F``
+(docs/identify.md, "Contacts")."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from impact.identify.align import AlignedStreams, PreparedStreams
+from impact.identify.contact import detect_sign, estimate_normal, normal_from_force
+from impact.identify.contacts import Contacts
+from impact.identify.frames import Reading
+from impact.identify.messages import Diagnostics
+from impact.identify.methods import kinematics_for
+from impact.identify.options import IdentifyOptions
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The window samples along the contact normal."""
+
+    position: np.ndarray  # (W, 3) m, tool position (base frame)
+    velocity: np.ndarray  # (W, 3) m/s
+    normal: np.ndarray  # (3,) unit, into the material
+    normal_source: str
+    normal_angle_deg: float  # between the force direction and the motion's principal axis (NaN: not compared)
+    sign: int  # +1: the log holds the force on the material, -1: on the robot
+    sign_source: str
+    f: np.ndarray  # (W,) N, normal force on the material
+
+
+def _normal(force: np.ndarray, disp: np.ndarray, opt: IdentifyOptions,
+            report: Diagnostics) -> tuple[np.ndarray, str, float]:
+    """The contact normal, where it comes from, and its angle to the motion (deg)."""
+    if opt.normal is not None:
+        n = np.asarray(opt.normal, float)
+        return n / np.linalg.norm(n), "given (--normal)", float("nan")
+    n_motion, share = estimate_normal(disp, np.linalg.norm(force, axis=1))
+    if opt.normal_from == "motion":
+        return n_motion, f"estimated from the motion during contact ({100 * share:.1f} % of it along n)", float("nan")
+    n = normal_from_force(force, disp)
+    angle = float(np.degrees(np.arccos(np.clip(abs(n @ n_motion), -1.0, 1.0))))
+    source = (f"estimated from the contact force direction, oriented by the motion into the material "
+              f"(the motion's principal axis is {angle:.1f} deg away)")
+    if angle > 15:
+        report.warn(f"the tool moved {angle:.0f} deg away from the force direction during contact "
+                    "(sliding or a compliant controller); check the normal or give --normal")
+    return n, source, angle
+
+
+def _sign(fn_contact: np.ndarray, opt: IdentifyOptions, report: Diagnostics) -> tuple[int, str]:
+    """Whether the logged force is the force on the material (+1) or on the robot (-1), and why."""
+    if opt.force_sign == "auto":
+        sign = detect_sign(fn_contact)
+        return sign, ("detected: the logged force is the force on the material (f = n.F)" if sign > 0 else
+                      "detected: the logged force is the force on the robot (f = -n.F)")
+    sign = 1 if opt.force_sign == "on-material" else -1
+    if np.sum(sign * fn_contact) < 0:
+        report.warn("with the given --force-sign the contact force is mostly negative; the sign is likely wrong")
+    return sign, f"given (--force-sign {opt.force_sign})"
+
+
+def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, reading: Reading,
+                      opt: IdentifyOptions, report: Diagnostics) -> Projection:
+    """Kinematics on the windows, the wrench read in ``reading``, normal and sign, normal force."""
+    rows = contacts.window_rows
+    kinematics = kinematics_for(prep.method, prep.robot, aligned.kin, prep.motion)
+    motion = kinematics.motion(aligned.valid_rows[rows], aligned.t, contacts.windows, report.notes, reading)
+    pos = motion.position
+    force = contacts.force[rows]
+    if motion.rotation is not None:
+        force = np.einsum("nij,nj->ni", motion.rotation, force)
+    rough_local = [(contacts.where[a], contacts.where[b - 1] + 1) for a, b in contacts.rough]
+    in_contact = np.concatenate([np.arange(a, b) for a, b in rough_local])
+    disp = np.concatenate([pos[a:b] - pos[a] for a, b in rough_local])
+    n, normal_source, normal_angle = _normal(force[in_contact], disp, opt, report)
+    fn_raw = force @ n
+    sign, sign_source = _sign(fn_raw[in_contact], opt, report)
+    direction = force[in_contact].mean(axis=0)
+    if np.linalg.norm(direction) > 0:
+        angle = np.degrees(np.arccos(np.clip(abs(direction @ n) / np.linalg.norm(direction), -1, 1)))
+        if angle > 20:
+            report.warn(f"the mean contact force is {angle:.0f} deg away from the normal: friction or a wrong normal")
+    return Projection(pos, motion.velocity, n, normal_source, normal_angle, sign, sign_source, sign * fn_raw)
