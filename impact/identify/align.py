@@ -92,7 +92,7 @@ def prepare_streams(log: LogData, robot_factory: Callable[[], object] | None,
         timings.append(f_timing)
         offset_ns, source = _clock_offset(kin, force_stream, clock, opt, notes)
     pose = kin if method is Method.POSE else log.pose
-    motion = (MotionMemo(robot, kin.position, kin.velocity)  # type: ignore[attr-defined]  # a JointStream
+    motion = (MotionMemo(robot, kin.position, kin.velocity)
               if method.uses_joints and isinstance(kin, JointStream) and robot is not None else None)
     return PreparedStreams(method, robot, kin, force_stream, separate, clock, clock_reason, tuple(timings),
                            offset_ns, source, tuple(notes), pose, motion)  # type: ignore[arg-type]  # pose: a PoseStream
@@ -113,21 +113,26 @@ class AlignedStreams:
     t_valid: np.ndarray  # s, their times
 
 
-def _torque_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int):
+_TimeBase = tuple[Stream, "tuple[Stream, np.ndarray] | None", np.ndarray, np.ndarray, str, float]
+
+
+def _torque_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int) -> _TimeBase:
+    """Method torques: the joint stream is the time base, the force F = pinv(J_p^T) tau_ext."""
     kin = prep.kin
     t = (t_ns - t0) * 1e-9
     force = force_from_torques(prep.robot, kin.position, kin.external_torque)  # type: ignore[arg-type, attr-defined]  # a JointStream
     return kin, None, t, force, f"time base: {kin.topic} ({prep.clock} clock)", float(np.median(np.diff(t)))
 
 
-def _wrench_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int, offset_ns: int):
+def _wrench_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int, offset_ns: int) -> _TimeBase:
+    """A wrench stream: the slower of the two streams is the time base, the other interpolated onto it."""
     kin, clock, separate = prep.kin, prep.clock, prep.separate
     w: WrenchStream = prep.force_stream  # type: ignore[assignment]  # not the torque method
     tk = (t_ns - t0) * 1e-9
     tf = (times_of(w, clock) - t0 - offset_ns) * 1e-9
     med_f = float(np.median(np.diff(tf))) if len(tf) > 1 else 0.0
     med_k = float(np.median(np.diff(tk)))
-    native = None
+    native: tuple[Stream, np.ndarray] | None = None
     if separate and med_f > 1.2 * med_k:
         # The force is the slower stream: interpolate the smooth kinematics onto its stamps
         # (interpolating a force that jumps at impacts would smear the jumps).
@@ -217,4 +222,4 @@ def slerp_quaternions(t_src: np.ndarray, quat: np.ndarray, t_dst: np.ndarray, ma
     out /= np.linalg.norm(out, axis=1, keepdims=True)
     bad = (t_dst < t_src[0]) | (t_dst > t_src[-1]) | (span > max_step)
     out[bad] = np.nan
-    return out
+    return np.asarray(out)

@@ -133,13 +133,13 @@ def _savgol_velocity(p: np.ndarray, t: np.ndarray) -> np.ndarray:
     if len(t) < 2:
         return np.zeros_like(p)
     if len(t) < 5:
-        return np.gradient(p, t, axis=0)
+        return np.asarray(np.gradient(p, t, axis=0))
     dt = np.diff(t)
     if np.ptp(dt) < 0.05 * np.median(dt):
         from scipy.signal import savgol_filter
 
-        return savgol_filter(p, 5, 2, deriv=1, delta=float(np.median(dt)), axis=0)
-    return np.gradient(p, t, axis=0)
+        return np.asarray(savgol_filter(p, 5, 2, deriv=1, delta=float(np.median(dt)), axis=0))
+    return np.asarray(np.gradient(p, t, axis=0))
 
 
 def differentiate(pos: np.ndarray, t: np.ndarray, splits: np.ndarray) -> np.ndarray:
