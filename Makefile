@@ -41,7 +41,7 @@ $(STAMP310): pyproject.toml
 	@if py=$$(bash scripts/python310.sh); then \
 		rm -rf $(VENV310) && $$py -m venv $(VENV310) && \
 		$(VENV310)/bin/python -m pip install --quiet --upgrade pip && \
-		$(VENV310)/bin/python -m pip install --quiet -e '.[dev]' && touch $(STAMP310); \
+		$(VENV310)/bin/python -m pip install --quiet -e '.[test]' && touch $(STAMP310); \
 	else echo "no Python 3.10 interpreter found (python3.10, pyenv): the 3.10 tests are skipped"; fi
 
 test-python310: $(STAMP310)
