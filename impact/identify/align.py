@@ -14,7 +14,7 @@ import numpy as np
 
 from impact.errors import LogError
 from impact.identify.kinematics import force_from_torques
-from impact.identify.kinds import Method
+from impact.identify.kinds import Method, OffsetSource
 from impact.identify.methods import check_units, choose_method, map_joints
 from impact.identify.motion_memo import MotionMemo
 from impact.identify.options import IdentifyOptions
@@ -36,7 +36,7 @@ class PreparedStreams:
     clock_reason: str
     timings: tuple[StreamTiming, ...]
     offset_ns: int  # from --clock-offset or the stamps
-    offset_source: str  # "given" | "stamps" | "none"
+    offset_source: OffsetSource
     notes: tuple[str, ...]
     pose: PoseStream | None
     motion: MotionMemo | None = None  # forward kinematics of ``kin``, shared by the fits of the delay scan
@@ -50,11 +50,11 @@ def _load_robot(log: LogData, robot_factory: Callable[[], object] | None) -> tup
 
 
 def _clock_offset(kin: Stream, force_stream: Stream, clock: str, opt: IdentifyOptions,
-                  notes: list[str]) -> tuple[int, str]:
+                  notes: list[str]) -> tuple[int, OffsetSource]:
     """The force stream's clock offset (ns) to remove, and where it comes from."""
     if opt.clock_offset is not None:
         notes.append(f"clock offset {opt.clock_offset * 1e3:.3f} ms of the force stream removed (given)")
-        return int(round(opt.clock_offset * 1e9)), "given"
+        return int(round(opt.clock_offset * 1e9)), OffsetSource.GIVEN
     if clock == "header" and opt.time == "auto":
         off = clock_offset_ns(kin, force_stream)
         if abs(off) > ALIGN_TOLERANCE_S * 1e9:
@@ -62,8 +62,8 @@ def _clock_offset(kin: Stream, force_stream: Stream, clock: str, opt: IdentifyOp
                 f"the header clock of {force_stream.topic} runs {off * 1e-6:.3f} ms ahead of {kin.topic}'s "
                 "(judged from the log times); removed"
             )
-            return off, "stamps"
-    return 0, "none"
+            return off, OffsetSource.STAMPS
+    return 0, OffsetSource.NONE
 
 
 def prepare_streams(log: LogData, robot_factory: Callable[[], object] | None,
@@ -86,7 +86,7 @@ def prepare_streams(log: LogData, robot_factory: Callable[[], object] | None,
         kin_fields.append("external_torque")
     kin, kin_timing = clean(kin, clock, kin_fields, opt.max_bad_fraction)
     timings = [kin_timing]
-    offset_ns, source = 0, "none"
+    offset_ns, source = 0, OffsetSource.NONE
     if separate:
         force_stream, f_timing = clean(force_stream, clock, ["force"], opt.max_bad_fraction)
         timings.append(f_timing)

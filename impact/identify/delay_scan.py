@@ -8,6 +8,7 @@ import numpy as np
 from impact.errors import FitError
 from impact.identify.align import PreparedStreams
 from impact.identify.fit import widen
+from impact.identify.kinds import OffsetSource
 from impact.identify.latency import LatencyEstimate, estimate_latency, other_minima, replace_latency
 from impact.identify.one_fit import fit_once
 from impact.identify.options import IdentifyOptions
@@ -94,7 +95,7 @@ def _with_latency(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResu
     new.report.frame_warnings = list(res.report.frame_warnings)
     new.latency = est
     interval = f"95 % {est.ci95[0] * 1e3:.3f} .. {est.ci95[1] * 1e3:.3f} ms"
-    from_stamps = prep.offset_source == "stamps"
+    from_stamps = prep.offset_source is OffsetSource.STAMPS
     if not significant:
         new.report.note(
             f"latency from the data: {est.latency_s * 1e3:+.3f} ms ({interval}"

@@ -27,3 +27,11 @@ class FrameKind(Enum):
     BASE = "base"  # already in the base frame: no rotation
     POSE = "pose"  # turns with the tool: rotated by the logged tool orientation
     MODEL_FRAME = "model frame"  # turns with a frame of the robot model: rotated by its forward kinematics
+
+
+class OffsetSource(Enum):
+    """Where the clock offset of the force stream that is removed comes from."""
+
+    NONE = "none"  # no offset removed
+    GIVEN = "given"  # --clock-offset
+    STAMPS = "stamps"  # the header clocks compared with the log times
