@@ -21,6 +21,7 @@ from impact.identify.options import IdentifyOptions
 from impact.identify.streams import JointStream, LogData, PoseStream, Stream, WrenchStream
 from impact.identify.timebase import (ALIGN_TOLERANCE_S, GAP_FACTOR, StreamTiming, choose_clock, clean,
                                       clock_offset_ns, resample, times_of)
+from impact.robot import RobotModel
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,7 @@ class PreparedStreams:
     """A log's streams cleaned and on one clock, before any frame or delay is chosen."""
 
     method: Method
-    robot: object
+    robot: RobotModel | None  # the model, for the methods that use the joints
     kin: Stream
     force_stream: Stream
     separate: bool  # force and kinematics are different streams (each with its own clock)
@@ -42,11 +43,12 @@ class PreparedStreams:
     motion: MotionMemo | None = None  # forward kinematics of ``kin``, shared by the fits of the delay scan
 
 
-def _load_robot(log: LogData, robot_factory: Callable[[], object] | None) -> tuple[object, tuple[str, ...] | None]:
+def _load_robot(log: LogData, robot_factory: Callable[[], RobotModel] | None
+                ) -> tuple[RobotModel | None, tuple[str, ...] | None]:
     if robot_factory is None or log.joints is None:
         return None, None
     robot = robot_factory()
-    return robot, tuple(robot.joint_names)  # type: ignore[attr-defined]  # a RobotModel
+    return robot, tuple(robot.joint_names)
 
 
 def _clock_offset(kin: Stream, force_stream: Stream, clock: str, opt: IdentifyOptions,
@@ -66,7 +68,7 @@ def _clock_offset(kin: Stream, force_stream: Stream, clock: str, opt: IdentifyOp
     return 0, OffsetSource.NONE
 
 
-def prepare_streams(log: LogData, robot_factory: Callable[[], object] | None,
+def prepare_streams(log: LogData, robot_factory: Callable[[], RobotModel] | None,
                     opt: IdentifyOptions) -> PreparedStreams:
     """Choose the method and the clock; drop bad samples; find the clock offset the stamps reveal."""
     notes = list(log.notes)
@@ -119,8 +121,9 @@ _TimeBase = tuple[Stream, "tuple[Stream, np.ndarray] | None", np.ndarray, np.nda
 def _torque_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int) -> _TimeBase:
     """Method torques: the joint stream is the time base, the force F = pinv(J_p^T) tau_ext."""
     kin = prep.kin
+    assert prep.robot is not None
     t = (t_ns - t0) * 1e-9
-    force = force_from_torques(prep.robot, kin.position, kin.external_torque)  # type: ignore[arg-type, attr-defined]  # a JointStream
+    force = force_from_torques(prep.robot, kin.position, kin.external_torque)  # type: ignore[attr-defined]  # a JointStream
     return kin, None, t, force, f"time base: {kin.topic} ({prep.clock} clock)", float(np.median(np.diff(t)))
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from impact.errors import InputError, LogError
 from impact.identify.kinds import FrameKind, Method
 from impact.identify.streams import PoseStream, Stream, WrenchStream
+from impact.robot import RobotModel
 
 WRENCH_FRAMES = ("auto", "base", "tool")
 POSE_FRAMES = ("auto", "as-labelled", "swapped")
@@ -73,7 +74,7 @@ def pose_frame_names(pose: PoseStream, mode: str, base_names: set[str]) -> tuple
     return parent, child, []
 
 
-def candidate_readings(method: Method, robot, wrench: Stream, pose: PoseStream | None, wrench_frame: str,
+def candidate_readings(method: Method, robot: RobotModel | None, wrench: Stream, pose: PoseStream | None, wrench_frame: str,
                        pose_frames: str, base_names: set[str]) -> tuple[list[Reading], list[str]]:
     """The readings of the wrench's frame to fit (one when given or unambiguous), and notes."""
     base = Reading(FrameKind.BASE, "the base frame", True, "force in the base frame (no rotation)")
@@ -88,7 +89,8 @@ def candidate_readings(method: Method, robot, wrench: Stream, pose: PoseStream |
 
     def tool_reading(by_labels: bool) -> Reading:
         if method is Method.JOINTS:
-            name = robot.tool_frame  # type: ignore[attr-defined]
+            assert robot is not None
+            name = robot.tool_frame
             return Reading(FrameKind.MODEL_FRAME, f"the tool frame {name} (rotated with the robot model)", by_labels,
                            f"force in a frame that turns with the tool: rotated to the base frame with the model's {name}",
                            name)
@@ -96,7 +98,8 @@ def candidate_readings(method: Method, robot, wrench: Stream, pose: PoseStream |
                        f"force in the tool frame {fid or '(none)'}: rotated to the base frame by the pose orientation")
 
     def model_frame(name: str, by_labels: bool) -> Reading:
-        frame = robot.model.frames[robot.model.getFrameId(name)]  # type: ignore[attr-defined]
+        assert robot is not None
+        frame = robot.model.frames[robot.model.getFrameId(name)]
         if frame.parentJoint == 0 and np.allclose(frame.placement.rotation, np.eye(3)):
             return Reading(FrameKind.BASE, "the base frame", by_labels, f"force in frame {name}, the robot's base frame")
         return Reading(FrameKind.MODEL_FRAME, f"frame {name} (rotated with the robot model)", by_labels,
@@ -109,7 +112,8 @@ def candidate_readings(method: Method, robot, wrench: Stream, pose: PoseStream |
         return [Reading(r.kind, r.label, True, r.note + " (given: --wrench-frame tool)", r.frame_name)], notes
     if wrench_frame != "auto":
         if method is Method.JOINTS:
-            if not robot.model.existFrame(wrench_frame):  # type: ignore[attr-defined]
+            assert robot is not None
+            if not robot.model.existFrame(wrench_frame):
                 raise InputError(f"--wrench-frame {wrench_frame!r}: the robot model has no such frame; give base, tool "
                                  "or one of the model's frames")
             return [model_frame(wrench_frame, True)], notes
@@ -123,7 +127,8 @@ def candidate_readings(method: Method, robot, wrench: Stream, pose: PoseStream |
     if wrench.in_base_frame:
         return [base], notes
     if method is Method.JOINTS:
-        if fid and robot.model.existFrame(fid):  # type: ignore[attr-defined]
+        assert robot is not None
+        if fid and robot.model.existFrame(fid):
             return [model_frame(fid, True)], notes
         if looks_like_base(fid, base_names):
             return [Reading(FrameKind.BASE, "the base frame", True, f"force in frame {fid or '(none)'}: a base frame name")], notes

@@ -19,6 +19,7 @@ from impact.identify.kinematics import tool_motion
 from impact.identify.motion_memo import MotionMemo
 from impact.identify.streams import JointStream, LogData, PoseStream, Stream
 from impact.identify.timebase import gap_breaks
+from impact.robot import RobotModel
 
 
 def map_joints(joints: JointStream, joint_map: dict[str, str], model_names: tuple[str, ...]) -> JointStream:
@@ -169,7 +170,7 @@ class Kinematics(Protocol):
 class JointKinematics:
     """Methods joints and torques: forward kinematics of the joint states through the robot model."""
 
-    robot: object
+    robot: RobotModel
     joints: JointStream
     memo: MotionMemo | None = None  # shared by the fits of the delay scan (used when it holds these joints)
 
@@ -177,12 +178,11 @@ class JointKinematics:
                frame: Reading | None = None) -> ToolMotion:
         rot_frame = None
         if frame is not None and frame.kind is FrameKind.MODEL_FRAME:
-            rot_frame = self.robot.model.getFrameId(frame.frame_name)  # type: ignore[attr-defined]  # a RobotModel
+            rot_frame = self.robot.model.getFrameId(frame.frame_name)
         if self.memo is not None and self.memo.q is self.joints.position:
             pos, vel, rot = self.memo.at(rows, rot_frame)
         else:
-            pos, vel, rot = tool_motion(self.robot, self.joints.position, self.joints.velocity, rot_frame,  # type: ignore[arg-type]  # a RobotModel
-                                        rows=rows)
+            pos, vel, rot = tool_motion(self.robot, self.joints.position, self.joints.velocity, rot_frame, rows=rows)
         if vel is None:
             notes.append(f"{self.joints.topic} has no velocities: tool velocity from differentiated positions")
             vel = differentiate(pos, t[rows], window_pieces(windows, t[rows]))
@@ -208,10 +208,10 @@ class PoseKinematics:
         return ToolMotion(pos, vel, rot)
 
 
-def kinematics_for(method: Method, robot: object, stream: Stream, memo: MotionMemo | None = None) -> Kinematics:
+def kinematics_for(method: Method, robot: RobotModel | None, stream: Stream, memo: MotionMemo | None = None) -> Kinematics:
     """The kinematics strategy of ``method`` over ``stream``."""
     if method.uses_joints:
-        assert isinstance(stream, JointStream)
+        assert isinstance(stream, JointStream) and robot is not None
         return JointKinematics(robot, stream, memo)
     assert isinstance(stream, PoseStream)
     return PoseKinematics(stream)

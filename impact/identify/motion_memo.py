@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from impact.identify.kinematics import tool_motion
+from impact.robot import RobotModel
 
 
 @dataclass
@@ -29,7 +30,7 @@ class _Entry:
 class MotionMemo:
     """``at(rows, frame)`` = ``tool_motion(robot, q, qd, frame, rows=rows)``, each sample computed once."""
 
-    robot: object
+    robot: RobotModel
     q: np.ndarray
     qd: np.ndarray | None
     _entries: dict[int | None, _Entry] = field(default_factory=dict)
@@ -45,7 +46,7 @@ class MotionMemo:
         rows = np.asarray(rows, dtype=np.intp)
         missing = np.unique(rows[~entry.done[rows]])
         if len(missing):
-            pos, vel, rot = tool_motion(self.robot, self.q, self.qd, rotation_frame, rows=missing)  # type: ignore[arg-type]
+            pos, vel, rot = tool_motion(self.robot, self.q, self.qd, rotation_frame, rows=missing)
             entry.pos[missing] = pos
             if entry.vel is not None and vel is not None:
                 entry.vel[missing] = vel

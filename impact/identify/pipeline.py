@@ -24,11 +24,12 @@ from impact.identify.frame_choice import fit_frames, frame_readings
 from impact.identify.options import IdentifyOptions
 from impact.identify.result import Dataset, IdentifyResult
 from impact.identify.streams import LogData
+from impact.robot import RobotModel
 
 __all__ = ["Dataset", "IdentifyOptions", "IdentifyResult", "identify_log", "slerp_quaternions"]
 
 
-def identify_log(log: LogData, robot_factory: Callable[[], object] | None, opt: IdentifyOptions = IdentifyOptions()
+def identify_log(log: LogData, robot_factory: Callable[[], RobotModel] | None, opt: IdentifyOptions = IdentifyOptions()
                  ) -> IdentifyResult:
     """Identify ``k`` and ``d`` from one data set. FitError/LogError say precisely why not."""
     streams = prepare_streams(log, robot_factory, opt)  # inputs, method, time base
