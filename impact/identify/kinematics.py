@@ -142,12 +142,12 @@ def tool_motion_pinocchio(robot: RobotModel, q: np.ndarray, qd: np.ndarray | Non
     for i in range(n):
         if qd is not None:
             pin.forwardKinematics(model, data, q[i], qd[i])
-            vel[i] = pin.getFrameVelocity(model, data, tool, world).linear  # type: ignore[index]
+            vel[i] = pin.getFrameVelocity(model, data, tool, world).linear  # type: ignore[index]  # vel is an array when qd is given
         else:
             pin.forwardKinematics(model, data, q[i])
         pos[i] = pin.updateFramePlacement(model, data, tool).translation
         if rotation_frame is not None:
-            rot[i] = pin.updateFramePlacement(model, data, rotation_frame).rotation  # type: ignore[index]
+            rot[i] = pin.updateFramePlacement(model, data, rotation_frame).rotation  # type: ignore[index]  # rot is an array when rotation_frame is given
     return pos, vel, rot
 
 

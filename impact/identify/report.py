@@ -116,16 +116,16 @@ def build_document(log: LogData, res: IdentifyResult, opt: IdentifyOptions, name
         # the bound is the material; its interval reaches up from the fit's upper end to the bound
         k_lo = min(s.stiffness_ci95[1], ub.stiffness)
         material = Material(name=name, stiffness=ub.stiffness, damping=res.damping, max_penetration=res.max_penetration,
-                            stiffness_ci95=(k_lo, ub.stiffness), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]
+                            stiffness_ci95=(k_lo, ub.stiffness), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]  # the intervals are pairs
     else:
         material = Material(name=name, stiffness=res.stiffness, damping=res.damping, max_penetration=res.max_penetration,
-                            stiffness_ci95=tuple(s.stiffness_ci95), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]
+                            stiffness_ci95=tuple(s.stiffness_ci95), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]  # the intervals are pairs
     fit = fit_table(res, opt)
     if opt.upper_bound and res.upper_bound is not None:
         # the file's interval is the written material's (plan --robust reads it); the fit's is kept beside it
         fit["least_squares_stiffness"] = _f(res.stiffness)
         fit["least_squares_stiffness_ci95"] = fit["stiffness_ci95"]
-        fit["stiffness_ci95"] = [_f(v) for v in material.stiffness_ci95]  # type: ignore[union-attr]
+        fit["stiffness_ci95"] = [_f(v) for v in material.stiffness_ci95]  # type: ignore[union-attr]  # set just above
     return MaterialDocument(material, fit, provenance_table(log, res))
 
 
