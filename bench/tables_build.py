@@ -22,9 +22,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from rich.console import Console
 
 from impact.material import Material, MaterialDocument, write_material
-from impact.tables.build import ChunkResult, build_table, lattice, run_chunks
+from impact.tables.build import ChunkResult, RichProgress, build_table, lattice, run_chunks
 from impact.tables.grid import load_grid
 
 MATERIALS = [  # k (N/m), d (N s/m), z_max (m): a spread of soft contacts around the paper's dice
@@ -115,12 +116,12 @@ def main() -> int:
 
         if args.full:
             t0 = time.perf_counter()
-            build_table(spec, folder / "pool.tbl", workers=args.workers, progress=True)
+            build_table(spec, folder / "pool.tbl", workers=args.workers, progress=RichProgress(Console(stderr=True)))
             pool_s = time.perf_counter() - t0
             with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                               dashboard_address=None) as cluster:
                 t0 = time.perf_counter()
-                build_table(spec, folder / "dask.tbl", scheduler=cluster.scheduler_address, progress=True)
+                build_table(spec, folder / "dask.tbl", scheduler=cluster.scheduler_address, progress=RichProgress(Console(stderr=True)))
                 dask_s = time.perf_counter() - t0
             same = (folder / "pool.tbl").read_bytes() == (folder / "dask.tbl").read_bytes()
             print(f"full builds identical byte for byte: {same}")
@@ -157,7 +158,7 @@ def main() -> int:
             print(f"dask / pool steady throughput ratio: {dask.steady_rate / pool.steady_rate:.2f}")
 
         # CPU cost per solve in this process (the machine may be shared: wall-clock rates above include waiting)
-        from impact.tables.build import evaluate_chunk
+        from impact.tables.evaluate import evaluate_chunk
 
         probe = indices[: max(1, len(indices) // 7)]
         evaluate_chunk(spec.to_json(), probe[0])  # build the planner once
@@ -169,7 +170,7 @@ def main() -> int:
               f"({n_probe} configuration points); ideal 2-core full build: {samples * cpu / 2:.0f} s")
         # ... and its split: inverse kinematics per configuration point, the rest per MPC solve
         from impact.errors import UnreachableError
-        from impact.tables.build import _WORKER
+        from impact.tables.evaluate import _WORKER
 
         evaluator = next(iter(_WORKER.evaluators.values()))
         points = [p for i in probe for p in lat.chunk(i)]

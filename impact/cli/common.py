@@ -175,7 +175,9 @@ PayloadOption = Annotated[
 def robot_inputs(urdf: Path | None, limits: str | None) -> list[Path]:
     """The files the shared robot options read (inputs that no output may overwrite)."""
     files = [] if urdf is None else [Path(urdf)]
-    if limits is not None and Path(limits).suffix == ".toml":
+    from impact.robot.presets import is_limits_file
+
+    if limits is not None and is_limits_file(limits):
         files.append(Path(limits))
     return files
 

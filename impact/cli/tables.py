@@ -55,7 +55,7 @@ def build(
     spec always gives the same bytes, whichever scheduler runs it.
     """
     from impact.atomic import check_outputs
-    from impact.tables.build import BuildInterrupted, build_table, lattice
+    from impact.tables.build import BuildInterrupted, RichProgress, build_table, lattice
     from impact.tables.grid import load_grid
 
     at_most("--workers", workers, MAX_WORKERS, "processes")
@@ -71,7 +71,7 @@ def build(
             + (", robust" if spec.robust else ""), highlight=False)
     try:
         report = build_table(spec, output, workers=workers, scheduler=scheduler, force=force,
-                             progress=not json_out, max_chunks=max_chunks)
+                             progress=None if json_out else RichProgress(err_console), max_chunks=max_chunks)
     except BuildInterrupted as stop:
         parts = Path(str(output) + ".parts")
         kept = len(list(parts.glob("chunk-*.npz"))) if parts.is_dir() else 0
@@ -110,10 +110,12 @@ def build(
 
 def _spec_inputs(grid: Path, spec) -> list[Path]:
     """The files a grid spec reads: itself, its limits file, URDF and material files."""
+    from impact.robot.presets import is_limits_file
+
     files = [grid]
     if spec.urdf:
         files.append(Path(spec.urdf))
-    if spec.limits.endswith(".toml"):
+    if is_limits_file(spec.limits):
         files.append(Path(spec.limits))
     files += [Path(grid).parent / m.source for m in spec.materials if getattr(m, "source", None)]
     return files

@@ -99,11 +99,22 @@ class RobotChoice:
                 "tool_transform": self.tool_transform, "tool_name": self.tool_name, "armature": self.armature}
 
 
+def is_limits_file(limits: str) -> bool:
+    """The one rule of ``--limits`` and a grid spec's ``robot.limits``: a name ending in ``.toml`` is a
+    limits file (docs/limits.md), anything else a preset name."""
+    return Path(limits).suffix == ".toml"
+
+
+def resolve_limits(limits: str) -> JointLimits:
+    """The joint limits a preset name ('panda', 'fr3') or a limits TOML file gives, as written."""
+    return load_limits(limits) if is_limits_file(limits) else preset_limits(limits)
+
+
 def _limits(spec: str | None, default: JointLimits, joint_names: tuple[str, ...]) -> JointLimits:
     """A preset applies by joint order to the chosen robot; a limits file must name the robot's joints."""
     if spec is None:
         lim = default
-    elif Path(spec).suffix == ".toml":
+    elif is_limits_file(spec):
         return load_limits(spec)
     else:
         lim = preset_limits(spec)
@@ -141,8 +152,7 @@ def choose_robot(robot: str = "panda", limits: str | None = None, *, urdf: Path 
 
 def _file_robot_limits(limits: str | None) -> JointLimits:
     """Limits for a user's URDF: as before, 'panda' unless told."""
-    spec = limits or "panda"
-    return load_limits(spec) if Path(spec).suffix == ".toml" else preset_limits(spec)
+    return resolve_limits(limits or "panda")
 
 
 def check_fr3(urdf: Path) -> None:

@@ -270,7 +270,8 @@ def load_grid(path: Path | str) -> GridSpec:
 
 def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     """Validate a grid spec already read from TOML (see :func:`load_grid`)."""
-    from impact.robot import READY_POSE, preset_limits
+    from impact.robot import READY_POSE
+    from impact.robot.presets import is_limits_file, resolve_limits
     from impact.robot.model import DEFAULT_TOOL_FRAME
 
     _unknown("", data, _TOP_KEYS)
@@ -313,13 +314,9 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     if not isinstance(limits, str):
         raise TableError("grid spec: robot.limits must be 'panda', 'fr3' or a limits TOML file")
     try:
-        if limits.endswith(".toml"):
-            from impact.robot import load_limits
-
+        if is_limits_file(limits):
             limits = str((base / limits).resolve())
-            lim = load_limits(limits)
-        else:
-            lim = preset_limits(limits)
+        lim = resolve_limits(limits)
     except ImpactError as exc:
         raise TableError(f"grid spec: robot.limits: {exc}") from None
     payload_mass = _number("robot.payload_mass", robot.get("payload_mass", 0.0), non_negative=True)
@@ -466,14 +463,9 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
 
 def _check_planner(spec: GridSpec) -> None:
     """The planner's own validation of [planner] and [contact] (solver names, between-samples modes)."""
-    from impact.errors import PlanError
-    from impact.plan import PlanOptions
+    from impact.tables.evaluate import planner_options
 
-    try:
-        PlanOptions(horizon=spec.horizon, dt=spec.dt, f_des=spec.force, secondary="none", force_max=spec.force_max,
-                    solver=spec.solver, between_samples=spec.between_samples)
-    except PlanError as exc:
-        raise TableError(f"grid spec [planner]: {exc}") from None
+    planner_options(spec)
 
 
 MAX_REFINED_POINTS = 20_000_000  # points of the refined lattice (nodes and midpoints) a build may hold in memory

@@ -65,7 +65,9 @@ def package_versions() -> str:
 
 
 def _limits_digest(spec: GridSpec) -> InputDigest:
-    if spec.limits.endswith(".toml"):
+    from impact.robot.presets import is_limits_file
+
+    if is_limits_file(spec.limits):
         what = f"limits file {spec.limits}"
         return InputDigest("limits", what, _file_digest(Path(spec.limits), what))
     from impact.robot import preset_limits

@@ -120,11 +120,11 @@ def random_points(table: Table, samples: int, seed: int) -> np.ndarray:
 
 def exact_optima(spec_json: str, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact ``v_max`` (0 where not ok) and reachability at table coordinates (runs in a worker)."""
-    from impact.tables.build import _Evaluator
+    from impact.tables.evaluate import Evaluator
     from impact.tables.grid import GridSpec
 
     spec = GridSpec.from_json(spec_json)
-    ev = _Evaluator(spec)
+    ev = Evaluator(spec)
     nc = len(spec.config_axes)
     names = [a.name for a in ev.lattice.axes]
     optimum = np.zeros(len(points))
@@ -152,12 +152,12 @@ def compare(table: Table, points: np.ndarray, workers: int = 1) -> Comparison:
         from concurrent.futures import ProcessPoolExecutor
 
         from impact.pools import ending
-        from impact.tables.build import _pool_worker_init
+        from impact.tables.schedulers import pool_worker_init
 
         parts = np.array_split(points, min(len(points), 4 * workers))
         # ending: SIGTERM, Ctrl-C or an error ends the workers at once (none left computing)
         with ending(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                        initializer=_pool_worker_init)) as pool:
+                                        initializer=pool_worker_init)) as pool:
             answers = list(pool.map(exact_optima, [spec_json] * len(parts), parts))
         optimum = np.concatenate([a[0] for a in answers])
         reachable = np.concatenate([a[1] for a in answers])

@@ -1,0 +1,99 @@
+"""Where a build's chunks run: in this process, in a local process pool, or on a Dask distributed cluster.
+
+Each yields the chunks' results in completion order; the table does not depend on which one ran them.
+"""
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from impact.errors import TableError
+from impact.pools import end_workers
+from impact.tables.blas_threads import single_threaded_blas
+from impact.tables.evaluate import ChunkResult, evaluate_chunk
+from impact.tables.grid import GridSpec
+from impact.tables.inputs import input_digests, to_json
+
+
+def _serial(spec_json: str, todo: list[int]) -> Iterator[bytes]:
+    for i in todo:
+        yield evaluate_chunk(spec_json, i)
+
+
+def pool_worker_init() -> None:
+    """Ctrl-C is the parent's business: it stops the pool and keeps the finished chunks."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    single_threaded_blas()
+
+
+def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads (progress bar, BLAS)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=pool_worker_init)
+    finished = False
+    try:
+        futures = [pool.submit(evaluate_chunk, spec_json, i) for i in todo]
+        for fut in as_completed(futures):
+            yield fut.result()
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # an interrupt, an error or a consumer that stopped early: do not wait for running chunks
+            end_workers(pool)
+
+
+def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:  # the optional `cluster` extra
+        raise TableError("--scheduler needs Dask's distributed package, which is not installed; install the "
+                         "cluster extra: pip install 'impact[cluster]' (or build without --scheduler)") from None
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise TableError(f"cannot reach the Dask scheduler at {address}: {exc}; start one with "
+                         "`dask scheduler` and workers with `dask worker ADDRESS`") from None
+    try:
+        expected = to_json(input_digests(GridSpec.from_json(spec_json)))  # each worker checks its own copies
+        futures = client.map(evaluate_chunk, [spec_json] * len(todo), todo, [expected] * len(todo), pure=False)
+        for fut in dask_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+
+
+def run_chunks(spec: GridSpec, indices: list[int], *, workers: int = 1,
+               scheduler: str | None = None) -> Iterator[ChunkResult]:
+    """Solve the given chunks (serially, in a process pool or on a Dask scheduler), in completion order."""
+    spec_json = spec.to_json()
+    if scheduler:
+        stream = _dask(spec_json, indices, scheduler)
+    elif workers == 1 or len(indices) <= 1:
+        stream = _serial(spec_json, indices)
+    else:
+        stream = _pool(spec_json, indices, min(workers, len(indices)))
+    with contextlib.closing(stream):
+        for data in stream:
+            yield ChunkResult.from_bytes(data)
+
+
+def default_workers() -> int:
+    """The cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def scheduler_name(n_chunks: int, workers: int, scheduler: str | None) -> str:
+    """How :func:`run_chunks` runs ``n_chunks`` chunks with these options (for the report)."""
+    if scheduler:
+        return f"dask {scheduler}"
+    if workers == 1 or n_chunks <= 1:
+        return "serial"
+    return f"process pool x{min(workers, n_chunks)}"
