@@ -26,10 +26,9 @@ target_include_directories(impact_table INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(impact_table INTERFACE cxx_std_17)
-# Lookups must round like the Python reader: no fused multiply-add contraction.
-target_compile_options(impact_table INTERFACE
-  $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-ffp-contract=off>
-  $<$<CXX_COMPILER_ID:MSVC>:/fp:precise>)
+# Lookups must round like the Python reader (no fused multiply-add contraction): the headers turn
+# contraction off for their own code (include/impact/detail/fp_contract.hpp), so no compile flag is
+# forced on consumers.
 
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS impact_table EXPORT impactTargets)
@@ -41,6 +40,11 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/impactConfigVersion
                                  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMajorVersion ARCH_INDEPENDENT)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/impactConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/impactConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/impact)
+# pkg-config (header-only, so arch-independent: share/pkgconfig): Cflags is the include folder only.
+configure_file(cmake/impact.pc.in ${CMAKE_CURRENT_BINARY_DIR}/impact.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/impact.pc DESTINATION ${CMAKE_INSTALL_DATADIR}/pkgconfig)
+# ROS 2 workspaces (colcon) find the package by its package.xml; install it as ament expects.
+install(FILES package.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/impact_runtime)
 
 set(IMPACT_WARNINGS $<$<CXX_COMPILER_ID:GNU,Clang,AppleClang>:-Wall -Wextra -Wpedantic -Wconversion -Wshadow>)
 
@@ -86,6 +90,26 @@ if(IMPACT_BUILD_TESTS)
     add_test(NAME ${name} COMMAND ${name})
     set_tests_properties(${name} PROPERTIES ENVIRONMENT "IMPACT_TEST_VECTORS=${IMPACT_TEST_VECTORS}")
   endforeach()
+  # The vector test again, built the way a consumer with an FMA CPU builds by default (GCC contracts
+  # a * b + c into one FMA unless told not to): the headers must keep the answers bit for bit anyway.
+  include(CheckCXXSourceRuns)
+  set(CMAKE_REQUIRED_FLAGS "-mfma -O2")
+  check_cxx_source_runs("#include <cmath>\nint main(){volatile double a=1.5,b=2.0,c=0.25; return std::fma(a,b,c)==3.25?0:1;}"
+                        IMPACT_HOST_RUNS_FMA)
+  unset(CMAKE_REQUIRED_FLAGS)
+  if(IMPACT_HOST_RUNS_FMA AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    add_executable(test_table_fma tests/test_table.cpp)
+    target_link_libraries(test_table_fma PRIVATE impact::table)
+    target_compile_options(test_table_fma PRIVATE -mfma -O2 $<$<CXX_COMPILER_ID:GNU>:-ffp-contract=fast>)
+    target_compile_definitions(test_table_fma PRIVATE IMPACT_TEST_VECTORS_DEFAULT="${IMPACT_TEST_VECTORS}")
+    if(GTest_FOUND)
+      target_link_libraries(test_table_fma PRIVATE GTest::gtest)
+    else()
+      target_compile_definitions(test_table_fma PRIVATE IMPACT_MINI_TEST)
+    endif()
+    add_test(NAME test_table_fma COMMAND test_table_fma)
+    set_tests_properties(test_table_fma PROPERTIES ENVIRONMENT "IMPACT_TEST_VECTORS=${IMPACT_TEST_VECTORS}")
+  endif()
   if(GTest_FOUND)
     message(STATUS "impact runtime tests: GoogleTest ${GTest_VERSION}")
   else()

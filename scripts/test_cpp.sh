@@ -26,6 +26,14 @@ cmake --install "$BUILD" --prefix "$BUILD/install" >/dev/null
 cmake -S "$ROOT/runtime/tests/consumer" -B "$BUILD/consumer" "${GEN[@]}" -DCMAKE_PREFIX_PATH="$BUILD/install" >/dev/null
 cmake --build "$BUILD/consumer" >/dev/null
 "$BUILD/consumer/consumer" "$BUILD/vectors/mixed.imptab"
+# The same consumer through pkg-config, and no compile flag forced on consumers by either route.
+if grep -q "ffp-contract\|INTERFACE_COMPILE_OPTIONS" "$BUILD/install/lib/cmake/impact/impactTargets.cmake"; then
+  echo "the installed CMake package forces compile options on consumers" >&2; exit 1
+fi
+PC_FLAGS="$(PKG_CONFIG_PATH="$BUILD/install/share/pkgconfig" pkg-config --cflags impact)"
+case "$PC_FLAGS" in *-f*) echo "pkg-config impact forces a compile flag: $PC_FLAGS" >&2; exit 1;; esac
+"${CXX:-c++}" -std=c++17 -O2 $PC_FLAGS "$ROOT/runtime/tests/consumer/main.cpp" -o "$BUILD/consumer/consumer_pc"
+"$BUILD/consumer/consumer_pc" "$BUILD/vectors/mixed.imptab"
 
 # Sanitizers (clang++): the same ctest suite built with AddressSanitizer and UndefinedBehaviorSanitizer in its
 # own folder, then a libFuzzer run over Table::open_bytes and every lookup (runtime/fuzz/fuzz_table.cpp) for a

@@ -17,6 +17,9 @@
 #include <array>
 #include <cmath>
 
+#include <impact/detail/fp_contract.hpp>
+
+IMPACT_FP_CONTRACT_OFF_BEGIN
 namespace impact {
 
 /// Contact force (N) along the unit normal n (into the material) from libfranka's O_F_ext_hat_K: positive
@@ -37,3 +40,5 @@ inline double contact_force(const RobotState& state, const std::array<double, 3>
 }
 
 }  // namespace impact
+
+IMPACT_FP_CONTRACT_OFF_END

@@ -15,6 +15,9 @@
 #include <cmath>
 #include <cstddef>
 
+#include <impact/detail/fp_contract.hpp>
+
+IMPACT_FP_CONTRACT_OFF_BEGIN
 namespace impact {
 
 struct MaterialEstimate {
@@ -110,3 +113,5 @@ class RecursiveLeastSquares {
 };
 
 }  // namespace impact
+
+IMPACT_FP_CONTRACT_OFF_END

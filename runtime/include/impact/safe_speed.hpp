@@ -19,6 +19,9 @@
 #include <cstddef>
 #include <cstdint>
 
+#include <impact/detail/fp_contract.hpp>
+
+IMPACT_FP_CONTRACT_OFF_BEGIN
 namespace impact {
 
 /// Where a SafeSpeed answer comes from.
@@ -115,3 +118,5 @@ class SafeSpeed {
 };
 
 }  // namespace impact
+
+IMPACT_FP_CONTRACT_OFF_END

@@ -8,8 +8,9 @@
 // is allocated, and an allocation failure is returned as OpenStatus::OutOfMemory.
 //
 // Bit-for-bit agreement with the Python reader (impact.tables.Table) needs
-// IEEE float arithmetic without contraction: compile with -ffp-contract=off
-// (the CMake target impact::table adds it) and without -ffast-math.
+// IEEE float arithmetic without contraction: the headers turn contraction off for their own
+// code (impact/detail/fp_contract.hpp), so no flag is needed; do not compile with -ffast-math,
+// nor with clang's explicit -ffp-contract=fast (which overrides the headers' pragma).
 #pragma once
 
 #include <impact/detail/text.hpp>
@@ -34,6 +35,9 @@
 #error "impact/table.hpp reads little-endian files with memcpy and needs a little-endian host"
 #endif
 
+#include <impact/detail/fp_contract.hpp>
+
+IMPACT_FP_CONTRACT_OFF_BEGIN
 namespace impact {
 
 /// Status of a lookup (or of a grid node); the codes equal impact.tables.Status in Python.
@@ -880,3 +884,5 @@ class Table {
 };
 
 }  // namespace impact
+
+IMPACT_FP_CONTRACT_OFF_END
