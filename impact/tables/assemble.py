@@ -48,9 +48,9 @@ def assemble(lat: Lattice, results: dict[int, ChunkResult]) -> tuple[dict[str, n
         status[r.flat] = r.status
         config_q[r.config_flat] = r.config_q
         config_solved[r.config_flat] = True
-    v = v.reshape(shape)
-    solved = np.isfinite(v)
-    node_v = nodes_of(v, lat.continuous)
+    v_refined = v.reshape(shape)
+    solved = np.isfinite(v_refined)
+    node_v = nodes_of(v_refined, lat.continuous)
     if not np.all(np.isfinite(node_v)):
         raise TableError("internal: a node was not solved")  # pragma: no cover - the lattice includes every node
     safe = node_values(lat.spec.node_rule, v_cert.reshape(shape), lat.continuous)  # posture-certified samples

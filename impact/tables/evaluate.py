@@ -116,9 +116,10 @@ class Evaluator:
         """Joint angles of a configuration point; UnreachableError when IK fails."""
         spec = self.spec
         if spec.mode == "position":
-            return self.robot.inverse_kinematics(values, self.normal, q_ref=self.q_ref, tol=spec.ik_tolerance,
-                                                 posture_gain=spec.ik_posture_gain)
-        q = self.q_ref.copy()
+            placed: np.ndarray = self.robot.inverse_kinematics(values, self.normal, q_ref=self.q_ref,
+                                                               tol=spec.ik_tolerance, posture_gain=spec.ik_posture_gain)
+            return placed
+        q: np.ndarray = self.q_ref.copy()
         for axis, v in zip(spec.config_axes, values, strict=True):
             q[self.robot.joint_names.index(axis.name)] = v
         return q

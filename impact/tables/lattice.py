@@ -48,7 +48,8 @@ class Lattice:
             if c:
                 odd += grid[:, j] % 2
         keep = np.isin(config_odd + odd, sorted(self.allowed))
-        return grid[keep]
+        chosen: np.ndarray = grid[keep]
+        return chosen
 
     def chunk(self, index: int) -> np.ndarray:
         size = self.spec.chunk_size

@@ -8,7 +8,7 @@ import contextlib
 import multiprocessing
 import os
 import signal
-from collections.abc import Iterator
+from collections.abc import Generator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from impact.errors import TableError
@@ -19,7 +19,7 @@ from impact.tables.grid import GridSpec
 from impact.tables.inputs import input_digests, to_json
 
 
-def _serial(spec_json: str, todo: list[int]) -> Iterator[bytes]:
+def _serial(spec_json: str, todo: list[int]) -> Generator[bytes, None, None]:
     for i in todo:
         yield evaluate_chunk(spec_json, i)
 
@@ -30,7 +30,7 @@ def pool_worker_init() -> None:
     single_threaded_blas()
 
 
-def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:
+def _pool(spec_json: str, todo: list[int], workers: int) -> Generator[bytes, None, None]:
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads (progress bar, BLAS)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=pool_worker_init)
     finished = False
@@ -46,7 +46,7 @@ def _pool(spec_json: str, todo: list[int], workers: int) -> Iterator[bytes]:
             end_workers(pool)
 
 
-def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
+def _dask(spec_json: str, todo: list[int], address: str) -> Generator[bytes, None, None]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -54,21 +54,21 @@ def _dask(spec_json: str, todo: list[int], address: str) -> Iterator[bytes]:
         raise TableError("--scheduler needs Dask's distributed package, which is not installed; install the "
                          "cluster extra: pip install 'impact[cluster]' (or build without --scheduler)") from None
     try:
-        client = Client(address, timeout="10s")
+        client = Client(address, timeout="10s")  # type: ignore[no-untyped-call]  # distributed is untyped
     except (OSError, TimeoutError) as exc:
         raise TableError(f"cannot reach the Dask scheduler at {address}: {exc}; start one with "
                          "`dask scheduler` and workers with `dask worker ADDRESS`") from None
     try:
         expected = to_json(input_digests(GridSpec.from_json(spec_json)))  # each worker checks its own copies
         futures = client.map(evaluate_chunk, [spec_json] * len(todo), todo, [expected] * len(todo), pure=False)
-        for fut in dask_completed(futures):
+        for fut in dask_completed(futures):  # type: ignore[no-untyped-call]  # distributed is untyped
             yield fut.result()
     finally:
-        client.close()
+        client.close()  # type: ignore[no-untyped-call]  # distributed is untyped
 
 
 def run_chunks(spec: GridSpec, indices: list[int], *, workers: int = 1,
-               scheduler: str | None = None) -> Iterator[ChunkResult]:
+               scheduler: str | None = None) -> Generator[ChunkResult, None, None]:
     """Solve the given chunks (serially, in a process pool or on a Dask scheduler), in completion order."""
     spec_json = spec.to_json()
     if scheduler:
