@@ -267,3 +267,39 @@ def test_grid_spec_robot_fr3_builds_an_fr3_table(tmp_path, cli):
     panda = resolve_robot().effective_mass(resolve_robot().inverse_kinematics(node, np.array(spec.normal)),
                                            spec.normal)
     assert abs(got.value - panda) > 0.05  # and it is not the Panda's
+
+
+GRID_FR3_JOINT = """
+[robot]
+robot = "fr3"
+[configuration]
+mode = "joint"
+q_ref = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
+joints = { fr3_joint2 = { min = -0.9, max = -0.7, count = 2 }, fr3_joint4 = { min = -2.4, max = -2.2, count = 2 } }
+[material]
+stiffness = { min = 1000.0, max = 1200.0, count = 2 }
+damping = 20.0
+max_penetration = 0.03
+[build]
+interior = "none"
+"""
+
+
+def test_fr3_joint_table_uses_the_fr3_joint_names(tmp_path, cli):
+    """A joint-mode FR3 grid names fr3_joint axes; the table records the FR3's joint names, and a node's
+    value equals the FR3 planner at that node (posture certificate included) or is below it."""
+    from impact.material import Material
+    from impact.plan import PlanOptions, Planner
+    from impact.tables.reader import Table
+
+    (tmp_path / "g.toml").write_text(GRID_FR3_JOINT)
+    r = cli("tables", "build", str(tmp_path / "g.toml"), "-o", str(tmp_path / "t.table"))
+    assert r.exit_code == 0, r.stderr
+    table = Table.open(tmp_path / "t.table")
+    assert table.metadata["joint_names"] == [f"fr3_joint{i}" for i in range(1, 8)]
+    assert [a.name for a in table.axes][:2] == ["fr3_joint2", "fr3_joint4"]
+    q = np.array([0.0, -0.9, 0.0, -2.4, 0.0, 1.570796, 0.785398])
+    robot = resolve_robot("fr3")
+    optimum = Planner(robot, PlanOptions()).solve(q, Material("m", 1000.0, 20.0, 0.03), np.array([0.0, 0.0, -1.0])).v_max
+    got = table.lookup_checked_one([-0.9, -2.4, 1000.0], q)
+    assert got.ok and 0.0 < got.value <= optimum

@@ -110,6 +110,17 @@ def resolve_limits(limits: str) -> JointLimits:
     return load_limits(limits) if is_limits_file(limits) else preset_limits(limits)
 
 
+def robot_limits(robot: str, limits: str | None = None, urdf: Path | str | None = None) -> JointLimits:
+    """The limits ``robot`` runs with: a preset applied by joint order to the robot's own joints (the FR3's
+    are fr3_joint1..7 even with ``limits = 'panda'``), or a limits file as written."""
+    name = robot.lower()
+    if name == "fr3" and urdf is None:
+        return _limits(limits, FR3_LIMITS, FR3_JOINTS)
+    if urdf is not None:
+        return _file_robot_limits(limits)
+    return _limits(limits, PANDA_LIMITS, tuple(PANDA_LIMITS.joint_names))
+
+
 def _limits(spec: str | None, default: JointLimits, joint_names: tuple[str, ...]) -> JointLimits:
     """A preset applies by joint order to the chosen robot; a limits file must name the robot's joints."""
     if spec is None:

@@ -10,7 +10,7 @@ import numpy as np
 from impact import __version__
 from impact.errors import TableError, UnreachableError
 from impact.plan import Binding
-from impact.robot.presets import resolve_limits
+from impact.robot.presets import robot_limits
 from impact.tables.conservative import nodes_of, round_down_float32
 from impact.tables.evaluate import ChunkResult, Evaluator
 from impact.tables.format import POSTURE_CHANNEL_PREFIX, Status
@@ -79,7 +79,7 @@ def posture_channels(lat: Lattice, config_q: np.ndarray, solved: np.ndarray,
     a build without any (``interior = "none"``) solves the IK at the cell centres for it here.
     """
     spec = lat.spec
-    limits = resolve_limits(spec.limits)
+    limits = robot_limits(spec.robot, spec.limits, spec.urdf)
     joints = free_joints(spec.mode, limits.joint_names, [a.name for a in spec.config_axes])
     nc = lat.n_config
     odd_any = (np.indices(solved.shape) % 2).any(axis=0)
@@ -113,7 +113,7 @@ def posture_channels(lat: Lattice, config_q: np.ndarray, solved: np.ndarray,
 
 def table_metadata(spec: GridSpec, extra: dict[str, Any]) -> dict[str, Any]:
     """The table's metadata: the spec, the rules that made it and the code tables, with ``extra``."""
-    limits = resolve_limits(spec.limits)
+    limits = robot_limits(spec.robot, spec.limits, spec.urdf)
     return {
         "kind": "impact safe-velocity table",
         "impact_version": __version__,

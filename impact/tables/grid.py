@@ -271,7 +271,7 @@ def load_grid(path: Path | str) -> GridSpec:
 def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     """Validate a grid spec already read from TOML (see :func:`load_grid`)."""
     from impact.robot import READY_POSE
-    from impact.robot.presets import is_limits_file, resolve_limits
+    from impact.robot.presets import is_limits_file, robot_limits
     from impact.robot.model import DEFAULT_TOOL_FRAME
 
     _unknown("", data, _TOP_KEYS)
@@ -316,7 +316,7 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     try:
         if is_limits_file(limits):
             limits = str((base / limits).resolve())
-        lim = resolve_limits(limits)
+        lim = robot_limits(robot_name, limits, urdf)
     except ImpactError as exc:
         raise TableError(f"grid spec: robot.limits: {exc}") from None
     payload_mass = _number("robot.payload_mass", robot.get("payload_mass", 0.0), non_negative=True)
