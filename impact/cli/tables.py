@@ -359,7 +359,7 @@ def verify(
     workers = default_workers() if workers is None else workers
     report, comparison = verify_table(table_file, samples, seed, tolerance, workers)
     out = report.to_dict()
-    violations = report.violations
+    violations = report.violations + report.posture_violations
     report2 = None
     if certify:
         margin = certify_file(table_file, report, safety_factor)
@@ -367,10 +367,14 @@ def verify(
         table = Table.open(table_file)
         looked = table.lookup(comparison.points)
         again = replace(comparison, lookup=looked.value.astype(float), status=looked.status)
+        if comparison.posture is not None:  # and the moved postures, posture-checked
+            p = comparison.posture
+            checked = table.lookup_checked(p.points, np.where(p.solved[:, None], p.q, 0.0))
+            again = replace(again, posture=replace(p, lookup=checked.value.astype(float), status=checked.status))
         report2 = summarise(table, again, seed, tolerance)
         out["certified_margin"] = margin
         out["after_certify"] = report2.to_dict()
-        violations = report2.violations
+        violations = report2.violations + report2.posture_violations
     if json_out:
         print_json(out)
     else:
@@ -383,6 +387,9 @@ def verify(
             f"{table_file}: {report.samples} random points ({report.solved} solved, {report.unreachable} unreachable); "
             f"violations {report.violations} (tolerance {report.tolerance:g} m/s); worst overshoot "
             f"{report.worst_overshoot:+.6f} m/s; lookup/optimum {ratios(report)}"
+            + (f"; postures moved within +-{report.posture_tolerance:.4g} rad: {report.posture_samples} accepted, "
+               f"violations {report.posture_violations}, worst raw overshoot {report.posture_raw_worst_overshoot:+.6f} m/s"
+               if report.posture_tolerance else "")
             + (f"; margin now {out['certified_margin']:.6g} m/s, violations after: {violations}, lookup/optimum "
                f"after: {ratios(report2)}" if report2 is not None else ""))
     if violations:

@@ -21,6 +21,13 @@ default), which every lookup subtracts. With no overshoot found, the margin
 stays 0 and the file records that it was certified, with how many samples.
 Certifying again never lowers the margin: the file keeps the larger of its
 margin and the newly measured one (a rebuilt table starts from 0).
+
+A posture-checked table (posture channels and a recorded tolerance) is also
+checked where a robot may really be: each point's posture is moved at random
+inside the recorded tolerance box (clipped to the joint limits), the table is
+looked up posture-checked at that posture's own coordinates (its tool position,
+or its axis joints) and compared with the exact MPC at that posture. Those
+overshoots count in the certified margin too (``posture_*`` in the report).
 """
 from __future__ import annotations
 
@@ -59,6 +66,12 @@ class VerifyReport:
     raw_worst_overshoot: float  # the same for the interpolant without margin
     conservatism_median: float | None
     conservatism_p05: float | None
+    # postures inside the recorded tolerance (posture-checked tables): each point again with the joint
+    # angles moved at random within the tolerance box, the lookup posture-checked, the optimum solved there
+    posture_samples: int = 0  # of those, lookups the posture check accepted (ok)
+    posture_tolerance: float | None = None  # rad, the box's half width
+    posture_violations: int = 0
+    posture_raw_worst_overshoot: float = -math.inf  # margin 0, m/s
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -73,6 +86,21 @@ class Comparison:
     reachable: np.ndarray  # bool
     lookup: np.ndarray  # with the table's margin
     raw_lookup: np.ndarray  # margin 0
+    status: np.ndarray
+    posture: PostureComparison | None = None
+
+
+@dataclass(frozen=True)
+class PostureComparison:
+    """The same points with the joint angles moved inside the posture tolerance (see :func:`posture_box`)."""
+
+    tolerance: float  # rad
+    points: np.ndarray  # the table coordinates of the moved postures
+    q: np.ndarray  # (N, nq) the moved postures, rad
+    optimum: np.ndarray  # exact v_max there (0 where not solved)
+    solved: np.ndarray  # bool
+    lookup: np.ndarray  # posture-checked, with the table's margin
+    raw_lookup: np.ndarray  # posture-checked, margin 0
     status: np.ndarray
 
 
@@ -118,8 +146,13 @@ def random_points(table: Table, samples: int, seed: int) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def exact_optima(spec_json: str, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ``v_max`` (0 where not ok) and reachability at table coordinates (runs in a worker)."""
+def exact_optima(spec_json: str, points: np.ndarray, offsets: np.ndarray | None = None,
+                 tolerance: float = 0.0) -> tuple[np.ndarray, ...]:
+    """Exact ``v_max`` (0 where not ok) and reachability at table coordinates (runs in a worker).
+
+    With ``offsets`` ((N, nq) in [-1, 1]) and ``tolerance`` (rad): also the posture ``q + tolerance * offset``
+    (clipped to the joint limits) of each reachable point, its table coordinates (the tool position of that
+    posture, or its axis joints) and the exact ``v_max`` there: what a robot inside the tolerance gets."""
     from impact.tables.evaluate import Evaluator
     from impact.tables.grid import GridSpec
 
@@ -129,24 +162,59 @@ def exact_optima(spec_json: str, points: np.ndarray) -> tuple[np.ndarray, np.nda
     names = [a.name for a in ev.lattice.axes]
     optimum = np.zeros(len(points))
     reachable = np.ones(len(points), dtype=bool)
+    moved_points = np.array(points, dtype=float, copy=True)
+    moved_q = np.full((len(points), len(ev.robot.joint_names)), np.nan)
+    moved_optimum = np.zeros(len(points))
     for i, p in enumerate(points):
         try:
             q = ev.configuration(p[:nc])
         except UnreachableError:
             reachable[i] = False
             continue
-        v, _m, _b, status = ev.solve(q, ev.material_at(dict(zip(names[nc:], p[nc:], strict=True))))
+        material = ev.material_at(dict(zip(names[nc:], p[nc:], strict=True)))
+        v, _m, _b, status = ev.solve(q, material)
         optimum[i] = v if status == Status.OK else 0.0
-    return optimum, reachable
+        if offsets is None:
+            continue
+        moved = np.clip(q + tolerance * offsets[i], ev.robot.limits.q_min, ev.robot.limits.q_max)
+        moved_q[i] = moved
+        moved_points[i, :nc] = configuration_coordinates(ev, moved)
+        v, _m, _b, status = ev.solve(moved, material)
+        moved_optimum[i] = v if status == Status.OK else 0.0
+    if offsets is None:
+        return optimum, reachable
+    return optimum, reachable, moved_points, moved_q, moved_optimum
 
 
-def compare(table: Table, points: np.ndarray, workers: int = 1) -> Comparison:
-    """Exact optimum and lookups at ``points``; ``workers`` processes solve the optima (same results for any count)."""
+def configuration_coordinates(ev, q: np.ndarray) -> np.ndarray:
+    """The configuration axes' coordinates of posture ``q``: the tool position, or the axis joints' angles."""
+    if ev.spec.mode == "position":
+        position = np.asarray(ev.robot.tool_position(q), dtype=float)
+        return np.array([position["xyz".index(a.name)] for a in ev.spec.config_axes])
+    joints = list(ev.robot.joint_names)
+    return np.array([q[joints.index(a.name)] for a in ev.spec.config_axes])
+
+
+def posture_box(table: Table) -> float:
+    """The recorded posture tolerance (rad) a verification moves the joints within; 0 without posture data."""
+    info = table.metadata.get("posture")
+    if not table.posture_checked or not isinstance(info, dict):
+        return 0.0
+    tolerance = float(info.get("tolerance_rad", 0.0) or 0.0)
+    return tolerance * (1.0 - 1e-6) if tolerance > 0 else 0.0  # strictly inside, as a robot the check accepts
+
+
+def compare(table: Table, points: np.ndarray, workers: int = 1, offsets: np.ndarray | None = None) -> Comparison:
+    """Exact optimum and lookups at ``points``; ``workers`` processes solve the optima (same results for any count).
+    ``offsets`` ((N, nq) in [-1, 1]): also each point's posture moved inside the table's posture tolerance."""
     spec = _spec_of(table)
     check_robot_inputs(table, spec)
     spec_json = spec.to_json()
+    tolerance = posture_box(table) if offsets is not None else 0.0
+    if tolerance <= 0.0:
+        offsets = None
     if workers <= 1 or len(points) < 32:
-        optimum, reachable = exact_optima(spec_json, points)
+        answers = [exact_optima(spec_json, points, offsets, tolerance)]
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
@@ -154,16 +222,30 @@ def compare(table: Table, points: np.ndarray, workers: int = 1) -> Comparison:
         from impact.pools import ending
         from impact.tables.schedulers import pool_worker_init
 
-        parts = np.array_split(points, min(len(points), 4 * workers))
+        n_parts = min(len(points), 4 * workers)
+        parts = np.array_split(points, n_parts)
+        offset_parts = [None] * n_parts if offsets is None else np.array_split(offsets, n_parts)
         # ending: SIGTERM, Ctrl-C or an error ends the workers at once (none left computing)
         with ending(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                         initializer=pool_worker_init)) as pool:
-            answers = list(pool.map(exact_optima, [spec_json] * len(parts), parts))
-        optimum = np.concatenate([a[0] for a in answers])
-        reachable = np.concatenate([a[1] for a in answers])
+            answers = list(pool.map(exact_optima, [spec_json] * n_parts, parts, offset_parts, [tolerance] * n_parts))
+    optimum = np.concatenate([a[0] for a in answers])
+    reachable = np.concatenate([a[1] for a in answers])
     looked = table.lookup(points)
     raw = table.with_margin(0.0).lookup(points)
-    return Comparison(points, optimum, reachable, looked.value.astype(float), raw.value.astype(float), looked.status)
+    posture = None
+    if offsets is not None:
+        moved_points = np.concatenate([a[2] for a in answers])
+        moved_q = np.concatenate([a[3] for a in answers])
+        moved_optimum = np.concatenate([a[4] for a in answers])
+        solved = reachable & np.isfinite(moved_q).all(axis=1)
+        q_for_lookup = np.where(solved[:, None], moved_q, 0.0)
+        checked = table.lookup_checked(moved_points, q_for_lookup)
+        checked_raw = table.with_margin(0.0).lookup_checked(moved_points, q_for_lookup)
+        posture = PostureComparison(tolerance, moved_points, moved_q, moved_optimum, solved,
+                                    checked.value.astype(float), checked_raw.value.astype(float), checked.status)
+    return Comparison(points, optimum, reachable, looked.value.astype(float), raw.value.astype(float), looked.status,
+                      posture)
 
 
 def summarise(table: Table, c: Comparison, seed: int, tolerance: float) -> VerifyReport:
@@ -183,7 +265,19 @@ def summarise(table: Table, c: Comparison, seed: int, tolerance: float) -> Verif
         raw_worst_overshoot=float(raw_over.max()) if raw_over.size else -math.inf,
         conservatism_median=float(np.median(ratios)) if ratios.size else None,
         conservatism_p05=float(np.percentile(ratios, 5)) if ratios.size else None,
+        **_posture_summary(c.posture, tolerance),
     )
+
+
+def _posture_summary(p: PostureComparison | None, tolerance: float) -> dict[str, Any]:
+    if p is None:
+        return {}
+    ok = p.solved & (p.status == Status.OK)
+    over = p.lookup[ok] - p.optimum[ok]
+    raw_over = p.raw_lookup[ok] - p.optimum[ok]
+    return {"posture_samples": int(ok.sum()), "posture_tolerance": p.tolerance,
+            "posture_violations": int(np.sum(over > tolerance)),
+            "posture_raw_worst_overshoot": float(raw_over.max()) if raw_over.size else -math.inf}
 
 
 def verify_table(path: Path | str, samples: int, seed: int = 0, tolerance: float = DEFAULT_TOLERANCE,
@@ -194,7 +288,9 @@ def verify_table(path: Path | str, samples: int, seed: int = 0, tolerance: float
     if not (math.isfinite(tolerance) and tolerance >= 0):
         raise TableError(f"--tolerance {tolerance}: give a finite value >= 0 (m/s)")
     table = Table.open(path)
-    comparison = compare(table, random_points(table, samples, seed), workers)
+    points = random_points(table, samples, seed)
+    offsets = np.random.default_rng([seed, 1]).uniform(-1.0, 1.0, (samples, len(table.metadata.get("joint_names", ()))))
+    comparison = compare(table, points, workers, offsets if posture_box(table) > 0 else None)
     return summarise(table, comparison, seed, tolerance), comparison
 
 
@@ -202,8 +298,8 @@ def certified_margin(report: VerifyReport, safety_factor: float = DEFAULT_SAFETY
     """``safety_factor * max(0, worst overshoot of the raw interpolant)`` (m/s)."""
     if not (math.isfinite(safety_factor) and safety_factor >= 1.0):
         raise TableError(f"--safety-factor {safety_factor}: give a finite factor >= 1")
-    raw = report.raw_worst_overshoot
-    return safety_factor * max(0.0, raw) if math.isfinite(raw) else 0.0
+    worst = [w for w in (report.raw_worst_overshoot, report.posture_raw_worst_overshoot) if math.isfinite(w)]
+    return safety_factor * max(0.0, *worst) if worst else 0.0
 
 
 def certify(path: Path | str, report: VerifyReport, safety_factor: float = DEFAULT_SAFETY_FACTOR) -> float:
@@ -228,8 +324,12 @@ def certify(path: Path | str, report: VerifyReport, safety_factor: float = DEFAU
         "samples": report.samples, "seed": report.seed,
         "raw_worst_overshoot": report.raw_worst_overshoot if math.isfinite(report.raw_worst_overshoot) else None,
         "safety_factor": safety_factor, "measured_margin": measured, "previous_margin": previous, "margin": margin,
+        "posture_samples": report.posture_samples, "posture_tolerance": report.posture_tolerance,
+        "posture_raw_worst_overshoot": (report.posture_raw_worst_overshoot
+                                        if math.isfinite(report.posture_raw_worst_overshoot) else None),
         "rule": "margin = max(previous margin, safety_factor * max(0, worst overshoot of the margin-free interpolant "
-                "over the exact MPC at the samples)); certification never lowers a margin, only a rebuild resets it",
+                "over the exact MPC at the samples, at the table's postures and at postures moved at random inside "
+                "the recorded posture tolerance)); certification never lowers a margin, only a rebuild resets it",
     }
     if history:
         meta["certification_history"] = history
