@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 DEMO_OUT ?= demo_out
 
-.PHONY: demo test test-python test-python310 test-cpp bench install clean franka-sim
+.PHONY: demo test test-python test-python310 test-cpp lint bench install clean franka-sim
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,7 +29,12 @@ franka-sim: $(SIM_STAMP)
 demo: $(STAMP)
 	bash scripts/demo.sh $(DEMO_OUT)
 
-test: test-python test-python310 test-cpp
+test: test-python test-python310 test-cpp lint
+
+# Static checks, configured in pyproject.toml: ruff on the whole tree, mypy strict on the modules listed there
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 
 # Python 3.10 (ROS 2 Humble's Python): a representative subset of the tests in its own venv, re-made when
 # pyproject.toml changes (identify on the sample logs, plan, a small table build and lookup, the CLI conventions;

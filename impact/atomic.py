@@ -70,10 +70,10 @@ def folder_problem(folder: Path, probe: bool = True) -> str | None:
     if not probe:
         return None
     try:  # the mode bits do not tell everything (read-only mounts, quotas, ACLs)
-        probe = tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=folder)
+        probe_dir = tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=folder)
     except OSError as exc:
         return f"cannot write into folder {folder}: {exc.strerror}; write the output elsewhere"
-    os.rmdir(probe)
+    os.rmdir(probe_dir)
     return None
 
 

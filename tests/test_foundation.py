@@ -37,7 +37,7 @@ def test_material_errors(tmp_path, body, match):
 
 
 def test_limits_file_round_trip(tmp_path):
-    lines = [f'name = "copy"', f"joint_names = {list(PANDA_LIMITS.joint_names)!r}".replace("'", '"')]
+    lines = ['name = "copy"', f"joint_names = {list(PANDA_LIMITS.joint_names)!r}".replace("'", '"')]
     for key in ("q_min", "q_max", "qd_max", "qdd_max", "jerk_max", "tau_max"):
         lines.append(f"{key} = {getattr(PANDA_LIMITS, key).tolist()}")
     lines.append("tau_rate_max = 1000.0")

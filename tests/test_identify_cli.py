@@ -3,7 +3,6 @@ and the output contract (-o TOML, --json, --plot)."""
 from __future__ import annotations
 
 import json
-import shutil
 import tomllib
 from pathlib import Path
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from impact.errors import OutputExistsError, TableError
-from impact.tables import FORMAT_VERSION, MAGIC, Axis, AxisKind, DType, Status, Table, encode_table, write_table
+from impact.tables import FORMAT_VERSION, Axis, AxisKind, DType, Status, Table, encode_table, write_table
 
 
 def make_inputs(seed: int = 0):

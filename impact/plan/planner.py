@@ -15,7 +15,7 @@ import numpy as np
 from impact.errors import PlanError
 from impact.material import Material
 from impact.plan import fast, solvers
-from impact.plan.between_samples import BetweenSamples, evaluate, substep_rows
+from impact.plan.between_samples import evaluate, substep_rows
 from impact.plan.binding import Binding, LimitSource, decode, encode
 from impact.plan.discretize import discretize
 from impact.plan.mpc import Eq15Structure, LinearProgram, Prediction, assemble, primary_objective, secondary_problem

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from impact.plan.binding import Binding, LimitSource, decode, encode
-from impact.plan.velocity_bounds import nullspace_projector, pinv_row
+from impact.plan.velocity_bounds import nullspace_projector
 
 FEAS_TOL = 1e-9  # scaled units: rows have unit norm on axes of unit extent
 

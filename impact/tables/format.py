@@ -58,7 +58,7 @@ class DType(enum.IntEnum):
     UINT8 = 2
 
 
-DTYPE_NUMPY = {DType.FLOAT32: np.dtype("<f4"), DType.UINT8: np.dtype("u1")}
+DTYPE_NUMPY: dict[DType, np.dtype[Any]] = {DType.FLOAT32: np.dtype("<f4"), DType.UINT8: np.dtype("u1")}
 
 
 class Status(enum.IntEnum):

@@ -415,7 +415,8 @@ def _reduce_one(corners: np.ndarray, ts: list[float]) -> np.float32:
     weights = list(np.array(ts, dtype=np.float32)) if ts else []
     for t in reversed(weights):  # last interpolated axis first: pairs differ in the lowest bit
         v = [(one - t) * v[i] + t * v[i + 1] for i in range(0, len(v), 2)]
-    return v[0]
+    value: np.float32 = v[0]
+    return value
 
 
 def _posture_channels(contents: TableContents) -> tuple[tuple[int, ...], tuple[str, ...]] | None:
