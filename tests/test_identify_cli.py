@@ -14,9 +14,6 @@ SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 CSV = SAMPLES / "foam.csv"
 BAG = SAMPLES / "suction_franka_state.bag"
 
-pytestmark = pytest.mark.skipif(not CSV.exists(), reason="sample logs absent")
-
-
 def _bad(cli, tmp_path, *args, match: str):
     out = tmp_path / "out.toml"
     r = cli("identify", *map(str, args), "-o", str(out))
