@@ -280,9 +280,9 @@ def _raise_as_output_error(exc: BaseException, stage: "Stage") -> None:
 class Stage:
     """Where a command's writers put its outputs before the commit.
 
-    A file output is staged as ``<target folder>/.impact-stage-XXXX-<name>``
+    A file output is staged as ``<target folder>/.impact-stage-<random>-<name>``
     (same suffix, so writers that pick a format by it do the right thing); a
-    folder output (rosbag2) as ``<target folder>/.impact-stage-XXXX/<name>``,
+    folder output (rosbag2) as ``<target folder>/.impact-stage-<random>/<name>``,
     keeping its final name, which its storage files are named after.
     """
 

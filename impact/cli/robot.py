@@ -23,6 +23,10 @@ YesOption = Annotated[bool, typer.Option("--yes-move", help="Confirm that the ro
 DryOption = Annotated[bool, typer.Option("--dry-run", help="Only read the state and check start pose, limits and coverage; nothing moves.")]
 ScaleOption = Annotated[float, typer.Option("--speed-scale", help="Factor on every speed, in (0, 1].", min=0.01, max=1.0)]
 OutOption = Annotated[Path | None, typer.Option("-o", "--output", help="rosbag2/MCAP log folder to write.")]
+MaxForceOption = Annotated[float, typer.Option("--max-force", help="Software limit on the contact force, N.", min=1.0)]
+MaxDurationOption = Annotated[float, typer.Option("--max-duration", help="Software limit on the run time, s.", min=1.0)]
+LogForceOption = Annotated[bool, typer.Option("--force", help="Overwrite the log.")]
+JsonSummaryOption = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
 
 
 def _box(surface: np.ndarray, text: str | None) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -55,15 +59,15 @@ def learn(
     speeds: Annotated[str, typer.Option("--speeds", help="Impact speeds, m/s (paper: 0.15-0.35).")] = "0.15,0.25,0.35",
     above: Annotated[float, typer.Option("--above", help="Start height above the surface, m.", min=0.01)] = 0.05,
     max_penetration: Annotated[float, typer.Option("--max-penetration", help="Software limit on the penetration, m.", min=0.001)] = 0.03,
-    max_force: Annotated[float, typer.Option("--max-force", help="Software limit on the contact force, N.", min=1.0)] = 60.0,
-    max_duration: Annotated[float, typer.Option("--max-duration", help="Software limit on the run time, s.", min=1.0)] = 60.0,
+    max_force: MaxForceOption = 60.0,
+    max_duration: MaxDurationOption = 60.0,
     box: Annotated[str | None, typer.Option("--box", help="Workspace box xmin,ymin,zmin,xmax,ymax,zmax, m (default: 0.3 m around the surface point, 0.6 m above).")] = None,
     speed_scale: ScaleOption = 1.0,
     yes_move: YesOption = False,
     dry_run: DryOption = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite the log.")] = False,
+    force: LogForceOption = False,
     f_t_ee: FTEEOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    json_out: JsonSummaryOption = False,
 ) -> None:
     """The learning procedure (paper Sec. VI): above the object, a slow sinusoidal penetration, impacts."""
     from impact.atomic import check_outputs
@@ -127,15 +131,15 @@ def impact(
     damping: Annotated[float | None, typer.Option("--damping", help="d, N s/m (continuous table).")] = None,
     max_penetration: Annotated[float | None, typer.Option("--max-penetration", help="z_max, m (continuous table; default the table's).")] = None,
     f_des: Annotated[float, typer.Option("--f-des", help="Force to regulate after the contact, N.", min=0.5)] = 10.0,
-    max_force: Annotated[float, typer.Option("--max-force", help="Software limit on the contact force, N.", min=1.0)] = 80.0,
-    max_duration: Annotated[float, typer.Option("--max-duration", help="Software limit on the run time, s.", min=1.0)] = 20.0,
+    max_force: MaxForceOption = 80.0,
+    max_duration: MaxDurationOption = 20.0,
     box: Annotated[str | None, typer.Option("--box", help="Workspace box xmin,ymin,zmin,xmax,ymax,zmax, m.")] = None,
     speed_scale: ScaleOption = 1.0,
     yes_move: YesOption = False,
     dry_run: DryOption = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite the log.")] = False,
+    force: LogForceOption = False,
     f_t_ee: FTEEOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    json_out: JsonSummaryOption = False,
 ) -> None:
     """The Fig. 4 experiment: approach along n at the table's speed, touch, regulate the force, retreat."""
     from impact.atomic import check_outputs
@@ -216,7 +220,7 @@ def move(
     yes_move: YesOption = False,
     dry_run: DryOption = False,
     f_t_ee: FTEEOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    json_out: JsonSummaryOption = False,
 ) -> None:
     """A joint-space move (minimum jerk, torque control), e.g. to a table's posture above the contact."""
     from impact.franka.connection import RobotLink
