@@ -57,3 +57,27 @@ def run_cli(*args: str) -> CliResult:
 @pytest.fixture
 def cli():
     return run_cli
+
+
+DICE_GRID = """
+[configuration]
+x = { min = 0.40, max = 0.50, count = 2 }
+y = { min = -0.05, max = 0.05, count = 2 }
+z = { min = 0.20, max = 0.30, count = 2 }
+[material]
+files = ["dice.toml"]
+[build]
+interior = "none"
+"""
+
+
+def build_dice_table(folder: Path) -> Path:
+    """folder/dice.toml (1000 N/m, 20 N s/m, 5 cm), folder/grid.toml (8 nodes) and the built folder/t.table."""
+    from impact.material import Material, MaterialDocument, write_material
+    from impact.tables.build import build_table
+    from impact.tables.grid import load_grid
+
+    write_material(folder / "dice.toml", MaterialDocument(Material("dice", 1000.0, 20.0, 0.05)))
+    (folder / "grid.toml").write_text(DICE_GRID)
+    build_table(load_grid(folder / "grid.toml"), folder / "t.table", workers=1, progress=False)
+    return folder / "t.table"

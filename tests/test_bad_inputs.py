@@ -27,19 +27,9 @@ from pathlib import Path
 
 import pytest
 
-from impact.material import Material, MaterialDocument, write_material
-from conftest import SAMPLE_LOGS, run_cli
+from conftest import DICE_GRID, SAMPLE_LOGS, build_dice_table, run_cli
 
-GRID = """
-[configuration]
-x = { min = 0.40, max = 0.50, count = 2 }
-y = { min = -0.05, max = 0.05, count = 2 }
-z = { min = 0.20, max = 0.30, count = 2 }
-[material]
-files = ["dice.toml"]
-[build]
-interior = "none"
-"""
+GRID = DICE_GRID
 
 FOREIGN_ROSBAG2 = """rosbag2_bagfile_information:
   version: 9
@@ -53,13 +43,8 @@ FOREIGN_ROSBAG2 = """rosbag2_bagfile_information:
 @pytest.fixture(scope="module")
 def work(tmp_path_factory) -> Path:
     """The work folder: good inputs, bad inputs and awkward output places."""
-    from impact.tables.build import build_table
-    from impact.tables.grid import load_grid
-
     w = tmp_path_factory.mktemp("bad_inputs")
-    write_material(w / "dice.toml", MaterialDocument(Material("dice", 1000.0, 20.0, 0.05)))
-    (w / "grid.toml").write_text(GRID)
-    build_table(load_grid(w / "grid.toml"), w / "t.table", workers=1, progress=False)
+    build_dice_table(w)
     lines = (SAMPLE_LOGS / "foam.csv").read_text().splitlines()
     (w / "foam.csv").write_text("\n".join(lines[:400]) + "\n")
     header, first = lines[0], lines[1].split(",")

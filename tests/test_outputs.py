@@ -9,33 +9,15 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from conftest import run_cli
+from conftest import build_dice_table, run_cli
 from impact.atomic import STAGE_PREFIX, check_outputs, write_text_atomic
 from impact.errors import OutputError, OutputExistsError
-from impact.material import Material, MaterialDocument, write_material
 
-GRID = """
-[configuration]
-x = { min = 0.40, max = 0.50, count = 2 }
-y = { min = -0.05, max = 0.05, count = 2 }
-z = { min = 0.20, max = 0.30, count = 2 }
-[material]
-files = ["dice.toml"]
-[build]
-interior = "none"
-"""
 
 
 @pytest.fixture(scope="module")
 def table(tmp_path_factory) -> Path:
-    from impact.tables.build import build_table
-    from impact.tables.grid import load_grid
-
-    w = tmp_path_factory.mktemp("outputs")
-    write_material(w / "dice.toml", MaterialDocument(Material("dice", 1000.0, 20.0, 0.05)))
-    (w / "grid.toml").write_text(GRID)
-    build_table(load_grid(w / "grid.toml"), w / "t.table", workers=1, progress=False)
-    return w / "t.table"
+    return build_dice_table(tmp_path_factory.mktemp("outputs"))
 
 
 def leftovers(folder: Path) -> list[str]:
