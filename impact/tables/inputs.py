@@ -22,6 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from impact.errors import ImpactError, TableError
+from impact.robot import preset_limits
+from impact.robot.model import panda_urdf_path
+from impact.robot.presets import fr3_urdf_path, is_limits_file
 from impact.tables.grid import GridSpec
 
 # Distributions whose version can change a node's value: the package itself, the numerics, the robot
@@ -65,13 +68,9 @@ def package_versions() -> str:
 
 
 def _limits_digest(spec: GridSpec) -> InputDigest:
-    from impact.robot.presets import is_limits_file
-
     if is_limits_file(spec.limits):
         what = f"limits file {spec.limits}"
         return InputDigest("limits", what, _file_digest(Path(spec.limits), what))
-    from impact.robot import preset_limits
-
     try:
         lim = preset_limits(spec.limits)
     except ImpactError as exc:
@@ -86,13 +85,9 @@ def _urdf_digest(spec: GridSpec) -> InputDigest:
     if spec.urdf:
         path, what = Path(spec.urdf), f"URDF {spec.urdf}"
     elif robot == "fr3":
-        from impact.robot.presets import fr3_urdf_path
-
         path = fr3_urdf_path()
         what = f"URDF {path} (the FR3 model of impact)"
     else:
-        from impact.robot.model import panda_urdf_path
-
         try:
             path = panda_urdf_path()
         except ImpactError as exc:

@@ -43,9 +43,11 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.optimize import linprog
+from scipy.sparse import csr_matrix
 
 from impact.errors import TableError
-from impact.tables.conservative import conservative_nodes
+from impact.tables.conservative import conservative_nodes, node_minimum
 from impact.tables.grid import NODE_RULES
 
 LP_RULE = (
@@ -72,8 +74,6 @@ def interpolation_matrix(points: np.ndarray, node_shape: Sequence[int], continuo
     Row ``p`` holds the multilinear weights of the nodes at the refined point ``p``: ``1/2`` per midpoint
     coordinate, over the ``2^m`` nodes around it (on a discrete axis the index is the node itself).
     """
-    from scipy.sparse import csr_matrix
-
     points = np.asarray(points, dtype=np.int64).reshape(-1, len(node_shape))
     k = len(points)
     cont = [j for j, c in enumerate(continuous) if c]
@@ -141,8 +141,6 @@ def _repair(W, v: np.ndarray, floor: np.ndarray, f: np.ndarray) -> np.ndarray:
 def fit_slice(points: np.ndarray, values: np.ndarray, floor: np.ndarray,
               continuous: Sequence[bool]) -> np.ndarray:
     """The programme over one slice of continuous axes (node shape = ``floor.shape``)."""
-    from scipy.optimize import linprog
-
     shape = floor.shape
     W = interpolation_matrix(points, shape, continuous)
     f = np.asarray(values, dtype=float)
@@ -205,8 +203,6 @@ def subcell_bound(refined: np.ndarray, continuous: Sequence[bool]) -> np.ndarray
     multilinear in it, so it stays below the sub-cell's smallest sample everywhere in the sub-cell once it is
     below that at the sub-cell's corners.
     """
-    from impact.tables.conservative import node_minimum
-
     refined = np.asarray(refined, dtype=float)
     out = refined
     for axis, c in enumerate(continuous):  # the minimum over the 2-point sub-cells along each axis in turn

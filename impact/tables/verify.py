@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +42,11 @@ from typing import Any
 import numpy as np
 
 from impact.errors import TableError, UnreachableError
+from impact.pools import ending
+from impact.tables.evaluate import Evaluator
+from impact.tables.grid import GridSpec
+from impact.tables.inputs import changes, from_mapping, input_digests
+from impact.tables.schedulers import pool_worker_init
 from impact.tables.format import AxisKind, Status, write_table
 from impact.tables.reader import Table
 
@@ -104,9 +111,7 @@ class PostureComparison:
     status: np.ndarray
 
 
-def _spec_of(table: Table):
-    from impact.tables.grid import GridSpec
-
+def _spec_of(table: Table) -> GridSpec:
     spec = table.metadata.get("spec")
     if not isinstance(spec, dict):
         raise TableError(f"{table.source}: the metadata holds no grid spec; only tables built by "
@@ -121,8 +126,6 @@ def _spec_of(table: Table):
 def check_robot_inputs(table: Table, spec) -> None:
     """TableError if the limits file or the URDF the table was built from changed since (their digests are in
     the metadata of tables built by this version): the exact MPC would check the table against another robot."""
-    from impact.tables.inputs import changes, from_mapping, input_digests
-
     stored = from_mapping(table.metadata.get("inputs"))
     if stored is None:  # a table from before the digests: nothing to compare with
         return
@@ -153,9 +156,6 @@ def exact_optima(spec_json: str, points: np.ndarray, offsets: np.ndarray | None 
     With ``offsets`` ((N, nq) in [-1, 1]) and ``tolerance`` (rad): also the posture ``q + tolerance * offset``
     (clipped to the joint limits) of each reachable point, its table coordinates (the tool position of that
     posture, or its axis joints) and the exact ``v_max`` there: what a robot inside the tolerance gets."""
-    from impact.tables.evaluate import Evaluator
-    from impact.tables.grid import GridSpec
-
     spec = GridSpec.from_json(spec_json)
     ev = Evaluator(spec)
     nc = len(spec.config_axes)
@@ -216,12 +216,6 @@ def compare(table: Table, points: np.ndarray, workers: int = 1, offsets: np.ndar
     if workers <= 1 or len(points) < 32:
         answers = [exact_optima(spec_json, points, offsets, tolerance)]
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        from impact.pools import ending
-        from impact.tables.schedulers import pool_worker_init
-
         n_parts = min(len(points), 4 * workers)
         parts = np.array_split(points, n_parts)
         offset_parts = [None] * n_parts if offsets is None else np.array_split(offsets, n_parts)
