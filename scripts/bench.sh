@@ -3,7 +3,7 @@
 set -uo pipefail
 PY=.venv/bin/python
 status=0
-for b in bench/plan.py bench/tables_lookup.py bench/lookup_one.py bench/tables_build.py bench/identify.py; do
+for b in bench/plan.py bench/tables_lookup.py bench/lookup_one.py bench/tables_build.py bench/tables_paths.py bench/identify.py; do
   if [ -f "$b" ]; then
     echo "================ $b"
     $PY "$b" "$@" || status=1

@@ -30,7 +30,7 @@ from impact.errors import TableError
 from impact.pools import SignalInterrupt as BuildInterrupted  # SIGTERM/SIGHUP stopped a build (chunks kept)
 from impact.pools import stop_on_signals
 from impact.tables.assemble import CONSERVATIVE_RULE, assemble, table_metadata
-from impact.tables.evaluate import ChunkResult, evaluate_chunk, planner_options
+from impact.tables.evaluate import BUILD_CORE, ChunkResult, evaluate_chunk, planner_options
 from impact.tables.format import write_table
 from impact.tables.grid import GridSpec
 from impact.tables.inputs import as_metadata
@@ -67,18 +67,19 @@ class BuildReport:
 
 def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, scheduler: str | None = None,
                 force: bool = False, progress: BuildProgress | Literal[False] | None = None,
-                max_chunks: int | None = None) -> BuildReport:
+                max_chunks: int | None = None, core: str = BUILD_CORE) -> BuildReport:
     """Build the table of ``spec`` into ``out``.
 
     ``workers``: processes of the local pool (default: all cores; 1 runs in this
     process). ``scheduler``: address of a Dask distributed scheduler instead.
     ``progress``: receives the progress (e.g. :class:`RichProgress` on the caller's console); None or
     False: silent. ``max_chunks``: stop after computing that many chunks (the build stays
-    resumable; ``BuildReport.complete`` is False and no table is written).
+    resumable; ``BuildReport.complete`` is False and no table is written). ``core``: the planner path
+    (:data:`impact.tables.evaluate.BUILD_CORE`); the table's bytes do not depend on it.
     """
     out = Path(out)
     check_writable(out, force)
-    planner_options(spec)  # a bad solver or setting fails here, before any work
+    planner_options(spec, core)  # a bad solver or setting fails here, before any work
     lat = lattice(spec)
     sidecar = Sidecar(out, spec)
     results = sidecar.open(discard_other=force)
@@ -92,7 +93,7 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
     total = lat.sample_count()
     how = scheduler_name(len(todo), workers, scheduler)
     start = time.perf_counter()
-    computed = _compute(spec, sidecar, results, todo, workers, scheduler, progress or None,
+    computed = _compute(spec, sidecar, results, todo, (workers, scheduler, core), progress or None,
                         (f"{spec.node_count()} nodes ({how})", total))
     seconds = time.perf_counter() - start
     complete = len(results) == lat.chunk_count
@@ -104,15 +105,16 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
                        status_counts, sidecar.discarded)
 
 
-def _compute(spec: GridSpec, sidecar: Sidecar, results: dict[int, ChunkResult], todo: list[int], workers: int,
-             scheduler: str | None, progress: BuildProgress | None, task: tuple[str, int]) -> int:
+def _compute(spec: GridSpec, sidecar: Sidecar, results: dict[int, ChunkResult], todo: list[int],
+             where: tuple[int, str | None, str], progress: BuildProgress | None, task: tuple[str, int]) -> int:
     """Run the chunks ``todo``, saving each in the sidecar and adding it to ``results``; how many ran."""
     description, total = task
+    workers, scheduler, core = where
     done_samples = sum(len(r.flat) for r in results.values())
     computed = 0
     try:
         with stop_on_signals(), reporting(progress, description, total, done_samples) as advance:
-            stream = run_chunks(spec, todo, workers=workers, scheduler=scheduler)
+            stream = run_chunks(spec, todo, workers=workers, scheduler=scheduler, core=core)
             with contextlib.closing(stream):  # shuts the pool or the Dask client down, also on Ctrl-C
                 for result in stream:
                     sidecar.save(result)  # finished chunks survive an interrupt

@@ -59,15 +59,21 @@ class ChunkResult:
 
 
 
-def planner_options(spec: GridSpec) -> PlanOptions:
+def planner_options(spec: GridSpec, core: str = "reference") -> PlanOptions:
     """The planner's options for a spec (only the primary LP's optimum matters: no secondary QP).
 
-    The one place a grid spec becomes PlanOptions: the spec's validation and the build both call it."""
+    The one place a grid spec becomes PlanOptions: the spec's validation and the build both call it.
+    ``core``: the planner path (:data:`impact.plan.planner.CORES`); it never changes a table's bytes
+    (tests/test_tables_build_paths.py), so it is not part of the spec."""
     try:
         return PlanOptions(horizon=spec.horizon, dt=spec.dt, f_des=spec.force, secondary="none",
-                           force_max=spec.force_max, solver=spec.solver, between_samples=spec.between_samples)
+                           force_max=spec.force_max, solver=spec.solver, between_samples=spec.between_samples,
+                           core=core)
     except PlanError as exc:
         raise TableError(f"grid spec [planner]: {exc}") from None
+
+
+BUILD_CORE = "reference"  # the planner path of builds (bench/tables_paths.py measures both side by side)
 
 
 class SharedLimitsPlanner(Planner):
@@ -100,12 +106,12 @@ def spec_robot(spec: GridSpec) -> Any:
 class Evaluator:
     """The robot model, the planner and the materials of one spec, built once per worker thread."""
 
-    def __init__(self, spec: GridSpec) -> None:
+    def __init__(self, spec: GridSpec, core: str = BUILD_CORE) -> None:
         single_threaded_blas()
         self.spec = spec
         self.lattice = lattice(spec)
         self.robot = spec_robot(spec)
-        self.planner = SharedLimitsPlanner(self.robot, planner_options(spec))
+        self.planner = SharedLimitsPlanner(self.robot, planner_options(spec, core))
         self.normal = np.array(spec.normal)
         self.q_ref = np.array(spec.q_ref)
         self.free_joints = free_joints(spec.mode, self.robot.joint_names, [a.name for a in spec.config_axes])
@@ -210,12 +216,12 @@ def spec_radius(spec: GridSpec) -> float:
 _WORKER = threading.local()  # per worker thread: the evaluators already built, by spec digest
 
 
-def evaluate_chunk(spec_json: str, index: int, expected_inputs: str | None = None) -> bytes:
+def evaluate_chunk(spec_json: str, index: int, expected_inputs: str | None = None, core: str = BUILD_CORE) -> bytes:
     """Solve chunk ``index`` of the spec given as canonical JSON; the result as bytes (picklable anywhere).
 
     ``expected_inputs``: the client's input digests (:func:`impact.tables.inputs.to_json`); a worker whose
     limits file, URDF or package versions differ refuses with a TableError naming them (Dask workers on
-    other machines read their own copies of the files).
+    other machines read their own copies of the files). ``core``: the planner path (results do not depend on it).
     """
     cache = getattr(_WORKER, "evaluators", None)
     if cache is None:
@@ -229,9 +235,9 @@ def evaluate_chunk(spec_json: str, index: int, expected_inputs: str | None = Non
                              f"{'; '.join(differ)}; give every worker the same files and package versions")
     # keyed by the inputs' contents too: a long-lived worker (a Dask worker, or this process in a serial build)
     # must not reuse a robot model built from a limits file or URDF edited since
-    key = spec_json + combined(local)
+    key = spec_json + combined(local) + core
     evaluator = cache.get(key)
     if evaluator is None:
         cache.clear()
-        evaluator = cache[key] = Evaluator(spec)
+        evaluator = cache[key] = Evaluator(spec, core)
     return evaluator.run(index).to_bytes()

@@ -14,14 +14,14 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from impact.errors import TableError
 from impact.pools import end_workers
 from impact.tables.blas_threads import single_threaded_blas
-from impact.tables.evaluate import ChunkResult, evaluate_chunk
+from impact.tables.evaluate import BUILD_CORE, ChunkResult, evaluate_chunk
 from impact.tables.grid import GridSpec
 from impact.tables.inputs import input_digests, to_json
 
 
-def _serial(spec_json: str, todo: list[int]) -> Generator[bytes, None, None]:
+def _serial(spec_json: str, todo: list[int], core: str) -> Generator[bytes, None, None]:
     for i in todo:
-        yield evaluate_chunk(spec_json, i)
+        yield evaluate_chunk(spec_json, i, core=core)
 
 
 def pool_worker_init() -> None:
@@ -30,12 +30,12 @@ def pool_worker_init() -> None:
     single_threaded_blas()
 
 
-def _pool(spec_json: str, todo: list[int], workers: int) -> Generator[bytes, None, None]:
+def _pool(spec_json: str, todo: list[int], workers: int, core: str) -> Generator[bytes, None, None]:
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads (progress bar, BLAS)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=pool_worker_init)
     finished = False
     try:
-        futures = [pool.submit(evaluate_chunk, spec_json, i) for i in todo]
+        futures = [pool.submit(evaluate_chunk, spec_json, i, None, core) for i in todo]
         for fut in as_completed(futures):
             yield fut.result()
         finished = True
@@ -46,7 +46,7 @@ def _pool(spec_json: str, todo: list[int], workers: int) -> Generator[bytes, Non
             end_workers(pool)
 
 
-def _dask(spec_json: str, todo: list[int], address: str) -> Generator[bytes, None, None]:
+def _dask(spec_json: str, todo: list[int], address: str, core: str) -> Generator[bytes, None, None]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -60,7 +60,8 @@ def _dask(spec_json: str, todo: list[int], address: str) -> Generator[bytes, Non
                          "`dask scheduler` and workers with `dask worker ADDRESS`") from None
     try:
         expected = to_json(input_digests(GridSpec.from_json(spec_json)))  # each worker checks its own copies
-        futures = client.map(evaluate_chunk, [spec_json] * len(todo), todo, [expected] * len(todo), pure=False)
+        futures = client.map(evaluate_chunk, [spec_json] * len(todo), todo, [expected] * len(todo),
+                             [core] * len(todo), pure=False)
         for fut in dask_completed(futures):  # type: ignore[no-untyped-call]  # distributed is untyped
             yield fut.result()
     finally:
@@ -68,15 +69,17 @@ def _dask(spec_json: str, todo: list[int], address: str) -> Generator[bytes, Non
 
 
 def run_chunks(spec: GridSpec, indices: list[int], *, workers: int = 1,
-               scheduler: str | None = None) -> Generator[ChunkResult, None, None]:
-    """Solve the given chunks (serially, in a process pool or on a Dask scheduler), in completion order."""
+               scheduler: str | None = None, core: str = BUILD_CORE) -> Generator[ChunkResult, None, None]:
+    """Solve the given chunks (serially, in a process pool or on a Dask scheduler), in completion order.
+
+    ``core``: the planner path (:data:`impact.tables.evaluate.BUILD_CORE`); the results do not depend on it."""
     spec_json = spec.to_json()
     if scheduler:
-        stream = _dask(spec_json, indices, scheduler)
+        stream = _dask(spec_json, indices, scheduler, core)
     elif workers == 1 or len(indices) <= 1:
-        stream = _serial(spec_json, indices)
+        stream = _serial(spec_json, indices, core)
     else:
-        stream = _pool(spec_json, indices, min(workers, len(indices)))
+        stream = _pool(spec_json, indices, min(workers, len(indices)), core)
     with contextlib.closing(stream):
         for data in stream:
             yield ChunkResult.from_bytes(data)
