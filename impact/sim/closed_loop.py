@@ -49,12 +49,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
+import pinocchio as pin
 
 from impact.errors import InputError
 from impact.material import Material
-from impact.robot.model import RobotModel, unit
+from impact.robot.model import ContactTerms, RobotModel, unit
 
 from impact.sim.speed_limits import (  # noqa: F401 - the speed limits, importable from here as before
     FixedSpeedLimit,
@@ -130,12 +132,11 @@ class Command:
 
 def contact_jacobian_rate(robot: RobotModel, q: np.ndarray, qd: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """``Jdot = n^T dJ_p/dt`` (1 x n, flat) at ``(q, qd)``: Pinocchio's frame Jacobian time variation."""
-    import pinocchio as pin
-
     pin.computeJointJacobiansTimeVariation(robot.model, robot.data, np.asarray(q, float), np.asarray(qd, float))
     pin.updateFramePlacements(robot.model, robot.data)
     dJ = pin.getFrameJacobianTimeVariation(robot.model, robot.data, robot.tool_id, pin.LOCAL_WORLD_ALIGNED)
-    return normal @ dJ[:3]
+    jdot: np.ndarray = normal @ dJ[:3]
+    return jdot
 
 
 def interval_of_rows(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
@@ -170,7 +171,8 @@ class PosturePath:
         s = min(max(s, 0.0), float(len(self.q) - 1))
         k = min(int(s), len(self.q) - 2)
         w = s - k
-        return (1.0 - w) * self.q[k] + w * self.q[k + 1]
+        q: np.ndarray = (1.0 - w) * self.q[k] + w * self.q[k + 1]
+        return q
 
 
 class ImpactController:
@@ -240,71 +242,97 @@ class ImpactController:
             self.reset(q)
         c = self.config
         terms = self.robot.contact_terms(q, self.normal, qd)
-        J, M, h, m = terms.J, terms.M, terms.h, terms.effective_mass
+        J, M = terms.J, terms.M
         J_pinv = J / float(J @ J)
         zd = float(J @ qd)
-        null_qd = qd - J_pinv * zd
-        qdd_null = -c.null_gain * null_qd  # N qdd = qdd0 - K_0 N qd, qdd0 = 0 (eq. 8)
-
         if self.phase == Phase.APPROACH and f_meas > c.contact_threshold:
             self.phase = Phase.CONTACT
             self.contact_position = terms.position.copy()
-
-        # approach only: stay on the planned path. In contact N qdd = -K_0 N qd, the planner's model (qdd0 = 0):
-        # a posture pull there would take joint acceleration and torque from the braking
-        if self.phase == Phase.APPROACH:
-            if c.null_feedforward and zd != 0.0:  # - N Ndot qd = N Jdot^T zd / (J J^T): keeps d/dt (N qd) = 0
-                w = contact_jacobian_rate(self.robot, q, qd, self.normal) * (zd / float(J @ J))
-                qdd_null = qdd_null + (w - J_pinv * float(J @ w))
-            if self.posture_path is not None and c.posture_gain > 0.0:  # pull the self-motion onto the path
-                e = c.posture_gain * (self.posture_path.at(terms.position) - q)
-                qdd_null = qdd_null + (e - J_pinv * float(J @ e))
         # qdd* = J+ (zdd* - Jdot qd) + qdd_null, so each row is (J+)_i zdd* + b_i
-        b_qdd = qdd_null - J_pinv * terms.jdot_qd
+        b_qdd = self._null_acceleration(q, qd, terms, J_pinv, zd) - J_pinv * terms.jdot_qd
         MJ = M @ J_pinv
-
         if self.phase == Phase.APPROACH:
-            answer = self.speed_limit(q, qd, terms.position)
-            v_limit = answer.value if answer.ok else 0.0
-            f_ff = 0.0
-            b_tau = M @ b_qdd + h
-            frac = c.accel_fraction
-            a_lo, a_hi = interval_of_rows(np.concatenate([J_pinv, MJ]), np.concatenate([b_qdd, b_tau]),
-                                          -frac * np.concatenate([self._qdd_max, self._tau_max]),
-                                          frac * np.concatenate([self._qdd_max, self._tau_max]))
-            a_max = max(0.0, min(a_hi, -a_lo))
-            j_max = c.jerk_fraction * min(self._rate_step / self.dt / float(np.max(np.abs(MJ))),
-                                          float(np.min(self._jerk_max / np.maximum(np.abs(J_pinv), 1e-9))))
-            # an impact while accelerating needs a longer torque swing to brake (1 N m/ms rate limit): aim
-            # below the limit by the (low-passed, 50 ms: velocity noise) measured acceleration times accel_margin_time
-            self._zdd_est += min(self.dt / 0.05, 1.0) * ((zd - self._zd_prev) / self.dt - self._zdd_est)
-            self._zd_prev = zd
-            target = c.speed_factor * v_limit - c.accel_margin_time * max(self._zdd_est, 0.0)
-            self._reference(max(0.0, min(target, c.speed_cap)), a_max, j_max)
-            zdd = self.a_ref + c.velocity_gain * (self.v_ref - zd)
-            zdd = float(np.clip(zdd, a_lo, a_hi)) if a_lo <= a_hi else 0.0
-            f_ref, z_est, status = math.nan, 0.0, answer.status
+            task = self._approach(q, qd, terms, J_pinv, MJ, b_qdd, zd)
         else:
-            v_limit = math.nan
-            z_est = float(self.normal @ (terms.position - self.contact_position))
-            f_ref = self._force_reference(z_est)
-            D_a = max(0.0, 2.0 * c.damping_ratio * math.sqrt(self.planned.stiffness * m) - self.planned.damping)
-            zdd = (f_ref - f_meas - D_a * zd) / m  # admittance, M_a = m
-            f_ff = max(f_meas, 0.0)
-            b_tau = M @ b_qdd + h + J * f_ff
-            frac = c.limit_margin
-            lo, hi = interval_of_rows(np.concatenate([J_pinv, MJ]), np.concatenate([b_qdd, b_tau]),
-                                      -frac * np.concatenate([self._qdd_max, self._tau_max]),
-                                      frac * np.concatenate([self._qdd_max, self._tau_max]))
-            if lo <= hi:
-                zdd = float(np.clip(zdd, lo, hi))
-            else:  # no zdd keeps every row: take the one nearest to both ends (least violation)
-                zdd = 0.5 * (lo + hi)
-            self.v_ref = 0.0
-            status = "ok"
+            task = self._contact(terms, J_pinv, MJ, b_qdd, zd, f_meas)
+        zdd = task.zdd
+        tau_request = MJ * zdd + task.b_tau
+        tau_sent, limited = self._rate_limit(tau_request)
+        return Command(tau_request=tau_request, tau_sent=tau_sent, rate_limited=limited, phase=self.phase,
+                       v_limit=task.v_limit, v_ref=self.v_ref, zdd_cmd=zdd, qdd_cmd=J_pinv * zdd + b_qdd,
+                       f_ref=task.f_ref, z_est=task.z_est, effective_mass=terms.effective_mass, zd=zd,
+                       limit_status=task.status)
 
-        tau_request = MJ * zdd + b_tau
-        if c.rate_limit:
+    def _null_acceleration(self, q: np.ndarray, qd: np.ndarray, terms: ContactTerms, J_pinv: np.ndarray,
+                           zd: float) -> np.ndarray:
+        """Step 4: ``N qdd = qdd0 - K_0 N qd`` (``qdd0 = 0``, eq. 8), plus on the approach the feed-forward and pull.
+
+        Approach only: stay on the planned path. In contact ``N qdd = -K_0 N qd``, the planner's
+        model (``qdd0 = 0``): a posture pull there would take joint acceleration and torque from the braking.
+        """
+        c, J = self.config, terms.J
+        qdd_null = -c.null_gain * (qd - J_pinv * zd)
+        if self.phase != Phase.APPROACH:
+            return qdd_null
+        if c.null_feedforward and zd != 0.0:  # - N Ndot qd = N Jdot^T zd / (J J^T): keeps d/dt (N qd) = 0
+            w = contact_jacobian_rate(self.robot, q, qd, self.normal) * (zd / float(J @ J))
+            qdd_null = qdd_null + (w - J_pinv * float(J @ w))
+        if self.posture_path is not None and c.posture_gain > 0.0:  # pull the self-motion onto the path
+            e = c.posture_gain * (self.posture_path.at(terms.position) - q)
+            qdd_null = qdd_null + (e - J_pinv * float(J @ e))
+        return qdd_null
+
+    def _zdd_interval(self, J_pinv: np.ndarray, MJ: np.ndarray, b_qdd: np.ndarray, b_tau: np.ndarray,
+                      frac: float) -> tuple[float, float]:
+        """Step 5: the ``zdd*`` that keep every joint's ``qdd*`` and torque within ``frac`` of its limits."""
+        return interval_of_rows(np.concatenate([J_pinv, MJ]), np.concatenate([b_qdd, b_tau]),
+                                -frac * np.concatenate([self._qdd_max, self._tau_max]),
+                                frac * np.concatenate([self._qdd_max, self._tau_max]))
+
+    def _approach(self, q: np.ndarray, qd: np.ndarray, terms: ContactTerms, J_pinv: np.ndarray, MJ: np.ndarray,
+                  b_qdd: np.ndarray, zd: float) -> _Task:
+        """Step 2: the velocity task toward the safe speed looked up at this posture."""
+        c = self.config
+        answer = self.speed_limit(q, qd, terms.position)
+        v_limit = answer.value if answer.ok else 0.0
+        b_tau = terms.M @ b_qdd + terms.h
+        a_lo, a_hi = self._zdd_interval(J_pinv, MJ, b_qdd, b_tau, c.accel_fraction)
+        a_max = max(0.0, min(a_hi, -a_lo))
+        j_max = c.jerk_fraction * min(self._rate_step / self.dt / float(np.max(np.abs(MJ))),
+                                      float(np.min(self._jerk_max / np.maximum(np.abs(J_pinv), 1e-9))))
+        # an impact while accelerating needs a longer torque swing to brake (1 N m/ms rate limit): aim
+        # below the limit by the (low-passed, 50 ms: velocity noise) measured acceleration times accel_margin_time
+        self._zdd_est += min(self.dt / 0.05, 1.0) * ((zd - self._zd_prev) / self.dt - self._zdd_est)
+        self._zd_prev = zd
+        target = c.speed_factor * v_limit - c.accel_margin_time * max(self._zdd_est, 0.0)
+        self._reference(max(0.0, min(target, c.speed_cap)), a_max, j_max)
+        zdd = self.a_ref + c.velocity_gain * (self.v_ref - zd)
+        zdd = float(np.clip(zdd, a_lo, a_hi)) if a_lo <= a_hi else 0.0
+        return _Task(zdd, b_tau, v_limit, math.nan, 0.0, answer.status)
+
+    def _contact(self, terms: ContactTerms, J_pinv: np.ndarray, MJ: np.ndarray, b_qdd: np.ndarray, zd: float,
+                 f_meas: float) -> _Task:
+        """Step 3: the admittance law toward the force reference, clipped to the limits (step 5)."""
+        c, m = self.config, terms.effective_mass
+        assert self.contact_position is not None  # set when the contact was detected
+        z_est = float(self.normal @ (terms.position - self.contact_position))
+        f_ref = self._force_reference(z_est)
+        D_a = max(0.0, 2.0 * c.damping_ratio * math.sqrt(self.planned.stiffness * m) - self.planned.damping)
+        zdd = (f_ref - f_meas - D_a * zd) / m  # admittance, M_a = m
+        f_ff = max(f_meas, 0.0)
+        b_tau = terms.M @ b_qdd + terms.h + terms.J * f_ff
+        lo, hi = self._zdd_interval(J_pinv, MJ, b_qdd, b_tau, c.limit_margin)
+        if lo <= hi:
+            zdd = float(np.clip(zdd, lo, hi))
+        else:  # no zdd keeps every row: take the one nearest to both ends (least violation)
+            zdd = 0.5 * (lo + hi)
+        self.v_ref = 0.0
+        return _Task(zdd, b_tau, math.nan, f_ref, z_est, "ok")
+
+    def _rate_limit(self, tau_request: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Step 6: the libfranka-style rate limiter (at most ``tau_rate_max dt`` per cycle); whether it acted."""
+        assert self.tau_prev is not None  # set by reset()
+        if self.config.rate_limit:
             step = np.clip(tau_request - self.tau_prev, -self._rate_step, self._rate_step)
             tau_sent = self.tau_prev + step
             limited = bool(np.any(np.abs(tau_sent - tau_request) > 1e-12))
@@ -312,6 +340,15 @@ class ImpactController:
             tau_sent, limited = tau_request.copy(), False
         self.rate_limited_cycles += int(limited)
         self.tau_prev = tau_sent
-        return Command(tau_request=tau_request, tau_sent=tau_sent, rate_limited=limited, phase=self.phase,
-                       v_limit=v_limit, v_ref=self.v_ref, zdd_cmd=zdd, qdd_cmd=J_pinv * zdd + b_qdd, f_ref=f_ref, z_est=z_est,
-                       effective_mass=m, zd=zd, limit_status=status)
+        return tau_sent, limited
+
+
+class _Task(NamedTuple):
+    """The task-space part of one cycle: ``zdd*`` and what the log shows beside it."""
+
+    zdd: float  # m/s^2, after the limit clip
+    b_tau: np.ndarray  # (n,) torque at zdd* = 0, N m
+    v_limit: float  # m/s (nan in contact)
+    f_ref: float  # N (nan before contact)
+    z_est: float  # m
+    status: str
