@@ -15,16 +15,11 @@ from typing import Any
 import numpy as np
 
 from impact.errors import TableError
-from impact.tables.format import (
-    POSTURE_CHANNEL_PREFIX,
-    Axis,
-    AxisKind,
-    Channel,
-    DType,
-    Status,
-    TableContents,
-    decode_table,
-)
+from impact.tables.axis import Axis, AxisKind
+from impact.tables.cells import cell_status, corner_offsets, reduce_many, reduce_one, strides
+from impact.tables.decode import decode_table
+from impact.tables.layout import Channel, DType, Status, TableContents
+from impact.tables.posture_check import posture_channels
 
 _CHUNK = 32768  # points per vectorised block: keeps the (chunk, 2**d) gathers in cache
 
@@ -55,21 +50,14 @@ class Table:
     def __init__(self, contents: TableContents, source: str = "table") -> None:
         self._c = contents
         self.source = source
-        shape = contents.shape
-        strides = [1] * len(shape)
-        for a in range(len(shape) - 2, -1, -1):
-            strides[a] = strides[a + 1] * shape[a + 1]
-        self._strides = np.array(strides, dtype=np.int64)
+        self._strides = strides(contents.shape)
         # Interpolated axes: regular with >= 2 nodes. Discrete and single-node axes only select a slice.
         self._interp = [a for a, ax in enumerate(contents.axes) if ax.kind == AxisKind.REGULAR and ax.count >= 2]
-        m = len(self._interp)
-        # corner b: bit (m-1-k) of b selects the upper node along interpolated axis k (first one most significant)
-        bits = (np.arange(2 ** m)[:, None] >> np.arange(m - 1, -1, -1)[None, :]) & 1
-        self._corner_offsets = (bits * self._strides[self._interp][None, :]).sum(axis=1).astype(np.int64)
+        self._corner_offsets = corner_offsets(self._strides, self._interp)
         self._flat = {name: np.ascontiguousarray(v).reshape(-1) for name, v in contents.data.items()}
-        self._cell_status = _cell_status(contents.data["status"], self._interp)
+        self._cell_status = cell_status(contents.data["status"], self._interp)
         self._margin32 = np.float32(contents.margin)
-        self._posture = _posture_channels(contents)
+        self._posture = posture_channels(contents, self._flat, source)
 
     # ------------------------------------------------------------------ opening
     @classmethod
@@ -208,7 +196,7 @@ class Table:
 
     def _answer_one(self, spec: Channel, qstatus: int, base: int, ts: list[float]) -> PointResult:
         corners = self._flat[spec.name][base + self._corner_offsets]  # (2**m,) float32
-        value = _reduce_one(corners, ts)
+        value = reduce_one(corners, ts)
         if spec.name == "v_safe" and value == value:  # (a NaN corner makes the whole value NaN either way)
             top = max(corners.tolist())
             value = value if value < top else np.minimum(value, corners.max())
@@ -264,7 +252,7 @@ class Table:
     @property
     def posture_joints(self) -> tuple[int, ...]:
         """Joint indices (robot order, 0-based) that posture-checked lookups compare; () without posture data."""
-        return () if self._posture is None else self._posture[0]
+        return () if self._posture is None else self._posture.joints
 
     def lookup_checked_one(self, point: Sequence[float], q: Sequence[float],
                            channel: str = "v_safe") -> PointResult:
@@ -285,28 +273,8 @@ class Table:
             return result
         if self._posture is None:
             return PointResult(0.0, Status.POSTURE_UNAVAILABLE)
-        joints, names = self._posture
-        if len(q) <= max(joints, default=-1):
-            raise TableError(f"{self.source}: a posture-checked lookup needs the measured angles of joints "
-                             f"0..{max(joints)} (robot order), got {len(q)}")
-        idx = base + self._corner_offsets
-        tol = float(self._flat["posture_tolerance"][idx].min())
-        stack = self.__dict__.get("_posture_stack")
-        if stack is None:  # (nodes, joints) float32: one gather per lookup
-            stack = np.ascontiguousarray(np.stack([self._flat[name] for name in names], axis=1))
-            self.__dict__["_posture_stack"] = stack
-        v = stack[idx]  # (2**m, joints) float32, corner b in row b
-        one = np.float32(1.0)
-        for t in reversed(np.array(ts, dtype=np.float32)) if ts else ():  # as _reduce_one, all joints at once
-            v = (one - t) * v[0::2] + t * v[1::2]
-        qhat = v[0].tolist()
-        for k, j in enumerate(joints):
-            qj = float(q[j])
-            if not math.isfinite(qj):
-                return PointResult(0.0, Status.NOT_FINITE)
-            if not abs(qj - qhat[k]) <= tol:
-                return PointResult(0.0, Status.POSTURE_MISMATCH)
-        return result
+        code = self._posture.check_one(base + self._corner_offsets, ts, q)
+        return result if code == Status.OK else PointResult(0.0, code)
 
     def lookup_checked(self, points: Any, q: Any, channel: str = "v_safe") -> LookupResult:
         """Vectorised :meth:`lookup_checked_one`: ``points`` (N, d) and measured angles ``q`` (N, nq), rad."""
@@ -326,23 +294,12 @@ class Table:
             status[ok] = Status.POSTURE_UNAVAILABLE
             value[ok] = 0.0
             return LookupResult(value, status)
-        joints, names = self._posture
-        if qs.shape[1] <= max(joints, default=-1):
-            raise TableError(f"{self.source}: a posture-checked lookup needs the measured angles of joints "
-                             f"0..{max(joints)} (robot order), got {qs.shape[1]}")
+        self._posture.require(qs.shape[1])
         rows = np.flatnonzero(ok)
         if rows.size:
             _qs, base, weights = self._locate(x[rows])
-            idx = base[:, None] + self._corner_offsets[None, :]
-            tol = self._flat["posture_tolerance"][idx].min(axis=1).astype(np.float64)
-            code = np.zeros(rows.size, dtype=np.uint8)
-            for j, name in zip(joints, names):
-                qhat = self._reduce(self._flat[name][idx], weights).astype(np.float64)
-                qj = qs[rows, j]
-                with np.errstate(invalid="ignore"):
-                    bad = np.where(np.isfinite(qj), ~(np.abs(qj - qhat) <= tol), False)
-                code = np.where((code == 0) & ~np.isfinite(qj), np.uint8(Status.NOT_FINITE), code)
-                code = np.where((code == 0) & bad, np.uint8(Status.POSTURE_MISMATCH), code)
+            corners = base[:, None] + self._corner_offsets[None, :]
+            code = self._posture.check_many(corners, weights, self._interp, qs[rows])
             status[rows] = code
             value[rows] = np.where(code == 0, value[rows], np.float32(0.0))
         return LookupResult(value, status)
@@ -361,23 +318,12 @@ class Table:
         idx = base[:, None] + self._corner_offsets[None, :]
         corners = self._flat[channel.name][idx]  # (n, 2**m) float32
         node_status = self._cell_status[base]
-        value = self._reduce(corners, weights)
+        value = reduce_many(corners, weights, self._interp)
         if channel.name == "v_safe":
             value = np.maximum(np.float32(0.0), np.minimum(value, corners.max(axis=1)) - self._margin32)
         status = np.where(qstatus != Status.OK, qstatus, node_status).astype(np.uint8)
         value = np.where(status == Status.OK, value, np.float32(0.0)).astype(np.float32)
         return value, status
-
-    def _reduce(self, corners: np.ndarray, weights: dict[int, np.ndarray]) -> np.ndarray:
-        """Multilinear reduction of (n, 2**m) float32 corners, last interpolated axis first."""
-        n = corners.shape[0]
-        one = np.float32(1.0)
-        v = corners
-        for a in reversed(self._interp):  # last interpolated axis first: pairs differ in the lowest bit
-            t = weights[a][:, None]
-            v = v.reshape(n, -1, 2)
-            v = (one - t) * v[:, :, 0] + t * v[:, :, 1]
-        return v[:, 0]
 
     def _locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
         """Per point: query status, flat index of the cell's lower corner, float32 weights per interpolated axis."""
@@ -408,47 +354,6 @@ class Table:
         return qstatus, base, weights
 
 
-def _reduce_one(corners: np.ndarray, ts: list[float]) -> np.float32:
-    """Multilinear reduction of one cell's float32 corners (the scalar twin of ``Table._reduce``)."""
-    one = np.float32(1.0)
-    v = list(corners)  # float32 scalars
-    weights = list(np.array(ts, dtype=np.float32)) if ts else []
-    for t in reversed(weights):  # last interpolated axis first: pairs differ in the lowest bit
-        v = [(one - t) * v[i] + t * v[i + 1] for i in range(0, len(v), 2)]
-    value: np.float32 = v[0]
-    return value
-
-
-def _posture_channels(contents: TableContents) -> tuple[tuple[int, ...], tuple[str, ...]] | None:
-    """Joint indices and names of the ``q_node_<i>`` channels, or None when the table has no posture data."""
-    names = {c.name: c for c in contents.channels}
-    if "posture_tolerance" not in names:
-        return None
-    found = []
-    for c in contents.channels:
-        if c.name.startswith(POSTURE_CHANNEL_PREFIX) and c.dtype == DType.FLOAT32:
-            digits = c.name[len(POSTURE_CHANNEL_PREFIX):]
-            if 1 <= len(digits) <= 2 and all(ch in "0123456789" for ch in digits) \
-                    and str(int(digits)) == digits:
-                found.append((int(digits), c.name))
-    found.sort()
-    return tuple(j for j, _ in found), tuple(n for _, n in found)
-
-
 def open_table(path: Path | str) -> Table:
     """Shorthand for :meth:`Table.open`."""
     return Table.open(path)
-
-
-def _cell_status(status: np.ndarray, interp: list[int]) -> np.ndarray:
-    """Per node, the largest status code over the cell whose lower corner it is (flat, uint8).
-
-    Entries of nodes on an upper boundary (no cell above them) are never read.
-    """
-    cs = np.array(status, dtype=np.uint8, copy=True)
-    for a in interp:
-        lower = [slice(None)] * cs.ndim
-        upper = [slice(None)] * cs.ndim
-        lower[a], upper[a] = slice(0, -1), slice(1, None)
-        cs[tuple(lower)] = np.maximum(cs[tuple(lower)], cs[tuple(upper)])
-    return cs.reshape(-1)
