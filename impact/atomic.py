@@ -33,6 +33,8 @@ from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from ruamel.yaml import YAML
+
 from impact.errors import OutputError, OutputExistsError
 
 STAGE_PREFIX = ".impact-stage-"
@@ -98,8 +100,6 @@ def _rosbag2_folder_of_ours(folder: Path) -> str | None:
     if not meta.is_file() or meta.is_symlink():
         return "no metadata.yaml of a rosbag2 log"
     try:
-        from ruamel.yaml import YAML
-
         info = YAML(typ="safe").load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
         listed = {str(p) for p in info.get("relative_file_paths") or []}
         custom = info.get("custom_data") or {}

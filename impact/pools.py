@@ -11,6 +11,7 @@ the running tasks.
 from __future__ import annotations
 
 import contextlib
+import signal
 import threading
 import time
 from collections.abc import Iterator
@@ -21,8 +22,6 @@ class SignalInterrupt(KeyboardInterrupt):
     """SIGTERM (or SIGHUP) stopped the work: handled like Ctrl-C, with the signal's name and number."""
 
     def __init__(self, signum: int) -> None:
-        import signal
-
         super().__init__(signum)
         self.signum = signum
         self.signal_name = signal.Signals(signum).name
@@ -32,8 +31,6 @@ class SignalInterrupt(KeyboardInterrupt):
 def stop_on_signals() -> Iterator[None]:
     """SIGTERM and SIGHUP raise :class:`SignalInterrupt` inside the block (main thread only; SIGINT stays
     KeyboardInterrupt); the previous handlers come back afterwards."""
-    import signal
-
     if threading.current_thread() is not threading.main_thread():
         yield  # signals are delivered to the main thread only; nothing to install here
         return

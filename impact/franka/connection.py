@@ -29,7 +29,7 @@ class StateSample:
 
 def _lib() -> Any:
     try:
-        import pylibfranka
+        import pylibfranka  # optional: the robot extra (impact[robot]); loaded when a robot is used
     except ImportError:
         raise RobotError("pylibfranka is not installed; install the robot extra: pip install 'impact[robot]'") from None
     return pylibfranka

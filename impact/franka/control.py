@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import linprog
 
 from impact.robot.model import RobotModel
 
@@ -159,8 +160,6 @@ def braking_direction(robot: RobotModel, q: np.ndarray, normal: np.ndarray, frac
     it (rad/s^2): the LP ``max a: n^T J_p qdd = -a, |qdd| <= f qdd_max, |M qdd| <= f tau_max`` at ``q``, the
     contact direction alone, as the planner maps the limits (lateral motion and orientation are free for the
     few tens of ms of braking). Solved once, before moving."""
-    from scipy.optimize import linprog
-
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     Jn = n @ robot.translational_jacobian(q)
     M = robot.mass_matrix(q)

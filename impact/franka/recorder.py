@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
 
 from impact.logs import messages as m
 from impact.logs.atomic_dir import atomic_output
@@ -55,8 +56,6 @@ class Recorder:
 
     def write(self, path: Path, metadata: dict, force: bool = False) -> Path:
         """One rosbag2 folder with MCAP storage (atomic: a failure leaves no partial log)."""
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
         ts = m.ros2_typestore()
         JointState = ts.types[m.JOINT_STATE]
         WrenchStamped = ts.types[m.WRENCH_STAMPED]

@@ -10,6 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+from mcap.reader import NonSeekingReader
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
 
 from impact.errors import LogError
 
@@ -129,9 +133,6 @@ def _damage(exc: Exception) -> str:
 
 
 def _rosbags_topics(path: Path) -> list[TopicSummary]:
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     # The default type store only serves bags that carry no definitions (older rosbag2); nothing is decoded here.
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
         firsts: dict[str, int] = {}
@@ -146,8 +147,6 @@ def _rosbags_topics(path: Path) -> list[TopicSummary]:
 
 
 def _mcap_topics(path: Path) -> list[TopicSummary]:
-    from mcap.reader import NonSeekingReader
-
     firsts: dict[int, int] = {}
     lasts: dict[int, int] = {}
     counts: dict[int, int] = {}
@@ -165,8 +164,6 @@ def _mcap_topics(path: Path) -> list[TopicSummary]:
 
 
 def _table_topics(path: Path, fmt: str) -> list[TopicSummary]:
-    import pandas as pd
-
     cols = ["stream", "log_time_ns"]
     try:
         df = pd.read_csv(path, usecols=cols) if fmt == "csv" else pd.read_parquet(path, columns=cols)
@@ -183,14 +180,12 @@ def _table_topics(path: Path, fmt: str) -> list[TopicSummary]:
     return out
 
 
-def _log_times_ns(path: Path, column) -> np.ndarray:
+def _log_times_ns(path: Path, column: pd.Series) -> np.ndarray:
     """The log_time_ns column as int64, refusing what would print as a nonsense time range.
 
     A NaN (an empty cell), a fraction, a text or a negative value is an error naming the first bad row (1 =
     the first data row); casting NaN to an integer would give -9.2e18 ns, a range of -292 years.
     """
-    import pandas as pd
-
     values = pd.to_numeric(column, errors="coerce").to_numpy(dtype=np.float64)
     as_int = pd.to_numeric(column, errors="coerce")
     bad = ~np.isfinite(values)

@@ -12,13 +12,25 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from mcap_ros2.writer import Writer as McapWriter
+from rosbags.rosbag1 import Writer as Ros1Writer
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Ros2Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
 from impact.errors import InputError
 from impact.logs import messages as m
 from impact.logs.atomic_dir import atomic_output
 from impact.logs.franka_msgs import FRANKA_STATE_MSG, FRANKA_STATE_TYPE, franka_state_full_definition
+
+if TYPE_CHECKING:  # the annotations only: the simulator (a higher layer) makes the logs written here
+    from impact.sim.learning import SimulatedLog
 
 FORMATS = ("rosbag2-mcap", "rosbag2-sqlite3", "ros1", "mcap", "csv", "parquet")
 Progress = Callable[[int, int], None]
@@ -38,7 +50,7 @@ def _size(path: Path) -> int:
     return path.stat().st_size
 
 
-def write_log(log, path: Path | str, fmt: str, force: bool = False, progress: Progress | None = None,
+def write_log(log: SimulatedLog, path: Path | str, fmt: str, force: bool = False, progress: Progress | None = None,
               csv_digits: int = 17, with_pose: bool = True, with_external_torques: bool = True) -> WriteSummary:
     """Write ``log`` (a SimulatedLog) to ``path`` in format ``fmt`` (one of :data:`FORMATS`).
 
@@ -63,7 +75,7 @@ def write_log(log, path: Path | str, fmt: str, force: bool = False, progress: Pr
 
 
 # -- ROS 2 messages ---------------------------------------------------------
-def _events(log, streams_wanted: tuple[int, ...]) -> list[tuple[int, int]]:
+def _events(log: SimulatedLog, streams_wanted: tuple[int, ...]) -> list[tuple[int, int]]:
     """(stream, index) of every message in log-time order: 0 joints, 1 wrench, 2 pose, 3 external torques."""
     all_streams = {0: log.joints.log_time_ns, 1: log.wrench.log_time_ns, 2: log.pose.log_time_ns,
                    3: log.joints.log_time_ns}
@@ -78,7 +90,7 @@ def _events(log, streams_wanted: tuple[int, ...]) -> list[tuple[int, int]]:
 class _Ros2Messages:
     """Builds the ROS 2 message objects of one sample (rosbags' classes)."""
 
-    def __init__(self, log) -> None:
+    def __init__(self, log: SimulatedLog) -> None:
         ts = m.ros2_typestore()
         self.Header = ts.types["std_msgs/msg/Header"]
         self.Time = ts.types["builtin_interfaces/msg/Time"]
@@ -154,18 +166,15 @@ def _streams(with_pose: bool, with_external: bool) -> tuple[int, ...]:
     return (0, 1) + ((2,) if with_pose else ()) + ((3,) if with_external else ())
 
 
-def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with_pose: bool,
+def _write_rosbag2(log: SimulatedLog, tmp: Path, storage: str, progress: Progress | None, with_pose: bool,
                    with_external: bool) -> dict:
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
-
     ts = m.ros2_typestore()
     build = _Ros2Messages(log)
     makers = (build.joint, build.wrench, build.pose, build.external)
     wanted = _streams(with_pose, with_external)
     events = _events(log, wanted)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    writer = Writer(tmp, version=9, storage_plugin=plugin)
+    writer = Ros2Writer(tmp, version=9, storage_plugin=plugin)
     if storage == "mcap":  # zstd-compressed MCAP chunks: a standard MCAP file any reader opens
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.set_custom_data("impact.ground_truth", json.dumps(log.truth.as_dict()))
@@ -185,16 +194,14 @@ def _write_rosbag2(log, tmp: Path, storage: str, progress: Progress | None, with
     return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in wanted}
 
 
-def _write_mcap(log, tmp: Path, progress: Progress | None, with_pose: bool, with_external: bool) -> dict:
-    from mcap_ros2.writer import Writer
-
+def _write_mcap(log: SimulatedLog, tmp: Path, progress: Progress | None, with_pose: bool, with_external: bool) -> dict:
     build = _Ros2Messages(log)
     wanted = _streams(with_pose, with_external)
     events = _events(log, wanted)
     stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns, log.joints.log_time_ns)
     counts = [0, 0, 0, 0]
     with open(tmp, "wb") as stream:
-        writer = Writer(stream)
+        writer = McapWriter(stream)
         registered = {t: writer.register_msgdef(t, m.ros2_msgdef(t)) for t in (m.JOINT_STATE, m.WRENCH_STAMPED,
                                                                                 m.POSE_STAMPED)}
         schemas = [registered[t] for _, t in _ROS2_TOPICS]
@@ -226,9 +233,7 @@ def _franka_field_sizes() -> list[tuple[str, str, int]]:
     return fields
 
 
-def _write_ros1(log, tmp: Path, progress: Progress | None) -> dict:
-    from rosbags.rosbag1 import Writer
-
+def _write_ros1(log: SimulatedLog, tmp: Path, progress: Progress | None) -> dict:
     ts = m.ros1_typestore()
     State = ts.types[FRANKA_STATE_TYPE]
     Errors = ts.types["franka_msgs/msg/Errors"]
@@ -243,8 +248,8 @@ def _write_ros1(log, tmp: Path, progress: Progress | None) -> dict:
         if typ == "float64":
             base[name] = np.zeros(size) if size else 0.0
     eye = np.eye(4).reshape(16)
-    writer = Writer(tmp)
-    writer.set_compression(Writer.CompressionFormat.BZ2)
+    writer = Ros1Writer(tmp)
+    writer.set_compression(Ros1Writer.CompressionFormat.BZ2)
     with writer:
         conn = writer.add_connection(m.FRANKA_TOPIC, FRANKA_STATE_TYPE, msgdef=franka_state_full_definition(),
                                      md5sum=md5, typestore=ts)
@@ -284,10 +289,8 @@ def table_columns(n_joints: int = 7) -> list[str]:
     return cols
 
 
-def log_table(log, with_pose: bool = True):
+def log_table(log: SimulatedLog, with_pose: bool = True) -> pd.DataFrame:
     """One pandas DataFrame, one row per sample of any stream, sorted by log time."""
-    import pandas as pd
-
     j, w, p = log.joints, log.wrench, log.pose
     nj = j.position.shape[1]
 
@@ -316,16 +319,13 @@ def log_table(log, with_pose: bool = True):
     return df[[c for c in table_columns(nj) if c in df.columns]]
 
 
-def _write_table(log, tmp: Path, fmt: str, csv_digits: int, with_pose: bool) -> dict:
+def _write_table(log: SimulatedLog, tmp: Path, fmt: str, csv_digits: int, with_pose: bool) -> dict:
     df = log_table(log, with_pose)
     if fmt == "csv":
         if not 6 <= csv_digits <= 17:
             raise InputError(f"csv digits {csv_digits} must be within 6..17 (17 round-trips float64 exactly)")
         df.to_csv(tmp, index=False, float_format=f"%.{csv_digits}g", lineterminator="\n")
     else:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
         table = pa.Table.from_pandas(df, preserve_index=False)
         meta = dict(table.schema.metadata or {})
         meta[b"impact.ground_truth"] = json.dumps(log.truth.as_dict()).encode()

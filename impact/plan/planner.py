@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
+from scipy.optimize import nnls
 
 from impact.errors import PlanError
 from impact.material import Material
@@ -21,7 +22,7 @@ from impact.plan.discretize import discretize
 from impact.plan.mpc import Eq15Structure, LinearProgram, Prediction, assemble, primary_objective, secondary_problem
 from impact.plan.polygon import Eq12Support, JointRows, Polygon, bretl_lall, direct_polygon, joint_rows
 from impact.plan.result import PlanResult, PlanStatus, Trajectory
-from impact.robot import ContactTerms
+from impact.robot import ContactTerms, RobotModel
 from impact.plan.velocity_bounds import consistent_reference, interval_bounds, pinv_row
 
 DEFAULT_NORMAL = np.array([0.0, 0.0, -1.0])
@@ -90,7 +91,7 @@ class ContactLimits:
 class Planner:
     """Plans the safe pre-impact velocity of one robot (see module docstring)."""
 
-    def __init__(self, robot, options: PlanOptions | None = None) -> None:
+    def __init__(self, robot: RobotModel, options: PlanOptions | None = None) -> None:
         self.robot = robot
         self.options = options or PlanOptions()
         self._structure = Eq15Structure(self.options.horizon)
@@ -298,7 +299,7 @@ class Planner:
         return y, z_dual, lp, used
 
 
-def _fast_path(robot, options: PlanOptions):
+def _fast_path(robot: RobotModel, options: PlanOptions) -> fast.FastPath | None:
     """The fast path of ``options.core == "fast"`` for these options, or None (reference path only)."""
     if options.core != "fast" or not fast.handles(options):
         return None
@@ -314,7 +315,8 @@ def _trajectory(pred: Prediction, x: np.ndarray) -> Trajectory:
                       u=pred.inputs(x))
 
 
-def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names) -> tuple[Binding, str, dict]:
+def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names: tuple[str, ...]
+             ) -> tuple[Binding, str, dict]:
     """The limit with the largest summed multiplier of ``max zd_1`` (rows normalised in m/s units)."""
     if z is None or z.shape[0] != lp.G.shape[0]:
         z = _multipliers(lp, y)
@@ -336,8 +338,6 @@ def _describe(code: int, joint_names: tuple[str, ...]) -> str:
 
 def _multipliers(lp: LinearProgram, y: np.ndarray) -> np.ndarray:
     """KKT multipliers of the active rows by non-negative least squares (when a back end gives none)."""
-    from scipy.optimize import nnls
-
     act = np.flatnonzero(lp.G @ y - lp.hv >= -1e-8)
     c = np.zeros(lp.G.shape[1])
     c[0] = 1.0  # gradient of zd_1 = G_act^T lam
@@ -347,7 +347,7 @@ def _multipliers(lp: LinearProgram, y: np.ndarray) -> np.ndarray:
     return z
 
 
-def _empty_polygon_reason(terms, robot) -> str:
+def _empty_polygon_reason(terms: ContactTerms, robot: RobotModel) -> str:
     lim = robot.limits
     over = [f"{robot.joint_names[j]} needs {terms.h[j]:.1f} N m against gravity, limit {lim.tau_max[j]:.1f}"
             for j in range(robot.nq) if abs(terms.h[j]) > lim.tau_max[j]]
@@ -355,7 +355,7 @@ def _empty_polygon_reason(terms, robot) -> str:
     return f"no joint acceleration and contact force satisfy the limits at this configuration ({detail})"
 
 
-def _infeasible_reason(rows: JointRows, terms, robot, o: PlanOptions) -> str:
+def _infeasible_reason(rows: JointRows, terms: ContactTerms, robot: RobotModel, o: PlanOptions) -> str:
     rest = -rows.g  # zdd = 0, f = 0: holding still, no contact force
     bad = [rows.sources[i].describe(robot.joint_names) for i in np.flatnonzero(rest > 1e-9)]
     if bad:

@@ -9,10 +9,15 @@ its nominal values is refused when it is read, see :mod:`impact.material`).
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from impact.errors import PlanError
 from impact.material import Material
+from impact.plan.planner import DEFAULT_NORMAL, PlanOptions, Planner
+from impact.plan.result import PlanResult
+from impact.robot import RobotModel
 
 
 def interval_cases(material: Material) -> list[tuple[str, Material]]:
@@ -48,21 +53,21 @@ def interval_cases(material: Material) -> list[tuple[str, Material]]:
     return out
 
 
-def plan_robust(planner, q: np.ndarray, material: Material, normal: np.ndarray | None = None, **kw):
+def plan_robust(planner: Planner, q: np.ndarray, material: Material, normal: np.ndarray | None = None,
+                **kw: Any) -> tuple[PlanResult, str]:
     """Smallest optimum over the nominal point and the 95 % box's corners and centre, and the label of that case."""
-    from impact.plan.planner import DEFAULT_NORMAL
-
     normal = DEFAULT_NORMAL if normal is None else normal
-    best, label = None, ""
+    best: PlanResult | None = None
+    label = ""
     for name, case in interval_cases(material):
         res = planner.solve(q, case, normal=normal, **kw)
         if best is None or res.v_max < best.v_max:
             best, label = res, name
+    assert best is not None  # the nominal point is always one of the cases
     return best, label
 
 
-def plan_impact(robot, q: np.ndarray, material: Material, normal: np.ndarray | None = None, options=None, **kw):
+def plan_impact(robot: RobotModel, q: np.ndarray, material: Material, normal: np.ndarray | None = None,
+                options: PlanOptions | None = None, **kw: Any) -> PlanResult:
     """One solve with a fresh :class:`Planner` (convenience; reuse a Planner for many solves)."""
-    from impact.plan.planner import DEFAULT_NORMAL, Planner
-
     return Planner(robot, options).solve(q, material, normal=DEFAULT_NORMAL if normal is None else normal, **kw)

@@ -14,8 +14,9 @@ import numpy as np
 
 from impact.errors import UnreachableError
 from impact.robot.fastmath import FAST, IKKernels
+from impact.robot.vectors import unit
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # for the annotations only: impact.robot.model imports this module (a cycle at run time)
     from impact.robot.model import RobotModel
 
 
@@ -83,8 +84,6 @@ def solve_ik(model: "RobotModel", position: np.ndarray, normal: np.ndarray, q_re
     Raises :class:`UnreachableError` with the closest distance reached when no
     configuration inside the joint limits meets ``tol`` (m, and rad for the axis).
     """
-    from impact.robot.model import unit
-
     target = np.asarray(position, dtype=float).reshape(3)
     n = unit(normal)
     q_ref = np.asarray(q_ref, dtype=float)

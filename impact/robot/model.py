@@ -9,7 +9,6 @@ process or thread, and none is shared.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -18,7 +17,9 @@ import numpy as np
 import pinocchio as pin
 
 from impact.errors import ModelError
+from impact.robot.ik import solve_ik
 from impact.robot.limits import PANDA_LIMITS, JointLimits
+from impact.robot.vectors import unit  # also importable from here, as before
 
 READY_POSE = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 DEFAULT_TOOL_FRAME = "panda_hand_tcp"
@@ -38,15 +39,6 @@ def panda_urdf_path() -> Path:
             f"example-robot-data {dist.version} has no {_PANDA_URDF_IN_PACKAGE}; install a release >= 4.1"
         )
     return path
-
-
-def unit(v: np.ndarray | list[float], what: str = "normal") -> np.ndarray:
-    """``v`` scaled to unit length; a ModelError for a zero or non-finite vector."""
-    v = np.asarray(v, dtype=float).reshape(3)
-    norm = math.sqrt(float(v.dot(v)))  # what np.linalg.norm computes, without its overhead
-    if not math.isfinite(norm) or norm < 1e-12:
-        raise ModelError(f"the {what} {v.tolist()} has no direction; give a non-zero 3-vector")
-    return v / norm
 
 
 @dataclass(frozen=True)
@@ -307,6 +299,4 @@ class RobotModel:
 
         See :func:`impact.robot.ik.solve_ik` for the method and options.
         """
-        from impact.robot.ik import solve_ik
-
         return solve_ik(self, position, normal, READY_POSE if q_ref is None else q_ref, **options)

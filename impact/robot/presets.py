@@ -15,9 +15,12 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 from impact.errors import InputError, ModelError
 from impact.robot.limits import FR3_LIMITS, PANDA_LIMITS, JointLimits, load_limits, preset_limits
+from impact.robot.model import DEFAULT_TOOL_FRAME, Payload, RobotModel
 
 ROBOTS = ("panda", "fr3")
 FR3_JOINTS = tuple(f"fr3_joint{i}" for i in range(1, 8))
@@ -65,8 +68,6 @@ def parse_f_t_ee(text: str | None) -> np.ndarray | None:
     if len(v) == 3:
         T[:3, 3] = v
     elif len(v) == 6:
-        from scipy.spatial.transform import Rotation
-
         T[:3, :3] = Rotation.from_euler("xyz", v[3:]).as_matrix()
         T[:3, 3] = v[:3]
     elif len(v) == 16:
@@ -92,8 +93,6 @@ class RobotChoice:
 
     def kwargs(self) -> dict:
         """RobotModel keyword arguments."""
-        from impact.robot.model import Payload
-
         return {"urdf": self.urdf, "tool_frame": self.tool_frame, "limits": self.limits,
                 "payload": Payload(self.payload_mass) if self.payload_mass > 0 else None,
                 "tool_transform": self.tool_transform, "tool_name": self.tool_name, "armature": self.armature}
@@ -136,8 +135,6 @@ def choose_robot(robot: str = "panda", limits: str | None = None, *, urdf: Path 
                  tool_frame: str | None = None, f_t_ee: np.ndarray | None = None,
                  payload_mass: float = 0.0) -> RobotChoice:
     """The robot named ``robot`` with optional overrides (another URDF, tool frame, limits, ``F_T_EE``)."""
-    from impact.robot.model import DEFAULT_TOOL_FRAME
-
     name = robot.lower()
     if name not in ROBOTS:
         raise InputError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOTS)}")
@@ -168,8 +165,6 @@ def _file_robot_limits(limits: str | None) -> JointLimits:
 
 def check_fr3(urdf: Path) -> None:
     """The FR3 model file carries the published masses and puts the flange where the figures say."""
-    import pinocchio as pin
-
     model = pin.buildModelFromUrdf(str(urdf))
     masses = [model.inertias[i].mass for i in range(1, model.njoints)]
     if len(masses) != 7 or not np.allclose(masses, FR3_LINK_MASSES, rtol=1e-9, atol=0.0):
@@ -188,16 +183,15 @@ def check_fr3(urdf: Path) -> None:
 
 
 def resolve_robot(robot: str = "panda", limits: str | None = None, *, urdf: Path | str | None = None,
-                  tool_frame: str | None = None, f_t_ee: np.ndarray | None = None, payload_mass: float = 0.0):
+                  tool_frame: str | None = None, f_t_ee: np.ndarray | None = None,
+                  payload_mass: float = 0.0) -> RobotModel:
     """A :class:`~impact.robot.model.RobotModel` for ``robot`` (``panda`` or ``fr3``) and its options.
 
     ``limits``: None (the robot's own), a preset name (applied by joint order) or a limits TOML file.
     The FR3's masses and flange pose are checked at load (:func:`check_fr3`).
     """
-    from impact.robot.model import RobotModel
-
     choice = choose_robot(robot, limits, urdf=urdf, tool_frame=tool_frame, f_t_ee=f_t_ee,
                           payload_mass=payload_mass)
     if choice.robot == "fr3":
-        check_fr3(choice.urdf)  # type: ignore[arg-type]
+        check_fr3(choice.urdf or fr3_urdf_path())  # an FR3 choice always names its model file
     return RobotModel(**choice.kwargs())

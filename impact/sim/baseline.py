@@ -13,17 +13,15 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from impact.errors import InputError
 from impact.material import Material
+from impact.plan import Planner
 from impact.sim.speed_limits import FixedSpeedLimit, table_point
-
-if TYPE_CHECKING:
-    from impact.plan import Planner
-    from impact.tables import Table
+from impact.tables import Table
+from impact.tables.format import AxisKind
 
 
 @dataclass(frozen=True)
@@ -38,10 +36,8 @@ class GuardedSpeed:
         return FixedSpeedLimit(self.value)
 
 
-def table_materials(table: "Table") -> list[tuple[str, dict[str, float] | int]]:
+def table_materials(table: Table) -> list[tuple[str, dict[str, float] | int]]:
     """Every material the table holds: labels of a discrete axis, or the nodes of continuous material axes."""
-    from impact.tables.format import AxisKind
-
     discrete = [i for i, a in enumerate(table.axes) if a.kind == AxisKind.DISCRETE]
     if discrete:
         axis = table.axes[discrete[0]]
@@ -57,7 +53,7 @@ def table_materials(table: "Table") -> list[tuple[str, dict[str, float] | int]]:
     return out
 
 
-def guarded_speed_from_table(table: "Table", position: np.ndarray, planned: Material) -> GuardedSpeed:
+def guarded_speed_from_table(table: Table, position: np.ndarray, planned: Material) -> GuardedSpeed:
     """Smallest ``v_safe`` over the table's materials at the tool ``position`` (m)."""
     candidates: dict[str, float] = {}
     for label, spec in table_materials(table):
@@ -75,7 +71,7 @@ def guarded_speed_from_table(table: "Table", position: np.ndarray, planned: Mate
     return GuardedSpeed(value, "smallest table v_safe over the table's materials at the contact point", candidates)
 
 
-def guarded_speed_from_planner(planner: "Planner", q_contact: np.ndarray, materials: list[Material],
+def guarded_speed_from_planner(planner: Planner, q_contact: np.ndarray, materials: list[Material],
                                normal: np.ndarray) -> GuardedSpeed:
     """Smallest planned ``v_max`` over candidate ``materials`` at the contact configuration."""
     if not materials:

@@ -31,17 +31,21 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from impact.errors import ImpactError, InputError
 from impact.material import Material
+from impact.pools import ending
 from impact.robot.model import RobotModel
+from impact.sim.closed_loop import ControllerConfig, ImpactController
+from impact.sim.contact import KelvinVoigtBlock
+from impact.sim.experiment import (NodePosture, approach_path, corridor_problem, planned_approach, posture_gap,
+                                   run_impact, self_motion)
 from impact.sim.limits_monitor import LimitReport, combine
-
-if TYPE_CHECKING:
-    from impact.tables import Table
+from impact.sim.sensors import SensorConfig
+from impact.sim.speed_limits import TableSpeedLimit, posture_fallback
+from impact.tables import Table
 
 MATERIAL_MODES = ("interval", "nominal", "shifted")
 
@@ -190,7 +194,7 @@ class CampaignReport:
 
 
 # -- drawing the cases ---------------------------------------------------------
-def _position_box(table: "Table") -> list[tuple[float, float]]:
+def _position_box(table: Table) -> list[tuple[float, float]]:
     box = []
     for name in ("x", "y", "z"):
         try:
@@ -216,12 +220,9 @@ def _true_material(planned: Material, cfg: CampaignConfig, rng: np.random.Genera
     return float(rng.uniform(k_lo, k_hi)), float(rng.uniform(max(d_lo, 0.0), d_hi))
 
 
-def draw_cases(robot: RobotModel, table: "Table", planned: Material, cfg: CampaignConfig, label: str | None = None
+def draw_cases(robot: RobotModel, table: Table, planned: Material, cfg: CampaignConfig, label: str | None = None
                ) -> tuple[list[Case], int]:
     """``runs`` cases whose start pose is valid and whose approach the table covers; and the redraw count."""
-    from impact.sim.speed_limits import TableSpeedLimit, posture_fallback
-    from impact.sim.experiment import NodePosture, approach_path, corridor_problem
-
     posture = NodePosture.of_table(table)
     rng = np.random.default_rng(cfg.seed)
     box = _position_box(table)
@@ -259,9 +260,6 @@ _WORKER: dict = {}
 
 def _init_worker(table_path: str, robot_args: dict, planned: Material, label: str | None,
                  cfg: CampaignConfig) -> None:
-    from impact.robot import RobotModel
-    from impact.tables import Table
-
     _WORKER.clear()
     _WORKER.update(robot=RobotModel(**robot_args), table=Table.open(table_path), planned=planned, label=label,
                    cfg=cfg)
@@ -272,15 +270,9 @@ def _run_case(case: Case) -> RunOutcome:
     return simulate_case(w["robot"], w["table"], w["planned"], case, w["cfg"], w["label"])
 
 
-def simulate_case(robot: RobotModel, table: "Table", planned: Material, case: Case, cfg: CampaignConfig,
+def simulate_case(robot: RobotModel, table: Table, planned: Material, case: Case, cfg: CampaignConfig,
                   label: str | None = None) -> RunOutcome:
     """Simulate one drawn case with the table's speed limit."""
-    from impact.sim.closed_loop import ControllerConfig, ImpactController
-    from impact.sim.speed_limits import TableSpeedLimit, posture_fallback
-    from impact.sim.contact import KelvinVoigtBlock
-    from impact.sim.experiment import NodePosture, planned_approach, posture_gap, run_impact, self_motion
-    from impact.sim.sensors import SensorConfig
-
     normal = np.asarray(cfg.normal, dtype=float)
     posture = NodePosture.of_table(table)
     try:
@@ -310,9 +302,6 @@ def run_campaign(robot_args: dict, table_path: Path | str, planned: Material, cf
                  label: str | None = None, workers: int | None = None,
                  progress: Callable[[int, int], None] | None = None) -> CampaignReport:
     """Draw and simulate ``cfg.runs`` cases; ``robot_args`` are RobotModel's keyword arguments."""
-    from impact.robot import RobotModel
-    from impact.tables import Table
-
     robot = RobotModel(**robot_args)
     table = Table.open(table_path)
     cases, redraws = draw_cases(robot, table, planned, cfg, label)
@@ -324,8 +313,6 @@ def run_campaign(robot_args: dict, table_path: Path | str, planned: Material, cf
             if progress:
                 progress(i + 1, len(cases))
     else:
-        from impact.pools import ending
-
         # ending: SIGTERM, Ctrl-C or an error ends the workers at once (none left computing)
         with ending(ProcessPoolExecutor(workers, initializer=_init_worker,
                                         initargs=(str(table_path), robot_args, planned, label, cfg))) as pool:

@@ -22,21 +22,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from impact.errors import ImpactError, InputError, ModelError
+from impact.plan import PlanOptions
 from impact.robot.model import READY_POSE, RobotModel, unit
-from impact.sim.closed_loop import Command, ImpactController, Phase
+from impact.sim.closed_loop import Command, ImpactController, Phase, PosturePath
 from impact.sim.contact import KelvinVoigtBlock
 from impact.sim.limits_monitor import LimitReport, LimitsMonitor
 from impact.sim.plant import Plant
 from impact.sim.sensors import SensorConfig
-
-if TYPE_CHECKING:
-    from impact.plan import PlanOptions
-    from impact.tables import Table
+from impact.sim.speed_limits import SpeedLimit
+from impact.tables import Table
 
 PAPER_START_HEIGHT = 0.46  # m above the contact (paper, Sec. VI)
 
@@ -50,7 +48,7 @@ class NodePosture:
     posture_gain: float = 0.5  # null-space step toward q_ref per IK iteration
 
     @staticmethod
-    def of_table(table: "Table") -> "NodePosture":
+    def of_table(table: Table) -> "NodePosture":
         """The node placement recorded in a table's metadata (its grid spec)."""
         spec = table.metadata.get("spec", {})
         if spec.get("mode", "position") != "position":
@@ -90,10 +88,8 @@ def self_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray, normal: np.nda
     return float(np.linalg.norm(qd - J * (float(J @ qd) / float(J @ J))))
 
 
-def table_plan_options(table: "Table") -> "PlanOptions":
+def table_plan_options(table: Table) -> PlanOptions:
     """The planner settings a table was built with (its grid spec), for comparisons at its nodes."""
-    from impact.plan import PlanOptions
-
     spec = table.metadata.get("spec", {})
     return PlanOptions(horizon=int(spec.get("horizon", 20)), dt=float(spec.get("dt", 0.025)),
                        f_des=float(spec.get("force", 60.0)), secondary="none", force_max=spec.get("force_max"),
@@ -148,10 +144,9 @@ def approach_start(robot: RobotModel, contact_position: np.ndarray, normal: np.n
 
 
 def planned_approach(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,
-                     height: float = PAPER_START_HEIGHT, posture: NodePosture | None = None, step: float = 1e-3):
+                     height: float = PAPER_START_HEIGHT, posture: NodePosture | None = None, step: float = 1e-3
+                     ) -> tuple[np.ndarray, np.ndarray, PosturePath]:
     """``(q_start, q_contact, path)``: :func:`approach_start` and the path as a controller posture reference."""
-    from impact.sim.closed_loop import PosturePath
-
     path = approach_path(robot, contact_position, normal, height, step=step, posture=posture)
     try:
         robot.check_configuration(path[-1])
@@ -163,7 +158,7 @@ def planned_approach(robot: RobotModel, contact_position: np.ndarray, normal: np
                                           height / steps if steps else step)
 
 
-def corridor_problem(robot: RobotModel, speed_limit, path: np.ndarray, every: int = 10,
+def corridor_problem(robot: RobotModel, speed_limit: SpeedLimit, path: np.ndarray, every: int = 10,
                      min_speed: float = 0.05) -> str | None:
     """Why the speed limit would stop the robot somewhere on ``path`` (None when it covers it all).
 

@@ -13,24 +13,23 @@ from __future__ import annotations
 from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from impact.errors import InputError
 from impact.material import Material
+from impact.plan import PlanOptions, Planner, PlanResult, plan_robust
 from impact.robot.model import RobotModel
-from impact.sim.baseline import GuardedSpeed
+from impact.sim.baseline import GuardedSpeed, guarded_speed_from_planner, guarded_speed_from_table
 from impact.sim.closed_loop import ControllerConfig, ImpactController, PosturePath
-from impact.sim.speed_limits import SpeedLimit, TableSpeedLimit
 from impact.sim.contact import KelvinVoigtBlock
-from impact.sim.experiment import ImpactRun, NodePosture
+from impact.sim.experiment import (ImpactRun, NodePosture, corridor_problem, planned_approach, posture_gap, run_impact,
+                                   self_motion, table_plan_options)
+from impact.sim.pairs import PAIRS
 from impact.sim.planned import PlannedMaterial
 from impact.sim.sensors import SensorConfig
-
-if TYPE_CHECKING:
-    from impact.plan import Planner
-    from impact.plan.result import PlanResult
+from impact.sim.speed_limits import PlannerSpeedLimit, SpeedLimit, TableSpeedLimit, posture_fallback
 
 Status = Callable[[str], AbstractContextManager[Any]]  # shows "simulating ..." while a run lasts
 
@@ -68,7 +67,7 @@ class PreparedImpact:
     robot: RobotModel
     setup: ImpactSetup
     planned: PlannedMaterial
-    planner: "Planner"
+    planner: Planner
     posture: NodePosture
     block: KelvinVoigtBlock
     q_start: np.ndarray
@@ -95,7 +94,7 @@ class PreparedImpact:
 class ContactAnalysis:
     """The touch against the planner at the touch configuration (and the table's node there)."""
 
-    plan: "PlanResult"  # the planner at the touch configuration
+    plan: PlanResult  # the planner at the touch configuration
     self_motion_rad_s: float  # |N qd| at the touch (the planner assumes 0)
     robust_optimum_m_s: float | None = None  # robust tables: the robust optimum there
     posture_gap: dict[str, Any] | None = None  # table mode: vs the table's node configuration
@@ -122,7 +121,7 @@ class ImpactResult:
     baseline: BaselineOutcome | None = None
 
     @property
-    def plan_at_contact(self) -> "PlanResult | None":
+    def plan_at_contact(self) -> PlanResult | None:
         return None if self.at_contact is None else self.at_contact.plan
 
     def to_dict(self) -> dict[str, Any]:
@@ -163,12 +162,9 @@ class ImpactResult:
         return out
 
 
-def _speed_limit(robot: RobotModel, planned: PlannedMaterial, planner: "Planner", normal: np.ndarray,
+def _speed_limit(robot: RobotModel, planned: PlannedMaterial, planner: Planner, normal: np.ndarray,
                  path: PosturePath, replan_every: int) -> tuple[SpeedLimit, str]:
     """The table's speed (refused when it does not cover the approach) or the planner's, and its description."""
-    from impact.sim.speed_limits import PlannerSpeedLimit, posture_fallback
-    from impact.sim.experiment import corridor_problem
-
     table, material = planned.table, planned.material
     if table is None:
         return (PlannerSpeedLimit(planner, material, normal, every=replan_every),
@@ -185,9 +181,6 @@ def _speed_limit(robot: RobotModel, planned: PlannedMaterial, planner: "Planner"
 def prepare_impact(robot: RobotModel, planned: PlannedMaterial, setup: ImpactSetup) -> PreparedImpact:
     """Place the robot and the block, choose the speed limit (table mode: the table's node placement and
     planner settings, as its nodes were computed)."""
-    from impact.plan import PlanOptions, Planner
-    from impact.sim.experiment import planned_approach, table_plan_options
-
     table, material = planned.table, planned.material
     n = np.asarray(setup.normal, dtype=float)
     p_contact = np.asarray(setup.contact, dtype=float)
@@ -202,8 +195,6 @@ def prepare_impact(robot: RobotModel, planned: PlannedMaterial, setup: ImpactSet
 
 
 def _simulate(prep: PreparedImpact, limit: SpeedLimit, duration: float) -> ImpactRun:
-    from impact.sim.experiment import run_impact
-
     s = prep.setup
     return run_impact(prep.robot, prep.q_start, prep.block, prep.controller(limit),
                       prep.planned.material.max_penetration, duration=duration, settle_after_contact=s.settle,
@@ -212,9 +203,6 @@ def _simulate(prep: PreparedImpact, limit: SpeedLimit, duration: float) -> Impac
 
 def analyse_contact(prep: PreparedImpact, run: ImpactRun) -> ContactAnalysis | None:
     """The planner at the touch configuration; in table mode also the robust optimum and the node posture."""
-    from impact.plan import plan_robust
-    from impact.sim.experiment import posture_gap, self_motion
-
     if run.touch_index is None:
         return None
     robot, n, table, material = prep.robot, prep.normal, prep.planned.table, prep.planned.material
@@ -233,15 +221,11 @@ def analyse_contact(prep: PreparedImpact, run: ImpactRun) -> ContactAnalysis | N
 
 def guarded_speed(prep: PreparedImpact) -> GuardedSpeed:
     """The baseline's fixed speed: given, or the smallest safe speed over the candidate materials."""
-    from impact.sim.baseline import guarded_speed_from_planner, guarded_speed_from_table
-
     s, table, material = prep.setup, prep.planned.table, prep.planned.material
     if s.baseline_speed is not None:
         return GuardedSpeed(s.baseline_speed, "given with --baseline-speed")
     if table is not None:
         return guarded_speed_from_table(table, prep.robot.tool_position(prep.q_contact), material)
-    from impact.sim.pairs import PAIRS
-
     presets = [Material(p.name, p.stiffness, p.damping, p.max_penetration) for p in PAIRS.values()]
     return guarded_speed_from_planner(prep.planner, prep.q_contact, [material, *presets], prep.normal)
 

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from impact.errors import InputError
-from impact.material import Material
-
-if TYPE_CHECKING:
-    from impact.tables import Table
+from impact.material import Material, read_material
+from impact.tables import Table
+from impact.tables.grid import MaterialEntry
 
 
 @dataclass(frozen=True)
@@ -23,13 +22,11 @@ class PlannedMaterial:
 
     material: Material
     label: str | None
-    table: "Table | None" = None
+    table: Table | None = None
 
 
-def table_material(table: "Table", label: str | None) -> tuple[Material, str]:
+def table_material(table: Table, label: str | None) -> tuple[Material, str]:
     """The planned material stored in a table's metadata (discrete axis), and its label."""
-    from impact.tables.grid import MaterialEntry
-
     entries: list[dict[str, Any]] = table.metadata.get("spec", {}).get("materials", [])
     if not entries:
         raise InputError(f"{table.source} has continuous material axes; give the planned material with --material")
@@ -42,14 +39,10 @@ def table_material(table: "Table", label: str | None) -> tuple[Material, str]:
 
 def planned_material(table_path: Path | None, material_path: Path | None, label: str | None) -> PlannedMaterial:
     """The table (opened) and the planned material from ``--table``/``--material``/``--label``."""
-    from impact.material import read_material
-
     if table_path is None and material_path is None:
         raise InputError("give --table FILE (look the safe speed up) or --material FILE (plan it every cycle)")
     table = None
     if table_path is not None:
-        from impact.tables import Table
-
         table = Table.open(table_path)
     if material_path is not None:
         material = read_material(material_path)

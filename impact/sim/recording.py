@@ -7,29 +7,22 @@ recorded one (``impact identify``, docs/log-formats.md).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
+import pandas as pd
 
+from impact.logs.writers import WriteSummary, write_log
 from impact.robot.model import RobotModel
 from impact.sim.experiment import ImpactRun
+from impact.sim.learning import GroundTruth, SimulatedLog
 from impact.sim.sensors import SensorConfig, Sensors, TrueTrajectory
-
-if TYPE_CHECKING:
-    import pandas as pd
-
-    from impact.logs.writers import WriteSummary
-    from impact.sim.learning import SimulatedLog
-
 
 SIGNAL_COLUMNS = ("time_s", "phase", "zd_m_s", "v_limit_m_s", "v_ref_m_s", "f_true_n", "f_meas_n", "f_ref_n",
                   "z_m", "effective_mass_kg")
 
 
-def run_log(run: ImpactRun, robot: RobotModel, seed: int = 0) -> "SimulatedLog":
+def run_log(run: ImpactRun, robot: RobotModel, seed: int = 0) -> SimulatedLog:
     """The run as a :class:`~impact.sim.learning.SimulatedLog` (streams measured by the shared sensor model)."""
-    from impact.sim.learning import GroundTruth, SimulatedLog
-
     traj = TrueTrajectory(time=run.t, q=run.q, qd=run.qd, tau=run.tau_applied, force=run.force, z=run.z,
                           zd=run.zd, f=run.f_true, position=run.position, phase=run.phase.astype(np.int64))
     config = SensorConfig(seed=seed)
@@ -49,17 +42,13 @@ def run_log(run: ImpactRun, robot: RobotModel, seed: int = 0) -> "SimulatedLog":
 
 
 def write_run_log(run: ImpactRun, robot: RobotModel, path: Path | str, fmt: str, force: bool = False,
-                  seed: int = 0) -> "WriteSummary":
+                  seed: int = 0) -> WriteSummary:
     """Write the run in one of the sample logs' formats (see ``impact.logs.writers.FORMATS``)."""
-    from impact.logs.writers import write_log
-
     return write_log(run_log(run, robot, seed), path, fmt, force)
 
 
-def signals_table(run: ImpactRun) -> "pd.DataFrame":
+def signals_table(run: ImpactRun) -> pd.DataFrame:
     """The controller's signals, one row per cycle (pandas DataFrame; columns :data:`SIGNAL_COLUMNS`)."""
-    import pandas as pd
-
     return pd.DataFrame({"time_s": run.t, "phase": run.phase, "zd_m_s": run.zd, "v_limit_m_s": run.v_limit,
                          "v_ref_m_s": run.v_ref, "f_true_n": run.f_true, "f_meas_n": run.f_meas,
                          "f_ref_n": run.f_ref, "z_m": run.z, "effective_mass_kg": run.effective_mass})
