@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,9 +51,19 @@ class Material:
         check_interval(self.stiffness_ci95, self.stiffness, "stiffness", "N/m", self.name)
         check_interval(self.damping_ci95, self.damping, "damping", "N s/m", self.name)
 
-    def with_parameters(self, stiffness: float, damping: float) -> "Material":
+    def with_parameters(self, stiffness: float, damping: float) -> Material:
         """The same material with other stiffness and damping (no intervals)."""
         return Material(self.name, stiffness, damping, self.max_penetration)
+
+    def as_floats(self) -> Material:
+        """The same material with every value a float (a TOML ``stiffness = 1000`` is read as an int)."""
+        return Material(self.name, float(self.stiffness), float(self.damping), float(self.max_penetration),
+                        interval_of(self.stiffness_ci95), interval_of(self.damping_ci95))
+
+
+def interval_of(value: Sequence[float] | None) -> tuple[float, float] | None:
+    """A 95 % interval as a tuple of two floats (JSON stores it as a list), or None."""
+    return None if value is None else (float(value[0]), float(value[1]))
 
 
 def check_physical(stiffness: float, damping: float, max_penetration: float, name: str = "material") -> None:

@@ -2,15 +2,23 @@
 measured posture (the posture-checked lookup), and checked along the approach before anything moves."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from impact.errors import InputError
+from impact.robot.model import RobotModel
+from impact.robot.presets import FRANKA_HAND_F_T_EE
+from impact.tables.format import POSTURE_CHANNEL_PREFIX
+from impact.tables.grid import GridSpec
+from impact.tables.query import lookup_point
+from impact.tables.reader import Table
 
 
 class RobotTable:
-    def __init__(self, table, spec, robot, coords: dict[str, float], z_max: float) -> None:
+    def __init__(self, table: Table, spec: GridSpec, robot: RobotModel, coords: dict[str, float],
+                 z_max: float) -> None:
         self.table = table
         self.spec = spec
         self.coords = coords
@@ -19,13 +27,8 @@ class RobotTable:
         self.names = [a.name for a in table.axes]
 
     @classmethod
-    def open(cls, path: Path, robot, label: str | None, stiffness: float | None, damping: float | None,
-             max_penetration: float | None) -> "RobotTable":
-        import json
-
-        from impact.tables.grid import GridSpec
-        from impact.tables.reader import Table
-
+    def open(cls, path: Path, robot: RobotModel, label: str | None, stiffness: float | None,
+             damping: float | None, max_penetration: float | None) -> RobotTable:
         table = Table.open(path)
         stored = table.metadata.get("spec")
         if not isinstance(stored, dict):
@@ -42,8 +45,6 @@ class RobotTable:
         T_robot = robot.model.frames[robot.tool_id].placement
         parent = robot.model.frames[robot.model.frames[robot.tool_id].parentFrame].placement
         F_T_EE = (parent.inverse() * T_robot).homogeneous
-        from impact.robot.presets import FRANKA_HAND_F_T_EE
-
         T_table = FRANKA_HAND_F_T_EE if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
         if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, atol=1e-6):
             raise InputError(f"{path} was built for another tool (F_T_EE translation "
@@ -60,9 +61,10 @@ class RobotTable:
         else:
             given = {"stiffness": stiffness, "damping": damping, "max_penetration": max_penetration}
             for a in spec.material_axes:
-                if given.get(a.name) is None:
+                value = given.get(a.name)
+                if value is None:
                     raise InputError(f"{path} has a {a.name} axis: give --{a.name.replace('_', '-')}")
-                coords[a.name] = float(given[a.name])  # type: ignore[arg-type]
+                coords[a.name] = float(value)
             z_max = float(coords.get("max_penetration", spec.material_fixed.get("max_penetration", 0.0)))
         if not table.posture_checked:
             raise InputError(f"{path} holds no posture data (built before posture certification); rebuild it so "
@@ -70,13 +72,9 @@ class RobotTable:
         return cls(table, spec, robot, coords, z_max)
 
     def _point(self, position: np.ndarray) -> list[float]:
-        out = []
-        for name in self.names:
-            if name in ("x", "y", "z"):
-                out.append(float(position["xyz".index(name)]))
-            else:
-                out.append(self.coords[name])
-        return out
+        """The query at a tool position (m): the table's one query builder, with this material's coordinates."""
+        point: list[float] = lookup_point(self.table.axes, position, self.coords).tolist()
+        return point
 
     def lookup(self, position: np.ndarray, q: np.ndarray) -> tuple[float, bool, str]:
         """Posture-checked safe speed at the tool position, m/s."""
@@ -86,17 +84,14 @@ class RobotTable:
     def posture(self, position: np.ndarray, q: np.ndarray) -> np.ndarray:
         """The table's node posture interpolated at the tool position (joints it records; the others as ``q``)."""
         out = np.array(q, dtype=float)
-        posture = getattr(self.table, "_posture", None)
-        if posture is None:
-            return out
         point = self._point(position)
-        for j, name in zip(*posture):
-            r = self.table.lookup_one(point, channel=name)
+        for j in self.table.posture_joints:  # none without posture data
+            r = self.table.lookup_one(point, channel=f"{POSTURE_CHANNEL_PREFIX}{j}")
             if r.ok:
                 out[j] = r.value
         return out
 
-    def start_configuration(self, robot, position: np.ndarray) -> np.ndarray:
+    def start_configuration(self, robot: RobotModel, position: np.ndarray) -> np.ndarray:
         """Joint angles of the table's posture at a tool position: the build's own IK (same reference and options)."""
         spec = self.spec
         return robot.inverse_kinematics(np.asarray(position, float), self.normal, q_ref=np.array(spec.q_ref),

@@ -9,17 +9,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
-from impact.errors import InputError
 from impact.material import Material
+from impact.plan import Planner, PlanStatus, plan_robust
 from impact.robot.model import RobotModel, unit
+from impact.tables.format import Status
+from impact.tables.query import table_point
+from impact.tables.reader import Table
 
-if TYPE_CHECKING:
-    from impact.plan import Planner
-    from impact.tables import Table
+__all__ = ["FixedSpeedLimit", "PlannerSpeedLimit", "SpeedLimit", "SpeedLimitAnswer", "TableSpeedLimit",
+           "posture_fallback", "table_point"]  # table_point: impact.tables.query's, importable from here as before
 
 
 @dataclass(frozen=True)
@@ -45,29 +47,6 @@ class FixedSpeedLimit:
         return SpeedLimitAnswer(float(self.value), True, "ok")
 
 
-def table_point(table: "Table", position: np.ndarray, material: Material, label: str | None = None) -> np.ndarray:
-    """The query of a table (in its axis order) for a tool position (m) and a material.
-
-    Position axes ``x, y, z`` take the tool position; a discrete material axis
-    takes the index of ``label`` (default: the material's name); continuous
-    ``stiffness``, ``damping``, ``max_penetration`` axes take the material's values.
-    """
-    from impact.tables.format import AxisKind
-
-    point = np.empty(len(table.axes))
-    for i, axis in enumerate(table.axes):
-        if axis.name in ("x", "y", "z"):
-            point[i] = position["xyz".index(axis.name)]
-        elif axis.kind == AxisKind.DISCRETE:
-            point[i] = table.label_index(i, label or material.name)
-        elif axis.name in ("stiffness", "damping", "max_penetration"):
-            point[i] = getattr(material, axis.name)
-        else:
-            raise InputError(f"table axis {axis.name!r} is neither a position nor a material axis; "
-                             "the closed-loop simulation looks tables up by tool position and material")
-    return point
-
-
 @dataclass
 class TableSpeedLimit:
     """``v_safe`` from a safe-velocity table through the runtime reader, one posture-checked lookup per call.
@@ -81,7 +60,7 @@ class TableSpeedLimit:
     which keeps the limit continuous where the posture enters the tolerance near the contact.
     """
 
-    table: "Table"
+    table: Table
     material: Material
     label: str | None = None  # label on a discrete material axis (default: material.name)
     fallback: SpeedLimit | None = None  # asked when the table refuses the measured posture
@@ -93,8 +72,6 @@ class TableSpeedLimit:
         table_point(self.table, np.zeros(3), self.material, self.label)  # fail early on a bad label
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
-        from impact.tables.format import Status
-
         point = table_point(self.table, position, self.material, self.label)
         answer = self.table.lookup_checked_one(point, q)
         self.lookups += 1
@@ -110,11 +87,10 @@ class TableSpeedLimit:
         return SpeedLimitAnswer(float(answer.value) if ok else 0.0, ok, "ok" if ok else answer.status.name)
 
 
-def posture_fallback(table: "Table", robot: RobotModel, material: Material, normal: np.ndarray) -> "PlannerSpeedLimit":
+def posture_fallback(table: Table, robot: RobotModel, material: Material, normal: np.ndarray) -> PlannerSpeedLimit:
     """The planner at the measured posture with the table's settings (robust if the table is): the safe
     answer where the table's posture check refuses (every cycle: a held value would not be exact)."""
-    from impact.plan import Planner
-    from impact.sim.experiment import table_plan_options
+    from impact.sim.experiment import table_plan_options  # a real cycle: experiment imports closed_loop, which imports this
 
     robust = bool(table.metadata.get("spec", {}).get("robust", False))
     return PlannerSpeedLimit(Planner(robot, table_plan_options(table)), material, unit(normal), robust=robust)
@@ -124,7 +100,7 @@ def posture_fallback(table: "Table", robot: RobotModel, material: Material, norm
 class PlannerSpeedLimit:
     """``v_max`` of the MPC solved at the current configuration, every ``every`` calls (held between)."""
 
-    planner: "Planner"
+    planner: Planner
     material: Material
     normal: np.ndarray
     every: int = 1
@@ -137,16 +113,12 @@ class PlannerSpeedLimit:
     def __call__(self, q: np.ndarray, qd: np.ndarray, position: np.ndarray) -> SpeedLimitAnswer:
         if self._last is None or self._calls % self.every == 0:
             if self.robust:
-                from impact.plan import plan_robust
-
                 result = plan_robust(self.planner, q, self.material, normal=self.normal,
                                      qd=qd if self.use_velocity else None)[0]
             else:
                 result = self.planner.solve(q, self.material, self.normal, qd if self.use_velocity else None)
             self.solves += 1
             v = float(result.v_max)
-            from impact.plan import PlanStatus  # lazy, as the other impact.plan imports of this module
-
             ok = result.status is PlanStatus.OPTIMAL and v > 0.0
             self._last = SpeedLimitAnswer(max(v, 0.0), ok, "ok" if ok else str(getattr(result, "reason", "infeasible")))
         self._calls += 1

@@ -11,7 +11,13 @@ from pathlib import Path
 from typing import Any
 
 from impact.errors import ImpactError, TableError
-from impact.tables.grid import (
+from impact.material import read_material
+from impact.robot import READY_POSE
+from impact.robot.model import DEFAULT_TOOL_FRAME
+from impact.robot.presets import is_limits_file, parse_f_t_ee, robot_limits
+from impact.tables.axis import Axis
+from impact.tables.grid_spec import (
+    AXIS_UNITS,
     DEFAULT_POSTURE_TOLERANCE,
     INTERIOR_LEVELS,
     MATERIAL_PARAMETERS,
@@ -21,9 +27,9 @@ from impact.tables.grid import (
     POSITION_AXES,
     GridSpec,
     MaterialEntry,
-    RangeAxis,
-    _UNITS,
+    check_robust,
 )
+from impact.tables.layout import MAX_AXES
 
 _TOP_KEYS = {"robot", "configuration", "material", "contact", "planner", "build"}
 _SECTION_KEYS = {
@@ -63,7 +69,7 @@ def _integer(key: str, value: Any, minimum: int) -> int:
     return int(value)
 
 
-def _range(key: str, value: Any, name: str, unit: str, low: float = -math.inf, high: float = math.inf) -> RangeAxis:
+def _range(key: str, value: Any, name: str, unit: str, low: float = -math.inf, high: float = math.inf) -> Axis:
     """``{min, max, count}`` with ``min < max`` and ``count >= 2`` inside ``[low, high]``."""
     if not isinstance(value, dict):
         raise TableError(f"grid spec: {key} must be a table {{ min = ..., max = ..., count = ... }} ({unit})")
@@ -78,7 +84,7 @@ def _range(key: str, value: Any, name: str, unit: str, low: float = -math.inf, h
         raise TableError(f"grid spec: {key}.min = {vmin} must be below {key}.max = {vmax}")
     if vmin < low or vmax > high:
         raise TableError(f"grid spec: {key} = [{vmin}, {vmax}] {unit} leaves the allowed range [{low}, {high}] {unit}")
-    return RangeAxis(name, vmin, vmax, count, unit)
+    return Axis.regular(name, unit, vmin, vmax, count)
 
 
 def _vector(key: str, value: Any, size: int) -> tuple[float, ...]:
@@ -114,16 +120,11 @@ def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
 
 def _robot_section(robot: dict[str, Any], base: Path) -> tuple[dict[str, Any], Any]:
     """[robot]: the named robot, its model, tool and limits (and the limits, for the sections after)."""
-    from impact.robot.model import DEFAULT_TOOL_FRAME
-    from impact.robot.presets import is_limits_file, robot_limits
-
     robot_name = robot.get("robot", "panda")
     if robot_name not in ("panda", "fr3"):
         raise TableError(f"grid spec: robot.robot = {robot_name!r} must be 'panda' or 'fr3'")
     f_t_ee = robot.get("f_t_ee")
     if f_t_ee is not None:
-        from impact.robot.presets import parse_f_t_ee
-
         if robot_name != "fr3" or not isinstance(f_t_ee, list):
             raise TableError("grid spec: robot.f_t_ee is a list of 3, 6 or 16 numbers, for robot = 'fr3'")
         try:
@@ -157,8 +158,6 @@ def _robot_section(robot: dict[str, Any], base: Path) -> tuple[dict[str, Any], A
 
 def _configuration_section(conf: dict[str, Any], lim: Any) -> dict[str, Any]:
     """[configuration]: the mode, its axes, q_ref, the IK settings and the posture tolerance."""
-    from impact.robot import READY_POSE
-
     mode = conf.get("mode", "position")
     if mode not in ("position", "joint"):
         raise TableError(f"grid spec: configuration.mode = {mode!r} must be 'position' or 'joint'")
@@ -207,7 +206,7 @@ def _configuration_section(conf: dict[str, Any], lim: Any) -> dict[str, Any]:
 def _material_section(mat: dict[str, Any], base: Path) -> dict[str, Any]:
     """[material]: material files (a discrete axis) or stiffness, damping and max_penetration (axes or fixed)."""
     materials: tuple[MaterialEntry, ...] = ()
-    material_axes: tuple[RangeAxis, ...] = ()
+    material_axes: tuple[Axis, ...] = ()
     fixed: dict[str, float] = {}
     if "files" in mat:
         others = [k for k in MATERIAL_PARAMETERS if k in mat]
@@ -227,7 +226,7 @@ def _material_section(mat: dict[str, Any], base: Path) -> dict[str, Any]:
             value = mat[key]
             low, high = limits_of[key]
             if isinstance(value, dict):
-                axis = _range(f"material.{key}", value, key, _UNITS[key], low, high)
+                axis = _range(f"material.{key}", value, key, AXIS_UNITS[key], low, high)
                 if key == "stiffness" and axis.min <= 0:
                     raise TableError(f"grid spec: material.stiffness.min = {axis.min} N/m must be positive")
                 axes.append(axis)
@@ -298,7 +297,7 @@ def _build_section(build: dict[str, Any], slice_nodes: int) -> dict[str, Any]:
 
 def _check_planner(spec: GridSpec) -> None:
     """The planner's own validation of [planner] and [contact] (solver names, between-samples modes)."""
-    from impact.tables.evaluate import planner_options
+    from impact.tables.evaluate import planner_options  # a real cycle: evaluate imports grid, which imports this
 
     planner_options(spec)
 
@@ -307,8 +306,6 @@ MAX_REFINED_POINTS = 20_000_000  # points of the refined lattice (nodes and midp
 
 
 def _check_size(spec: GridSpec) -> None:
-    from impact.tables.format import MAX_AXES
-
     n_axes = len(spec.continuous_axes) + (1 if spec.discrete_materials else 0)
     if n_axes > MAX_AXES:
         raise TableError(f"grid spec: {n_axes} axes; a table holds at most {MAX_AXES} (fix some joints or "
@@ -319,22 +316,7 @@ def _check_size(spec: GridSpec) -> None:
                          f"than a build handles ({MAX_REFINED_POINTS} points); lower some axis counts")
 
 
-def check_robust(spec: GridSpec) -> None:
-    """A robust spec needs material files with 95 % intervals."""
-    if not spec.robust:
-        return
-    if not spec.discrete_materials:
-        raise TableError("grid spec: robust planning needs material files with 95 % intervals; "
-                         "continuous material axes have none (set build.robust = false)")
-    lacking = [m.label for m in spec.materials if m.stiffness_ci95 is None and m.damping_ci95 is None]
-    if lacking:
-        raise TableError(f"grid spec: robust planning needs 95 % intervals, and material(s) {', '.join(lacking)} "
-                         "have none in their [fit] table; identify them with `impact identify` or drop --robust")
-
-
 def _read_materials(files: Any, base: Path) -> tuple[MaterialEntry, ...]:
-    from impact.material import read_material
-
     if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
         raise TableError("grid spec: material.files must be a non-empty list of material file paths")
     entries = []

@@ -41,7 +41,7 @@ class PostureChannels:
             raise TableError(f"{self.source}: a posture-checked lookup needs the measured angles of joints "
                              f"0..{max(self.joints)} (robot order), got {n_angles}")
 
-    def check_one(self, corners: np.ndarray, ts: list[float], q: Sequence[float]) -> Status:
+    def check_one(self, corners: np.ndarray, ts: list[float], q: Sequence[float] | np.ndarray) -> Status:
         """``OK``, ``NOT_FINITE`` or ``POSTURE_MISMATCH`` for one cell (flat corner indices, float64 weights)."""
         self.require(len(q))
         tol = float(self._tolerance[corners].min())

@@ -182,7 +182,7 @@ class Table:
             value[start:stop], status[start:stop] = self._lookup_chunk(x[start:stop], spec)
         return LookupResult(value, status)
 
-    def lookup_one(self, point: Sequence[float], channel: str = "v_safe") -> PointResult:
+    def lookup_one(self, point: Sequence[float] | np.ndarray, channel: str = "v_safe") -> PointResult:
         """One query (the 1 kHz runtime's call): the same arithmetic as :meth:`lookup`, bit for bit.
 
         A scalar path without the vectorised overhead: the cell index and the
@@ -206,7 +206,7 @@ class Table:
         status = qstatus if qstatus != int(Status.OK) else int(self._cell_status[base])
         return PointResult(float(value) if status == int(Status.OK) else 0.0, Status(status))
 
-    def _locate_one(self, point: Sequence[float]) -> tuple[int, int, list[float]]:
+    def _locate_one(self, point: Sequence[float] | np.ndarray) -> tuple[int, int, list[float]]:
         """Query status, flat index of the cell's lower corner, weights of the interpolated axes (float64)."""
         plan = self.__dict__.get("_one_plan")
         if plan is None:  # per-axis constants as plain Python numbers, built on the first call
@@ -254,7 +254,7 @@ class Table:
         """Joint indices (robot order, 0-based) that posture-checked lookups compare; () without posture data."""
         return () if self._posture is None else self._posture.joints
 
-    def lookup_checked_one(self, point: Sequence[float], q: Sequence[float],
+    def lookup_checked_one(self, point: Sequence[float] | np.ndarray, q: Sequence[float] | np.ndarray,
                            channel: str = "v_safe") -> PointResult:
         """:meth:`lookup_one` that also checks the measured joint angles ``q`` (rad, robot order).
 
