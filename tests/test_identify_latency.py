@@ -171,3 +171,24 @@ def test_run_sums_equal_the_plain_segment_sums() -> None:
     shuffled = group.copy()
     shuffled[:10] = 29  # segment 29 in two runs: the plain version is used
     assert _GroupBlocks.of(shuffled, f, 31) is None
+
+
+def test_batched_jackknife_equals_the_plain_loop_bit_for_bit() -> None:
+    """The leave-one-segment-out jackknife in blocks (impact.identify.jackknife) gives the plain loop's
+    delays exactly, on sums of several magnitudes and a block size that splits the segments unevenly."""
+    from impact.identify import jackknife as J
+
+    rng = np.random.default_rng(5)
+    P, G = 9, 57
+    x = rng.normal(size=(P, G, 2)) * np.array([1e-3, 5e-2]) * rng.uniform(0.1, 10.0, (P, G, 1))
+    A = np.einsum("pgi,pgj->pgij", x, x) * rng.integers(5, 400, (P, G, 1, 1))
+    b = rng.normal(size=(P, G, 2)) * np.array([1.0, 30.0])
+    c = rng.uniform(1.0, 50.0, (P, G))
+    grid = np.linspace(-2e-3, 2e-3, P)
+    segments = np.flatnonzero(rng.random(G) > 0.1)
+    plain = J.jackknife_plain(grid, A, b, c, segments)
+    assert J.jackknife_batched(grid, A, b, c, segments) == plain
+    assert J.jackknife_batched(grid, A, b, c, segments, block_bytes=P * G * 7 * 8 * 2 * 5) == plain  # blocks of 5
+    A[3, 10] = 0.0  # a singular leave-one-out system is solved by least squares in both
+    A[3, :, 1, :] = A[3, :, :, 1] = 0.0
+    assert J.jackknife_batched(grid, A, b, c, segments) == J.jackknife_plain(grid, A, b, c, segments)

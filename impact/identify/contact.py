@@ -26,10 +26,14 @@ class Bias:
 
 
 def _dilate(mask: np.ndarray, width: int) -> np.ndarray:
+    """``mask`` grown by ``width`` samples each way (True within ``width`` of a True)."""
     if width <= 0 or not mask.any():
         return mask
-    kernel = np.ones(2 * width + 1)
-    return np.convolve(mask.astype(float), kernel, mode="same") > 0
+    if len(mask) < 2 * width + 1:  # shorter than the window: np.convolve's "same" length is the window's
+        return np.convolve(mask.astype(float), np.ones(2 * width + 1), mode="same") > 0
+    counts = np.concatenate([[0], np.cumsum(mask, dtype=np.int64)])  # Trues in [i - width, i + width] > 0
+    idx = np.arange(len(mask))
+    return np.asarray(counts[np.minimum(idx + width + 1, len(mask))] - counts[np.maximum(idx - width, 0)] > 0)
 
 
 def noise_std(signal: np.ndarray) -> np.ndarray:
@@ -88,19 +92,24 @@ def segments(mask: np.ndarray, breaks: np.ndarray, merge: int) -> list[tuple[int
     edges = np.diff(np.concatenate([[0], m, [0]]))
     starts = np.flatnonzero(edges == 1)
     stops = np.flatnonzero(edges == -1)
-    runs: list[list[int]] = []
-    gap_set = np.asarray(breaks)
-    for a, b in zip(starts, stops):
-        if runs and a - runs[-1][1] <= merge and not np.any((gap_set > runs[-1][1] - 1) & (gap_set <= a)):
-            runs[-1][1] = b
-        else:
-            runs.append([int(a), int(b)])
-    # split runs that span a gap
+    if not len(starts):
+        return []
+    gaps = np.sort(np.asarray(breaks))
+    # a run joins the one before when close enough and no gap ends in (its stop - 1, this start]
+    crossed = np.searchsorted(gaps, starts[1:], "right") - np.searchsorted(gaps, stops[:-1] - 1, "right")
+    join = (starts[1:] - stops[:-1] <= merge) & (crossed == 0)
+    first = np.flatnonzero(np.concatenate([[True], ~join]))
+    last = np.concatenate([first[1:] - 1, [len(starts) - 1]])
+    run_a, run_b = starts[first], stops[last]
+    # split runs that span a gap: the gaps strictly inside each run
+    lo, hi = np.searchsorted(gaps, run_a, "right"), np.searchsorted(gaps, run_b, "left")
     out: list[tuple[int, int]] = []
-    for a, b in runs:
-        cuts = [int(g) for g in gap_set if a < g < b]
-        edges_ = [a, *cuts, b]
-        out.extend((edges_[i], edges_[i + 1]) for i in range(len(edges_) - 1))
+    for a, b, i, k in zip(run_a.tolist(), run_b.tolist(), lo.tolist(), hi.tolist()):
+        if i == k:
+            out.append((a, b))
+            continue
+        edges_ = [a, *(int(g) for g in gaps[i:k]), b]
+        out.extend((edges_[j], edges_[j + 1]) for j in range(len(edges_) - 1))
     return out
 
 

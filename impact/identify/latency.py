@@ -26,11 +26,13 @@ correlated within a segment). It is carried into ``k`` and ``d`` through
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from impact.errors import FitError
+from impact.identify.jackknife import jackknife_batched, rss_theta
 
 DEFAULT_MAX_LATENCY_S = 0.02  # search range +- this (s)
 
@@ -87,15 +89,6 @@ def _segment_sums(zd_, vd_, f, group, n_groups):
     return A, b, c
 
 
-def _rss_theta(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[float, np.ndarray]:
-    """RSS and [k, d] of summed sufficient statistics."""
-    try:
-        theta = np.linalg.solve(A, b)
-    except np.linalg.LinAlgError:
-        theta = np.linalg.lstsq(A, b, rcond=None)[0]
-    return float(c - b @ theta), theta
-
-
 class _Scan:
     """Residual of the onset-corrected fit as a function of the delay ``tau``."""
 
@@ -122,7 +115,7 @@ class _Scan:
         A, b, c = self.sums(tau)
         if weights is not None:
             A, b, c = A * weights[:, None, None], b * weights[:, None], c * weights
-        return _rss_theta(A.sum(axis=0), b.sum(axis=0), c.sum())[0]
+        return rss_theta(A.sum(axis=0), b.sum(axis=0), c.sum())[0]
 
 
 @dataclass(frozen=True)
@@ -170,8 +163,6 @@ class _GroupBlocks:
 
 def _refine(fun, grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
     """Sub-sample minimum of ``fun`` around the best grid point (golden section / Brent, bounded)."""
-    from scipy.optimize import minimize_scalar
-
     i = int(np.argmin(values))
     lo = grid[max(i - 1, 0)]
     hi = grid[min(i + 1, len(grid) - 1)]
@@ -180,17 +171,6 @@ def _refine(fun, grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
     r = minimize_scalar(fun, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6})
     best = float(r.x) if r.fun <= values[i] else float(grid[i])
     return best, i
-
-
-def _parabola(grid: np.ndarray, values: np.ndarray) -> float:
-    """Vertex of the parabola through the lowest grid point and its neighbours."""
-    i = int(np.argmin(values))
-    if i == 0 or i == len(grid) - 1:
-        return float(grid[i])
-    y0, y1, y2 = values[i - 1], values[i], values[i + 1]
-    den = y0 - 2.0 * y1 + y2
-    h = grid[1] - grid[0]
-    return float(grid[i] + (0.5 * h * (y0 - y2) / den if den > 0 else 0.0))
 
 
 def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
@@ -203,7 +183,7 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
     n_grid = int(np.ceil(span / step))
     grid = np.linspace(-span, span, 2 * n_grid + 1)
     sums = [scan.sums(float(tau)) for tau in grid]
-    rss = np.array([_rss_theta(A.sum(0), b.sum(0), c.sum())[0] for A, b, c in sums])
+    rss = np.array([rss_theta(A.sum(0), b.sum(0), c.sum())[0] for A, b, c in sums])
     K = len(scan.t)
     i_best = int(np.argmin(rss))
     dof = max(K - 2 - scan.n_groups, 1)
@@ -233,17 +213,11 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
     A_g = np.stack([s[0] for s in sums])  # (grid, G, 2, 2)
     b_g = np.stack([s[1] for s in sums])
     c_g = np.stack([s[2] for s in sums])
-    jack = []
+    jack: list[float] = []
     # the jackknife looks near the estimate only (a leave-one-out curve can be flat far from it)
     near = np.abs(grid - best) <= max(4.0 * step, 5.0 * se_curv if np.isfinite(se_curv) else 0.0, 1e-3)
     if present.sum() >= 3 and near.sum() >= 3:
-        g_near = grid[near]
-        for j in np.flatnonzero(present):
-            w = np.ones(G)
-            w[j] = 0.0
-            r_j = np.array([_rss_theta((A_g[i] * w[:, None, None]).sum(0), (b_g[i] * w[:, None]).sum(0),
-                                       float((c_g[i] * w).sum()))[0] for i in np.flatnonzero(near)])
-            jack.append(_parabola(g_near, r_j))
+        jack = jackknife_batched(grid[near], A_g[near], b_g[near], c_g[near], np.flatnonzero(present))
     if jack:
         m = len(jack)
         se_jack = float(np.sqrt((m - 1) / m * np.sum((np.array(jack) - np.mean(jack)) ** 2)))
@@ -253,8 +227,8 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
     # slope of [k, d] along the scan: the latency's effect on the parameters
     A_m, b_m, _ = scan.sums(best - h)
     A_p, b_p, _ = scan.sums(best + h)
-    th_m = _rss_theta(A_m.sum(0), b_m.sum(0), 0.0)[1]
-    th_p = _rss_theta(A_p.sum(0), b_p.sum(0), 0.0)[1]
+    th_m = rss_theta(A_m.sum(0), b_m.sum(0), 0.0)[1]
+    th_p = rss_theta(A_p.sum(0), b_p.sum(0), 0.0)[1]
     dtheta = (th_p - th_m) / (2.0 * h)
     i0 = len(grid) // 2
     return LatencyEstimate(
@@ -267,8 +241,6 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
 
 def replace_latency(est: LatencyEstimate, total_s: float) -> LatencyEstimate:
     """``est`` (a scan of what remained after removing an earlier estimate) as the total delay ``total_s``."""
-    from dataclasses import replace
-
     shift = total_s - est.latency_s
     return replace(est, latency_s=total_s, ci95=(est.ci95[0] + shift, est.ci95[1] + shift), grid_s=est.grid_s + shift)
 

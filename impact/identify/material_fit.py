@@ -68,12 +68,15 @@ def _without_negative_damping(s: ContactSamples, n_groups: int, theta: np.ndarra
 
 def _segment_fits(s: ContactSamples, onsets: Onsets, reg: float) -> list[SegmentFit]:
     per = per_segment(s.z, s.zd, s.f, s.group, onsets.n_segments, reg)
+    order = np.argsort(s.group, kind="stable")  # each segment's samples one slice (a max needs no order)
+    z, f = s.z[order], s.f[order]
+    edges = np.searchsorted(s.group[order], np.arange(onsets.n_segments + 1))
     segs = []
     for j, ((a, _), (m, kj, dj)) in enumerate(zip(onsets.spans, per)):
-        sel = s.group == j
-        if not sel.any():
+        lo, hi = int(edges[j]), int(edges[j + 1])
+        if lo == hi:
             continue
-        segs.append(SegmentFit(j, float(onsets.t_w[a]), m, kj, dj, float(s.z[sel].max()), float(s.f[sel].max()),
+        segs.append(SegmentFit(j, float(onsets.t_w[a]), m, kj, dj, float(z[lo:hi].max()), float(f[lo:hi].max()),
                                float(onsets.shift[j])))
     return segs
 
