@@ -30,7 +30,12 @@ class PlanStatus(str, Enum):
 
 @dataclass(frozen=True)
 class Trajectory:
-    """The planned penetration: states at ``t_i`` (``i = 1..h+1``), inputs/forces for ``i = 1..h``."""
+    """The planned penetration: states at ``t_i`` (``i = 1..h+1``), inputs/forces for ``i = 1..h``.
+
+    The MPC's plan along the contact normal from the contact instant (eq. 15), not a record of motion:
+    :class:`impact.sim.sensors.TrueTrajectory` is the simulator's ground truth of a whole run (joints,
+    torques, 3-D force), a different thing that only shares the names ``z``, ``zd`` and ``f``.
+    """
 
     t: np.ndarray  # (h+1,) s, 0 at contact
     z: np.ndarray  # (h+1,) m

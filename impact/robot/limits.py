@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -67,39 +68,6 @@ def _arr(values: list[float]) -> np.ndarray:
     a = np.array(values, dtype=float)
     a.setflags(write=False)
     return a
-
-
-PANDA_LIMITS = JointLimits(
-    name="panda",
-    joint_names=PANDA_JOINTS,
-    q_min=_arr([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]),
-    q_max=_arr([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]),
-    qd_max=_arr([2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100]),
-    qdd_max=_arr([15, 7.5, 10, 12.5, 15, 20, 20]),
-    jerk_max=_arr([7500, 3750, 5000, 6250, 7500, 10000, 10000]),
-    tau_max=_arr([87, 87, 87, 87, 12, 12, 12]),
-    tau_rate_max=1000.0,
-    cartesian=CartesianLimits(1.7, 13.0, 6500.0, 2.5, 25.0, 12500.0),
-)
-
-# Franka Research 3: Franka's published limits, "Limits for Franka Research 3" in the FCI documentation,
-# https://frankarobotics.github.io/docs/control_parameters.html#limits-for-franka-research-3 (joint q, qd, qdd,
-# jerk, tau, tau rate; Cartesian). Joint names are the Panda's so that `--limits fr3` also applies to the Panda
-# model; `--robot fr3` (impact.robot.presets) applies them to the FR3 model's fr3_joint1..7 by joint order.
-FR3_LIMITS = JointLimits(
-    name="fr3",
-    joint_names=PANDA_JOINTS,
-    q_min=_arr([-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159]),
-    q_max=_arr([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159]),
-    qd_max=_arr([2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26]),
-    qdd_max=_arr([10, 10, 10, 10, 10, 10, 10]),
-    jerk_max=_arr([5000, 5000, 5000, 5000, 5000, 5000, 5000]),
-    tau_max=_arr([87, 87, 87, 87, 12, 12, 12]),
-    tau_rate_max=1000.0,
-    cartesian=CartesianLimits(3.0, 9.0, 4500.0, 2.5, 17.0, 8500.0),
-)
-
-PRESETS = {"panda": PANDA_LIMITS, "fr3": FR3_LIMITS}
 
 
 def preset_limits(name: str) -> JointLimits:
@@ -191,3 +159,13 @@ def load_limits(path: Path | str) -> JointLimits:
     if not isinstance(name, str):
         raise InputError(f"limits file {path}: name = {name!r} must be a string")
     return JointLimits(name=name, joint_names=names, tau_rate_max=tau_rate_max, cartesian=cartesian, **arrays)
+
+
+def _preset(file_name: str) -> JointLimits:
+    """A manufacturer's table shipped with the package (``impact/data/*_limits.toml``, read as any limits file)."""
+    return load_limits(Path(str(resources.files("impact") / "data" / file_name)))
+
+
+PANDA_LIMITS = _preset("panda_limits.toml")  # Franka's "Limits for Panda"
+FR3_LIMITS = _preset("fr3_limits.toml")  # Franka's "Limits for Franka Research 3" (the source's URL in the file)
+PRESETS = {"panda": PANDA_LIMITS, "fr3": FR3_LIMITS}

@@ -282,7 +282,7 @@ def simulate_case(robot: RobotModel, table: Table, planned: Material, case: Case
                                       posture_path=path)
         block = KelvinVoigtBlock(case.stiffness, case.damping, surface=np.asarray(case.contact_position),
                                  normal=normal)
-        sensing = SensorConfig(seed=case.seed) if cfg.sensor_noise else SensorConfig.ideal()
+        sensing = SensorConfig.for_run(cfg.sensor_noise, case.seed)
         run = run_impact(robot, q_start, block, controller, planned.max_penetration, duration=cfg.duration,
                          settle_after_contact=cfg.settle_after_contact, sensing=sensing,
                          strict_acceleration=cfg.strict_acceleration)

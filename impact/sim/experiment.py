@@ -32,7 +32,7 @@ from impact.sim.closed_loop import Command, ImpactController, Phase, PosturePath
 from impact.sim.contact import KelvinVoigtBlock
 from impact.sim.limits_monitor import LimitReport, LimitsMonitor
 from impact.sim.plant import Plant
-from impact.sim.sensors import SensorConfig
+from impact.sim.sensors import CycleSensors, SensorConfig
 from impact.sim.speed_limits import SpeedLimit
 from impact.tables import Table
 
@@ -214,32 +214,27 @@ class ImpactRun:
     @property
     def touch_index(self) -> int | None:
         """First cycle whose start state is inside the material (``z > 0``), or None."""
-        idx = np.flatnonzero(self.z > 0.0)
-        return int(idx[0]) if idx.size else None
+        return _first(self.z > 0.0)
 
     @property
     def detection_index(self) -> int | None:
         """First cycle in the contact phase (the measured force exceeded the threshold), or None."""
-        idx = np.flatnonzero(self.phase == Phase.CONTACT)
-        return int(idx[0]) if idx.size else None
+        return _first(self.phase == Phase.CONTACT)
 
     @property
     def contact_time(self) -> float | None:
         """Time of contact detection, s from the start."""
-        i = self.detection_index
-        return None if i is None else float(self.t[i])
+        return _value_at(self.t, self.detection_index)
 
     @property
     def touch_time(self) -> float | None:
         """Time the tool first entered the material (ground truth), s."""
-        i = self.touch_index
-        return None if i is None else float(self.t[i])
+        return _value_at(self.t, self.touch_index)
 
     @property
     def pre_impact_velocity(self) -> float | None:
         """Tool speed along ``n`` when it reached the surface (no contact force had acted yet), m/s."""
-        i = self.touch_index
-        return None if i is None else float(self.zd[i])
+        return _value_at(self.zd, self.touch_index)
 
     @property
     def v_limit_at_contact(self) -> float | None:
@@ -286,28 +281,15 @@ class ImpactRun:
         }
 
 
-class _Sensors:
-    """Per-cycle measurement of the true state (seeded; force sampled at its own rate).
+def _first(mask: np.ndarray) -> int | None:
+    """The first index where ``mask`` holds, or None."""
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
 
-    The controller sees encoder angles and velocities with the configuration's noise and the normal force with
-    ``force_noise_n`` (one axis of the force sensor), held between the force sensor's samples.
-    """
 
-    def __init__(self, sensing: SensorConfig, dt: float) -> None:
-        self.s = sensing
-        self.rng = np.random.default_rng(sensing.seed)
-        self.every = max(1, int(round(1.0 / (sensing.force_rate_hz * dt))))
-        self.k = 0
-        self.f_held = 0.0
-
-    def measure(self, q: np.ndarray, qd: np.ndarray, f: float) -> tuple[np.ndarray, np.ndarray, float]:
-        s, rng = self.s, self.rng
-        q_m = q + rng.normal(0.0, s.encoder_noise_rad, q.shape) if s.encoder_noise_rad else q
-        qd_m = qd + rng.normal(0.0, s.velocity_noise_rad_s, qd.shape) if s.velocity_noise_rad_s else qd
-        if self.k % self.every == 0:
-            self.f_held = f + (rng.normal(0.0, s.force_noise_n) if s.force_noise_n else 0.0)
-        self.k += 1
-        return q_m, qd_m, self.f_held
+def _value_at(values: np.ndarray, i: int | None) -> float | None:
+    """``values[i]`` as a float, None for no index."""
+    return None if i is None else float(values[i])
 
 
 def run_impact(robot: RobotModel, q_start: np.ndarray, block: KelvinVoigtBlock, controller: ImpactController,
@@ -319,7 +301,7 @@ def run_impact(robot: RobotModel, q_start: np.ndarray, block: KelvinVoigtBlock, 
         raise InputError(f"duration {duration} s must be positive")
     plant = Plant(robot, block, q_start, dt=dt)
     controller.reset(plant.q)
-    sensors = _Sensors(sensing, dt)
+    sensors = CycleSensors(sensing, dt)
     monitor = LimitsMonitor(robot.limits, dt, max_penetration, strict_acceleration=strict_acceleration)
     steps = int(round(duration / dt))
     n = robot.nq

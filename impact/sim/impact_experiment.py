@@ -82,7 +82,7 @@ class PreparedImpact:
 
     @property
     def sensing(self) -> SensorConfig:
-        return SensorConfig(seed=self.setup.seed) if self.setup.noise else SensorConfig.ideal()
+        return SensorConfig.for_run(self.setup.noise, self.setup.seed)
 
     def controller(self, limit: SpeedLimit) -> ImpactController:
         config = ControllerConfig(f_des=self.setup.f_des, accel_fraction=self.setup.accel_fraction)

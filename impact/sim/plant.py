@@ -213,6 +213,7 @@ class Plant:
         self.saturation_count += first_sat
         self.steps += 1
         self._t = self._t_reset + self.steps * self.dt  # no drift from repeated sums
-        qdd, tool, contact = first  # type: ignore[misc]
+        assert first is not None  # substeps >= 1: the loop ran
+        qdd, tool, contact = first
         return StepResult(t=t0, q=q0, qd=qd0, qdd=qdd, tau_cmd=np.asarray(tau_cmd, dtype=float).copy(),
                           tau_applied=first_tau, saturated=first_sat, contact=contact, tool=tool)

@@ -44,7 +44,14 @@ DEFAULT_EPOCH_NS = 1_700_000_000_000_000_000  # 2023-11-14T22:13:20Z: log times 
 
 @dataclass(frozen=True)
 class TrueTrajectory:
-    """Ground truth of a run at the simulation rate (one row per control period)."""
+    """Ground truth of a run at the simulation rate (one row per control period).
+
+    Not the planner's :class:`impact.plan.result.Trajectory`, though both are time series of ``z``, ``zd``
+    and ``f``: that one is the MPC's *plan* of the penetration alone (the contact direction, ``h + 1``
+    states on the planning step, with the inputs that produce them, from the contact instant); this one
+    is what the simulated arm *did* over a whole run (every joint, the torques, the 3-D force and the
+    tool position at 1 kHz), the input of :class:`Sensors`. Neither holds the other's fields.
+    """
 
     time: np.ndarray  # (N,) s
     q: np.ndarray  # (N, n) rad
@@ -97,6 +104,11 @@ class SensorConfig:
             raise InputError(f"clock offset {self.clock_offset_s} s is not finite")
         if not np.isfinite(self.force_latency_s) or not 0.0 <= self.force_latency_s <= 1.0:
             raise InputError(f"force latency {self.force_latency_s} s must be between 0 and 1 s")
+
+    @staticmethod
+    def for_run(noisy: bool, seed: int = 0) -> "SensorConfig":
+        """The default sensors with ``seed`` when ``noisy``, else :meth:`ideal` ones."""
+        return SensorConfig(seed=seed) if noisy else SensorConfig.ideal()
 
     @staticmethod
     def ideal(seed: int = 0) -> "SensorConfig":
@@ -189,8 +201,42 @@ def decimation(sim_rate_hz: float, rate_hz: float, what: str) -> int:
     return step
 
 
+class CycleSensors:
+    """What the controller measures each cycle of a closed-loop run: the noise of :class:`SensorConfig`, causally.
+
+    One noise model (the levels, the rate and the seed of a :class:`SensorConfig`), two samplers: this one
+    draws, cycle by cycle and before the state is known further, what the controller reads (encoder angles
+    and velocities with their noise; the normal force with ``force_noise_n``, one axis of the force sensor,
+    held between the force sensor's samples); :class:`Sensors` draws every recorded stream of a finished run
+    at once. They are not merged because their draws differ in order and in what is drawn (a log also has
+    torques, the full wrench, a pose and a Franka state), and each one's seeded numbers are part of outputs
+    (the experiment's JSON, the sample logs) that stay the same.
+    """
+
+    def __init__(self, sensing: SensorConfig, dt: float) -> None:
+        self.s = sensing
+        self.rng = np.random.default_rng(sensing.seed)
+        self.every = max(1, int(round(1.0 / (sensing.force_rate_hz * dt))))
+        self.k = 0
+        self.f_held = 0.0
+
+    def measure(self, q: np.ndarray, qd: np.ndarray, f: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """Measured ``(q, qd, f)`` of this cycle from the true ones (rad, rad/s, N)."""
+        s, rng = self.s, self.rng
+        q_m = q + rng.normal(0.0, s.encoder_noise_rad, q.shape) if s.encoder_noise_rad else q
+        qd_m = qd + rng.normal(0.0, s.velocity_noise_rad_s, qd.shape) if s.velocity_noise_rad_s else qd
+        if self.k % self.every == 0:
+            self.f_held = f + (rng.normal(0.0, s.force_noise_n) if s.force_noise_n else 0.0)
+        self.k += 1
+        return q_m, qd_m, self.f_held
+
+
 class Sensors:
-    """Measures a ground-truth :class:`TrueTrajectory` as configured."""
+    """Measures a ground-truth :class:`TrueTrajectory` as configured: every stream a log records, at once.
+
+    The closed loop's controller reads the same noise model cycle by cycle through :class:`CycleSensors`
+    (why they are two samplers: there).
+    """
 
     def __init__(self, robot: RobotModel, config: SensorConfig = SensorConfig()) -> None:
         self.robot = robot
