@@ -13,8 +13,10 @@ Two coordinate formulas live here on purpose, side by side:
 - :meth:`Axis.nodes` is the reader's formula ``min + (max - min) j / (count - 1)``
   (the C++ reader's too), used to describe, export and plot a table.
 
-They agree to the last bit at most nodes and differ by one rounding (at most
-about ``2e-16 (max - min)``) at the others; see ``docs/table-format.md``.
+They agree to the last bit at most nodes (about 88 % of those of the grids in
+the tests and docs, counts 2 to 60) and differ by a few roundings (at most 4
+ulps of the larger bound) at the others. Lookups do not use either: they map a
+coordinate to ``(x - min) / (max - min) (count - 1)``.
 """
 from __future__ import annotations
 

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from impact.atomic import atomic_path
 from impact.errors import TableError
@@ -84,9 +86,6 @@ def _with_unit(name: str, unit: str) -> str:
 
 
 def _write_parquet(frame: pd.DataFrame, meta: dict[str, str], path: Path) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     arrow = pa.Table.from_pandas(frame, preserve_index=False)
     merged = {**(arrow.schema.metadata or {}), **{k.encode(): v.encode() for k, v in meta.items()}}
     pq.write_table(arrow.replace_schema_metadata(merged), path)

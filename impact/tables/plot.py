@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure  # the object-oriented API: no pyplot, no global backend to select
 
 from impact.atomic import atomic_path
 from impact.errors import TableError
@@ -41,11 +42,6 @@ def plot_table(path: Path | str, out: Path | str, channel: str = "v_safe", mater
     """Heat maps of ``channel`` over the first two continuous axes, one panel per node of the third (PNG, PDF or
     SVG by the extension of ``out``); the colour bar keys the channel's value and unit."""
     figure_format(out, "-o")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     table = Table.open(path)
     axes = table.axes
     mapped, sliced, fixed = _layout(table, material)
@@ -63,8 +59,8 @@ def plot_table(path: Path | str, out: Path | str, channel: str = "v_safe", mater
     picks = np.unique(np.linspace(0, n3 - 1, min(n3, max_slices)).round().astype(int))
     ncols = min(3, len(picks))
     nrows = int(np.ceil(len(picks) / ncols))
-    fig, grid = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows), squeeze=False,
-                             constrained_layout=True)
+    fig = Figure(figsize=(4.2 * ncols, 3.6 * nrows), layout="constrained")
+    grid = fig.subplots(nrows, ncols, squeeze=False)
     ok_values = values[status == Status.OK]
     vmax = float(ok_values.max()) if ok_values.size else 1.0
     a0, a1 = axes[mapped[0]], axes[mapped[1]]
@@ -95,5 +91,4 @@ def plot_table(path: Path | str, out: Path | str, channel: str = "v_safe", mater
     out = Path(out)
     with atomic_path(out, force) as tmp:
         save_figure(fig, tmp, dpi=110, option="-o")
-    plt.close(fig)
     return out
