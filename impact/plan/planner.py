@@ -216,6 +216,19 @@ class Planner:
                 return infeasible("no plan keeps the limits between samples after tightening", lp.n_inequalities,
                                   used)
 
+        return self._optimal(lp, pred, y, z_dual, used, material, cl, timings, (t0, t3))
+
+    def _optimal(self, lp: LinearProgram, pred: Prediction, y: np.ndarray, z_dual: np.ndarray | None, used: str,
+                 material: Material, cl: "ContactLimits", timings: dict[str, float], clocks: tuple[float, float]
+                 ) -> PlanResult:
+        """The plan of an optimal LP answer ``y``: its binding limit, the secondary QP, the between-sample check.
+
+        ``clocks``: when the solve started and when its LP ended (the binding's timing counts from there).
+        """
+        o, clock = self.options, time.perf_counter
+        k, d, z_max = material.stiffness, material.damping, material.max_penetration
+        m, (zd_min, zd_max) = cl.terms.effective_mass, cl.velocity_bounds
+        t0, t3 = clocks
         v = float(y[0])
         if v <= 1e-12:  # zd_1 = 0 is the optimum (round-off may leave -1e-15)
             v = 0.0
@@ -234,12 +247,12 @@ class Planner:
         timings["qp"] = t5 - t4
         between = None
         if o.between_samples != "off":
-            between = evaluate(x_plan, pred, k, d, m, z_max, zd_min, zd_max, rows, self.robot.joint_names,
+            between = evaluate(x_plan, pred, k, d, m, z_max, zd_min, zd_max, cl.rows, self.robot.joint_names,
                                o.evaluation_substeps)
         timings["between"] = clock() - t5
         timings["total"] = clock() - t0
         return PlanResult(v_max=v, status=PlanStatus.OPTIMAL, reason="", binding=binding, binding_detail=detail,
-                          effective_mass=m, polygon=polygon, trajectory=_trajectory(pred, x_plan),
+                          effective_mass=m, polygon=cl.polygon, trajectory=_trajectory(pred, x_plan),
                           velocity_bounds=(zd_min, zd_max), n_inequalities=lp.n_inequalities, solver=used,
                           material=material, between=between, timings=timings, sensitivities=sens)
 
