@@ -15,7 +15,8 @@ import numpy as np
 
 from impact.material import Material
 from impact.plan import Planner, PlanStatus, plan_robust
-from impact.robot.model import RobotModel, unit
+from impact.robot.model import RobotModel
+from impact.robot.vectors import unit
 from impact.tables.format import Status
 from impact.tables.query import table_point
 from impact.tables.reader import Table

@@ -128,7 +128,10 @@ def _robot_section(robot: dict[str, Any], base: Path) -> tuple[dict[str, Any], A
         if robot_name != "fr3" or not isinstance(f_t_ee, list):
             raise TableError("grid spec: robot.f_t_ee is a list of 3, 6 or 16 numbers, for robot = 'fr3'")
         try:
-            f_t_ee = tuple(float(v) for v in parse_f_t_ee(",".join(repr(float(v)) for v in f_t_ee)).T.reshape(-1))
+            matrix = parse_f_t_ee(",".join(repr(float(v)) for v in f_t_ee))
+            if matrix is None:  # parse_f_t_ee gives None only for no text
+                raise TypeError("no transform given")
+            f_t_ee = tuple(float(v) for v in matrix.T.reshape(-1))
         except (ImpactError, TypeError, ValueError) as exc:
             raise TableError(f"grid spec: robot.f_t_ee: {exc}") from None
     urdf = robot.get("urdf")

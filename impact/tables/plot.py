@@ -81,7 +81,8 @@ def plot_table(path: Path | str, out: Path | str, channel: str = "v_safe", mater
     for panel in list(grid.flat)[len(picks):]:
         panel.axis("off")
     unit = next((c.unit for c in table.channels if c.name == channel), "")
-    fig.colorbar(image, ax=grid, label=f"{channel} ({unit})")
+    if image is not None:  # always: there is at least one panel
+        fig.colorbar(image, ax=grid, label=f"{channel} ({unit})")
     parts = []
     for i, j in fixed.items():
         a = axes[i]
