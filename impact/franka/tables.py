@@ -17,6 +17,8 @@ from impact.tables.reader import Table
 
 
 class RobotTable:
+    """A table opened for the robot: its spec, and the material coordinates every lookup uses."""
+
     def __init__(self, table: Table, spec: GridSpec, robot: RobotModel, coords: dict[str, float],
                  z_max: float) -> None:
         self.table = table
@@ -24,7 +26,6 @@ class RobotTable:
         self.coords = coords
         self.z_max = z_max
         self.normal = np.asarray(spec.normal, float) / np.linalg.norm(spec.normal)
-        self.names = [a.name for a in table.axes]
 
     @classmethod
     def open(cls, path: Path, robot: RobotModel, label: str | None, stiffness: float | None,
