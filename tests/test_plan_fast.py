@@ -95,9 +95,30 @@ def test_fast_path_trajectory_keeps_every_limit_and_matches_the_reference_plan(r
     assert len(differ) <= 0.03 * n and all(abs(r) < 0.15 for r in differ)
 
 
+def _lp_certificate(G, hv, y, lam, feas_tol):
+    """The LP certificate written independently of the core (numpy): rows kept, multipliers >= 0,
+    G^T lam = e_0 and no duality gap, to the core's tolerances."""
+    if not (float((G @ y - hv).max()) <= feas_tol and float(lam.min()) >= -fast.CERTIFY_TOL):
+        return False
+    r = lam @ G
+    r[0] -= 1.0
+    gap = float(hv @ lam) - float(y[0])
+    return float(np.abs(r).max()) <= fast.CERTIFY_TOL and abs(gap) <= fast.CERTIFY_TOL * max(1.0, abs(float(y[0])))
+
+
+def _kkt(H, g, G, hv, x, lam, feas_tol):
+    """The QP's KKT conditions written independently of the core (numpy)."""
+    slack = hv - G @ x
+    if not (float(-slack.min()) <= feas_tol and float(lam.min()) >= -fast.CERTIFY_TOL):
+        return False
+    grad = H @ x + g + lam @ G
+    return float(np.abs(grad).max()) <= fast.KKT_TOL and abs(float(lam @ slack)) <= fast.KKT_TOL
+
+
 def test_fast_path_certificate_and_lp_against_highs_on_its_own_rows(robot, cases):
-    """The core's simplex vertex on its own rows equals HiGHS on the same rows; a perturbed answer or
-    multipliers fail the certificate (so they would go to the reference path)."""
+    """The core's simplex vertex on its own rows equals HiGHS on the same rows and passes the certificate
+    written independently here; the core's certificate refuses a perturbed answer or multipliers (so they
+    would go to the reference path), as the independent one does."""
     quick = Planner(robot, PlanOptions(core="fast", secondary="none"))
     core = quick._fast
     checked = 0
@@ -107,10 +128,11 @@ def test_fast_path_certificate_and_lp_against_highs_on_its_own_rows(robot, cases
         res = quick.solve(q, mat, normal=normal)
         if res.solver != fast.SOLVER_LABEL:
             continue
-        rows = res.n_inequalities - 2 - 2  # the z_1 rows are counted, the two terminal zd rows are eliminated
+        rows = int(core._scal[8])  # the LP's rows (eq. 15 less the eliminated terminal rows)
+        h = core._G.shape[1]
         G, hv = core._G[:rows].copy(), core._hv[:rows].copy()
         y, lam = core._y.copy(), core._lam[:rows].copy()
-        assert core._certified(G, hv, y, lam, 1e-7)
+        assert _lp_certificate(G, hv, y, lam, 1e-7) and core._core.certify(G, hv, rows, h, y, lam, 1e-7)
         c = np.zeros(G.shape[1])
         c[0] = -1.0
         sol = linprog(c, A_ub=G, b_ub=hv, bounds=(None, None), method="highs",
@@ -119,12 +141,64 @@ def test_fast_path_certificate_and_lp_against_highs_on_its_own_rows(robot, cases
         assert y[0] == pytest.approx(sol.x[0], rel=1e-9, abs=1e-12)
         above = y.copy()
         above[0] += 1e-6  # a speed above the optimum breaks a row or the duality gap
-        assert not core._certified(G, hv, above, lam, 1e-7)
+        assert not core._core.certify(G, hv, rows, h, above, lam, 1e-7) and not _lp_certificate(G, hv, above, lam, 1e-7)
         skewed = lam.copy()
         skewed[np.argmax(lam)] *= 0.5  # multipliers that no longer prove optimality
-        assert not core._certified(G, hv, y, skewed, 1e-7)
+        assert not core._core.certify(G, hv, rows, h, y, skewed, 1e-7)
+        negative = lam.copy()
+        negative[np.argmin(lam)] = -1e-6  # a negative multiplier proves nothing
+        assert not core._core.certify(G, hv, rows, h, y, negative, 1e-7)
+        nan = y.copy()
+        nan[3] = np.nan
+        assert not core._core.certify(G, hv, rows, h, nan, lam, 1e-7)
+        # the core's simplex on the rows taken one by one (no structure) finds the same certified optimum
+        y2, lam2, work = np.zeros(h), np.zeros(rows), np.zeros(core._work.size)
+        assert core._core.lp(G, hv, rows, h, y2, lam2, work, 1e-7) >= 0
+        assert y2[0] == pytest.approx(y[0], rel=1e-9, abs=1e-12) and _lp_certificate(G, hv, y2, lam2, 1e-7)
         checked += 1
     assert checked >= 15
+
+
+def test_a_tampered_answer_is_refused_and_the_reference_answers(robot, cases):
+    """The core certifies its LP answer before using it: a vertex moved off the optimum (the test hook adds
+    to zd_1 before the certificate) is refused, and the planner answers with the reference path's plan."""
+    quick = Planner(robot, PlanOptions(core="fast"))
+    plain = Planner(robot, PlanOptions())
+    n = 0
+    for q, normal, mat, f_max, terms, ref in cases[:20]:
+        if ref.status != 0 or f_max is not None:
+            continue
+        assert quick.solve(q, mat, normal=normal).solver == fast.SOLVER_LABEL
+        for step in (1e-6, -1e-6):  # above the optimum breaks a row or the gap; below leaves a duality gap
+            quick._fast._num[8] = step
+            try:
+                assert quick._fast.solve(q, mat, normal) is None
+                b = quick.solve(q, mat, normal=normal)
+            finally:
+                quick._fast._num[8] = 0.0
+            a = plain.solve(q, mat, normal=normal)
+            assert b.solver == a.solver == "daqp" and b.v_max == a.v_max
+        n += 1
+    assert n >= 8
+
+
+def test_core_reads_the_inertia_matrix_in_either_memory_order(robot):
+    """Pinocchio's M is a Fortran-ordered view; a C-ordered copy gives the same plan to the last bit."""
+    import pinocchio as pin
+
+    quick = Planner(robot, PlanOptions(core="fast"))
+    core = quick._fast
+    q = np.array(READY_POSE)
+    core.solve(q, DICE, np.array([0.0, 0.0, -1.0]))
+    first = core._out.copy()
+    pin.computeAllTerms(robot.model, robot.data, q, np.zeros(robot.nq))
+    J6 = pin.getFrameJacobian(robot.model, robot.data, robot.tool_id, pin.LOCAL_WORLD_ALIGNED)
+    assert robot.data.M.flags["F_CONTIGUOUS"] and not robot.data.M.flags["C_CONTIGUOUS"]
+    rows = core._core.solve(q, np.array([0.0, 0.0, -1.0]), J6, np.ascontiguousarray(robot.data.M), robot.data.nle,
+                            core._lims, core._num, 1, 20, core._out, core._codes, core._work)
+    assert rows > 0
+    lay = core._lay
+    np.testing.assert_array_equal(core._out[lay["poly"]:lay["total"]], first[lay["poly"]:lay["total"]])
 
 
 def test_cases_outside_the_core_go_to_the_reference_path(robot):
@@ -179,8 +253,9 @@ def test_effort_secondary_matches_the_reference(robot, cases):
 
 
 def test_core_qp_is_certified_and_gives_daqps_optimum(robot, cases):
-    """The secondary QP by Goldfarb-Idnani in the core: KKT-certified on most cases, with DAQP's objective
-    (DAQP on the same arrays) where both are certain; a perturbed answer fails the KKT check."""
+    """The secondary QP by Goldfarb-Idnani in the core: KKT-certified on most cases (by the core and by the
+    independent check here), with DAQP's objective (DAQP on the same arrays) where both are certain; a
+    perturbed answer fails the core's KKT check."""
     from impact.plan import solvers
 
     quick = Planner(robot, PlanOptions(core="fast"))
@@ -193,13 +268,17 @@ def test_core_qp_is_certified_and_gives_daqps_optimum(robot, cases):
         res = quick.solve(q, mat, normal=normal)
         if res.solver != fast.SOLVER_LABEL:
             continue
-        rows = res.n_inequalities - 4
+        rows = int(core._scal[8])
         G, hv = core._G[:rows + 1].copy(), core._hv[:rows + 1].copy()  # the LP's rows and the floor on zd_1
         H, g = core._H.copy(), core._g.copy()
-        x, lam, work = np.zeros(G.shape[1]), np.zeros(rows + 1), np.zeros(core._work.size)
+        n = G.shape[1]
+        x, lam, work = np.zeros(n), np.zeros(rows + 1), np.zeros(core._work.size)
         total += 1
-        if core._core.qp(H, g, G, hv, rows + 1, G.shape[1], x, lam, work) < 0 or not core._kkt(G, hv, x, lam):
+        if core._core.qp(H, g, G, hv, rows + 1, n, x, lam, work) < 0 or not core._core.kkt(H, g, G, hv, rows + 1, n,
+                                                                                          x, lam, 1e-7):
             continue
+        assert _kkt(H, g, G, hv, x, lam, 1e-7)
+        np.testing.assert_array_equal(core._x, x)  # the plan came from this QP answer (same routine, same arrays)
         certified += 1
         sol = solvers.solve(H, g, G, hv, solver="daqp")
         assert sol.found
@@ -209,7 +288,7 @@ def test_core_qp_is_certified_and_gives_daqps_optimum(robot, cases):
         worst = max(worst, abs(obj_gi - obj_daqp) / max(1.0, abs(obj_daqp)))
         moved = x.copy()
         moved[1] += 1e-4  # off the optimum: stationarity or a row breaks
-        assert not core._kkt(G, hv, moved, lam)
+        assert not core._core.kkt(H, g, G, hv, rows + 1, n, moved, lam, 1e-7) and not _kkt(H, g, G, hv, moved, lam, 1e-7)
     print(f"core QP: {certified} of {total} certified; worst relative objective difference to DAQP {worst:.1e}")
     assert certified >= 0.9 * total and total >= 25
     assert worst <= 1e-6

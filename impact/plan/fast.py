@@ -4,26 +4,29 @@ Selected by ``PlanOptions(core="fast")``. Same problem, same answers (tested aga
 reference on the 200-case correctness set, tests/test_plan_fast.py), built with the structure
 of the problem instead of general array code:
 
-* model terms: one Pinocchio pass (``computeAllTerms``), as ``RobotModel.contact_terms``;
-* limits, polygon and eq. 15's rows: one call into the compiled core
-  (:mod:`impact.plan._fastcore`, plain C over caller-owned buffers): the closed-form velocity
-  bounds (eq. 10), the joint rows and the direct polygon (eqs. 12-13, the box-and-clip
-  construction of :func:`impact.plan.polygon.direct_polygon`), the exact ZOH (eq. 5), the
-  Toeplitz prediction maps and the normalised rows in the reduced variables, the secondary
-  objective;
-* the LP ``max zd_1``: a dense primal simplex in the core, whose answer is **certified** here
-  (every row kept to the feasibility tolerance, multipliers non-negative, stationarity and
-  duality gap below 1e-10): a certified vertex is the LP optimum, whatever the back end;
-* the secondary QP: Goldfarb-Idnani's dual active-set method in the core, its answer certified
-  here (KKT: rows kept, multipliers >= 0, stationarity and complementarity below 1e-9), else
-  DAQP on the same arrays, as in the reference;
-* the binding limit: the reference's aggregation of the LP multipliers.
+* model terms: one Pinocchio pass (``computeAllTerms``) and the tool's frame Jacobian;
+* everything after them: one call into the compiled core (:mod:`impact.plan._fastcore`, plain C
+  over buffers this object owns, see _fastcore.c): the closed-form velocity bounds (eq. 10), the
+  joint rows and the direct polygon (eqs. 12-13, the box-and-clip construction of
+  :func:`impact.plan.polygon.direct_polygon`), the exact ZOH (eq. 5), the Toeplitz prediction maps
+  and the normalised rows in the reduced variables, the secondary objective;
+* the LP ``max zd_1``: a dense primal simplex whose ratio test runs on the rows' structure (four
+  Toeplitz products per step instead of one product per row), and whose answer is **certified** in
+  the core before it is used (every row kept to the feasibility tolerance, multipliers
+  non-negative, stationarity and duality gap below 1e-10): a certified vertex is the LP optimum,
+  whatever the algorithm that found it;
+* the binding limit: the multipliers summed by limit in the core, in the reference's order of
+  additions; ranked and worded here as by the reference's aggregation;
+* the secondary QP: Goldfarb-Idnani's dual active-set method in the core, its answer checked there
+  (KKT: rows kept, multipliers >= 0, stationarity and complementarity below 1e-9), else DAQP on the
+  same arrays, as in the reference; the trajectory from the same maps.
 
 Whenever the core does not handle a case (qd != 0, self-motion references, Cartesian limits,
 Bretl-Lall, sub-sample constraints, a polygon left to the careful construction, a degenerate
-or empty problem) or cannot certify its LP answer, :meth:`FastPath.solve` returns ``None``
-and the planner runs the reference path: the fast path never answers on its own what it cannot
-prove (see ``tests/test_plan_fast.py``).
+or empty problem, q outside its limits) or cannot certify its LP answer, :meth:`FastPath.solve`
+returns ``None`` and the planner runs the reference path: the fast path never answers on its own
+what it cannot prove (see ``tests/test_plan_fast.py``). Nothing is carried from one call to the
+next but preallocated buffers, so an answer never depends on the calls before it.
 """
 from __future__ import annotations
 
@@ -36,8 +39,8 @@ import pinocchio as pin
 
 from impact.material import Material
 from impact.plan import solvers
-from impact.plan.binding import Binding
-from impact.plan.mpc import LinearProgram, n_inequalities
+from impact.plan.binding import Binding, decode
+from impact.plan.mpc import n_inequalities
 from impact.plan.polygon import Polygon
 from impact.plan.result import PlanResult, PlanStatus, Trajectory
 
@@ -46,8 +49,10 @@ if TYPE_CHECKING:  # the planner imports this module; only its types are needed 
     from impact.robot import RobotModel
 
 SOLVER_LABEL = "simplex (certified)"  # what PlanResult.solver says: the LP that gave v_max
-CERTIFY_TOL = 1e-10  # stationarity residual and duality gap of the LP certificate (rows of unit norm)
-KKT_TOL = 1e-9  # stationarity and complementarity of the secondary QP's answer (unit Hessian diagonal)
+CERTIFY_TOL = 1e-10  # the LP certificate's stationarity and duality gap (rows of unit norm): CERTIFY_TOL in C
+KKT_TOL = 1e-9  # the QP's stationarity and complementarity (unit Hessian diagonal): KKT_TOL in _fastcore.h
+_S = {"zd_min": 0, "zd_max": 1, "mass": 4, "edges": 5, "scale": 6, "rows": 8, "t_prepare": 9, "t_lp": 10,
+      "t_qp": 11, "n_bind": 12, "qp_ok": 13}  # slots of the core's scalars (enum S_* in _fastcore.h)
 _SECONDARY_CODE = {"none": 0, "force": 1, "effort": 2}
 
 
@@ -67,39 +72,50 @@ def handles(options: PlanOptions) -> bool:
             and o.between_samples == "off" and o.horizon <= 2000)
 
 
+
+
 class FastPath:
     """Buffers and views of the compiled core for one robot and one set of options (one per thread)."""
 
     def __init__(self, robot: RobotModel, options: PlanOptions) -> None:
         from impact.plan import _fastcore
+        from impact.plan.planner import _describe  # the reference's wording of a limit (cached)
 
         self._core = _fastcore
+        self._describe = _describe
         self.robot = robot
         self.options = options
         h = options.horizon
         lay = _fastcore.layout(h)
         self._lay = lay
-        self._out = np.zeros(lay["total"])
+        self._out = out = np.zeros(lay["total"])
         self._codes = np.zeros(lay["codes_total"], dtype=np.int64)
-        self._y = np.zeros(h)
-        self._x = np.zeros(h)
-        rows_max = (lay["hv"] - lay["G"]) // h
+        self._work = np.zeros(lay["work"])
+        rows_max = lay["rows_max"]
         self._rows_max = rows_max
-        self._lam = np.zeros(rows_max)  # the LP's multipliers
-        self._lamq = np.zeros(rows_max)  # the secondary QP's
-        self._work = np.zeros(3 * h * h + 5 * rows_max + 8 * h + 8)  # see _fastcore.lp and .qp
-        out = self._out
         n1 = h + 1
         self._G = out[lay["G"]:lay["G"] + rows_max * h].reshape(rows_max, h)
         self._hv = out[lay["hv"]:lay["hv"] + rows_max]
-        self._maps = tuple(out[lay[k]:lay[k] + n * n1].reshape(n, n1)
-                           for k, n in (("Z", n1), ("ZD", n1), ("ZDD", h), ("F", h)))
-        self._tlast = out[lay["tlast"]:lay["tlast"] + h]
+        self._y, self._x = out[lay["y"]:lay["y"] + h], out[lay["x"]:lay["x"] + h]
+        self._lam, self._lamq = out[lay["lam"]:lay["lam"] + rows_max], out[lay["lamq"]:lay["lamq"] + rows_max]
         self._H = out[lay["H"]:lay["H"] + h * h].reshape(h, h)
         self._g = out[lay["g"]:lay["g"] + h]
         self._scal = out[lay["scal"]:lay["scal"] + 16]
+        self._traj = out[lay["traj"]:lay["traj"] + 3 * n1 + 3 * h]
+        self._bind = out[lay["bind"]:lay["bind"] + 2 * rows_max]
+        self._pcodes = self._codes[rows_max:]
         self._zeros = np.zeros(robot.nq)
-        self._times = np.arange(h + 1) * options.dt
+        f_max = math.nan if options.force_max is None else float(options.force_max)
+        # k, d, z_max (per call), dt, f_max, f_des, optimum and feasibility tolerances, test perturbation
+        self._num = np.array([0.0, 0.0, 0.0, options.dt, f_max, options.f_des, options.optimum_tolerance,
+                              options.feasibility_tolerance, 0.0])
+        self._limits = robot.limits
+        self._lims = self._pack_limits()
+
+    def _pack_limits(self) -> np.ndarray:
+        lim = self._limits
+        return np.ascontiguousarray(np.concatenate([lim.q_min, lim.q_max, lim.qd_max, lim.qdd_max, lim.tau_max]),
+                                    dtype=float)
 
     def solve(self, q: np.ndarray, material: Material, normal: np.ndarray) -> PlanResult | None:
         """The plan, or ``None`` when this path cannot answer with certainty (the caller then runs the
@@ -107,110 +123,69 @@ class FastPath:
         o, robot = self.options, self.robot
         clock = time.perf_counter
         t0 = clock()
-        lim = robot.limits
         q = np.asarray(q, dtype=float)
-        if not (q.shape == lim.q_min.shape and ((q >= lim.q_min) & (q <= lim.q_max)).all()):
+        if q.shape != self._zeros.shape:
             return None  # the reference words the error
-        nrm = np.asarray(normal, dtype=float).reshape(3)
-        length = math.sqrt(float(nrm.dot(nrm)))
-        if not (math.isfinite(length) and length >= 1e-12):
-            return None
+        if robot.limits is not self._limits:  # a robot given new limits: packed again
+            self._limits = robot.limits
+            self._lims = self._pack_limits()
         model, data = robot.model, robot.data
         pin.computeAllTerms(model, data, q, self._zeros)  # CRBA (upper triangle), nle, joint Jacobians
         pin.updateFramePlacements(model, data)
-        J = (nrm / length).dot(pin.getFrameJacobian(model, data, robot.tool_id, pin.LOCAL_WORLD_ALIGNED)[:3])
-        M = np.ascontiguousarray(data.M)
+        J6 = pin.getFrameJacobian(model, data, robot.tool_id, pin.LOCAL_WORLD_ALIGNED)
         t1 = clock()
-        f_max = math.nan if o.force_max is None else float(o.force_max)
-        k, d, z_max = float(material.stiffness), float(material.damping), float(material.max_penetration)
-        rows = self._core.prepare(J, M, data.nle, lim.qd_max, lim.qdd_max, lim.tau_max, k, d, z_max, o.dt, f_max,
-                                  o.f_des, _SECONDARY_CODE[o.secondary], o.horizon, self._out, self._codes)
+        num = self._num
+        num[0], num[1], num[2] = material.stiffness, material.damping, material.max_penetration
+        rows = self._core.solve(q, np.asarray(normal, dtype=float), J6, data.M, data.nle, self._lims, num,
+                                _SECONDARY_CODE[o.secondary], o.horizon, self._out, self._codes, self._work)
         if rows <= 0:
-            return None
+            return None  # not handled, or not certified: the reference path answers
         t2 = clock()
-        h = o.horizon
-        G, hv, y, lam = self._G[:rows], self._hv[:rows], self._y, self._lam[:rows]
-        if self._core.lp(G, hv, rows, h, y, lam, self._work) < 0:
-            return None
-        if not self._certified(G, hv, y, lam, o.feasibility_tolerance):
-            return None
-        t3 = clock()
-        v = float(y[0])
+        scal = self._scal
+        v = float(self._y[0])
         if v <= 1e-12:  # zd_1 = 0 is the optimum (round-off may leave -1e-15)
             v = 0.0
-        lp = LinearProgram(G, hv, self._codes[:rows], self._T(), rows, False,
-                           (self._G[:rows + 1], self._hv[:rows + 1]))
-        binding, detail, sens = (Binding.NONE, "", {})
-        if o.binding:
-            from impact.plan.planner import _binding  # the reference's own aggregation
-
-            binding, detail, sens = _binding(lp, y, lam, robot.joint_names)
+        binding, detail, sens = self._binding(int(scal[_S["n_bind"]])) if o.binding else (Binding.NONE, "", {})
+        t3 = clock()
+        traj = self._trajectory(rows)
+        e = int(scal[_S["edges"]])
+        block = self._out[self._lay["poly"]:self._lay["poly"] + 5 * e].copy()
+        polygon = Polygon(block[:2 * e].reshape(e, 2), block[2 * e:4 * e].reshape(e, 2), block[4 * e:],
+                          self._pcodes[:e].copy(), "direct", 0.0,
+                          (float(scal[_S["scale"]]), float(scal[_S["scale"] + 1])))
         t4 = clock()
-        y_plan = y
-        if o.secondary != "none":
-            y2 = self._secondary(rows, y[0] - o.optimum_tolerance)
-            if y2 is not None:
-                y_plan = y2
-        x = np.empty(h + 1)
-        x[:h] = y_plan
-        x[h] = float(self._tlast @ y_plan)
-        t5 = clock()
-        scal = self._scal
-        e = int(scal[5])
-        lay = self._lay
-        polygon = Polygon(self._out[lay["verts"]:lay["verts"] + 2 * e].reshape(e, 2).copy(),
-                          self._out[lay["P"]:lay["P"] + 2 * e].reshape(e, 2).copy(),
-                          self._out[lay["p"]:lay["p"] + e].copy(), self._codes[-lay["vert_max"]:][:e].copy(),
-                          "direct", 0.0, (float(scal[6]), float(scal[7])))
-        Z, ZD, ZDD, F = self._maps
-        traj = Trajectory(t=self._times.copy(), z=Z @ x, zd=ZD @ x, zdd=ZDD @ x, f=F @ x, u=x[1:] / o.dt)
-        timings = {"model_terms": t1 - t0, "polygon": 0.0, "assembly": t2 - t1, "lp": t3 - t2, "binding": t4 - t3,
-                   "qp": t5 - t4, "between": 0.0}
+        timings = {"model_terms": t1 - t0, "polygon": 0.0, "assembly": float(scal[_S["t_prepare"]]),
+                   "lp": float(scal[_S["t_lp"]]), "binding": t3 - t2, "qp": float(scal[_S["t_qp"]]) + (t4 - t3),
+                   "between": 0.0}
         timings["total"] = clock() - t0
         return PlanResult(v_max=v, status=PlanStatus.OPTIMAL, reason="", binding=binding, binding_detail=detail,
-                          effective_mass=float(scal[4]), polygon=polygon, trajectory=traj,
-                          velocity_bounds=(float(scal[0]), float(scal[1])), n_inequalities=n_inequalities(h, e),
-                          solver=SOLVER_LABEL, material=material, timings=timings,
-                          sensitivities=sens)
+                          effective_mass=float(scal[_S["mass"]]), polygon=polygon, trajectory=traj,
+                          velocity_bounds=(float(scal[_S["zd_min"]]), float(scal[_S["zd_max"]])),
+                          n_inequalities=n_inequalities(o.horizon, e), solver=SOLVER_LABEL, material=material,
+                          timings=timings, sensitivities=sens)
 
-    @staticmethod
-    def _certified(G: np.ndarray, hv: np.ndarray, y: np.ndarray, lam: np.ndarray, feas_tol: float) -> bool:
-        """Primal feasibility (every row to ``feas_tol``), dual feasibility (multipliers >= 0), stationarity
-        ``G^T lam = e_0`` and the duality gap ``hv . lam - y_0``: together they prove ``y_0`` is the LP optimum."""
-        if not (float((G @ y - hv).max()) <= feas_tol and float(lam.min()) >= -CERTIFY_TOL):  # NaN fails too
-            return False
-        r = lam @ G
-        r[0] -= 1.0
-        gap = float(hv @ lam) - float(y[0])
-        return float(np.abs(r).max()) <= CERTIFY_TOL and abs(gap) <= CERTIFY_TOL * max(1.0, abs(float(y[0])))
+    def _binding(self, n_codes: int) -> tuple[Binding, str, dict]:
+        """The limit with the largest summed LP multiplier, as :func:`impact.plan.planner._binding` ranks them
+        (the sums come from the core, added in the reference's order)."""
+        if n_codes == 0:
+            return Binding.NONE, "", {}
+        codes = self._bind[:n_codes].astype(np.int64).tolist()
+        totals = dict(zip(codes, self._bind[self._rows_max:self._rows_max + n_codes].tolist()))
+        ranked = sorted(totals, key=totals.__getitem__, reverse=True)
+        names = self.robot.joint_names
+        sens = {self._describe(c, names): totals[c] for c in ranked[:4]}  # the four largest
+        return decode(ranked[0]).kind, self._describe(ranked[0], names), sens
 
-    def _kkt(self, G: np.ndarray, hv: np.ndarray, x: np.ndarray, lam: np.ndarray) -> bool:
-        """The QP's optimality conditions: rows kept, multipliers >= 0, ``H x + g + G^T lam = 0``, complementarity
-        (the objective is scaled to a unit Hessian diagonal, the rows to unit norm)."""
-        slack = hv - G @ x
-        if not (float(-slack.min()) <= self.options.feasibility_tolerance and float(lam.min()) >= -CERTIFY_TOL):
-            return False  # (NaN fails too)
-        grad = self._H @ x + self._g + lam @ G
-        return float(np.abs(grad).max()) <= KKT_TOL and abs(float(lam @ slack)) <= KKT_TOL
-
-    def _T(self) -> np.ndarray:
-        h = self.options.horizon
-        T = np.eye(h + 1, h)
-        T[h] = self._tlast
-        return T
-
-    def _secondary(self, rows: int, v_floor: float) -> np.ndarray | None:
-        """The lexicographic QP of the reference (:func:`impact.plan.mpc.secondary_problem`) on the core's rows:
-        Goldfarb-Idnani in the core, its answer certified (KKT), else DAQP as in the reference."""
-        G, hv = self._G[:rows + 1], self._hv[:rows + 1]
-        G[-1] = 0.0
-        G[-1, 0] = -1.0  # -zd_1 <= -v_floor
-        hv[-1] = -v_floor
-        x, lam = self._x, self._lamq[:rows + 1]
-        if self._core.qp(self._H, self._g, G, hv, rows + 1, self.options.horizon, x, lam, self._work) >= 0 \
-                and self._kkt(G, hv, x, lam):
-            return x.copy()
-        sol = solvers.solve(self._H, self._g, G, hv, solver="daqp")
-        if not sol.found or float((G @ sol.x - hv).max()) > self.options.feasibility_tolerance:
-            return None
-        return sol.x
+    def _trajectory(self, rows: int) -> Trajectory:
+        """The plan's trajectory (the core's block); if the core's QP answer was not certified, DAQP's on the
+        same arrays, as in the reference, or the LP's vertex when DAQP fails too (as the reference)."""
+        o, h = self.options, self.options.horizon
+        if self._scal[_S["qp_ok"]] == 0.0:
+            G, hv = self._G[:rows + 1], self._hv[:rows + 1]  # the LP's rows and the floor on zd_1 (set by the core)
+            sol = solvers.solve(self._H, self._g, G, hv, solver="daqp")
+            x = sol.x if sol.found and float((G @ sol.x - hv).max()) <= o.feasibility_tolerance else self._y
+            self._core.trajectory(np.ascontiguousarray(x, dtype=float), h, o.dt, self._out)
+        n1 = h + 1
+        b = self._traj.copy()
+        return Trajectory(t=b[:n1], z=b[n1:2 * n1], zd=b[2 * n1:3 * n1], zdd=b[3 * n1:3 * n1 + h],
+                          f=b[3 * n1 + h:3 * n1 + 2 * h], u=b[3 * n1 + 2 * h:])

@@ -1,0 +1,65 @@
+/* Shared declarations of the planner's compiled core (see _fastcore.c for the module and its entry points).
+ * Every function here works on caller-owned buffers of doubles; none allocates beyond small scratch. */
+#ifndef IMPACT_FASTCORE_H
+#define IMPACT_FASTCORE_H
+#include <stddef.h>
+
+#define NJ_MAX 16
+#define ROWS_MAX (4 * NJ_MAX + 2)
+#define VERT_MAX (ROWS_MAX + 8)
+
+/* the scalar slots at the head of the output buffer (layout().scal) */
+enum {
+    S_ZDMIN, S_ZDMAX, S_JLO, S_JHI, S_MASS, S_NEDGES, S_SCALE0, S_SCALE1, S_NROWS,
+    S_T_PREPARE, S_T_LP, S_T_QP, S_NBIND, S_QPOK, S_LPIT, S_QPIT, S_COUNT = 16
+};
+
+/* float64 offsets of the output buffer for a horizon h (fc_layout) */
+typedef struct {
+    ptrdiff_t scal, poly, Z, ZD, ZDD, F, tlast, G, hv, H, g, resp, desc, y, lam, x, lamq, traj, bind, total;
+    ptrdiff_t rows_max, codes_total, work;
+} Layout;
+
+/* the rows of eq. 15 by their structure: row r of G times d is ca_r (A_i . T d) + cb_r (B_i . T d), with
+ * A, B among the Toeplitz maps Z, ZD, ZDD, F (kind 0: Z row i, 1: ZD row i, 2: ZDD row i and F row i) */
+typedef struct {
+    int h, m;
+    const double *R0, *R1; /* responses to zd_1 and to x_1: z (0..h), zd (n1..), zdd (2 n1..), f (2 n1 + h..) */
+    const double *tl;      /* x_h = tl . y (terminal equality) */
+    const double *desc;    /* 4 per row: kind, i, ca, cb */
+} Structure;
+
+Layout fc_layout(int h);
+/* a . b with four independent partial sums (one running sum waits on the latency of every addition) */
+static inline double fc_dot(const double *a, const double *b, int n) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int j = 0;
+    for (; j + 4 <= n; j += 4) { s0 += a[j] * b[j]; s1 += a[j + 1] * b[j + 1]; s2 += a[j + 2] * b[j + 2]; s3 += a[j + 3] * b[j + 3]; }
+    for (; j < n; j++) s0 += a[j] * b[j];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* limits, polygon, ZOH, maps, rows and the secondary objective: the number of rows (> 0) or a negative code */
+int fc_prepare(const double *J, const double *M, int m_fortran, const double *hvec, const double *lims, int n,
+               double k, double d, double z_max, double dt, double f_max, double f_des, int secondary, int h,
+               double *out, long long *codes);
+void fc_structure(const double *out, int h, int rows, Structure *S);
+void fc_rows_times(const Structure *S, const double *d, double *Gd, double *scratch);
+
+/* max y_0 s.t. G y <= hv: iterations (>= 0) or a negative code; *certified set when the answer passed
+ * fc_lp_certify (always checked before returning success) */
+int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, double feas_tol, double *y,
+          double *lam, double *W, ptrdiff_t wlen);
+int fc_lp_certify(const double *G, const double *hv, int m, int n, const double *y, const double *lam,
+                  double feas_tol);
+int fc_binding(const long long *codes, const double *lam, int m, double *bcodes, double *btotals);
+
+/* min 1/2 x'Hx + g'x s.t. G x <= hv (Goldfarb-Idnani): iterations (>= 0) or a negative code */
+int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, double *x,
+          double *lam, double *W, ptrdiff_t wlen);
+int fc_qp_kkt(const double *H, const double *g, const double *G, const double *hv, int m, int n, const double *x,
+              const double *lam, double feas_tol);
+
+#define CERTIFY_TOL 1e-10 /* LP: stationarity and duality gap (rows of unit norm); multipliers >= -this */
+#define KKT_TOL 1e-9      /* QP: stationarity and complementarity (unit Hessian diagonal) */
+#endif

@@ -1,0 +1,194 @@
+/* Compiled core, part 2 (see _fastcore.c): the LP max zd_1 of eq. 15 by a dense primal simplex, its
+ * certificate, and the aggregation of its multipliers by limit (the binding limit). */
+#include <math.h>
+#include <string.h>
+
+#include "_fastcore.h"
+
+#define POS(s) ((s) > 0.0 ? (s) : 0.0) /* max(s, 0), inline */
+
+/* B^-1 of the basis (rows: G[basis[i]] or the unit row e_k) by Gauss-Jordan with partial pivoting,
+ * stored by columns in BT; then y = B^-1 b (b: hv on real rows, the current y_k on artificial ones).
+ * Returns 0 for a (numerically) singular basis. scratch: 2 n^2 + n doubles. */
+static int refactor(const double *G, const double *hv, const double *basis, int n, double *BT, double *y,
+                    double *scratch) {
+    double *A = scratch, *I = scratch + (size_t)n * n, *b = I + (size_t)n * n;
+    for (int i = 0; i < n; i++) {
+        double *ai = A + (size_t)i * n;
+        if (basis[i] >= 0.0) { memcpy(ai, G + (size_t)basis[i] * n, sizeof(double) * n); b[i] = hv[(int)basis[i]]; }
+        else { int kk = (int)(-1.0 - basis[i]); memset(ai, 0, sizeof(double) * n); ai[kk] = 1.0; b[i] = y[kk]; }
+        memset(I + (size_t)i * n, 0, sizeof(double) * n);
+        I[(size_t)i * n + i] = 1.0;
+    }
+    for (int c = 0; c < n; c++) {
+        int piv = c;
+        for (int r = c + 1; r < n; r++) if (fabs(A[(size_t)r * n + c]) > fabs(A[(size_t)piv * n + c])) piv = r;
+        if (fabs(A[(size_t)piv * n + c]) < 1e-14) return 0;
+        if (piv != c) {
+            for (int j = 0; j < n; j++) {
+                double t = A[(size_t)c * n + j]; A[(size_t)c * n + j] = A[(size_t)piv * n + j]; A[(size_t)piv * n + j] = t;
+                t = I[(size_t)c * n + j]; I[(size_t)c * n + j] = I[(size_t)piv * n + j]; I[(size_t)piv * n + j] = t;
+            }
+        }
+        double inv = 1.0 / A[(size_t)c * n + c];
+        for (int j = 0; j < n; j++) { A[(size_t)c * n + j] *= inv; I[(size_t)c * n + j] *= inv; }
+        for (int r = 0; r < n; r++) {
+            if (r == c) continue;
+            double f = A[(size_t)r * n + c];
+            if (f == 0.0) continue;
+            for (int j = 0; j < n; j++) { A[(size_t)r * n + j] -= f * A[(size_t)c * n + j]; I[(size_t)r * n + j] -= f * I[(size_t)c * n + j]; }
+        }
+    }
+    /* I now holds B^-1 (row-major): BT[j][q] = B^-1[q][j] */
+    for (int q = 0; q < n; q++) {
+        double s = 0.0;
+        for (int j = 0; j < n; j++) { BT[(size_t)j * n + q] = I[(size_t)q * n + j]; s += I[(size_t)q * n + j] * b[j]; }
+        y[q] = s;
+    }
+    return 1;
+}
+
+static void multipliers(const double *BT, const double *basis, int m, int n, double *lam) {
+    memset(lam, 0, sizeof(double) * m);
+    for (int i = 0; i < n; i++) if (basis[i] >= 0.0) lam[(int)basis[i]] = BT[(ptrdiff_t)i * n];
+}
+
+/* Primal feasibility (every row to feas_tol), dual feasibility (multipliers >= -CERTIFY_TOL), stationarity
+ * G^T lam = e_0 and the duality gap hv . lam - y_0, both to CERTIFY_TOL: together they prove that y_0 is the
+ * optimum of max y_0 s.t. G y <= hv. NaN fails every test. Returns 1 when certified. */
+int fc_lp_certify(const double *G, const double *hv, int m, int n, const double *y, const double *lam,
+                  double feas_tol) {
+    double r[4 * NJ_MAX + 2048], gap = -y[0];
+    if (n > (int)(sizeof r / sizeof r[0])) return 0;
+    memset(r, 0, sizeof(double) * n);
+    r[0] = -1.0;
+    for (int i = 0; i < m; i++) {
+        const double *gi = G + (ptrdiff_t)i * n;
+        if (!(fc_dot(gi, y, n) - hv[i] <= feas_tol) || !(lam[i] >= -CERTIFY_TOL)) return 0;
+        if (lam[i] == 0.0) continue;
+        for (int j = 0; j < n; j++) r[j] += lam[i] * gi[j];
+        gap += hv[i] * lam[i];
+    }
+    for (int j = 0; j < n; j++) if (!(fabs(r[j]) <= CERTIFY_TOL)) return 0;
+    return fabs(gap) <= CERTIFY_TOL * fmax(1.0, fabs(y[0]));
+}
+
+/* lp: iterations (>= 0) or a negative code (-10 unbounded, -11 iteration limit, -12 the origin is not
+ * feasible, -13 work buffer too small, -14 singular basis, -15 no certificate).
+ * max y_0 s.t. G y <= hv (G: m x n, row-major). Primal simplex on the inequality form from y = 0: the
+ * basis holds n rows, real rows of G or "artificial" unit rows e_k (free multipliers, which leave first);
+ * BT stores the basis inverse by columns (BT[j] = column j of B^-1), so that the multipliers of the
+ * objective e_0 are BT[i][0]. Dantzig pricing, Harris's two-pass ratio test, Bland's rule after degenerate
+ * steps. The ratio test's products G d run by the structure S when given (else row by row). A success is
+ * returned only for an answer that passed fc_lp_certify: at the first optimal basis (product-form factors),
+ * else after refactoring it afresh. lam (m) receives the multipliers (0 off the basis). */
+int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, double feas_tol, double *y,
+          double *lam, double *W, ptrdiff_t wlen) {
+    ptrdiff_t need = 3 * (ptrdiff_t)n * n + 3 * (ptrdiff_t)m + 9 * (ptrdiff_t)n + 3;
+    if (wlen < need) return -13;
+    double *BT = W, *slack = BT + (ptrdiff_t)n * n, *Gd = slack + m, *d = Gd + m, *alpha = d + n;
+    double *inb = alpha + n; /* basis position + 1 of each real row (0: not basic), as doubles */
+    double *basis = inb + m; /* >= 0: real row; < 0: artificial -1 - k */
+    double *scratch = basis + n, *rscratch = scratch + 2 * (ptrdiff_t)n * n + n;
+    memset(BT, 0, sizeof(double) * (size_t)n * n);
+    for (int j = 0; j < n; j++) { BT[(ptrdiff_t)j * n + j] = 1.0; basis[j] = -1.0 - j; y[j] = 0.0; }
+    for (int r = 0; r < m; r++) {
+        if (hv[r] < -1e-12) return -12;
+        slack[r] = hv[r] > 0.0 ? hv[r] : 0.0;
+        inb[r] = 0.0;
+    }
+    const double eps_d = 1e-11, eps_p = 1e-9, harris = 1e-9;
+    int bland = 0, degenerate = 0, it, fresh = 1, since = 0, restarts = 0;
+    const int max_it = 20 * (m + n);
+    for (it = 0; it < max_it; it++) {
+        if (since >= 32) { /* refactor: drift of the product-form updates */
+            if (!refactor(G, hv, basis, n, BT, y, scratch)) return -14;
+            for (int r = 0; r < m; r++) {
+                double sr = hv[r] - fc_dot(G + (ptrdiff_t)r * n, y, n);
+                slack[r] = inb[r] != 0.0 ? 0.0 : sr;
+            }
+            since = 0; fresh = 1;
+        }
+        /* pricing: artificial rows with a nonzero multiplier first, then real rows with a negative one */
+        int sel = -1;
+        double score = 0.0;
+        for (int i = 0; i < n; i++) {
+            double l = BT[(ptrdiff_t)i * n];
+            int art = basis[i] < 0.0;
+            double sc = art ? fabs(l) : -l;
+            if (sc <= eps_d) continue;
+            if (art) sc += 1e6; /* artificial rows leave before real ones */
+            if (bland) {
+                double key = art ? -1e9 + i : basis[i];
+                if (sel < 0 || key < score) { sel = i; score = key; }
+            } else if (sc > score) { sel = i; score = sc; }
+        }
+        if (sel < 0) { /* optimal on these factors: certified as they are, or confirmed on fresh ones */
+            multipliers(BT, basis, m, n, lam);
+            if (fc_lp_certify(G, hv, m, n, y, lam, feas_tol)) return it;
+            if (fresh || restarts > 3) return -15;
+            since = 32; restarts++; it--;
+            continue;
+        }
+        double l = BT[(ptrdiff_t)sel * n];
+        double sigma = basis[sel] < 0.0 ? (l > 0.0 ? 1.0 : -1.0) : -1.0;
+        const double *col = BT + (ptrdiff_t)sel * n;
+        for (int j = 0; j < n; j++) d[j] = sigma * col[j];
+        /* Harris's two-pass ratio test over the rows off the basis: the largest step allowed when each row
+         * may be passed by the tolerance, then among the rows that block within it the largest pivot */
+        if (S) fc_rows_times(S, d, Gd, rscratch);
+        else for (int r = 0; r < m; r++) Gd[r] = fc_dot(G + (ptrdiff_t)r * n, d, n);
+        double tmax = INFINITY; /* (divisions only where the bound improves: s / g < t <=> s < t g for g > 0) */
+        for (int r = 0; r < m; r++) {
+            if (inb[r] != 0.0) { Gd[r] = 0.0; continue; }
+            double s2 = Gd[r], room = POS(slack[r]) + harris;
+            if (s2 > eps_p && room < tmax * s2) tmax = room / s2;
+        }
+        if (!isfinite(tmax)) return -10;
+        int enter = -1;
+        double smax = 0.0, tmin = INFINITY;
+        for (int r = 0; r < m; r++) {
+            if (inb[r] != 0.0 || Gd[r] <= eps_p || POS(slack[r]) > tmax * Gd[r]) continue;
+            if (!bland) { if (Gd[r] > smax) { smax = Gd[r]; enter = r; } continue; }
+            double t = POS(slack[r]) / Gd[r];
+            if (enter < 0 || t < tmin - 1e-15) { tmin = t; enter = r; }
+        }
+        if (enter < 0) return -10;
+        double t = POS(slack[enter]) / Gd[enter];
+        for (int j = 0; j < n; j++) y[j] += t * d[j];
+        for (int r = 0; r < m; r++) if (inb[r] == 0.0) slack[r] -= t * Gd[r];
+        slack[enter] = 0.0;
+        if (basis[sel] >= 0.0) { int lv = (int)basis[sel]; inb[lv] = 0.0; slack[lv] = t; }
+        /* basis row sel := G[enter]: alpha_j = G_enter . (column j of B^-1) */
+        const double *ge = G + (ptrdiff_t)enter * n;
+        for (int j = 0; j < n; j++) alpha[j] = fc_dot(ge, BT + (ptrdiff_t)j * n, n);
+        double piv = alpha[sel];
+        if (fabs(piv) < 1e-12) return -11;
+        double *cs = BT + (ptrdiff_t)sel * n;
+        for (int q = 0; q < n; q++) cs[q] /= piv;
+        for (int j = 0; j < n; j++) {
+            if (j == sel || alpha[j] == 0.0) continue;
+            double *cj = BT + (ptrdiff_t)j * n, a = alpha[j];
+            for (int q = 0; q < n; q++) cj[q] -= a * cs[q];
+        }
+        basis[sel] = enter;
+        inb[enter] = sel + 1.0;
+        fresh = 0; since++;
+        if (t <= 1e-14) { if (++degenerate > 50) bland = 1; } else degenerate = 0;
+    }
+    return -11;
+}
+
+/* The multipliers summed by limit code in the order the codes first appear among the rows with lam > 0
+ * (the same additions, in the same order, as impact.plan.planner._binding): the number of distinct codes. */
+int fc_binding(const long long *codes, const double *lam, int m, double *bcodes, double *btotals) {
+    int nb = 0;
+    for (int r = 0; r < m; r++) {
+        if (!(lam[r] > 0.0)) continue;
+        int b = 0;
+        while (b < nb && bcodes[b] != (double)codes[r]) b++;
+        if (b == nb) { bcodes[nb] = (double)codes[r]; btotals[nb] = 0.0; nb++; }
+        btotals[b] += lam[r];
+    }
+    return nb;
+}

@@ -1,0 +1,172 @@
+/* Compiled core, part 3 (see _fastcore.c): the secondary QP of the lexicographic step by Goldfarb & Idnani's
+ * dual active-set method, and its KKT certificate. */
+#include <math.h>
+#include <string.h>
+
+#include "_fastcore.h"
+
+/* fc_qp -> iterations (>= 0) or a negative code (-20 H not positive definite,
+ * -21 infeasible, -22 iteration limit, -23 work buffer too small).
+ * min 1/2 x'Hx + g'x s.t. G x <= hv by the dual active-set method of Goldfarb & Idnani (1983): from the
+ * unconstrained minimum, the most violated row is added in turn (partial steps drop rows whose multiplier
+ * would turn negative), with J = L^-T Q and the upper-triangular R of the active normals updated by Givens
+ * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). */
+int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, double *x,
+          double *lam, double *W, ptrdiff_t wlen) {
+    int rc = 0;
+    ptrdiff_t need = 3 * (ptrdiff_t)n * n + 4 * (ptrdiff_t)n + 4 * (ptrdiff_t)m + 2 * n;
+    if (wlen < need) return -23;
+    double *Lc = W, *J = Lc + (size_t)n * n, *R = J + (size_t)n * n, *d = R + (size_t)n * n, *z = d + n, *r = z + n;
+    double *u = r + n, *slack = u + n, *act = slack + m; /* act: active set (row indices as doubles) */
+    /* rows have unit norm, so a step t z moves every slack by at most t |z|: a row's slack is recomputed only
+     * when its last exact value minus the distance moved since (moved - seen[i]) may be negative */
+    double *seen = act + 2 * n, moved = 0.0, *inA = seen + m; /* inA[i] != 0: row i is active */
+    /* J is stored by columns (JX(i, j) = J_ij), so that its column operations run over contiguous memory */
+#define JX(i, j) J[(size_t)(j) * n + (i)]
+    /* H = L L^T */
+    for (int j = 0; j < n; j++) {
+        for (int i = j; i < n; i++) {
+            double s2 = H[(size_t)i * n + j];
+            for (int l = 0; l < j; l++) s2 -= Lc[(size_t)i * n + l] * Lc[(size_t)j * n + l];
+            if (i == j) { if (s2 <= 0.0) { rc = -20; goto out; } Lc[(size_t)j * n + j] = sqrt(s2); }
+            else Lc[(size_t)i * n + j] = s2 / Lc[(size_t)j * n + j];
+        }
+    }
+    /* J = L^-T (upper triangular): column j of J is row j of L^-1; L^-1 by forward substitution */
+    memset(J, 0, sizeof(double) * (size_t)n * n);
+    for (int c = 0; c < n; c++) { /* solve L w = e_c: w = column c of L^-1 = row c of J = L^-T */
+        for (int i = 0; i < n; i++) {
+            double s2 = (i == c) ? 1.0 : 0.0;
+            for (int l = c; l < i; l++) s2 -= Lc[(size_t)i * n + l] * JX(c, l);
+            JX(c, i) = (i < c) ? 0.0 : s2 / Lc[(size_t)i * n + i];
+        }
+    }
+    /* x = -H^-1 g = -J J^T g */
+    for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 += JX(i, j) * g[i]; d[j] = s2; }
+    for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = 0; j < n; j++) s2 += JX(i, j) * d[j]; x[i] = -s2; }
+    for (int i = 0; i < m; i++) {
+        const double *gi = G + (size_t)i * n;
+        double s2 = hv[i];
+        for (int j = 0; j < n; j++) s2 -= gi[j] * x[j];
+        slack[i] = s2;
+        seen[i] = 0.0;
+        inA[i] = 0.0;
+    }
+    int q = 0, it = 0;
+    const int max_it = 4 * (m + n);
+    const double viol_tol = 1e-12;
+    for (;;) {
+        /* step 1: the most violated row off the active set */
+        int p = -1;
+        double worst = -viol_tol;
+        for (int i = 0; i < m; i++) {
+            if (slack[i] - (moved - seen[i]) >= -viol_tol) continue; /* cannot be violated */
+            if (seen[i] != moved) {
+                slack[i] = hv[i] - fc_dot(G + (size_t)i * n, x, n);
+                seen[i] = moved;
+            }
+            if (inA[i] != 0.0) continue;
+            if (slack[i] < worst) { worst = slack[i]; p = i; }
+        }
+        if (p < 0) break;
+        double up = 0.0; /* multiplier of p */
+        const double *gp = G + (size_t)p * n;
+        for (;;) {
+            if (++it > max_it) { rc = -22; goto out; }
+            /* d = J^T n_p with n_p = -G_p (GI's rows are n'x >= b) */
+            for (int j = 0; j < n; j++) d[j] = -fc_dot(&JX(0, j), gp, n);
+            /* z = J_2 d_2, r = R^-1 d_1 */
+            double zz = 0.0;
+            memset(z, 0, sizeof(double) * n);
+            for (int j = q; j < n; j++) { const double dj = d[j], *cj = &JX(0, j); for (int i = 0; i < n; i++) z[i] += dj * cj[i]; }
+            for (int i = 0; i < n; i++) zz -= z[i] * gp[i];
+            for (int i = q - 1; i >= 0; i--) {
+                double s2 = d[i];
+                for (int j = i + 1; j < q; j++) s2 -= R[(size_t)i * n + j] * r[j];
+                r[i] = s2 / R[(size_t)i * n + i];
+            }
+            int k = -1;
+            double t1 = INFINITY, t2 = INFINITY;
+            for (int a = 0; a < q; a++) if (r[a] > 0.0 && u[a] / r[a] < t1) { t1 = u[a] / r[a]; k = a; }
+            double znorm = 0.0;
+            for (int i = 0; i < n; i++) { double az = fabs(z[i]); if (az > znorm) znorm = az; }
+            if (znorm > 1e-14 && zz > 1e-300) t2 = -slack[p] / zz;
+            double t = fmin(t1, t2);
+            if (!isfinite(t)) { rc = -21; goto out; }
+            if (isfinite(t2)) { /* primal and dual step */
+                double zn = 0.0;
+                for (int i = 0; i < n; i++) { x[i] += t * z[i]; zn += z[i] * z[i]; }
+                moved += t * sqrt(zn) * (1.0 + 1e-12);
+                slack[p] = hv[p] - fc_dot(gp, x, n); /* the slack of p, exact */
+                seen[p] = moved;
+            }
+            for (int a = 0; a < q; a++) u[a] -= t * r[a];
+            up += t;
+            if (t == t2) { /* full step: add p (Givens on d_2, applied to the columns of J) */
+                for (int j = n - 1; j > q; j--) {
+                    if (d[j] == 0.0) continue;
+                    double rho = sqrt(d[j - 1] * d[j - 1] + d[j] * d[j]), c = d[j - 1] / rho, sn = d[j] / rho;
+                    for (int i = 0; i < n; i++) {
+                        double a1 = JX(i, j - 1), a2 = JX(i, j);
+                        JX(i, j - 1) = c * a1 + sn * a2;
+                        JX(i, j) = -sn * a1 + c * a2;
+                    }
+                    d[j - 1] = rho; d[j] = 0.0;
+                }
+                for (int i = 0; i <= q; i++) R[(size_t)i * n + q] = d[i];
+                if (fabs(d[q]) < 1e-14) { rc = -24; goto out; }
+                act[q] = p; u[q] = up; inA[p] = 1.0; q++;
+                break;
+            }
+            /* partial step: drop active row k (its multiplier reached 0), restore R by Givens */
+            inA[(int)act[k]] = 0.0;
+            for (int a = k; a < q - 1; a++) {
+                act[a] = act[a + 1]; u[a] = u[a + 1];
+                for (int i = 0; i <= a + 1; i++) R[(size_t)i * n + a] = R[(size_t)i * n + a + 1];
+            }
+            q--;
+            for (int a = k; a < q; a++) { /* zero R[a+1][a] */
+                double x1 = R[(size_t)a * n + a], x2 = R[(size_t)(a + 1) * n + a];
+                if (x2 == 0.0) continue;
+                double rho = sqrt(x1 * x1 + x2 * x2), c = x1 / rho, sn = x2 / rho;
+                for (int j = a; j < q; j++) {
+                    double r1 = R[(size_t)a * n + j], r2 = R[(size_t)(a + 1) * n + j];
+                    R[(size_t)a * n + j] = c * r1 + sn * r2;
+                    R[(size_t)(a + 1) * n + j] = -sn * r1 + c * r2;
+                }
+                R[(size_t)(a + 1) * n + a] = 0.0;
+                for (int i = 0; i < n; i++) {
+                    double a1 = JX(i, a), a2 = JX(i, a + 1);
+                    JX(i, a) = c * a1 + sn * a2;
+                    JX(i, a + 1) = -sn * a1 + c * a2;
+                }
+            }
+        }
+    }
+#undef JX
+    memset(lam, 0, sizeof(double) * m);
+    for (int a = 0; a < q; a++) lam[(int)act[a]] = u[a];
+    rc = it;
+out:
+    return rc;
+}
+
+/* The QP's optimality conditions: rows kept to feas_tol, multipliers >= -CERTIFY_TOL, stationarity
+ * H x + g + G^T lam = 0 and complementarity lam . (hv - G x), both to KKT_TOL (the objective is scaled to a
+ * unit Hessian diagonal, the rows to unit norm). NaN fails every test. Returns 1 when certified. */
+int fc_qp_kkt(const double *H, const double *g, const double *G, const double *hv, int m, int n, const double *x,
+              const double *lam, double feas_tol) {
+    double grad[4 * NJ_MAX + 2048], comp = 0.0;
+    if (n > (int)(sizeof grad / sizeof grad[0])) return 0;
+    for (int i = 0; i < n; i++) grad[i] = fc_dot(H + (ptrdiff_t)i * n, x, n) + g[i];
+    for (int r = 0; r < m; r++) {
+        const double *gr = G + (ptrdiff_t)r * n;
+        double slack = hv[r] - fc_dot(gr, x, n);
+        if (!(-slack <= feas_tol) || !(lam[r] >= -CERTIFY_TOL)) return 0;
+        if (lam[r] == 0.0) continue;
+        for (int j = 0; j < n; j++) grad[j] += lam[r] * gr[j];
+        comp += lam[r] * slack;
+    }
+    for (int j = 0; j < n; j++) if (!(fabs(grad[j]) <= KKT_TOL)) return 0;
+    return fabs(comp) <= KKT_TOL;
+}
