@@ -8,15 +8,18 @@ told to stop, and every cycle read so far is in the recorder.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from impact.franka.connection import RobotLink, describe_exception, sample
+from impact.franka.connection import RobotLink, StateSample, describe_exception, sample
 from impact.franka.control import CartesianImpedance, JointImpedance, ToolState
 from impact.franka.recorder import Recorder
 from impact.franka.safety import SafetyMonitor
+
+OnCycle = Callable[[StateSample, ToolState, np.ndarray, CartesianImpedance], None]  # called after each command
 
 
 @dataclass
@@ -44,11 +47,11 @@ class RunOutcome:
     reason: str  # why it ended
     duration: float  # s of robot time
     cycles: int
-    largest: dict = field(default_factory=dict)  # largest speed, force, penetration seen by the safety monitor
+    largest: dict[str, float] = field(default_factory=dict)  # largest speed, force, penetration seen by the safety monitor
 
 
 def run(link: RobotLink, controller: CartesianImpedance, task: Task, monitor: SafetyMonitor,
-        recorder: Recorder, on_cycle=None) -> RunOutcome:
+        recorder: Recorder, on_cycle: OnCycle | None = None) -> RunOutcome:
     """Run ``task`` in torque control until it completes or anything stops it (see the module doc)."""
     lib = link.lib
     reason, completed, t, cycles = "", False, 0.0, 0
@@ -100,7 +103,7 @@ def run(link: RobotLink, controller: CartesianImpedance, task: Task, monitor: Sa
     return RunOutcome(completed, reason, t, cycles, dict(monitor.largest))
 
 
-def _finish(ctrl, lib, controller: CartesianImpedance) -> None:
+def _finish(ctrl: Any, lib: Any, controller: CartesianImpedance) -> None:  # pylibfranka's control and module
     """Ask the motion to finish with the last command, ramped one torque-rate step toward zero."""
     if ctrl is None:
         return

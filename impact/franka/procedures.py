@@ -9,12 +9,16 @@ All times are the robot's (s from the run's first state).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from impact.franka.control import ToolState
 from impact.franka.loop import Reference
+
+Lookup = Callable[[np.ndarray, np.ndarray], tuple[float, bool, str]]  # (position, q) -> (speed m/s, ok, status)
+PostureAt = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (position, q) -> the table's posture there, rad
 
 
 def min_jerk(p0: np.ndarray, p1: np.ndarray, T: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -68,7 +72,7 @@ class LearnTask:
         self.contact_point = self.surface.copy()
         self.impact = 0
         self.v = 0.0
-        self.contacts: list[dict] = []
+        self.contacts: list[dict[str, float]] = []
         self._t_last = 0.0
 
     def _goto(self, phase: str, t: float, p_to: np.ndarray, speed: float | None = None) -> None:
@@ -114,7 +118,7 @@ class LearnTask:
             return Reference(x, v, a)
         if self.phase == "runup":  # accelerate along n to the impact speed, keep it until contact
             target = self.speeds[self.impact]
-            a = cfg.impact_acceleration if self.v < target else 0.0
+            a_n = cfg.impact_acceleration if self.v < target else 0.0
             self.v = min(target, self.v + cfg.impact_acceleration * dt)
             self.x_d = self.x_d + n * self.v * dt
             if fn > cfg.threshold:
@@ -122,7 +126,7 @@ class LearnTask:
                 self.phase, self.t_phase = "hold", t
                 self.x_d = tool.position + n * cfg.hold_depth
                 return Reference(self.x_d.copy(), zero, zero)
-            return Reference(self.x_d.copy(), n * self.v, n * a)
+            return Reference(self.x_d.copy(), n * self.v, n * a_n)
         if self.phase == "hold":
             if tau >= cfg.hold_s:
                 self.impact += 1
@@ -152,7 +156,8 @@ class ImpactConfig:
 class ImpactTask:
     """Approach at the looked-up speed, touch, regulate the force, retreat."""
 
-    def __init__(self, cfg: ImpactConfig, start: ToolState, lookup, posture=None, braking=None) -> None:
+    def __init__(self, cfg: ImpactConfig, start: ToolState, lookup: Lookup, posture: PostureAt | None = None,
+                 braking: tuple[float, np.ndarray] | None = None) -> None:
         """``lookup(position, q) -> (speed m/s, ok, status)`` is the table's posture-checked lookup;
         ``posture(position, q) -> q_target`` the table's posture there (held in the null space)."""
         self.cfg = cfg
@@ -220,6 +225,7 @@ class ImpactTask:
             # full braking until the speed along n is low, then proportionally less: the command reaches the
             # plain bias torque at rest, within the torque rate (no kick when the force regulation takes over)
             ramp = min(1.0, float(n @ tool.velocity) / cfg.brake_ramp_speed)
+            assert self.braking is not None  # the brake phase starts only with a braking plan
             return Reference(self.x_d.copy(), zero, zero, qdd=self.braking[1] * ramp)
         if self.phase == "force":
             if t - self.t_phase >= cfg.hold_s:

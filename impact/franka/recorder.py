@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -35,7 +36,8 @@ class Recorder:
     def __len__(self) -> int:
         return self._rows
 
-    def add(self, t: float, q, dq, tau, wrench, pos, quat, tau_cmd) -> None:
+    def add(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, wrench: np.ndarray, pos: np.ndarray,
+            quat: np.ndarray, tau_cmd: np.ndarray) -> None:
         if self._rows == len(self._data["t"]):
             for k in self._data:
                 self._data[k] = np.concatenate([self._data[k], np.zeros((self._block, self._cols[k]))])
@@ -52,9 +54,10 @@ class Recorder:
         self._rows += 1
 
     def column(self, name: str) -> np.ndarray:
-        return self._data[name][: self._rows].copy()
+        column: np.ndarray = self._data[name][: self._rows].copy()
+        return column
 
-    def write(self, path: Path, metadata: dict, force: bool = False) -> Path:
+    def write(self, path: Path, metadata: dict[str, Any], force: bool = False) -> Path:
         """One rosbag2 folder with MCAP storage (atomic: a failure leaves no partial log)."""
         ts = m.ros2_typestore()
         JointState = ts.types[m.JOINT_STATE]

@@ -94,7 +94,7 @@ def evaluate(x: np.ndarray, pred: Prediction, stiffness: float, damping: float, 
         # relative to the limit's own size; rows whose bound is ~0 (f >= 0) are measured per unit (1 N)
         magnitude[key] = max(abs(rows.g[j]), 1.0)
     rel = {k: v / magnitude[k] for k, v in excess.items()}
-    worst = max(rel, key=rel.get)
+    worst = max(rel, key=lambda name: rel[name])
     worst_rel = rel[worst]
     if worst_rel <= 1e-7:
         worst, worst_rel = "", 0.0

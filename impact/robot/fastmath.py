@@ -46,10 +46,11 @@ def _private_inverse() -> Callable[[Matrix], Matrix]:
     """The gufunc ``np.linalg.inv`` calls, without its type and shape checks; ``np.linalg.inv`` itself when
     numpy's private module is missing or answers differently on a probe matrix (it may move between releases)."""
     try:
-        from numpy.linalg import _umath_linalg
+        from numpy.linalg import _umath_linalg  # optional: numpy's private module, which may move or go
 
         def inverse(a: Matrix) -> Matrix:
-            return _umath_linalg.inv(a, signature="d->d")
+            inv: Matrix = _umath_linalg.inv(a, signature="d->d")
+            return inv
 
         probe = np.array([[4.0, 1.0], [1.0, 3.0]])
         if np.array_equal(inverse(probe), np.linalg.inv(probe)):
@@ -63,7 +64,8 @@ inv_fast = _private_inverse()  # for float64 square matrices (the IK's 6 x 6 J J
 
 
 def clip_plain(q: Vector, low: Vector, high: Vector) -> Vector:
-    return np.clip(q, low, high)
+    clipped: Vector = np.clip(q, low, high)
+    return clipped
 
 
 def norm_plain(v: Vector) -> float:

@@ -19,7 +19,7 @@ import pinocchio as pin
 from impact.errors import ModelError
 from impact.robot.ik import solve_ik
 from impact.robot.limits import PANDA_LIMITS, JointLimits
-from impact.robot.vectors import unit  # also importable from here, as before
+from impact.robot.vectors import unit as unit  # re-exported: importable from here, as before
 
 READY_POSE = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 DEFAULT_TOOL_FRAME = "panda_hand_tcp"

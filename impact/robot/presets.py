@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -91,7 +92,7 @@ class RobotChoice:
     armature: tuple[float, ...] | None
     payload_mass: float
 
-    def kwargs(self) -> dict:
+    def kwargs(self) -> dict[str, Any]:
         """RobotModel keyword arguments."""
         return {"urdf": self.urdf, "tool_frame": self.tool_frame, "limits": self.limits,
                 "payload": Payload(self.payload_mass) if self.payload_mass > 0 else None,

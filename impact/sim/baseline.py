@@ -46,7 +46,7 @@ def table_materials(table: Table) -> list[tuple[str, dict[str, float] | int]]:
     if not names:
         raise InputError("the table has no material axis; give the baseline speed with --baseline-speed")
     grids = [np.linspace(a.min, a.max, a.count) for a in table.axes if a.name in names]
-    out = []
+    out: list[tuple[str, dict[str, float] | int]] = []
     for combo in itertools.product(*grids):
         values = dict(zip(names, (float(v) for v in combo)))
         out.append((", ".join(f"{k}={v:.6g}" for k, v in values.items()), values))

@@ -71,7 +71,8 @@ class CartesianImpedance:
             comp = pin.nonLinearEffects(model, data, q, qd)
         else:
             comp = pin.computeGeneralizedGravity(model, data, q)
-        return comp + tau_task + projector @ tau_posture
+        tau: np.ndarray = comp + tau_task + projector @ tau_posture
+        return tau
 
 
 class GravityCompensation:
@@ -82,4 +83,5 @@ class GravityCompensation:
         self._data = robot.model.createData()
 
     def torque(self, q: np.ndarray, qd: np.ndarray | None = None) -> np.ndarray:
-        return pin.computeGeneralizedGravity(self._model, self._data, np.asarray(q, dtype=float)).copy()
+        g: np.ndarray = pin.computeGeneralizedGravity(self._model, self._data, np.asarray(q, dtype=float)).copy()
+        return g

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,7 @@ class NodePosture:
                                         tol=self.tolerance, posture_gain=self.posture_gain)
 
 
-def posture_gap(robot: RobotModel, q: np.ndarray, normal: np.ndarray, posture: NodePosture) -> dict:
+def posture_gap(robot: RobotModel, q: np.ndarray, normal: np.ndarray, posture: NodePosture) -> dict[str, Any]:
     """How far ``q`` is from the table's node configuration at the same tool position.
 
     ``joint_distance_rad`` is the Euclidean joint-space distance, ``joint_max_rad`` the largest
@@ -208,7 +209,7 @@ class ImpactRun:
     max_penetration: float  # z_max of the planned material, m
     surface: np.ndarray  # point of the undeformed surface, m
     normal: np.ndarray
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
 
     # -- the experiment's numbers --------------------------------------------
     @property
@@ -260,7 +261,7 @@ class ImpactRun:
             return None  # not settled by the end of the run
         return float(self.t[last + 1])
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         i = self.detection_index
         return {
             "contact_time_s": self.contact_time,

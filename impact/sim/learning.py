@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,7 @@ class GroundTruth:
     contact_samples: int  # simulation steps with f > 0
     saturation_count: tuple[int, ...]  # steps with the torque clipped, per joint
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         out = asdict(self)
         out["sensors"] = asdict(self.sensors)
         return out
@@ -244,7 +245,8 @@ def simulate_learning(
     pre_impact = tuple(float(ZD[i]) for i in onsets if phase[i] >= 2)
     truth = GroundTruth(
         pair=pair.name, stiffness=pair.stiffness, damping=pair.damping, max_penetration=pair.max_penetration,
-        normal=tuple(float(x) for x in n), surface=tuple(float(x) for x in surface),
+        normal=(float(n[0]), float(n[1]), float(n[2])),
+        surface=(float(surface[0]), float(surface[1]), float(surface[2])),
         tool_frame=robot.tool_frame, sensors=sensors, seed=sensors.seed, dt=procedure.dt,
         duration_s=steps * procedure.dt,
         commanded_impact_velocities=tuple(float(v) for v in procedure.impact_velocities),

@@ -205,7 +205,12 @@ def combine(reports: list[LimitReport]) -> LimitReport:
         saturation_count=np.sum([r.saturation_count for r in reports], axis=0),
         samples=sum(r.samples for r in reports),
         tolerance=reports[0].tolerance,
-        qdd_physical=None if any(r.qdd_physical is None for r in reports)
-        else np.max([r.qdd_physical for r in reports], axis=0),
+        qdd_physical=_max_or_none([r.qdd_physical for r in reports]),
         strict_acceleration=reports[0].strict_acceleration,
     )
+
+
+def _max_or_none(arrays: list[np.ndarray | None]) -> np.ndarray | None:
+    """The element-wise maximum of the arrays; None when any is missing."""
+    present = [a for a in arrays if a is not None]
+    return np.max(present, axis=0) if len(present) == len(arrays) else None

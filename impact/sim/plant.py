@@ -127,12 +127,14 @@ class Plant:
     @property
     def q(self) -> np.ndarray:
         """Joint angles, rad (a copy)."""
-        return self._q.copy()
+        q: np.ndarray = self._q.copy()
+        return q
 
     @property
     def qd(self) -> np.ndarray:
         """Joint velocities, rad/s (a copy)."""
-        return self._qd.copy()
+        qd: np.ndarray = self._qd.copy()
+        return qd
 
     def tool_state(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> ToolState:
         """Tool pose and velocity at ``(q, qd)`` (default: the current state)."""

@@ -21,6 +21,10 @@ SIGNAL_COLUMNS = ("time_s", "phase", "zd_m_s", "v_limit_m_s", "v_ref_m_s", "f_tr
                   "z_m", "effective_mass_kg")
 
 
+def _vec3(v: np.ndarray) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
+
+
 def run_log(run: ImpactRun, robot: RobotModel, seed: int = 0) -> SimulatedLog:
     """The run as a :class:`~impact.sim.learning.SimulatedLog` (streams measured by the shared sensor model)."""
     traj = TrueTrajectory(time=run.t, q=run.q, qd=run.qd, tau=run.tau_applied, force=run.force, z=run.z,
@@ -31,7 +35,7 @@ def run_log(run: ImpactRun, robot: RobotModel, seed: int = 0) -> SimulatedLog:
     truth = GroundTruth(
         pair=str(run.meta.get("material", "closed-loop")), stiffness=float(run.meta.get("true_stiffness", 0.0)),
         damping=float(run.meta.get("true_damping", 0.0)), max_penetration=run.max_penetration,
-        normal=tuple(float(v) for v in run.normal), surface=tuple(float(v) for v in run.surface),
+        normal=_vec3(run.normal), surface=_vec3(run.surface),
         tool_frame=robot.tool_frame, sensors=config, seed=seed, dt=run.dt, duration_s=float(len(run.t) * run.dt),
         commanded_impact_velocities=() if run.v_limit_at_contact is None else (run.v_limit_at_contact,),
         pre_impact_velocities=() if pre is None else (pre,), peak_penetration=float(np.max(run.z, initial=0.0)),

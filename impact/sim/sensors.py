@@ -267,7 +267,8 @@ class Sensors:
             return np.eye(4).reshape(16)
         pin.framesForwardKinematics(model, self._data, pin.neutral(model))
         fMt = self._data.oMf[model.getFrameId(FLANGE_FRAME)].actInv(self._data.oMf[self.robot.tool_id])
-        return fMt.homogeneous.reshape(16, order="F")
+        f_t_ee: np.ndarray = fMt.homogeneous.reshape(16, order="F")
+        return f_t_ee
 
     def _times(self, time: np.ndarray, offset_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         log_ns = self.config.epoch_ns + np.round(time * 1e9).astype(np.int64)
