@@ -43,7 +43,10 @@ def shell(*args: str, stdin: bytes | None = None) -> subprocess.CompletedProcess
 
 
 def commands():
-    """(path, click command) of every leaf command of the application."""
+    """(path, click command) of every leaf command of the application.
+
+    Commands are resolved by name (as the command line does): a group imports a command's module on first use.
+    """
     import typer.main
 
     from impact.cli.app import app
@@ -51,9 +54,10 @@ def commands():
     out = []
 
     def walk(cmd, path):
-        if hasattr(cmd, "commands"):
-            for name, sub in cmd.commands.items():
-                walk(sub, [*path, name])
+        if hasattr(cmd, "list_commands"):
+            ctx = typer.Context(cmd)
+            for name in cmd.list_commands(ctx):
+                walk(cmd.resolve_command(ctx, [name])[1], [*path, name])
         else:
             out.append((" ".join(path), cmd))
 

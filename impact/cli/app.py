@@ -3,27 +3,48 @@
 Errors raised as :class:`impact.errors.ImpactError` become one line on stderr
 and exit code 2; anything unexpected becomes a one-line internal error (exit
 1) unless ``IMPACT_DEBUG=1`` asks for the traceback.
+
+The commands are :class:`impact.cli.lazy.Lazy` entries: each module is
+imported when the command line names it (see :mod:`impact.cli.lazy`).
 """
 from __future__ import annotations
 
 import os
 import sys
-from typing import Annotated
+import warnings
+from typing import TYPE_CHECKING, Annotated, TextIO, cast
 
 import typer
 
 from impact import __version__
-from impact.cli import identify as identify_cli
-from impact.cli import logs as logs_cli
-from impact.cli import plan as plan_cli
-from impact.cli import robot as robot_cli
-from impact.cli import simulate as simulate_cli
-from impact.cli import tables as tables_cli
-from impact.cli.common import say
+from impact.cli.lazy import Lazy, lazy_group
+from impact.cli.streams import say
 from impact.errors import ImpactError
+
+if TYPE_CHECKING:
+    from typer._click import ClickException  # typer's own (vendored) click
+
+COMMANDS = (
+    Lazy("identify", "impact.cli.identify", "Learn a material's stiffness k (N/m) and damping d (N s/m) from "
+         "penetration logs (paper Sec. V)."),
+    Lazy("plan", "impact.cli.plan", "Plan the largest pre-impact velocity (m/s) at which the tool can hit a soft "
+         "material along the normal n and still stop within the allowed penetration without exceeding any joint "
+         "limit (paper Secs. III-IV)."),
+    Lazy("tables", "impact.cli.tables", "Precomputed safe-velocity tables: build, inspect, lookup, verify, export, "
+         "plot."),
+    Lazy("simulate", "impact.cli.simulate", "Physics simulation of the Panda against a Kelvin-Voigt material: logs, "
+         "impacts, campaigns."),
+    Lazy("robot", "impact.cli.robot", "Drive a Franka Research 3 through pylibfranka (extra: pip install "
+         "'impact\\[robot]'): the learning procedure that records a penetration log, and the paper's Fig. 4 impact "
+         "at the table's speed. Nothing moves without --yes-move; --dry-run only reads the state and checks. Torque "
+         "control with a Cartesian impedance law, hard software limits every cycle, the robot stopped and the log "
+         "written on any abnormal end. See docs/robot.md."),
+    Lazy("logs", "impact.cli.logs", "Inspect robot logs: rosbag2 folders, ROS 1 bags, MCAP, CSV, Parquet."),
+)
 
 app = typer.Typer(
     name="impact",
+    cls=lazy_group(*COMMANDS),
     help=(
         "Robot-safe impacts with soft contacts (Dehio & Kheddar, ICRA 2021).\n\n"
         "Pipeline: [bold]identify[/] learns a material's stiffness k (N/m) and damping d (N s/m) "
@@ -57,34 +78,22 @@ def _root(
     """Robot-safe impacts with soft contacts."""
 
 
-identify_cli.register(app)
-plan_cli.register(app)
-app.add_typer(tables_cli.app, name="tables")
-app.add_typer(simulate_cli.app, name="simulate")
-app.add_typer(robot_cli.app, name="robot")
-app.add_typer(logs_cli.app, name="logs")
-
-
-def _usage_line(exc) -> str:
+def _usage_line(exc: ClickException) -> str:
     """A click usage error (unknown option, bad value, missing argument) as one line with the remedy."""
     where = getattr(getattr(exc, "ctx", None), "command_path", None) or "impact"
     return f"{exc.format_message()} (see '{where} --help')"
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ARG001
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:
     """Library warnings as one plain line (no source excerpt)."""
     say(f"warning: {message}")
 
 
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: every error is one plain line on stderr (exit 2; internal errors exit 1)."""
-    import warnings
-
-    import numpy as np
-
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        # floating-point warnings of numpy (invalid value, divide by zero, empty slice) say nothing a user can act
-        # on: the code checks the finiteness of what it computes and says what is wrong in its own words
+    with warnings.catch_warnings():
+        # floating-point warnings say nothing a user can act on (see impact.cli.lazy.quiet_floating_point)
         warnings.simplefilter("ignore", RuntimeWarning)
         warnings.showwarning = _show_warning
         try:
@@ -92,12 +101,13 @@ def main(argv: list[str] | None = None) -> None:
         except ImpactError as exc:
             say(f"error: {exc}")
             sys.exit(2)
-        except typer.TyperException as exc:  # click's usage errors (typer's vendored click)
-            if type(exc).__name__ == "NoArgsIsHelpError":
-                exc.show()  # the command's help
-                sys.exit(exc.exit_code)
-            say(f"error: {_usage_line(exc) if getattr(exc, 'ctx', None) is not None else exc.format_message()}")
-            sys.exit(getattr(exc, "exit_code", 2))
+        except typer.TyperException as error:  # click's usage errors (typer's vendored click)
+            usage = cast("ClickException", error)  # the one kind of TyperException
+            if type(usage).__name__ == "NoArgsIsHelpError":
+                usage.show()  # the command's help
+                sys.exit(usage.exit_code)
+            say(f"error: {_usage_line(usage) if getattr(usage, 'ctx', None) is not None else usage.format_message()}")
+            sys.exit(getattr(usage, "exit_code", 2))
         except (typer.Abort, KeyboardInterrupt):
             say("interrupted: no output was written")
             sys.exit(130)

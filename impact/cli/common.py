@@ -1,4 +1,4 @@
-"""Pieces shared by the CLI commands: robot options, output, parsing."""
+"""Pieces shared by the CLI commands: output streams and files, `-` as a path, parsing, JSON."""
 from __future__ import annotations
 
 import contextlib
@@ -8,34 +8,18 @@ import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
-import typer
 from rich.console import Console
 
 from impact.errors import InputError
 
-if TYPE_CHECKING:
-    from impact.robot.model import RobotModel
-
-# Results go to stdout (out_console, print_json); diagnostics, progress bars and "wrote FILE" to stderr
-# (err_console, say). Messages are printed as they are: no Rich markup or highlighting, so text in
+# Results go to stdout (out_console, print_json, streams.result_line); diagnostics, progress bars and "wrote FILE"
+# to stderr (err_console, streams.say). Messages are printed as they are: no Rich markup or highlighting, so text in
 # brackets ("missing section [planner]") survives, and no wrapping, so one message is one line.
 err_console = Console(stderr=True, markup=False, highlight=False, soft_wrap=True)
 out_console = Console(markup=False, highlight=False, soft_wrap=True)
-
-
-def say(text: str) -> None:
-    """One plain message line on stderr (a diagnostic, an error, a note of what was written)."""
-    sys.stderr.write(text.rstrip("\n") + "\n")
-    sys.stderr.flush()
-
-
-def result_line(text: str) -> None:
-    """One plain result line on stdout (what a command reports, so that `impact ... > file` keeps it)."""
-    sys.stdout.write(text.rstrip("\n") + "\n")
-    sys.stdout.flush()
 
 
 # -- `-` as a path: standard output for an output, standard input for an input ----------------
@@ -119,13 +103,14 @@ def parse_vector(text: str, size: int | None, what: str) -> np.ndarray:
     return np.array(values)
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """``value`` with NumPy arrays and scalars, tuples and paths as JSON types (NaN and infinity: None)."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, (np.floating, float)):
         f = float(value)
         return f if math.isfinite(f) else None
@@ -138,55 +123,12 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as indented JSON text with a final newline (NaN and infinity become null)."""
+    return json.dumps(jsonable(obj), indent=2) + "\n"
+
+
 def print_json(obj: Any) -> None:
     """One JSON object on standard output (NaN and infinity become null)."""
-    sys.stdout.write(json.dumps(_jsonable(obj), indent=2) + "\n")
+    sys.stdout.write(json_text(obj))
     sys.stdout.flush()
-
-
-# -- robot options shared by plan, tables, identify, simulate ---------------
-UrdfOption = Annotated[
-    Path | None,
-    typer.Option("--urdf", help="URDF of another arm (default: the Panda of example-robot-data).", show_default=False),
-]
-ToolFrameOption = Annotated[
-    str | None, typer.Option("--tool-frame", help="Frame of the model that touches the material; its z axis is the "
-                             "approach axis (default: the robot's tool, panda_hand_tcp or fr3_ee).", show_default=False)
-]
-LimitsOption = Annotated[
-    str | None,
-    typer.Option("--limits", help="Hardware limits: 'panda', 'fr3', or a TOML limits file (see docs/limits.md); "
-                 "default: the robot's own.", show_default=False),
-]
-RobotOption = Annotated[
-    str, typer.Option("--robot", help="Robot: 'panda' (Franka Emika Panda, example-robot-data) or 'fr3' (Franka "
-                      "Research 3: the package's model, FR3 limits, tool fr3_ee = flange * F_T_EE). See docs/robot.md.")
-]
-FTEEOption = Annotated[
-    str | None, typer.Option("--f-t-ee", help="With --robot fr3: the tool's transform from the flange, F_T_EE: "
-                             "'x,y,z' (m), 'x,y,z,roll,pitch,yaw' (m, rad) or 16 numbers column-major (libfranka's "
-                             "layout). Default: the Franka Hand's TCP (0.1034 m, -45 deg about z).", show_default=False)
-]
-PayloadOption = Annotated[
-    float, typer.Option("--payload-mass", help="Extra mass fixed at the tool frame, kg.", min=0.0)
-]
-
-
-def robot_inputs(urdf: Path | None, limits: str | None) -> list[Path]:
-    """The files the shared robot options read (inputs that no output may overwrite)."""
-    files = [] if urdf is None else [Path(urdf)]
-    from impact.robot.presets import is_limits_file
-
-    if limits is not None and is_limits_file(limits):
-        files.append(Path(limits))
-    return files
-
-
-def build_robot(urdf: Path | None, tool_frame: str | None, limits: str | None, payload_mass: float = 0.0,
-                robot: str = "panda", f_t_ee: str | None = None) -> RobotModel:
-    """A RobotModel from the shared CLI options (see :func:`impact.robot.presets.resolve_robot`)."""
-    from impact.robot.presets import parse_f_t_ee, resolve_robot
-
-    model: RobotModel = resolve_robot(robot, limits, urdf=urdf, tool_frame=tool_frame, f_t_ee=parse_f_t_ee(f_t_ee),
-                                      payload_mass=payload_mass)
-    return model

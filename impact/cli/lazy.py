@@ -1,0 +1,107 @@
+"""Commands resolved by name on first use: the one place where the CLI defers an import.
+
+Every CLI module imports what it needs at its top and exposes ``register(parent: typer.Typer) -> None``,
+which adds its command (or its group) to ``parent``. A group (the application, ``tables``, ``simulate``,
+``robot``, ``logs``) lists its commands as :class:`Lazy` entries: a name, the module that registers it and
+the summary its ``--help`` lists. The module is imported when the command line names the command (to run
+it, to print its help or to complete its options), not before: ``impact --help`` and ``impact tables
+--help`` import no command module, and so none of the heavy lower layers (pinocchio, casadi, scipy,
+matplotlib, dask, pylibfranka).
+
+Start-up on the 2-core build machine (``--help`` of each, median of 9 runs alternating with the tree
+before this change, whose application imported every command module at start and the lower layers inside
+the command functions; load average about 2):
+
+==============================  =======  =======
+command                          before   after
+==============================  =======  =======
+``impact --help``                0.49 s   0.30 s
+``impact tables --help``         0.52 s   0.31 s
+``impact plan --help``           0.52 s   1.05 s
+``impact tables lookup --help``  0.55 s   0.44 s
+==============================  =======  =======
+
+``plan --help`` is slower because the plan module now imports the planner (casadi, scipy, pinocchio) at
+its top; running ``impact plan`` imports it in both trees.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import typer
+import typer.main
+from typer.core import TyperCommand, TyperGroup
+
+if TYPE_CHECKING:  # the types of typer's own (vendored) click, as TyperGroup's signatures name them
+    from typer._click import Command, Context
+
+
+@dataclass(frozen=True)
+class Lazy:
+    """A command of a group, by name: ``module`` (dotted) adds it to a parent with ``register(parent)``."""
+
+    name: str
+    module: str
+    summary: str  # the first paragraph of the command's help: the line its group's --help shows
+
+
+class Placeholder(TyperCommand):
+    """A command not imported yet: its name and summary, for the group's --help and shell completion."""
+
+
+class LazyGroup(TyperGroup):
+    """A typer group whose commands are :class:`Lazy` entries (see :func:`lazy_group`)."""
+
+    entries: ClassVar[tuple[Lazy, ...]] = ()
+
+    def __init__(self, **attrs: Any) -> None:
+        super().__init__(**attrs)
+        for entry in self.entries:  # in the entries' order, which is the order --help lists them
+            self.commands.setdefault(entry.name, Placeholder(entry.name, help=entry.summary))
+
+    def resolve_command(
+        self, ctx: Context, args: list[str]
+    ) -> tuple[str | None, Command | None, list[str]]:
+        if args:
+            self.load(args[0])
+        quiet_floating_point(ctx)
+        return super().resolve_command(ctx, args)
+
+    def load(self, name: str) -> Command | None:
+        """The command ``name``, imported and built on first use; None if the group has no such command."""
+        command = self.commands.get(name)
+        if not isinstance(command, Placeholder):
+            return command
+        entry = next(e for e in self.entries if e.name == name)
+        register: Callable[[typer.Typer], None] = importlib.import_module(entry.module).register
+        holder = typer.Typer(rich_markup_mode=self.rich_markup_mode, suggest_commands=self.suggest_commands)
+        register(holder)
+        built = typer.main.get_group(holder).commands[name]
+        self.commands[name] = built
+        return built
+
+
+def lazy_group(*entries: Lazy) -> type[LazyGroup]:
+    """A :class:`LazyGroup` class over ``entries``, to pass as ``typer.Typer(cls=...)``."""
+
+    class Group(LazyGroup):
+        pass
+
+    Group.entries = entries
+    return Group
+
+
+def quiet_floating_point(ctx: Context) -> None:
+    """NumPy's floating-point warnings off while ``ctx`` lives (that is, while its command runs).
+
+    They say nothing a user can act on: the code checks the finiteness of what it computes and says what is
+    wrong in its own words. NumPy is taken from ``sys.modules`` rather than imported: a command whose module
+    did not import it computes nothing with it, and ``--help`` stays free of it.
+    """
+    numpy = sys.modules.get("numpy")
+    if numpy is not None:
+        ctx.with_resource(numpy.errstate(all="ignore"))
