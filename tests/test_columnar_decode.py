@@ -169,3 +169,59 @@ def test_mcap_scan_refuses_what_it_does_not_handle(tmp_path: Path) -> None:
     other.write_bytes(b"not an mcap file at all")
     with pytest.raises(ScanRefused):
         list(McapScan(other, topics).messages())
+
+
+def _irregular_mcap(tmp_path: Path) -> Path:
+    """A rosbag2 MCAP whose records repeat a pattern that breaks now and then (longer joint names)."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import StoragePlugin
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    Wrench, Vector3 = T["geometry_msgs/msg/Wrench"], T["geometry_msgs/msg/Vector3"]
+    path = tmp_path / "irregular"
+    rng = np.random.default_rng(3)
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as bag:
+        cj = bag.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        cw = bag.add_connection("/wrench", "geometry_msgs/msg/WrenchStamped", typestore=ts)
+        for i in range(3000):
+            t = 1_000_000_000 + 1_000_000 * i
+            header = Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="")
+            names = ["a", "b"] if i % 37 else ["a", "bb"]
+            js = T["sensor_msgs/msg/JointState"](header=header, name=names, position=rng.normal(size=2),
+                                                 velocity=rng.normal(size=2), effort=np.zeros(0))
+            bag.write(cj, t, ts.serialize_cdr(js, "sensor_msgs/msg/JointState"))
+            if i % 5 != 3:  # the wrench skips some instants: the pattern breaks there too
+                f = rng.normal(size=6)
+                ws = T["geometry_msgs/msg/WrenchStamped"](header=header, wrench=Wrench(
+                    force=Vector3(x=f[0], y=f[1], z=f[2]), torque=Vector3(x=f[3], y=f[4], z=f[5])))
+                bag.write(cw, t + 1, ts.serialize_cdr(ws, "geometry_msgs/msg/WrenchStamped"))
+    return path
+
+
+def test_periodic_scan_finds_the_records_the_plain_walk_finds(tmp_path: Path) -> None:
+    """The MCAP scan's pattern leap (whole-array record checks) gives the plain record walk's batches,
+    on the sample logs and on a log whose record pattern breaks; the streams equal rosbags' own."""
+    from impact.identify.readers.mcap_scan import McapScan
+
+    irregular = _irregular_mcap(tmp_path)
+    for folder in (REPO / "sample_logs" / "foam_rosbag2_mcap", irregular):
+        storage = next(folder.glob("*.mcap"))
+        topics = frozenset({"/joint_states", "/wrench", "/ft_sensor/wrench", "/wrench_stamped"})
+        plain = list(McapScan(storage, topics, periodic=False).batches())
+        leapt = list(McapScan(storage, topics, periodic=True).batches())
+        assert [b.topic for b in plain] == [b.topic for b in leapt] and plain
+        for a, b in zip(plain, leapt):
+            for name in ("starts", "ends", "log_ns"):
+                assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    scanned, reference = _extract_mcap(irregular, True), _extract_mcap(irregular, False)
+    assert scanned.scanned and scanned.messages_read == reference.messages_read == 3000 + 2400
+    for role, stream in reference.streams.items():
+        if stream is None:
+            assert scanned.streams[role] is None
+            continue
+        for name, value in vars(stream).items():
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(value, getattr(scanned.streams[role], name), equal_nan=True), (role, name)

@@ -188,7 +188,7 @@ def test_batched_jackknife_equals_the_plain_loop_bit_for_bit() -> None:
     segments = np.flatnonzero(rng.random(G) > 0.1)
     plain = J.jackknife_plain(grid, A, b, c, segments)
     assert J.jackknife_batched(grid, A, b, c, segments) == plain
-    assert J.jackknife_batched(grid, A, b, c, segments, block_bytes=P * G * 7 * 8 * 2 * 5) == plain  # blocks of 5
+    assert J.jackknife_batched(grid, A, b, c, segments, block_bytes=P * G * 8 * 2 * 5) == plain  # blocks of 5
     A[3, 10] = 0.0  # a singular leave-one-out system is solved by least squares in both
     A[3, :, 1, :] = A[3, :, :, 1] = 0.0
     assert J.jackknife_batched(grid, A, b, c, segments) == J.jackknife_plain(grid, A, b, c, segments)

@@ -52,6 +52,7 @@ def _follow(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResult, to
         again = fit_once(prep, opt, res.reading, off, topics, final=False)
         assert again.scan is not None
         rest = estimate_latency(again.scan, opt.max_latency, local=LATENCY_LOCAL_S)
+        del again  # not kept while the next fit runs (its arrays are as large as the log's contacts)
         total += rest.latency_s
         off += int(round(rest.latency_s * 1e9))
         cand = replace_latency(rest, total)

@@ -5,9 +5,8 @@ grid points near the estimate, and the vertex of the parabola through its lowest
 
 :func:`jackknife_plain` is the reference: one masked sum and one 2x2 solve per (segment, grid point),
 about ten thousand Python-level calls on a 10-minute log. :func:`jackknife_batched` is its speed twin:
-the masked sums of a block of segments in one array operation (the same additions in the same order:
-a zero weight adds an exact 0.0, and a sum over the segment axis runs in the segment order either
-way), the 2x2 systems of the block in one batched ``solve`` (the same LAPACK call per system), and the
+the masked sums of a block of segments at once (the same products and additions in the same order:
+numpy sums over a leading axis row by row, and a trailing contiguous axis pairwise, in both), the 2x2 systems of the block in one batched ``solve`` (the same LAPACK call per system), and the
 residual ``c - b . theta`` per system as in the plain version. ``tests/test_identify_latency.py``
 checks the two agree bit for bit.
 """
@@ -57,16 +56,19 @@ def jackknife_batched(grid: np.ndarray, A_g: np.ndarray, b_g: np.ndarray, c_g: n
                       segments: np.ndarray, block_bytes: int = BLOCK_BYTES) -> list[float]:
     """:func:`jackknife_plain`, a block of segments at a time (same bits)."""
     P, G = A_g.shape[:2]
-    per_segment = P * G * 7 * 8 * 2  # bytes of the weighted copies of one left-out segment
-    block = max(1, block_bytes // max(per_segment, 1))
+    Ab = np.concatenate([A_g.reshape(P, G, 4), b_g], axis=2)  # (P, G, 6): A and b summed side by side
+    block = max(1, block_bytes // max(P * G * 8 * 2, 1))  # the weighted copies of c for one left-out segment
     out: list[float] = []
     for lo in range(0, len(segments), block):
         js = segments[lo:lo + block]
         w = np.ones((len(js), G))
         w[np.arange(len(js)), js] = 0.0
-        A = (A_g[None] * w[:, None, :, None, None]).sum(axis=2)  # (J, P, 2, 2)
-        b = (b_g[None] * w[:, None, :, None]).sum(axis=2)  # (J, P, 2)
-        c = (c_g[None] * w[:, None, :]).sum(axis=2)  # (J, P)
+        # A and b: a sum over the segment axis adds the rows in order (as .sum(0) does), one segment at a time
+        acc = Ab[None, :, 0, :] * w[:, 0, None, None]
+        for g in range(1, G):
+            acc += Ab[None, :, g, :] * w[:, g, None, None]
+        A, b = acc[..., :4].reshape(len(js), P, 2, 2), acc[..., 4:]
+        c = (c_g[None] * w[:, None, :]).sum(axis=2)  # (J, P): a contiguous sum, pairwise as in the plain version
         theta = _solve_all(A.reshape(-1, 2, 2), b.reshape(-1, 2)).reshape(len(js), P, 2)
         for k in range(len(js)):
             r_j = np.array([float(c[k, i] - b[k, i] @ theta[k, i]) for i in range(P)])

@@ -146,12 +146,20 @@ class _GroupBlocks:
         c[ids] = np.add.reduceat(fd * fd, starts)
         return _GroupBlocks(starts, counts, ids, n_groups, fd, c)
 
-    def sums(self, z: np.ndarray, v: np.ndarray):
-        X = np.stack([z, v], axis=1)
+    def sums(self, z: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # the same products as the plain stacking, written into one (K, 7) scratch array: X, then the products
+        K = len(z)
+        work = np.empty((K, 7))
+        X, products = work[:, :2], work[:, 2:]
+        X[:, 0], X[:, 1] = z, v
         means = np.add.reduceat(X, self.starts, axis=0) / self.counts[:, None]
-        Xd = X - np.repeat(means, self.counts, axis=0)
-        products = np.stack([Xd[:, 0] * Xd[:, 0], Xd[:, 0] * Xd[:, 1], Xd[:, 1] * Xd[:, 1],
-                             Xd[:, 0] * self.fd, Xd[:, 1] * self.fd], axis=1)
+        np.subtract(X, np.repeat(means, self.counts, axis=0), out=X)  # Xd
+        x0, x1 = X[:, 0], X[:, 1]
+        np.multiply(x0, x0, out=products[:, 0])
+        np.multiply(x0, x1, out=products[:, 1])
+        np.multiply(x1, x1, out=products[:, 2])
+        np.multiply(x0, self.fd, out=products[:, 3])
+        np.multiply(x1, self.fd, out=products[:, 4])
         per_run = np.add.reduceat(products, self.starts, axis=0)
         A = np.zeros((self.n_groups, 2, 2))
         b = np.zeros((self.n_groups, 2))

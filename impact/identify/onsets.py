@@ -112,12 +112,11 @@ def _pushing_spans(segs: list[Segment], spans: list[tuple[int, int]], regions: l
         if not pushing[peak]:
             new_spans.append((a, b))
             continue
-        s0 = peak
-        while s0 > 0 and pushing[s0 - 1]:
-            s0 -= 1
-        e0 = peak + 1
-        while e0 < len(pushing) and pushing[e0]:
-            e0 += 1
+        # the run of pushing samples around the peak: from after the last gap before it to the first gap after
+        gaps_before = np.flatnonzero(~pushing[:peak])
+        gaps_after = np.flatnonzero(~pushing[peak + 1:])
+        s0 = int(gaps_before[-1]) + 1 if len(gaps_before) else 0
+        e0 = peak + 1 + int(gaps_after[0]) if len(gaps_after) else len(pushing)
         new_spans.append((r0 + s0, r0 + e0) if e0 - s0 >= MIN_SEGMENT_SAMPLES else (a, b))
     return new_spans
 

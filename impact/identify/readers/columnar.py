@@ -18,6 +18,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -138,21 +139,45 @@ def _wrench_layout(raw: bytes, ros1: bool) -> _Layout:
     return _Layout(len(raw), stamp_at, ((at, 6),), (), frame_id, ros1)
 
 
-def _rows(raws: Sequence[bytes], layout_of: Callable[[bytes, bool], _Layout], ros1: bool
-          ) -> tuple[_Layout, np.ndarray] | None:
-    """The chunk as a (k, length) byte matrix when every message shares the first one's layout."""
-    if not raws:
+def payload_matrix(buffer: bytes | memoryview, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
+    """The payloads ``buffer[starts[i]:ends[i]]`` as a (k, length) byte matrix when they share one
+    length: a view when they are evenly spaced, else one gather. ``None`` when the lengths differ."""
+    if not len(starts):
         return None
-    first = bytes(raws[0])
+    length = int(ends[0] - starts[0])
+    if length <= 0 or ((ends - starts) != length).any():
+        return None
+    data = np.frombuffer(buffer, dtype=np.uint8)
+    if len(starts) > 1:
+        stride = int(starts[1] - starts[0])
+        if stride >= length and (np.diff(starts) == stride).all():
+            return np.lib.stride_tricks.as_strided(data[int(starts[0]):], (len(starts), length), (stride, 1),
+                                                   writeable=False)
+    return np.lib.stride_tricks.sliding_window_view(data, length)[starts]
+
+
+def _matrix(raws: Sequence[bytes] | np.ndarray) -> np.ndarray | None:
+    if isinstance(raws, np.ndarray):
+        return raws if raws.ndim == 2 and len(raws) else None
+    if not raws or any(len(r) != len(raws[0]) for r in raws):
+        return None
+    return np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), len(raws[0]))
+
+
+def _rows(raws: Sequence[bytes] | np.ndarray, layout_of: Callable[[bytes, bool], _Layout], ros1: bool
+          ) -> tuple[_Layout, np.ndarray] | None:
+    """The chunk as a (k, length) byte matrix when every message shares the first one's layout
+    (``raws``: the payloads, or already their matrix)."""
+    rows = _matrix(raws)
+    if rows is None:
+        return None
+    first = rows[0].tobytes()
     if not ros1 and first[:2] != b"\x00\x01":  # only little-endian plain CDR
         return None
     try:
         layout = layout_of(first, ros1)
     except (ValueError, UnicodeDecodeError, struct.error):
         return None
-    if any(len(r) != layout.length for r in raws):
-        return None
-    rows = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), layout.length)
     mask = layout.constant_mask()
     if not (rows[:, mask] == rows[0, mask]).all():
         return None
@@ -169,7 +194,7 @@ def _floats(rows: np.ndarray, at: int, count: int) -> np.ndarray:
     return np.ascontiguousarray(rows[:, at:at + 8 * count]).view("<f8").astype(float, copy=False)
 
 
-def decode_joint_states(raws: Sequence[bytes], ros1: bool) -> JointColumns | None:
+def decode_joint_states(raws: Sequence[bytes] | np.ndarray, ros1: bool) -> JointColumns | None:
     """A chunk of raw sensor_msgs/JointState payloads, or ``None`` when its layout is not uniform."""
     found = _rows(raws, _joint_layout, ros1)
     if found is None:
@@ -179,7 +204,7 @@ def decode_joint_states(raws: Sequence[bytes], ros1: bool) -> JointColumns | Non
     return JointColumns(_stamps(rows, layout.stamp_at, ros1), layout.names, layout.frame_id, values)
 
 
-def decode_wrenches(raws: Sequence[bytes], ros1: bool) -> WrenchColumns | None:
+def decode_wrenches(raws: Sequence[bytes] | np.ndarray, ros1: bool) -> WrenchColumns | None:
     """A chunk of raw geometry_msgs/WrenchStamped payloads, or ``None`` when its layout is not uniform."""
     found = _rows(raws, _wrench_layout, ros1)
     if found is None:
@@ -193,6 +218,14 @@ def decode_wrenches(raws: Sequence[bytes], ros1: bool) -> WrenchColumns | None:
 CHUNK = 4096  # messages of one topic decoded together
 
 
+class ColumnSink(Protocol):
+    """A collector of readers.messages that takes decoded chunks as well as single messages."""
+
+    def add(self, msg: Any, log_ns: int) -> None: ...  # a deserialised message (rosbags or mcap_ros2 object)
+
+    def add_columns(self, columns: Any, log_ns: np.ndarray) -> bool: ...  # JointColumns or WrenchColumns
+
+
 class ColumnBatcher:
     """Gathers one topic's raw payloads and moves each full chunk into its collector.
 
@@ -202,7 +235,7 @@ class ColumnBatcher:
     ``collector.add``.
     """
 
-    def __init__(self, collector: object, decode: Callable[[Sequence[bytes], bool], object | None],
+    def __init__(self, collector: ColumnSink, decode: Callable[[Sequence[bytes] | np.ndarray, bool], object | None],
                  deserialize: Callable[[bytes, str], object], msgtype: str, ros1: bool) -> None:
         self.collector, self.decode, self.deserialize = collector, decode, deserialize
         self.msgtype, self.ros1 = msgtype, ros1
@@ -216,15 +249,29 @@ class ColumnBatcher:
         if len(self.raws) >= CHUNK:
             self.flush()
 
+    def add_batch(self, buffer: bytes | memoryview, starts: np.ndarray, ends: np.ndarray, log_ns: np.ndarray) -> None:
+        """Messages found by the MCAP scan (payload ``i`` is ``buffer[starts[i]:ends[i]]``), decoded straight
+        from the chunk's bytes when they share one layout; else one at a time, as :meth:`add` takes them."""
+        self.flush()  # what came before, first
+        rows = payload_matrix(buffer, starts, ends)
+        columns = self.decode(rows, self.ros1) if rows is not None else None
+        if columns is not None and self.collector.add_columns(columns, log_ns):
+            self.decoded += len(starts)
+            return
+        view = memoryview(buffer)
+        for a, b, t in zip(starts.tolist(), ends.tolist(), log_ns.tolist()):
+            self.add(view[a:b], t)
+        self.flush()
+
     def flush(self) -> None:
         if not self.raws:
             return
         raws, logs = self.raws, self.logs
         self.raws, self.logs = [], []
         columns = self.decode(raws, self.ros1)
-        if columns is not None and self.collector.add_columns(columns, np.array(logs, dtype=np.int64)):  # type: ignore[attr-defined]
+        if columns is not None and self.collector.add_columns(columns, np.array(logs, dtype=np.int64)):
             self.decoded += len(raws)
             return
-        add = self.collector.add  # type: ignore[attr-defined]
+        add = self.collector.add
         for raw, log_ns in zip(raws, logs):
             add(self.deserialize(raw, self.msgtype), log_ns)

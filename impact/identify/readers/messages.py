@@ -444,13 +444,14 @@ class FrankaStateCollector:
         return joints, wrench, pose
 
 
+Collector = JointCollector | WrenchCollector | PoseCollector | FrankaStateCollector
 COLLECTORS = {"joint": JointCollector, "wrench": WrenchCollector, "pose": PoseCollector, "state": FrankaStateCollector,
               "torque": JointCollector}
 
 
-def make_collectors(chosen: dict[str, str], available: dict[str, str], counts: dict[str, int]) -> dict[str, object]:
+def make_collectors(chosen: dict[str, str], available: dict[str, str], counts: dict[str, int]) -> dict[str, Collector]:
     """One collector per chosen topic (a topic chosen for two roles is collected once)."""
-    by_topic: dict[str, object] = {}
+    by_topic: dict[str, Collector] = {}
     for role, topic in chosen.items():
         if topic in by_topic:
             continue

@@ -17,6 +17,7 @@ from impact.identify.readers.mcap_scan import McapScan, ScanRefused
 from impact.identify.readers.messages import (
     JOINT_TYPES,
     WRENCH_TYPES,
+    Collector,
     JointCollector,
     TopicRequest,
     WrenchCollector,
@@ -103,8 +104,8 @@ def extract_from_reader(reader, request: TopicRequest, progress: Progress | None
     deser = ts.deserialize_cdr if reader.is2 else ts.deserialize_ros1
     if mcap_file is not None and columnar and unpack is None:
         try:  # the lean record scan; anything it does not handle is read the plain way below
-            collectors, batchers, done = _collect(_scanned(mcap_file, chosen, available), chosen, available, counts,
-                                                  deser, reader.is2, True, progress, expected)
+            collectors, batchers, done = _collect_scanned(McapScan(mcap_file, frozenset(chosen.values())), chosen,
+                                                          available, counts, deser, progress, expected)
             if done == expected:
                 return replace(_extracted(available, counts, chosen, notes, collectors, batchers, done), scanned=True)
         except Exception:  # ScanRefused, or damage the plain path will name precisely
@@ -130,9 +131,30 @@ class _Stopped(Exception):
         self.done, self.cause = done, cause
 
 
-def _scanned(path: Path, chosen: dict[str, str], available: dict[str, str]):
-    """(topic, log time, payload) of the chosen topics by the lean MCAP scan."""
-    return McapScan(path, frozenset(chosen.values())).messages()
+def _collect_scanned(scan: McapScan, chosen: dict[str, str], available: dict[str, str], counts: dict[str, int],
+                     deser: Callable[[bytes, str], object], progress: Progress | None, expected: int
+                     ) -> tuple[dict[str, Collector], dict[str, ColumnBatcher], int]:
+    """Fill fresh collectors from the MCAP scan's batches: JointState and WrenchStamped decoded a chunk at
+    a time straight from the chunk's bytes, other types one message at a time."""
+    collectors = make_collectors(chosen, available, counts)
+    batchers = _batchers(collectors, deser, False)
+    done = 0
+    for batch in scan.batches():
+        batcher = batchers.get(batch.topic)
+        if batcher is not None:
+            batcher.add_batch(batch.buffer, batch.starts, batch.ends, batch.log_ns)
+        else:
+            add, msgtype = collectors[batch.topic].add, available[batch.topic]
+            for log_ns, raw in batch.payloads():
+                add(deser(bytes(raw), msgtype), log_ns)
+        if progress is not None and (done + len(batch)) // PROGRESS_EVERY > done // PROGRESS_EVERY:
+            progress(done + len(batch), expected)
+        done += len(batch)
+    for batcher in batchers.values():
+        batcher.flush()
+    if progress is not None:
+        progress(done, expected)
+    return collectors, batchers, done
 
 
 def _collect(source, chosen: dict[str, str], available: dict[str, str], counts: dict[str, int],
