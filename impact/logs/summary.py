@@ -8,10 +8,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from mcap.reader import NonSeekingReader
+from mcap.records import Channel, Schema
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -39,7 +41,7 @@ class TopicSummary:
             return None
         return (self.count - 1) / self.duration_s
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {"name": self.name, "type": self.msgtype, "count": self.count, "start_ns": self.start_ns,
                 "end_ns": self.end_ns, "duration_s": self.duration_s, "rate_hz": self.rate_hz}
 
@@ -60,10 +62,10 @@ class LogSummary:
         ends = [t.end_ns for t in self.topics if t.end_ns is not None]
         return max(ends) if ends else None
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         start, end = self.start_ns, self.end_ns
         return {"path": str(self.path), "format": self.format, "start_ns": start, "end_ns": end,
-                "duration_s": None if start is None else (end - start) * 1e-9,
+                "duration_s": None if start is None or end is None else (end - start) * 1e-9,
                 "topics": [t.as_dict() for t in self.topics]}
 
 
@@ -152,15 +154,20 @@ def _mcap_topics(path: Path) -> list[TopicSummary]:
     counts: dict[int, int] = {}
     with open(path, "rb") as stream:
         reader = NonSeekingReader(stream)
-        channels, schemas = {}, {}
+        channels: dict[int, Channel] = {}
+        schemas: dict[int, Schema | None] = {}
         for schema, channel, message in reader.iter_messages():
             channels[channel.id], schemas[channel.id] = channel, schema
             counts[channel.id] = counts.get(channel.id, 0) + 1
             firsts[channel.id] = min(firsts.get(channel.id, message.log_time), message.log_time)
             lasts[channel.id] = max(lasts.get(channel.id, message.log_time), message.log_time)
-    out = [TopicSummary(ch.topic, schemas[cid].name if schemas[cid] else "", counts[cid], firsts[cid], lasts[cid])
+    out = [TopicSummary(ch.topic, _schema_name(schemas[cid]), counts[cid], firsts[cid], lasts[cid])
            for cid, ch in channels.items()]
     return sorted(out, key=lambda t: t.name)
+
+
+def _schema_name(schema: Schema | None) -> str:
+    return schema.name if schema else ""
 
 
 def _table_topics(path: Path, fmt: str) -> list[TopicSummary]:
@@ -201,6 +208,7 @@ def _log_times_ns(path: Path, column: pd.Series) -> np.ndarray:
         raise LogError(f"{path}: log_time_ns is {what} in {int(bad.sum())} row(s), first in row {row + 1} "
                        f"({'empty' if pd.isna(column.iloc[row]) else column.iloc[row]}); every row needs its log time as an integer in ns since the epoch")
     if as_int.dtype.kind in "iu":
-        return as_int.to_numpy(dtype=np.int64)
+        ints: np.ndarray = as_int.to_numpy(dtype=np.int64)
+        return ints
     # whole numbers read as floats (a column with a blank cell elsewhere): exact only below 2^53 ns
     return np.array([int(v) for v in column], dtype=np.int64)

@@ -12,7 +12,7 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -31,9 +31,11 @@ from impact.logs.franka_msgs import FRANKA_STATE_MSG, FRANKA_STATE_TYPE, franka_
 
 if TYPE_CHECKING:  # the annotations only: the simulator (a higher layer) makes the logs written here
     from impact.sim.learning import SimulatedLog
+    from impact.sim.sensors import JointStream, PoseStream, WrenchStream
 
 FORMATS = ("rosbag2-mcap", "rosbag2-sqlite3", "ros1", "mcap", "csv", "parquet")
 Progress = Callable[[int, int], None]
+Topics = dict[str, tuple[str, int]]  # topic -> (type, message count); tables: stream -> ("rows", count)
 
 
 @dataclass(frozen=True)
@@ -104,31 +106,32 @@ class _Ros2Messages:
         self.Quaternion = ts.types["geometry_msgs/msg/Quaternion"]
         self.log = log
 
-    def _header(self, stamp_ns: int, frame: str):
+    # the message classes come from a type store built at run time: their instances are Any here
+    def _header(self, stamp_ns: int, frame: str) -> Any:
         sec, nsec = m.split_ns(stamp_ns)
         return self.Header(stamp=self.Time(sec=sec, nanosec=nsec), frame_id=frame)
 
-    def joint(self, i: int):
+    def joint(self, i: int) -> Any:
         j = self.log.joints
         return self.JointState(header=self._header(j.stamp_ns[i], ""), name=list(j.names),
                                position=j.position[i].copy(), velocity=j.velocity[i].copy(),
                                effort=j.effort[i].copy())
 
-    def wrench(self, i: int):
+    def wrench(self, i: int) -> Any:
         w = self.log.wrench
         f, t = w.force[i], w.torque[i]
         return self.WrenchStamped(header=self._header(w.stamp_ns[i], w.frame_id), wrench=self.Wrench(
             force=self.Vector3(x=float(f[0]), y=float(f[1]), z=float(f[2])),
             torque=self.Vector3(x=float(t[0]), y=float(t[1]), z=float(t[2]))))
 
-    def external(self, i: int):
+    def external(self, i: int) -> Any:
         j = self.log.joints
         return self.JointState(header=self._header(j.stamp_ns[i], ""), name=list(j.names),
                                position=np.zeros(0), velocity=np.zeros(0), effort=j.external_torque[i].copy())
 
-    def as_dict(self, stream: int, i: int) -> dict:
+    def as_dict(self, stream: int, i: int) -> dict[str, Any]:
         """The same sample as plain dicts and lists (what ``mcap_ros2`` encodes)."""
-        def header(stamp_ns: int, frame: str) -> dict:
+        def header(stamp_ns: int, frame: str) -> dict[str, Any]:
             sec, nsec = m.split_ns(stamp_ns)
             return {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame}
 
@@ -150,7 +153,7 @@ class _Ros2Messages:
             "position": dict(zip("xyz", p.position[i].tolist())),
             "orientation": dict(zip("xyzw", p.quaternion[i].tolist()))}}
 
-    def pose(self, i: int):
+    def pose(self, i: int) -> Any:
         p = self.log.pose
         x, q = p.position[i], p.quaternion[i]
         return self.PoseStamped(header=self._header(p.stamp_ns[i], p.frame_id), pose=self.Pose(
@@ -167,7 +170,7 @@ def _streams(with_pose: bool, with_external: bool) -> tuple[int, ...]:
 
 
 def _write_rosbag2(log: SimulatedLog, tmp: Path, storage: str, progress: Progress | None, with_pose: bool,
-                   with_external: bool) -> dict:
+                   with_external: bool) -> Topics:
     ts = m.ros2_typestore()
     build = _Ros2Messages(log)
     makers = (build.joint, build.wrench, build.pose, build.external)
@@ -194,14 +197,14 @@ def _write_rosbag2(log: SimulatedLog, tmp: Path, storage: str, progress: Progres
     return {_ROS2_TOPICS[s][0]: (_ROS2_TOPICS[s][1], counts[s]) for s in wanted}
 
 
-def _write_mcap(log: SimulatedLog, tmp: Path, progress: Progress | None, with_pose: bool, with_external: bool) -> dict:
+def _write_mcap(log: SimulatedLog, tmp: Path, progress: Progress | None, with_pose: bool, with_external: bool) -> Topics:
     build = _Ros2Messages(log)
     wanted = _streams(with_pose, with_external)
     events = _events(log, wanted)
     stamps = (log.joints.log_time_ns, log.wrench.log_time_ns, log.pose.log_time_ns, log.joints.log_time_ns)
     counts = [0, 0, 0, 0]
     with open(tmp, "wb") as stream:
-        writer = McapWriter(stream)
+        writer: Any = McapWriter(stream)  # mcap_ros2's writer has no annotations
         registered = {t: writer.register_msgdef(t, m.ros2_msgdef(t)) for t in (m.JOINT_STATE, m.WRENCH_STAMPED,
                                                                                 m.POSE_STAMPED)}
         schemas = [registered[t] for _, t in _ROS2_TOPICS]
@@ -233,10 +236,10 @@ def _franka_field_sizes() -> list[tuple[str, str, int]]:
     return fields
 
 
-def _write_ros1(log: SimulatedLog, tmp: Path, progress: Progress | None) -> dict:
+def _write_ros1(log: SimulatedLog, tmp: Path, progress: Progress | None) -> Topics:
     ts = m.ros1_typestore()
-    State = ts.types[FRANKA_STATE_TYPE]
-    Errors = ts.types["franka_msgs/msg/Errors"]
+    State: Any = ts.types[FRANKA_STATE_TYPE]  # classes generated from the definitions: fields unknown statically
+    Errors: Any = ts.types["franka_msgs/msg/Errors"]
     Header = ts.types["std_msgs/msg/Header"]
     Time = ts.types["builtin_interfaces/msg/Time"]
     no_errors = Errors(**{name: False for name in Errors.__dataclass_fields__ if name != "__msgtype__"})
@@ -294,7 +297,8 @@ def log_table(log: SimulatedLog, with_pose: bool = True) -> pd.DataFrame:
     j, w, p = log.joints, log.wrench, log.pose
     nj = j.position.shape[1]
 
-    def block(stream: str, s, frame: str, values: dict[str, np.ndarray]) -> pd.DataFrame:
+    def block(stream: str, s: JointStream | WrenchStream | PoseStream, frame: str,
+              values: dict[str, np.ndarray]) -> pd.DataFrame:
         df = pd.DataFrame({"stream": stream, "time_s": s.time, "log_time_ns": s.log_time_ns,
                            "stamp_ns": s.stamp_ns, "frame_id": frame})
         for name, arr in values.items():
@@ -319,7 +323,7 @@ def log_table(log: SimulatedLog, with_pose: bool = True) -> pd.DataFrame:
     return df[[c for c in table_columns(nj) if c in df.columns]]
 
 
-def _write_table(log: SimulatedLog, tmp: Path, fmt: str, csv_digits: int, with_pose: bool) -> dict:
+def _write_table(log: SimulatedLog, tmp: Path, fmt: str, csv_digits: int, with_pose: bool) -> Topics:
     df = log_table(log, with_pose)
     if fmt == "csv":
         if not 6 <= csv_digits <= 17:

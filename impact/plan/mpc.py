@@ -49,7 +49,7 @@ class Prediction:
 
     @property
     def horizon(self) -> int:
-        return self.ZDD.shape[0]
+        return int(self.ZDD.shape[0])
 
     def inputs(self, x: np.ndarray) -> np.ndarray:
         """``u_1..u_h`` (m/s^2) from ``x``."""
@@ -124,8 +124,9 @@ class Eq15Structure:
         self._par = np.zeros(9)
         self._out = np.zeros(2 * (4 * h + 2) + 1)
         self._buffer, self._eval = self._fn.buffer()
-        self._buffer.set_arg(0, memoryview(self._par))
-        self._buffer.set_res(0, memoryview(self._out))
+        # casadi's stubs want (index, buffer, size) and a bytes-like buffer; it reads the size from the memoryview
+        self._buffer.set_arg(0, memoryview(self._par))  # type: ignore[call-arg, arg-type]  # see above
+        self._buffer.set_res(0, memoryview(self._out))  # type: ignore[call-arg, arg-type]  # see above
         pad, blocks, offset = 4 * h + 2, [], 0  # index of the zero in the output
         for n_rows in (h + 1, h + 1, h, h):  # z, zd, zdd, f
             idx = _toeplitz_index(n_rows, h)
@@ -135,11 +136,11 @@ class Eq15Structure:
             offset += n_rows
         self._index = np.vstack(blocks)
 
-    def __getstate__(self) -> dict:  # casadi buffers do not pickle: rebuild
+    def __getstate__(self) -> dict[str, int]:  # casadi buffers do not pickle: rebuild
         return {"horizon": self.horizon}
 
-    def __setstate__(self, state: dict) -> None:
-        self.__init__(state["horizon"])
+    def __setstate__(self, state: dict[str, int]) -> None:
+        Eq15Structure.__init__(self, state["horizon"])
 
     def predict(self, model: DiscreteModel, stiffness: float, damping: float) -> Prediction:
         h, dt, A, B = self.horizon, model.dt, model.A, model.B

@@ -7,6 +7,7 @@ to create one per worker process, and it pickles (the casadi part is rebuilt).
 from __future__ import annotations
 
 import time
+from typing import Any
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
@@ -97,18 +98,18 @@ class Planner:
         self._structure = Eq15Structure(self.options.horizon)
         self._fast = _fast_path(robot, self.options)
 
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state.pop("_structure")
         state.pop("_fast", None)
         return state
 
-    def __setstate__(self, state: dict) -> None:
+    def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._structure = Eq15Structure(self.options.horizon)
         self._fast = _fast_path(self.robot, self.options)
 
-    def with_options(self, **changes) -> "Planner":
+    def with_options(self, **changes: Any) -> "Planner":
         """A planner with some options changed (rebuilds the structure only if the horizon changes)."""
         new = Planner.__new__(Planner)
         new.robot = self.robot
@@ -232,7 +233,8 @@ class Planner:
         v = float(y[0])
         if v <= 1e-12:  # zd_1 = 0 is the optimum (round-off may leave -1e-15)
             v = 0.0
-        binding, detail, sens = (Binding.NONE, "", {})
+        binding, detail = Binding.NONE, ""
+        sens: dict[str, float] = {}
         if o.binding:
             binding, detail, sens = _binding(lp, y, z_dual, self.robot.joint_names)
         t4 = clock()
@@ -268,11 +270,11 @@ class Planner:
         tol = self.options.feasibility_tolerance
         used = self.options.solver
         sol = solvers.solve(None, c, lp.G, lp.hv, solver=used, via_qpsolvers=self.options.via_qpsolvers)
-        refused = not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol
+        refused = not sol.found or sol.x is None or self._violation(lp.G, lp.hv, sol.x) > tol
         if refused and used != "highs":
             sol = solvers.solve(None, c, lp.G, lp.hv, solver="highs")
             used = f"{used} (confirmed by highs)"
-            refused = not sol.found or self._violation(lp.G, lp.hv, sol.x) > tol
+            refused = not sol.found or sol.x is None or self._violation(lp.G, lp.hv, sol.x) > tol
         if refused:
             return None, None, used
         return sol.x, sol.z, used
@@ -284,11 +286,14 @@ class Planner:
         sol = solvers.solve(H, g, G, hv, solver=o.solver, via_qpsolvers=o.via_qpsolvers)
         if not sol.found and o.solver == "highs":
             sol = solvers.solve(H, g, G, hv, solver="piqp")
-        if not sol.found:
+        if not sol.found or sol.x is None:
             return None
         return sol.x if self._violation(G, hv, sol.x) <= o.feasibility_tolerance else None
 
-    def _tighten(self, y, lp, pred, k, d, m, z_max, zd_min, zd_max, polygon, vel_src, rows, rounds: int = 4):
+    def _tighten(self, y: np.ndarray, lp: LinearProgram, pred: Prediction, k: float, d: float, m: float, z_max: float,
+                 zd_min: float, zd_max: float, polygon: Polygon, vel_src: tuple[LimitSource, LimitSource],
+                 rows: JointRows, rounds: int = 4
+                 ) -> tuple[np.ndarray | None, np.ndarray | None, LinearProgram, str]:
         """Shrink the bounds by the excess measured between samples, re-solve, until none is left."""
         o = self.options
         zm, lo, hi, p = z_max, zd_min, zd_max, polygon.p.copy()
@@ -304,11 +309,13 @@ class Planner:
             X = np.stack([ev.zdd, ev.f], axis=1)
             p = p - np.maximum(0.0, (X @ polygon.P.T - polygon.p).max(axis=0))
             lp = assemble(pred, zm, lo, hi, replace(polygon, p=p), vel_src)
-            y, z_dual, used = self._primary(lp)
-            if y is None:
+            y_new, z_dual, used = self._primary(lp)
+            if y_new is None:
                 return None, None, lp, used
-        if z_dual is None:
-            y, z_dual, used = self._primary(lp)
+            y = y_new
+        if z_dual is None:  # the first answer was safe between samples: solve once for its multipliers
+            y_last, z_dual, used = self._primary(lp)
+            return y_last, z_dual, lp, used
         return y, z_dual, lp, used
 
 
@@ -329,7 +336,7 @@ def _trajectory(pred: Prediction, x: np.ndarray) -> Trajectory:
 
 
 def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names: tuple[str, ...]
-             ) -> tuple[Binding, str, dict]:
+             ) -> tuple[Binding, str, dict[str, float]]:
     """The limit with the largest summed multiplier of ``max zd_1`` (rows normalised in m/s units)."""
     if z is None or z.shape[0] != lp.G.shape[0]:
         z = _multipliers(lp, y)
@@ -339,7 +346,7 @@ def _binding(lp: LinearProgram, y: np.ndarray, z: np.ndarray | None, joint_names
         totals[code] = totals.get(code, 0.0) + lam
     if not totals:
         return Binding.NONE, "", {}
-    ranked = sorted(totals, key=totals.get, reverse=True)
+    ranked = sorted(totals, key=lambda c: totals[c], reverse=True)
     sens = {_describe(c, joint_names): totals[c] for c in ranked[:4]}  # the four largest
     return decode(ranked[0]).kind, _describe(ranked[0], joint_names), sens
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -141,11 +142,11 @@ class RobotModel:
             raise ModelError(f"unknown tool frame {name!r}; frames of the model: {', '.join(frames)}")
         fid = self.model.getFrameId(name)
         if np.allclose(offset, 0.0):
-            return fid
+            return int(fid)
         parent = self.model.frames[fid]
         placement = parent.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
         frame = pin.Frame(f"{name}_offset", parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
-        return self.model.addFrame(frame)
+        return int(self.model.addFrame(frame))
 
     def _add_tool_transform(self, parent_id: int, T: np.ndarray, name: str) -> int:
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
@@ -158,7 +159,7 @@ class RobotModel:
             raise ModelError(f"the model already has a frame {name!r}; name the tool frame differently")
         parent = self.model.frames[parent_id]
         placement = parent.placement * pin.SE3(R, T[:3, 3])
-        return self.model.addFrame(pin.Frame(name, parent.parentJoint, parent_id, placement, pin.FrameType.OP_FRAME))
+        return int(self.model.addFrame(pin.Frame(name, parent.parentJoint, parent_id, placement, pin.FrameType.OP_FRAME)))
 
     def _add_payload(self, payload: Payload) -> None:
         if payload.mass < 0:
@@ -189,14 +190,16 @@ class RobotModel:
         return self.data.oMf[self.tool_id].copy()
 
     def tool_position(self, q: np.ndarray) -> np.ndarray:
-        return self.forward_kinematics(q).translation.copy()
+        out: np.ndarray = self.forward_kinematics(q).translation.copy()
+        return out
 
     def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
         """6 x n frame Jacobian, base-frame aligned: rows [linear; angular]."""
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        return pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED).copy()
+        out: np.ndarray = pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED).copy()
+        return out
 
     def tool_pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tool rotation (3 x 3), position (3,) and 6 x n Jacobian from one Pinocchio pass.
@@ -216,20 +219,24 @@ class RobotModel:
 
     def contact_jacobian(self, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
         """``J = n^T J_p`` (1 x n, returned flat)."""
-        return unit(normal) @ self.translational_jacobian(q)
+        out: np.ndarray = unit(normal) @ self.translational_jacobian(q)
+        return out
 
     # -- dynamics -----------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia ``M(q)`` (symmetric)."""
         M = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
-        return np.triu(M) + np.triu(M, 1).T
+        out: np.ndarray = np.triu(M) + np.triu(M, 1).T
+        return out
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``h(q, qd)``: gravity, Coriolis and centrifugal torques."""
-        return pin.nonLinearEffects(self.model, self.data, np.asarray(q, float), np.asarray(qd, float)).copy()
+        out: np.ndarray = pin.nonLinearEffects(self.model, self.data, np.asarray(q, float), np.asarray(qd, float)).copy()
+        return out
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        out: np.ndarray = pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        return out
 
     def tool_bias_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``Jdot_p qd``: classical acceleration of the tool point at ``qdd = 0``."""
@@ -237,7 +244,8 @@ class RobotModel:
         pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.nq))
         pin.updateFramePlacements(self.model, self.data)
         acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)
-        return acc.linear.copy()
+        out: np.ndarray = acc.linear.copy()
+        return out
 
     def effective_mass(self, q: np.ndarray, normal: np.ndarray) -> float:
         """Apparent mass along ``n``: ``m = (J M^-1 J^T)^-1``."""
@@ -279,7 +287,8 @@ class RobotModel:
         """``qdd`` from ABA, with an optional force (N, base frame) applied at the tool point."""
         q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
         if tool_force is None or not np.any(tool_force):
-            return pin.aba(self.model, self.data, q, qd, tau).copy()
+            out: np.ndarray = pin.aba(self.model, self.data, q, qd, tau).copy()
+            return out
         pin.framesForwardKinematics(self.model, self.data, q)
         frame = self.model.frames[self.tool_id]
         joint = frame.parentJoint
@@ -291,10 +300,11 @@ class RobotModel:
         r_local = oMj.rotation.T @ (p_tool - oMj.translation)
         fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
         fext[joint] = pin.Force(f_local, np.cross(r_local, f_local))
-        return pin.aba(self.model, self.data, q, qd, tau, fext).copy()
+        out = pin.aba(self.model, self.data, q, qd, tau, fext).copy()
+        return out
 
     def inverse_kinematics(self, position: np.ndarray, normal: np.ndarray = DEFAULT_NORMAL,
-                           q_ref: np.ndarray | None = None, **options: float) -> np.ndarray:
+                           q_ref: np.ndarray | None = None, **options: Any) -> np.ndarray:
         """Joint angles that put the tool at ``position`` with its approach axis along ``normal``.
 
         See :func:`impact.robot.ik.solve_ik` for the method and options.

@@ -31,6 +31,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -114,8 +115,8 @@ class RunOutcome:
         return self.error is not None or (self.report is not None and self.report.violated) or \
             self.contact_time is None
 
-    def to_dict(self) -> dict:
-        out = {"case": asdict(self.case), "contact_time_s": self.contact_time,
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"case": asdict(self.case), "contact_time_s": self.contact_time,
                "pre_impact_velocity_m_s": self.pre_impact_velocity, "v_limit_at_contact_m_s": self.v_limit_at_contact,
                "max_penetration_m": self.max_penetration, "violated": self.violated, "error": self.error,
                "posture_gap_rad": self.posture_gap_rad, "self_motion_rad_s": self.self_motion_rad_s,
@@ -132,7 +133,7 @@ class CampaignReport:
     planned: Material
     outcomes: list[RunOutcome]
     redraws: int = 0
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def runs(self) -> int:
@@ -151,7 +152,7 @@ class CampaignReport:
         c = self.combined()
         return c.largest() if c is not None else {}
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         largest = self.largest()
         c = self.combined()
         physical = [o for o in self.outcomes if o.report is not None and o.report.qdd_physical is not None
@@ -171,7 +172,8 @@ class CampaignReport:
             "runs_failed": sum(o.error is not None for o in self.outcomes),
             "runs_physical_acceleration_above_limit": len(physical),
             "pre_impact_over_limit_max": max((o.pre_impact_velocity / o.v_limit_at_contact - 1.0 for o in contacts
-                                              if o.v_limit_at_contact), default=None),
+                                              if o.v_limit_at_contact and o.pre_impact_velocity is not None),
+                                             default=None),
             "posture_gap_max_rad": max((o.posture_gap_rad for o in contacts if o.posture_gap_rad is not None),
                                        default=None),
             "self_motion_max_rad_s": max((o.self_motion_rad_s for o in contacts if o.self_motion_rad_s is not None),
@@ -245,7 +247,7 @@ def draw_cases(robot: RobotModel, table: Table, planned: Material, cfg: Campaign
                 continue
             k, d = _true_material(planned, cfg, rng, len(cases))
             f_des = float(cfg.forces[len(cases) % len(cfg.forces)])
-            cases.append(Case(len(cases), tuple(float(v) for v in p), height, k, d, f_des,
+            cases.append(Case(len(cases), (float(p[0]), float(p[1]), float(p[2])), height, k, d, f_des,
                               int(rng.integers(0, 2**31 - 1))))
             break
         else:
@@ -255,10 +257,10 @@ def draw_cases(robot: RobotModel, table: Table, planned: Material, cfg: Campaign
 
 
 # -- running them --------------------------------------------------------------
-_WORKER: dict = {}
+_WORKER: dict[str, Any] = {}  # the pool worker's robot, table and settings (one per worker process)
 
 
-def _init_worker(table_path: str, robot_args: dict, planned: Material, label: str | None,
+def _init_worker(table_path: str, robot_args: dict[str, Any], planned: Material, label: str | None,
                  cfg: CampaignConfig) -> None:
     _WORKER.clear()
     _WORKER.update(robot=RobotModel(**robot_args), table=Table.open(table_path), planned=planned, label=label,
@@ -298,7 +300,7 @@ def simulate_case(robot: RobotModel, table: Table, planned: Material, case: Case
                       posture_fallback_fraction=limit.fallbacks / max(1, limit.lookups))
 
 
-def run_campaign(robot_args: dict, table_path: Path | str, planned: Material, cfg: CampaignConfig,
+def run_campaign(robot_args: dict[str, Any], table_path: Path | str, planned: Material, cfg: CampaignConfig,
                  label: str | None = None, workers: int | None = None,
                  progress: Callable[[int, int], None] | None = None) -> CampaignReport:
     """Draw and simulate ``cfg.runs`` cases; ``robot_args`` are RobotModel's keyword arguments."""
