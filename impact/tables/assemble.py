@@ -14,7 +14,7 @@ from impact.robot.presets import robot_limits
 from impact.tables.conservative import nodes_of, round_down_float32
 from impact.tables.evaluate import ChunkResult, Evaluator
 from impact.tables.format import POSTURE_CHANNEL_PREFIX, Status
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 from impact.tables.lattice import Lattice
 from impact.tables.node_fit import PROGRAMME_RULES, node_values
 from impact.tables.posture import CERTIFICATION_RULE, free_joints, interpolation_error, recorded_tolerance

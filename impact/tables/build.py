@@ -32,7 +32,7 @@ from impact.pools import stop_on_signals
 from impact.tables.assemble import CONSERVATIVE_RULE, assemble, table_metadata
 from impact.tables.evaluate import BUILD_CORE, ChunkResult, evaluate_chunk, planner_options
 from impact.tables.format import write_table
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 from impact.tables.inputs import as_metadata
 from impact.tables.lattice import Lattice, lattice
 from impact.tables.progress import BuildProgress, RichProgress, reporting

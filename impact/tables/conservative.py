@@ -34,7 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from impact.tables.grid import INTERIOR_LEVELS
+from impact.tables.grid_spec import INTERIOR_LEVELS
 
 
 def refined_shape(counts: Sequence[int], continuous: Sequence[bool]) -> tuple[int, ...]:

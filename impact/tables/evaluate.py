@@ -24,7 +24,7 @@ from impact.plan.planner import DEFAULT_NORMAL
 from impact.robot.presets import resolve_robot
 from impact.tables.blas_threads import single_threaded_blas
 from impact.tables.format import Status
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 from impact.tables.inputs import changes, combined, from_mapping, input_digests
 from impact.tables.lattice import lattice
 from impact.tables.posture import first_order_box_minimum, free_joints, perturbed_postures

@@ -16,6 +16,7 @@ from impact.robot import READY_POSE
 from impact.robot.model import DEFAULT_TOOL_FRAME
 from impact.robot.presets import is_limits_file, parse_f_t_ee, robot_limits
 from impact.tables.axis import Axis
+from impact.tables.evaluate import planner_options
 from impact.tables.grid_spec import (
     AXIS_UNITS,
     DEFAULT_POSTURE_TOLERANCE,
@@ -300,8 +301,6 @@ def _build_section(build: dict[str, Any], slice_nodes: int) -> dict[str, Any]:
 
 def _check_planner(spec: GridSpec) -> None:
     """The planner's own validation of [planner] and [contact] (solver names, between-samples modes)."""
-    from impact.tables.evaluate import planner_options  # a real cycle: evaluate imports grid, which imports this
-
     planner_options(spec)
 
 

@@ -25,7 +25,7 @@ from impact.errors import ImpactError, TableError
 from impact.robot import preset_limits
 from impact.robot.model import panda_urdf_path
 from impact.robot.presets import fr3_urdf_path, is_limits_file
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 
 # Distributions whose version can change a node's value: the package itself, the numerics, the robot
 # model (Pinocchio is distributed as "pin"), the MPC's structure (casadi) and its LP/QP back ends.

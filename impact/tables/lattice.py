@@ -14,7 +14,7 @@ import numpy as np
 
 from impact.tables.conservative import allowed_odd_counts, refined_shape
 from impact.tables.format import Axis
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 
 
 @dataclass(frozen=True)
@@ -68,15 +68,14 @@ class Lattice:
 
 def lattice(spec: GridSpec) -> Lattice:
     """The axes of ``spec`` and the configuration points its build solves."""
-    axes: list[Axis] = [Axis.regular(a.name, a.unit, a.min, a.max, a.count) for a in spec.config_axes]
+    axes: list[Axis] = list(spec.config_axes)  # regular axes already (impact.tables.axis)
     continuous = [True] * len(spec.config_axes)
     if spec.discrete_materials:
         axes.append(Axis.discrete("material", [m.label for m in spec.materials]))
         continuous.append(False)
     else:
-        for a in spec.material_axes:
-            axes.append(Axis.regular(a.name, a.unit, a.min, a.max, a.count))
-            continuous.append(True)
+        axes.extend(spec.material_axes)
+        continuous.extend([True] * len(spec.material_axes))
     counts = tuple(a.count for a in axes)
     refined = refined_shape(counts, continuous)
     allowed = allowed_odd_counts(spec.interior, sum(continuous))

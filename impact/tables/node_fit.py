@@ -48,7 +48,7 @@ from scipy.sparse import csr_matrix
 
 from impact.errors import TableError
 from impact.tables.conservative import conservative_nodes, node_minimum
-from impact.tables.grid import NODE_RULES
+from impact.tables.grid_spec import NODE_RULES
 
 LP_RULE = (
     "v_safe = argmax of the interpolant's integral (node weights: 1/2 per continuous axis at an end node) subject "

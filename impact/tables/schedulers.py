@@ -15,7 +15,7 @@ from impact.errors import TableError
 from impact.pools import end_workers
 from impact.tables.blas_threads import single_threaded_blas
 from impact.tables.evaluate import BUILD_CORE, ChunkResult, evaluate_chunk
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 from impact.tables.inputs import input_digests, to_json
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from impact.atomic import STAGE_PREFIX, check_folder_writable, write_bytes_atomic
 from impact.errors import TableError
 from impact.tables.evaluate import ChunkResult
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 from impact.tables.inputs import InputDigest, changes, combined, from_mapping, input_digests, to_json
 from impact.tables.lattice import lattice
 

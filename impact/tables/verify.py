@@ -44,7 +44,7 @@ import numpy as np
 from impact.errors import TableError, UnreachableError
 from impact.pools import ending
 from impact.tables.evaluate import Evaluator
-from impact.tables.grid import GridSpec
+from impact.tables.grid_spec import GridSpec
 from impact.tables.inputs import changes, from_mapping, input_digests
 from impact.tables.schedulers import pool_worker_init
 from impact.tables.format import AxisKind, Status, write_table
