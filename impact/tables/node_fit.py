@@ -68,7 +68,7 @@ _SIMPLEX_NODES = 2000  # up to this many nodes per slice HiGHS' simplex, above i
 _TIGHTEN = 1e-7  # m/s: the programme's right-hand side lowered by this (above HiGHS' feasibility tolerance)
 
 
-def interpolation_matrix(points: np.ndarray, node_shape: Sequence[int], continuous: Sequence[bool]):
+def interpolation_matrix(points: np.ndarray, node_shape: Sequence[int], continuous: Sequence[bool]) -> csr_matrix:
     """Sparse ``W`` (rows: ``points``, refined-lattice indices (k, d); columns: flat node indices).
 
     Row ``p`` holds the multilinear weights of the nodes at the refined point ``p``: ``1/2`` per midpoint
@@ -115,7 +115,7 @@ def integral_weights(node_shape: Sequence[int], continuous: Sequence[bool]) -> n
     return w
 
 
-def _repair(W, v: np.ndarray, floor: np.ndarray, f: np.ndarray) -> np.ndarray:
+def _repair(W: csr_matrix, v: np.ndarray, floor: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Lower the nodes of violated rows toward ``floor`` until ``W v <= f`` holds in float64."""
     v = np.maximum(v, floor)
     for _ in range(3):
@@ -176,12 +176,13 @@ def fit_nodes(refined: np.ndarray, continuous: Sequence[bool], subcells: bool = 
     cont_flags = [True] * (len(continuous) - len(disc))
     out = np.array(floor, dtype=float)
     for labels in itertools.product(*(range(refined.shape[j]) for j in disc)):
-        sel: list[object] = [slice(None)] * refined.ndim
+        sel: list[slice | int] = [slice(None)] * refined.ndim
         for j, i in zip(disc, labels, strict=True):
             sel[j] = i
-        part = refined[tuple(sel)]
+        index = tuple(sel)
+        part = refined[index]
         points = np.argwhere(np.isfinite(part))
-        out[tuple(sel)] = fit_slice(points, part[tuple(points.T)], floor[tuple(sel)], cont_flags)
+        out[index] = fit_slice(points, part[tuple(points.T)], floor[index], cont_flags)
     return out
 
 

@@ -123,7 +123,7 @@ def _spec_of(table: Table) -> GridSpec:
                          "rebuild the table to verify it") from None
 
 
-def check_robot_inputs(table: Table, spec) -> None:
+def check_robot_inputs(table: Table, spec: GridSpec) -> None:
     """TableError if the limits file or the URDF the table was built from changed since (their digests are in
     the metadata of tables built by this version): the exact MPC would check the table against another robot."""
     stored = from_mapping(table.metadata.get("inputs"))
@@ -186,7 +186,7 @@ def exact_optima(spec_json: str, points: np.ndarray, offsets: np.ndarray | None 
     return optimum, reachable, moved_points, moved_q, moved_optimum
 
 
-def configuration_coordinates(ev, q: np.ndarray) -> np.ndarray:
+def configuration_coordinates(ev: Evaluator, q: np.ndarray) -> np.ndarray:
     """The configuration axes' coordinates of posture ``q``: the tool position, or the axis joints' angles."""
     if ev.spec.mode == "position":
         position = np.asarray(ev.robot.tool_position(q), dtype=float)
