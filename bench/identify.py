@@ -15,9 +15,12 @@ each in a fresh process so that peak memory is its own:
       CDR decoding, readers.mcap_scan / readers.columnar) and its reference path
       (rosbags storage + one deserialisation per message), same arrays.
 
-Printed: messages/s of each, the time ratio identify/bare (goal <= 0.5), and the
-peak resident memory of each beside the bytes of the arrays identify extracts; a
-second, shorter log shows that memory grows only with those arrays.
+(a) and (b) run in alternating pairs (the machine is shared: each pair sees about the
+same load), and the load average is printed with each pair. Printed: messages/s of
+each, the time ratio identify/bare per pair and of the best of each (goal <= 0.5),
+the peak resident memory of each beside the bytes of the arrays identify extracts (a
+second, shorter log shows how memory grows with those arrays), and tracemalloc's
+peak over reading and identifying as a multiple of the arrays read (goal 1.2).
 
     .venv/bin/python bench/identify.py [--minutes 10] [--short-minutes 2]
 """
@@ -188,31 +191,60 @@ def array_mb(messages: int) -> float:
     return messages * per / 2**20
 
 
+def run_memory(path: Path) -> dict:
+    """tracemalloc's peak over reading and identifying, beside the bytes of the arrays read."""
+    import tracemalloc
+
+    sys.path.insert(0, str(REPO))
+    from impact.identify.pipeline import IdentifyOptions, identify_log
+    from impact.identify.readers import read_log
+    from impact.robot import RobotModel
+
+    robot = RobotModel()
+    tracemalloc.start()
+    log = read_log([path])
+    arrays = sum(v.nbytes for s in (log.joints, log.wrench, log.pose) if s is not None
+                 for v in vars(s).values() if hasattr(v, "nbytes"))
+    read_peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.reset_peak()
+    identify_log(log, lambda: robot, IdentifyOptions())
+    peak = max(read_peak, tracemalloc.get_traced_memory()[1])
+    return {"arrays_mb": arrays / 2**20, "read_peak_mb": read_peak / 2**20, "peak_mb": peak / 2**20}
+
+
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"{one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} cores"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--short-minutes", type=float, default=2.0)
-    ap.add_argument("--repeats", type=int, default=2, help="interleaved runs of each; the best time counts")
+    ap.add_argument("--repeats", type=int, default=2, help="alternating pairs (bare, identify); the best of each counts")
+    ap.add_argument("--no-reading", action="store_true", help="skip the reading-only comparison")
     args = ap.parse_args()
     path = make_log(args.minutes)
     short = make_log(args.short_minutes)
     truth = json.loads((CACHE / f"{path.name}.truth.json").read_text())
     size = sum(p.stat().st_size for p in path.iterdir()) / 2**20
-    print(f"log: {path} ({size:.0f} MiB)")
-    # interleaved repeats: the machine is shared, so take each one's best time
+    print(f"log: {path} ({size:.0f} MiB); load average at the start: {_load()}")
+    # alternating pairs: the machine is shared, so each pair sees about the same load; the best of each counts
     bares, idents, fasts, plains = [], [], [], []
-    for _ in range(args.repeats):
-        bares.append(child("bare", path))
-        idents.append(child("identify", path))
-        fasts.append(child("read_fast", path))
-        plains.append(child("read_plain", path))
+    for i in range(args.repeats):
+        pair = [("bare", bares), ("identify", idents)] if i % 2 == 0 else [("identify", idents), ("bare", bares)]
+        for kind, into in pair:
+            into.append(child(kind, path))
+        print(f"  pair {i + 1}: bare {bares[-1]['seconds']:.2f} s ({bares[-1]['cpu_seconds']:.2f} cpu), identify "
+              f"{idents[-1]['seconds']:.2f} s ({idents[-1]['cpu_seconds']:.2f} cpu): ratio "
+              f"{idents[-1]['seconds'] / bares[-1]['seconds']:.2f} wall, "
+              f"{idents[-1]['cpu_seconds'] / bares[-1]['cpu_seconds']:.2f} cpu; load {_load()}", flush=True)
+        if not args.no_reading:
+            fasts.append(child("read_fast", path))
+            plains.append(child("read_plain", path))
     bare = min(bares, key=lambda r: r["seconds"])
     ident = min(idents, key=lambda r: r["seconds"])
     ratio = ident["seconds"] / bare["seconds"]
-    def runs(rs: list[dict]) -> str:
-        return ", ".join(f"{r['seconds']:.1f} ({r['cpu_seconds']:.1f} cpu)" for r in rs)
-
-    print(f"runs, wall s (cpu s): bare {runs(bares)}; identify {runs(idents)}")
     cpu_ratio = min(r["cpu_seconds"] for r in idents) / min(r["cpu_seconds"] for r in bares)
     print(f"bare rosbags loop : {bare['messages']:>9d} msgs in {bare['seconds']:7.2f} s = "
           f"{bare['messages'] / bare['seconds']:9.0f} msg/s, peak RSS {bare['maxrss_mb']:.0f} MB")
@@ -220,21 +252,26 @@ def main() -> None:
           f"{ident['messages'] / ident['seconds']:9.0f} msg/s, peak RSS {ident['maxrss_mb']:.0f} MB "
           f"(k = {ident['stiffness']:.1f} / {truth['stiffness']:g} N/m, d = {ident['damping']:.2f} / "
           f"{truth['damping']:g} N s/m, {ident['samples']} contact samples)")
-    print(f"ratio identify / bare = {ratio:.2f} wall, {cpu_ratio:.2f} cpu  "
-          f"(goal <= 0.5: {'met' if ratio <= 0.5 else 'NOT met'} on wall time; the machine is shared, "
-          "so cpu time is the steadier measure)")
-    fast = min(fasts, key=lambda r: r["cpu_seconds"])
-    plain = min(plains, key=lambda r: r["cpu_seconds"])
-    print(f"reading only: fast path {fast['cpu_seconds']:.2f} s cpu ({fast['decoded']} of {fast['messages']} msgs "
-          f"decoded in chunks, scan {'used' if fast['scanned'] else 'REFUSED'}), reference path "
-          f"{plain['cpu_seconds']:.2f} s cpu: fast / reference = {fast['cpu_seconds'] / plain['cpu_seconds']:.2f}, "
-          f"fast / bare = {fast['cpu_seconds'] / min(r['cpu_seconds'] for r in bares):.2f}")
+    print(f"ratio identify / bare = {ratio:.2f} wall, {cpu_ratio:.2f} cpu (best of each; goal <= 0.5: "
+          f"{'met' if ratio <= 0.5 else 'NOT met'} on wall time)")
+    if fasts:
+        fast = min(fasts, key=lambda r: r["cpu_seconds"])
+        plain = min(plains, key=lambda r: r["cpu_seconds"])
+        print(f"reading only: fast path {fast['cpu_seconds']:.2f} s cpu ({fast['decoded']} of {fast['messages']} msgs "
+              f"decoded in chunks, scan {'used' if fast['scanned'] else 'REFUSED'}), reference path "
+              f"{plain['cpu_seconds']:.2f} s cpu: fast / reference = {fast['cpu_seconds'] / plain['cpu_seconds']:.2f}, "
+              f"fast / bare = {fast['cpu_seconds'] / min(r['cpu_seconds'] for r in bares):.2f}")
     ident_short = child("identify", short)
     grow = ident["maxrss_mb"] - ident_short["maxrss_mb"]
     arrays = array_mb(ident["messages"]) - array_mb(ident_short["messages"])
     print(f"memory: identify peak RSS {ident_short['maxrss_mb']:.0f} MB at {args.short_minutes:g} min, "
           f"{ident['maxrss_mb']:.0f} MB at {args.minutes:g} min (imports alone: {ident['baseline_mb']:.0f} MB); "
           f"growth {grow:.0f} MB for {arrays:.0f} MB more extracted arrays ({grow / max(arrays, 1e-9):.1f} x)")
+    mem = child("memory", path)
+    print(f"memory (tracemalloc, {args.minutes:g} min): arrays read {mem['arrays_mb']:.0f} MiB; peak while reading "
+          f"{mem['read_peak_mb']:.0f} MiB ({mem['read_peak_mb'] / mem['arrays_mb']:.2f} x), over read + identify "
+          f"{mem['peak_mb']:.0f} MiB ({mem['peak_mb'] / mem['arrays_mb']:.2f} x the arrays; goal 1.2 x)")
+    print(f"load average at the end: {_load()}")
 
 
 if __name__ == "__main__":

@@ -147,25 +147,17 @@ class _GroupBlocks:
         return _GroupBlocks(starts, counts, ids, n_groups, fd, c)
 
     def sums(self, z: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # the same products as the plain stacking, written into one (K, 7) scratch array: X, then the products
-        K = len(z)
-        work = np.empty((K, 7))
-        X, products = work[:, :2], work[:, 2:]
-        X[:, 0], X[:, 1] = z, v
-        means = np.add.reduceat(X, self.starts, axis=0) / self.counts[:, None]
-        np.subtract(X, np.repeat(means, self.counts, axis=0), out=X)  # Xd
-        x0, x1 = X[:, 0], X[:, 1]
-        np.multiply(x0, x0, out=products[:, 0])
-        np.multiply(x0, x1, out=products[:, 1])
-        np.multiply(x1, x1, out=products[:, 2])
-        np.multiply(x0, self.fd, out=products[:, 3])
-        np.multiply(x1, self.fd, out=products[:, 4])
-        per_run = np.add.reduceat(products, self.starts, axis=0)
+        # column by column: np.add.reduceat sums each run in order, on one column as on a stacked array,
+        # so these are the stacked version's sums (tests/test_identify_latency.py), without the copies
+        counts, starts, fd = self.counts, self.starts, self.fd
+        x0 = z - np.repeat(np.add.reduceat(z, starts) / counts, counts)
+        x1 = v - np.repeat(np.add.reduceat(v, starts) / counts, counts)
+        per_run = [np.add.reduceat(p, starts) for p in (x0 * x0, x0 * x1, x1 * x1, x0 * fd, x1 * fd)]
         A = np.zeros((self.n_groups, 2, 2))
         b = np.zeros((self.n_groups, 2))
-        A[self.ids, 0, 0], A[self.ids, 0, 1], A[self.ids, 1, 1] = per_run[:, 0], per_run[:, 1], per_run[:, 2]
-        A[self.ids, 1, 0] = per_run[:, 1]
-        b[self.ids, 0], b[self.ids, 1] = per_run[:, 3], per_run[:, 4]
+        A[self.ids, 0, 0], A[self.ids, 0, 1], A[self.ids, 1, 1] = per_run[0], per_run[1], per_run[2]
+        A[self.ids, 1, 0] = per_run[1]
+        b[self.ids, 0], b[self.ids, 1] = per_run[3], per_run[4]
         return A, b, self.c
 
 

@@ -8,18 +8,22 @@ mcap_ros2's decoder when rosbags cannot parse a schema.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
+
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
 from impact.errors import LogError
-from impact.identify.readers.messages import TopicRequest, assemble, choose_topics, make_collectors, normalize_type
+from impact.identify.readers.collectors import assemble, make_collectors
+from impact.identify.readers.messages import TopicRequest, choose_topics, normalize_type
 from impact.identify.readers.rosbags_common import PROGRESS_EVERY, Extracted, NoRobotTopics, Progress
 
 
 def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
     """Topics, message counts, and whether the seeking reader works on ``path``."""
-    from mcap.reader import NonSeekingReader, make_reader
-
     available: dict[str, str] = {}
     counts: dict[str, int] = {}
     seekable = False
@@ -55,21 +59,20 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
     return available, counts, seekable
 
 
+Decode = Callable[[bytes], Any]  # CDR bytes -> a message object (rosbags or mcap_ros2)
+
+
 class _Decoders:
     """CDR decoding per schema: rosbags' typestore first, mcap_ros2 as the fallback."""
 
     def __init__(self) -> None:
-        from rosbags.typesys import Stores, get_typestore
-
         self.store = get_typestore(Stores.EMPTY)
-        self.cache: dict[int, object] = {}
+        self.cache: dict[int, Decode] = {}
 
-    def for_schema(self, schema) -> object:
+    def for_schema(self, schema: Any) -> Decode:  # an mcap Schema record
         key = id(schema)
         if key in self.cache:
             return self.cache[key]
-        from rosbags.typesys import get_types_from_idl, get_types_from_msg
-
         name = normalize_type(schema.name)
         text = schema.data.decode("utf-8", errors="replace")
         try:
@@ -80,23 +83,19 @@ class _Decoders:
             self.store.register(types)
             store = self.store
 
-            def decode(data: bytes, _name: str = name) -> object:
+            def decode(data: bytes, _name: str = name) -> Any:
                 return store.deserialize_cdr(data, _name)
         except Exception:
-            from mcap_ros2.decoder import DecoderFactory
-
             decoder = DecoderFactory().decoder_for("cdr", schema)
             if decoder is None:
                 raise LogError(f"cannot decode messages of type {schema.name} ({schema.encoding})") from None
-            decode = decoder  # type: ignore[assignment]
+            decode = decoder
         self.cache[key] = decode
         return decode
 
 
 def read_mcap(paths: Sequence[Path], request: TopicRequest, progress: Progress | None = None) -> Extracted:
     """Streams of the chosen topics from one or several MCAP files (one experiment)."""
-    from mcap.reader import NonSeekingReader, make_reader
-
     scans = [_scan(p) for p in paths]
     available: dict[str, str] = {}
     counts: dict[str, int] = {}
@@ -124,8 +123,8 @@ def read_mcap(paths: Sequence[Path], request: TopicRequest, progress: Progress |
                 for schema, channel, message in reader.iter_messages(topics=topics):
                     if channel.topic not in collectors:
                         continue
-                    msg = decoders.for_schema(schema)(message.data)  # type: ignore[operator]
-                    collectors[channel.topic].add(msg, message.log_time)  # type: ignore[attr-defined]
+                    msg = decoders.for_schema(schema)(message.data)
+                    collectors[channel.topic].add(msg, message.log_time)
                     done += 1
                     if progress is not None and done % PROGRESS_EVERY == 0:
                         progress(done, expected)

@@ -10,24 +10,16 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from impact.errors import LogError
 from impact.identify.readers.columnar import ColumnBatcher, decode_joint_states, decode_wrenches
 from impact.identify.readers.mcap_scan import McapScan, ScanRefused
-from impact.identify.readers.messages import (
-    JOINT_TYPES,
-    WRENCH_TYPES,
-    Collector,
-    JointCollector,
-    TopicRequest,
-    WrenchCollector,
-    assemble,
-    choose_topics,
-    make_collectors,
-    normalize_type,
-)
+from impact.identify.readers.collectors import Collector, JointCollector, WrenchCollector, assemble, make_collectors
+from impact.identify.readers.messages import JOINT_TYPES, WRENCH_TYPES, TopicRequest, choose_topics, normalize_type
 
 Progress = Callable[[int, int], None]  # (messages done, messages expected)
+Deserialize = Callable[[bytes, str], Any]  # rosbags' deserialize_cdr / deserialize_ros1: a message object
 PROGRESS_EVERY = 20000
 
 
@@ -132,7 +124,7 @@ class _Stopped(Exception):
 
 
 def _collect_scanned(scan: McapScan, chosen: dict[str, str], available: dict[str, str], counts: dict[str, int],
-                     deser: Callable[[bytes, str], object], progress: Progress | None, expected: int
+                     deser: Deserialize, progress: Progress | None, expected: int
                      ) -> tuple[dict[str, Collector], dict[str, ColumnBatcher], int]:
     """Fill fresh collectors from the MCAP scan's batches: JointState and WrenchStamped decoded a chunk at
     a time straight from the chunk's bytes, other types one message at a time."""
@@ -158,11 +150,11 @@ def _collect_scanned(scan: McapScan, chosen: dict[str, str], available: dict[str
 
 
 def _collect(source, chosen: dict[str, str], available: dict[str, str], counts: dict[str, int],
-             deser: Callable[[bytes, str], object], is2: bool, columnar: bool, progress: Progress | None,
+             deser: Deserialize, is2: bool, columnar: bool, progress: Progress | None,
              expected: int) -> tuple[dict[str, object], dict[str, ColumnBatcher], int]:
     """Fill fresh collectors from ``(topic, log time, payload)`` triples in log order."""
     collectors = make_collectors(chosen, available, counts)
-    adders = {t: col.add for t, col in collectors.items()}  # type: ignore[attr-defined]
+    adders = {t: col.add for t, col in collectors.items()}
     batchers = _batchers(collectors, deser, not is2) if columnar else {}
     done = 0
     try:
@@ -186,13 +178,13 @@ def _collect(source, chosen: dict[str, str], available: dict[str, str], counts: 
 
 
 def _extracted(available: dict[str, str], counts: dict[str, int], chosen: dict[str, str], notes: list[str],
-               collectors: dict[str, object], batchers: dict[str, ColumnBatcher], done: int) -> Extracted:
+               collectors: dict[str, Collector], batchers: dict[str, ColumnBatcher], done: int) -> Extracted:
     streams = assemble(chosen, collectors)
     decoded = sum(b.decoded for b in batchers.values())
     return Extracted(available, counts, streams, chosen, notes, done, decoded)
 
 
-def _batchers(collectors: dict[str, object], deser: Callable[[bytes, str], object], ros1: bool
+def _batchers(collectors: dict[str, Collector], deser: Deserialize, ros1: bool
               ) -> dict[str, ColumnBatcher]:
     """Whole-chunk decoders for the JointState and WrenchStamped topics."""
     out: dict[str, ColumnBatcher] = {}
