@@ -9,7 +9,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from impact.atomic import atomic_path, check_outputs
+from impact.atomic import Outputs, atomic_path, check_outputs
 from impact.cli.bounds import MAX_CONSTRAINED_POINTS, MAX_HORIZON, MAX_SUBSTEPS, at_most
 from impact.cli.common import (
     file_outputs,
@@ -217,12 +217,9 @@ def plan(
     if robust:
         res, label = plan_robust(planner, qv, mat, normal=n, qd=qdv)
     pos = model.tool_position(qv)
-    drawn = plot is not None and res.trajectory is not None
-    if plot is not None and drawn and is_std(plot):
-        write_stdout(lambda p: plot_plan(p, res, res.material or mat, f_des, False), ".png")
-    elif plot is not None and drawn:
-        with outputs.staged() as stage:
-            plot_plan(stage[plot], res, res.material or mat, f_des, False)
+    drawn = plot is not None and res.trajectory is not None  # an infeasible plan has nothing to draw
+    if plot is not None and drawn:
+        _draw(outputs, plot, res, res.material or mat, f_des)
     if json_out:
         out = {**res.to_dict(), "configuration": qv, "tool_position": pos, "normal": n}
         if robust:
@@ -239,6 +236,15 @@ def plan(
 def register(parent: typer.Typer) -> None:
     """Add `plan` to ``parent`` (the application)."""
     parent.command("plan", help=HELP, no_args_is_help=True)(plan)
+
+
+def _draw(outputs: Outputs, plot: Path, res: PlanResult, material: Material, f_des: float) -> None:
+    """The --plot figure, to its file (staged) or to stdout."""
+    if is_std(plot):
+        write_stdout(lambda p: plot_plan(p, res, material, f_des, False), ".png")
+    else:
+        with outputs.staged() as stage:
+            plot_plan(stage[plot], res, material, f_des, False)
 
 
 def _check_size(horizon: int, substeps: int, dt: float, between: str) -> None:
