@@ -35,7 +35,7 @@ def fig4(run: ImpactRun, path: Path | str, limits: JointLimits, baseline: Impact
     import matplotlib  # heavy, needed only to draw: loaded on the first figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after the backend is chosen (and heavy: loaded only to draw)
 
     path = Path(path)
     figure_format(path)
