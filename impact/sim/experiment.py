@@ -27,11 +27,11 @@ from typing import Any
 import numpy as np
 
 from impact.errors import ImpactError, InputError, ModelError
-from impact.plan import PlanOptions
 from impact.robot.model import READY_POSE, RobotModel, unit
 from impact.sim.closed_loop import Command, ImpactController, Phase, PosturePath
 from impact.sim.contact import KelvinVoigtBlock
 from impact.sim.limits_monitor import LimitReport, LimitsMonitor
+from impact.sim.planned import table_plan_options as table_plan_options  # importable from here, as before
 from impact.sim.plant import Plant
 from impact.sim.sensors import CycleSensors, SensorConfig
 from impact.sim.speed_limits import SpeedLimit
@@ -87,14 +87,6 @@ def self_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray, normal: np.nda
     J = robot.contact_jacobian(q, normal)
     qd = np.asarray(qd, dtype=float)
     return float(np.linalg.norm(qd - J * (float(J @ qd) / float(J @ J))))
-
-
-def table_plan_options(table: Table) -> PlanOptions:
-    """The planner settings a table was built with (its grid spec), for comparisons at its nodes."""
-    spec = table.metadata.get("spec", {})
-    return PlanOptions(horizon=int(spec.get("horizon", 20)), dt=float(spec.get("dt", 0.025)),
-                       f_des=float(spec.get("force", 60.0)), secondary="none", force_max=spec.get("force_max"),
-                       solver=str(spec.get("solver", "daqp")), between_samples=str(spec.get("between_samples", "off")))
 
 
 def approach_path(robot: RobotModel, contact_position: np.ndarray, normal: np.ndarray,

@@ -1,4 +1,4 @@
-"""The planned material of a closed-loop run, and the table its safe speed is looked up in (if any).
+"""The planned material of a closed-loop run, the table its safe speed is looked up in (if any), and its planner.
 
 ``--table`` alone: the material is the one of the table's discrete material axis
 named by its label (default: the first); ``--material`` gives it from a file
@@ -12,6 +12,7 @@ from typing import Any
 
 from impact.errors import InputError
 from impact.material import Material, read_material
+from impact.plan import PlanOptions
 from impact.tables import Table
 from impact.tables.grid import MaterialEntry
 
@@ -50,3 +51,11 @@ def planned_material(table_path: Path | None, material_path: Path | None, label:
     assert table is not None  # one of the two paths is given (checked above)
     material, label = table_material(table, label)
     return PlannedMaterial(material, label, table)
+
+
+def table_plan_options(table: Table) -> PlanOptions:
+    """The planner settings a table was built with (its grid spec), for comparisons at its nodes."""
+    spec = table.metadata.get("spec", {})
+    return PlanOptions(horizon=int(spec.get("horizon", 20)), dt=float(spec.get("dt", 0.025)),
+                       f_des=float(spec.get("force", 60.0)), secondary="none", force_max=spec.get("force_max"),
+                       solver=str(spec.get("solver", "daqp")), between_samples=str(spec.get("between_samples", "off")))
