@@ -278,7 +278,7 @@ def test_core_qp_is_certified_and_gives_daqps_optimum(robot, cases):
                                                                                           x, lam, 1e-7):
             continue
         assert _kkt(H, g, G, hv, x, lam, 1e-7)
-        np.testing.assert_array_equal(core._x, x)  # the plan came from this QP answer (same routine, same arrays)
+        np.testing.assert_allclose(core._x, x, rtol=1e-9, atol=1e-12)  # the core's plan: this QP, rows by structure
         certified += 1
         sol = solvers.solve(H, g, G, hv, solver="daqp")
         assert sol.found

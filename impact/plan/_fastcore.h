@@ -16,17 +16,19 @@ enum {
 
 /* float64 offsets of the output buffer for a horizon h (fc_layout) */
 typedef struct {
-    ptrdiff_t scal, poly, Z, ZD, ZDD, F, tlast, G, hv, H, g, resp, desc, y, lam, x, lamq, traj, bind, total;
+    ptrdiff_t scal, poly, Z, ZD, ZDD, F, tlast, G, hv, H, g, resp, dyn, desc, coef, y, lam, x, lamq, traj, bind, total;
     ptrdiff_t rows_max, codes_total, work;
 } Layout;
 
-/* the rows of eq. 15 by their structure: row r of G times d is ca_r (A_i . T d) + cb_r (B_i . T d), with
- * A, B among the Toeplitz maps Z, ZD, ZDD, F (kind 0: Z row i, 1: ZD row i, 2: ZDD row i and F row i) */
+/* the rows of eq. 15 by their structure: row r of G times d is ca_r s[ia_r] + cb_r s[ib_r], where s is the
+ * trajectory (z_1..z_{h+1}, zd_1..zd_{h+1}, zdd_1..zdd_h, f_1..f_h) of the plan x = T d: the Toeplitz maps
+ * Z, ZD, ZDD, F applied to x are one run of the ZOH recursion (eq. 5) */
 typedef struct {
     int h, m;
-    const double *R0, *R1; /* responses to zd_1 and to x_1: z (0..h), zd (n1..), zdd (2 n1..), f (2 n1 + h..) */
-    const double *tl;      /* x_h = tl . y (terminal equality) */
-    const double *desc;    /* 4 per row: kind, i, ca, cb */
+    const double *dyn;  /* A (2 x 2, row-major), B (2), k, d, dt */
+    const double *tl;   /* x_h = tl . y (terminal equality) */
+    const long long *ia, *ib; /* per row: where in s */
+    const double *ca, *cb;    /* per row: the coefficients (scaled with the row) */
 } Structure;
 
 Layout fc_layout(int h);
@@ -43,7 +45,7 @@ static inline double fc_dot(const double *a, const double *b, int n) {
 int fc_prepare(const double *J, const double *M, int m_fortran, const double *hvec, const double *lims, int n,
                double k, double d, double z_max, double dt, double f_max, double f_des, int secondary, int h,
                double *out, long long *codes);
-void fc_structure(const double *out, int h, int rows, Structure *S);
+void fc_structure(const double *out, const long long *codes, int h, int rows, Structure *S);
 void fc_rows_times(const Structure *S, const double *d, double *Gd, double *scratch);
 
 /* max y_0 s.t. G y <= hv: iterations (>= 0) or a negative code; *certified set when the answer passed
@@ -54,9 +56,10 @@ int fc_lp_certify(const double *G, const double *hv, int m, int n, const double 
                   double feas_tol);
 int fc_binding(const long long *codes, const double *lam, int m, double *bcodes, double *btotals);
 
-/* min 1/2 x'Hx + g'x s.t. G x <= hv (Goldfarb-Idnani): iterations (>= 0) or a negative code */
-int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, double *x,
-          double *lam, double *W, ptrdiff_t wlen);
+/* min 1/2 x'Hx + g'x s.t. G x <= hv (Goldfarb-Idnani): iterations (>= 0) or a negative code; with S, the
+ * rows but the last (the floor on zd_1) are S's */
+int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, const Structure *S,
+          double *x, double *lam, double *W, ptrdiff_t wlen);
 int fc_qp_kkt(const double *H, const double *g, const double *G, const double *hv, int m, int n, const double *x,
               const double *lam, double feas_tol);
 

@@ -138,9 +138,9 @@ int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, d
          * may be passed by the tolerance, then among the rows that block within it the largest pivot */
         if (S) fc_rows_times(S, d, Gd, rscratch);
         else for (int r = 0; r < m; r++) Gd[r] = fc_dot(G + (ptrdiff_t)r * n, d, n);
+        for (int i = 0; i < n; i++) if (basis[i] >= 0.0) Gd[(int)basis[i]] = 0.0; /* basic rows stay put */
         double tmax = INFINITY; /* (divisions only where the bound improves: s / g < t <=> s < t g for g > 0) */
         for (int r = 0; r < m; r++) {
-            if (inb[r] != 0.0) { Gd[r] = 0.0; continue; }
             double s2 = Gd[r], room = POS(slack[r]) + harris;
             if (s2 > eps_p && room < tmax * s2) tmax = room / s2;
         }
@@ -148,7 +148,7 @@ int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, d
         int enter = -1;
         double smax = 0.0, tmin = INFINITY;
         for (int r = 0; r < m; r++) {
-            if (inb[r] != 0.0 || Gd[r] <= eps_p || POS(slack[r]) > tmax * Gd[r]) continue;
+            if (Gd[r] <= eps_p || POS(slack[r]) > tmax * Gd[r]) continue;
             if (!bland) { if (Gd[r] > smax) { smax = Gd[r]; enter = r; } continue; }
             double t = POS(slack[r]) / Gd[r];
             if (enter < 0 || t < tmin - 1e-15) { tmin = t; enter = r; }
@@ -156,7 +156,7 @@ int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, d
         if (enter < 0) return -10;
         double t = POS(slack[enter]) / Gd[enter];
         for (int j = 0; j < n; j++) y[j] += t * d[j];
-        for (int r = 0; r < m; r++) if (inb[r] == 0.0) slack[r] -= t * Gd[r];
+        for (int r = 0; r < m; r++) slack[r] -= t * Gd[r]; /* (0 for the basic rows) */
         slack[enter] = 0.0;
         if (basis[sel] >= 0.0) { int lv = (int)basis[sel]; inb[lv] = 0.0; slack[lv] = t; }
         /* basis row sel := G[enter]: alpha_j = G_enter . (column j of B^-1) */

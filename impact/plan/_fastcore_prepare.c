@@ -15,7 +15,7 @@ Layout fc_layout(int h) {
     Layout L;
     ptrdiff_t o = 0, n1 = h + 1, rows = 4 * (ptrdiff_t)h + (ptrdiff_t)VERT_MAX * h + 1;
     L.rows_max = rows;
-    L.codes_total = rows + VERT_MAX;
+    L.codes_total = rows + VERT_MAX + 2 * rows; /* codes, polygon codes, the rows' indices ia, ib */
     L.scal = o; o += S_COUNT;
     L.poly = o; o += 5 * VERT_MAX; /* vertices (e x 2), P (e x 2), p (e), packed for e edges */
     L.Z = o; o += n1 * n1;
@@ -28,7 +28,9 @@ Layout fc_layout(int h) {
     L.H = o; o += (ptrdiff_t)h * h;
     L.g = o; o += h;
     L.resp = o; o += 2 * (4 * (ptrdiff_t)h + 2);
+    L.dyn = o; o += 9;
     L.desc = o; o += 4 * rows;
+    L.coef = o; o += 2 * rows; /* ca, cb of the kept rows */
     L.y = o; o += h;
     L.lam = o; o += rows;
     L.x = o; o += h;
@@ -250,7 +252,7 @@ static int eq15_rows(const Layout *L, double *out, long long *codes, const long 
             for (int j = 0; j < h; j++) { double v = rx[j] + rx[h] * tl[j]; gp[j] = v; gm[j] = -v; s2 += v * v; }
             nrm[row + i] = nrm[row + h + i] = sqrt(s2);
             double *dp = desc + 4 * (ptrdiff_t)(row + i), *dm = desc + 4 * (ptrdiff_t)(row + h + i);
-            dp[0] = dm[0] = grp; dp[1] = dm[1] = grp == 0 ? i + 1 : i; dp[2] = 1.0; dm[2] = -1.0; dp[3] = dm[3] = 0.0;
+            dp[0] = dm[0] = dp[1] = dm[1] = grp == 0 ? i + 1 : n1 + i; dp[2] = 1.0; dm[2] = -1.0; dp[3] = dm[3] = 0.0;
             if (grp == 0) { hv[row + i] = z_max; hv[row + h + i] = 0.0; codes[row + i] = CODE(K_PEN, -1, 1); codes[row + h + i] = CODE(K_CONTACT, -1, 0); }
             else { hv[row + i] = zd_max; hv[row + h + i] = -zd_min; codes[row + i] = CODE(K_VEL, jv, 1); codes[row + h + i] = CODE(K_VEL, jv, 0); }
         }
@@ -265,7 +267,7 @@ static int eq15_rows(const Layout *L, double *out, long long *codes, const long 
             nrm[row] = sqrt(s2);
             hv[row] = p[q];
             codes[row] = pcodes[q];
-            dr[0] = 2.0; dr[1] = i; dr[2] = pa; dr[3] = pb;
+            dr[0] = 2 * n1 + i; dr[1] = 2 * n1 + h + i; dr[2] = pa; dr[3] = pb;
         }
     }
     for (int r = 0; r < nrows; r++) norms_max = fmax(norms_max, nrm[r]);
@@ -282,6 +284,12 @@ static int eq15_rows(const Layout *L, double *out, long long *codes, const long 
         } else if (hv[r] < -1e-12) {
             return -4;
         }
+    }
+    long long *ia = codes + L->rows_max + VERT_MAX, *ib = ia + L->rows_max;
+    double *ca = out + L->coef, *cb = ca + L->rows_max;
+    for (int r = 0; r < kept; r++) {
+        const double *ds = desc + 4 * (ptrdiff_t)r;
+        ia[r] = (long long)ds[0]; ib[r] = (long long)ds[1]; ca[r] = ds[2]; cb[r] = ds[3];
     }
     return kept;
 }
@@ -371,6 +379,8 @@ int fc_prepare(const double *J, const double *M, int m_fortran, const double *hv
     if (!zoh(k, d, mass, dt, A, Bv)) return -3;
     double *R0 = out + L.resp, *R1 = R0 + 4 * (ptrdiff_t)h + 2, *ZDm = out + L.ZD, *Fm = out + L.F;
     prediction(A, Bv, k, d, dt, h, R0, R1, out + L.Z, ZDm, out + L.ZDD, Fm);
+    double *dyn = out + L.dyn;
+    memcpy(dyn, A, sizeof A); dyn[4] = Bv[0]; dyn[5] = Bv[1]; dyn[6] = k; dyn[7] = d; dyn[8] = dt;
     /* terminal zd_{h+1} = a.x = 0 solved for the last input: x_h = t.y, t = -a[:h] / a_h */
     double *tl = out + L.tlast, *a = ZDm + (ptrdiff_t)h * (h + 1);
     if (a[h] == 0.0) return -4;
@@ -383,35 +393,32 @@ int fc_prepare(const double *J, const double *M, int m_fortran, const double *hv
     return nrows;
 }
 
-void fc_structure(const double *out, int h, int rows, Structure *S) {
+void fc_structure(const double *out, const long long *codes, int h, int rows, Structure *S) {
     Layout L = fc_layout(h);
+    S->ia = codes + L.rows_max + VERT_MAX; S->ib = S->ia + L.rows_max;
+    S->ca = out + L.coef; S->cb = S->ca + L.rows_max;
     S->h = h; S->m = rows;
-    S->R0 = out + L.resp; S->R1 = S->R0 + 4 * (ptrdiff_t)h + 2;
-    S->tl = out + L.tlast; S->desc = out + L.desc;
+    S->dyn = out + L.dyn;
+    S->tl = out + L.tlast;
 }
 
-/* Gd = G d for every row by the structure: xt = T d (h + 1), the four Toeplitz products with xt (about
- * 2 h^2 multiplications instead of rows x h, by columns: the rows run independently), then two per row. scratch: 5 h + 3 doubles. */
+/* Gd = G d for every row by the structure: the trajectory of x = T d by the ZOH recursion (about 10 h
+ * operations instead of rows x h), then two multiplications per row. scratch: 4 h + 3 doubles. */
 void fc_rows_times(const Structure *S, const double *d, double *Gd, double *scratch) {
     int h = S->h, n1 = h + 1;
-    double *xt = scratch, *mz = xt + n1, *mzd = mz + n1, *mzdd = mzd + n1, *mf = mzdd + h;
-    memcpy(xt, d, sizeof(double) * h);
-    xt[h] = fc_dot(S->tl, d, h);
-    double *dst[4] = {mz, mzd, mzdd, mf};
-    int offs[4] = {0, n1, 2 * n1, 2 * n1 + h}, nr[4] = {n1, n1, h, h};
-    for (int b = 0; b < 4; b++) {
-        const double *r0 = S->R0 + offs[b], *r1 = S->R1 + offs[b];
-        double *restrict out = dst[b];
-        const int rows = nr[b];
-        for (int i = 0; i < rows; i++) out[i] = r0[i] * xt[0];
-        for (int j = 1; j <= h; j++) { /* column j: out[i] += R1[i - j + 1] x_j for i >= j - 1 (independent rows) */
-            const double a = xt[j], *restrict col = r1;
-            for (int i = j - 1; i < rows; i++) out[i] += a * col[i - j + 1];
-        }
+    const double *D = S->dyn, a0 = D[0], a1 = D[1], a2 = D[2], a3 = D[3], b0 = D[4], b1 = D[5];
+    const double k = D[6], c = D[7], dt = D[8];
+    double *s = scratch, *z = s, *v = s + n1, *acc = s + 2 * n1, *f = acc + h;
+    double x_last = fc_dot(S->tl, d, h);
+    z[0] = 0.0; v[0] = d[0];
+    for (int i = 0; i < h; i++) {
+        double u = (i + 1 < h ? d[i + 1] : x_last) / dt;
+        z[i + 1] = a0 * z[i] + a1 * v[i] + b0 * u;
+        v[i + 1] = a2 * z[i] + a3 * v[i] + b1 * u;
+        acc[i] = (v[i + 1] - v[i]) / dt; /* eq. 6 */
+        f[i] = k * z[i] + c * v[i];      /* eq. 2 */
     }
-    for (int r = 0; r < S->m; r++) {
-        const double *ds = S->desc + 4 * (ptrdiff_t)r;
-        int kind = (int)ds[0], i = (int)ds[1];
-        Gd[r] = kind == 2 ? ds[2] * mzdd[i] + ds[3] * mf[i] : ds[2] * (kind == 0 ? mz[i] : mzd[i]);
-    }
+    const long long *ia = S->ia, *ib = S->ib;
+    const double *ca = S->ca, *cb = S->cb;
+    for (int r = 0; r < S->m; r++) Gd[r] = ca[r] * s[ia[r]] + cb[r] * s[ib[r]];
 }

@@ -11,16 +11,18 @@
  * unconstrained minimum, the most violated row is added in turn (partial steps drop rows whose multiplier
  * would turn negative), with J = L^-T Q and the upper-triangular R of the active normals updated by Givens
  * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). */
-int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, double *x,
-          double *lam, double *W, ptrdiff_t wlen) {
+int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, const Structure *S,
+          double *x, double *lam, double *W, ptrdiff_t wlen) {
     int rc = 0;
-    ptrdiff_t need = 3 * (ptrdiff_t)n * n + 4 * (ptrdiff_t)n + 4 * (ptrdiff_t)m + 2 * n;
-    if (wlen < need) return -23;
+    ptrdiff_t need = 3 * (ptrdiff_t)n * n + 10 * (ptrdiff_t)n + 5 * (ptrdiff_t)m + 3;
+    if (wlen < need || (S && S->m != m - 1)) return -23;
     double *Lc = W, *J = Lc + (size_t)n * n, *R = J + (size_t)n * n, *d = R + (size_t)n * n, *z = d + n, *r = z + n;
     double *u = r + n, *slack = u + n, *act = slack + m; /* act: active set (row indices as doubles) */
     /* rows have unit norm, so a step t z moves every slack by at most t |z|: a row's slack is recomputed only
      * when its last exact value minus the distance moved since (moved - seen[i]) may be negative */
     double *seen = act + 2 * n, moved = 0.0, *inA = seen + m; /* inA[i] != 0: row i is active */
+    /* with the structure S, every slack is kept up to date instead: G z by S after each primal step */
+    double *Gz = inA + m, *scratch = Gz + m;
     /* J is stored by columns (JX(i, j) = J_ij), so that its column operations run over contiguous memory */
 #define JX(i, j) J[(size_t)(j) * n + (i)]
     /* H = L L^T */
@@ -44,11 +46,9 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
     /* x = -H^-1 g = -J J^T g */
     for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 += JX(i, j) * g[i]; d[j] = s2; }
     for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = 0; j < n; j++) s2 += JX(i, j) * d[j]; x[i] = -s2; }
+    if (S) { fc_rows_times(S, x, Gz, scratch); Gz[m - 1] = -x[0]; } /* the last row: -zd_1 <= -v_floor */
     for (int i = 0; i < m; i++) {
-        const double *gi = G + (size_t)i * n;
-        double s2 = hv[i];
-        for (int j = 0; j < n; j++) s2 -= gi[j] * x[j];
-        slack[i] = s2;
+        slack[i] = hv[i] - (S ? Gz[i] : fc_dot(G + (size_t)i * n, x, n));
         seen[i] = 0.0;
         inA[i] = 0.0;
     }
@@ -59,7 +59,8 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
         /* step 1: the most violated row off the active set */
         int p = -1;
         double worst = -viol_tol;
-        for (int i = 0; i < m; i++) {
+        for (int i = 0; S && i < m; i++) if (inA[i] == 0.0 && slack[i] < worst) { worst = slack[i]; p = i; }
+        for (int i = 0; !S && i < m; i++) {
             if (slack[i] - (moved - seen[i]) >= -viol_tol) continue; /* cannot be violated */
             if (seen[i] != moved) {
                 slack[i] = hv[i] - fc_dot(G + (size_t)i * n, x, n);
@@ -97,6 +98,11 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
                 double zn = 0.0;
                 for (int i = 0; i < n; i++) { x[i] += t * z[i]; zn += z[i] * z[i]; }
                 moved += t * sqrt(zn) * (1.0 + 1e-12);
+                if (S) {
+                    fc_rows_times(S, z, Gz, scratch);
+                    Gz[m - 1] = -z[0];
+                    for (int i = 0; i < m; i++) slack[i] -= t * Gz[i];
+                }
                 slack[p] = hv[p] - fc_dot(gp, x, n); /* the slack of p, exact */
                 seen[p] = moved;
             }
