@@ -15,7 +15,7 @@ standard errors for the 95 % intervals.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.special import stdtrit
@@ -234,8 +234,6 @@ def per_segment(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray
 def widen(s: FitStatistics, k: float, d: float, extra_se: np.ndarray) -> FitStatistics:
     """``s`` with ``extra_se`` (N/m, N s/m) added in quadrature to the standard errors of ``k`` and ``d``
     (an independent source of uncertainty, e.g. an estimated delay), intervals recomputed."""
-    from dataclasses import replace
-
     tq = float(stdtrit(max(s.samples - 2 - s.segments, 1), 0.975))
     se_k = float(np.hypot(s.stiffness_se, extra_se[0]))
     se_d = float(np.hypot(s.damping_se, extra_se[1]))

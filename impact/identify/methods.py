@@ -137,7 +137,7 @@ def _savgol_velocity(p: np.ndarray, t: np.ndarray) -> np.ndarray:
         return np.asarray(np.gradient(p, t, axis=0))
     dt = np.diff(t)
     if np.ptp(dt) < 0.05 * np.median(dt):
-        from scipy.signal import savgol_filter
+        from scipy.signal import savgol_filter  # lazy: scipy.signal takes ~1 s to import; only the pose method needs it
 
         return np.asarray(savgol_filter(p, 5, 2, deriv=1, delta=float(np.median(dt)), axis=0))
     return np.asarray(np.gradient(p, t, axis=0))
@@ -202,7 +202,7 @@ class PoseKinematics:
         notes.append(f"tool velocity differentiated from the positions of {self.pose.topic}")
         rot = None
         if frame is not None and frame.kind is FrameKind.POSE:
-            from scipy.spatial.transform import Rotation
+            from scipy.spatial.transform import Rotation  # lazy: ~0.1-0.25 s to import; only pose frames need it
 
             rot = Rotation.from_quat(self.pose.orientation[rows]).as_matrix()  # type: ignore[index]  # checked by frame_choice
         return ToolMotion(pos, vel, rot)

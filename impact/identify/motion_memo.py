@@ -44,7 +44,9 @@ class MotionMemo:
                            None if rotation_frame is None else np.empty((n, 3, 3)), np.zeros(n, dtype=bool))
             self._entries[rotation_frame] = entry
         rows = np.asarray(rows, dtype=np.intp)
-        missing = np.unique(rows[~entry.done[rows]])
+        todo = np.zeros(len(entry.done), dtype=bool)
+        todo[rows] = True
+        missing = np.flatnonzero(todo & ~entry.done)  # = np.unique(rows[~done[rows]]), without sorting
         if len(missing):
             pos, vel, rot = tool_motion(self.robot, self.q, self.qd, rotation_frame, rows=missing)
             entry.pos[missing] = pos

@@ -14,10 +14,10 @@ def draw(res: IdentifyResult, path: Path | str, force: bool = False) -> None:
     """Write a figure (PNG, PDF or SVG by the extension): left, (z, zd, f) with the plane f = k z + d zd; right,
     residuals over time. Colour keys the contact segment (one per press or impact of the log)."""
     figure_format(path)
-    import matplotlib
+    import matplotlib  # optional at start-up: only --plot needs it (about 0.3 s to import)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after choosing the Agg back end, which must precede it
 
     data = res.data
     k, d = res.stiffness, res.damping

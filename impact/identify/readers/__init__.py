@@ -111,17 +111,17 @@ def read_log(paths: Sequence[Path | str], request: TopicRequest = TopicRequest()
 
 def _read(fmt: str, files: list[Path], request: TopicRequest, progress: Progress | None) -> Extracted:
     if fmt == "ros1":
-        from impact.identify.readers.ros1 import read_ros1
+        from impact.identify.readers.ros1 import read_ros1  # per format: a bag read loads no pandas (~0.5 s)
 
         return read_ros1(files, request, progress)
     if fmt == "rosbag2":
-        from impact.identify.readers.rosbag2 import read_rosbag2
+        from impact.identify.readers.rosbag2 import read_rosbag2  # per format, as above
 
         return read_rosbag2(files, request, progress)
     if fmt == "mcap":
-        from impact.identify.readers.mcap import read_mcap
+        from impact.identify.readers.mcap import read_mcap  # per format, as above
 
         return read_mcap(files, request, progress)
-    from impact.identify.readers.tabular import read_table
+    from impact.identify.readers.tabular import read_table  # per format: pandas only for tables
 
     return read_table(files, fmt, request)

@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import cast
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from impact.identify.readers import ros_types as ros
 from impact.identify.readers.columnar import JointColumns, WrenchColumns
@@ -42,6 +41,15 @@ class _Buffer:
 
     def trimmed(self) -> dict[str, np.ndarray]:
         return {k: v[: self.n] for k, v in self.arrays.items()}
+
+    def reserve(self, k: int, stamp_ns: np.ndarray, log_ns: np.ndarray) -> int:
+        """Room for ``k`` more rows (grown as needed) with their stamps and log times set; the first's index."""
+        while self.n + k > self.cap:
+            self.grow()
+        i = self.n
+        self.arrays["stamp"][i:i + k], self.arrays["log"][i:i + k] = stamp_ns, log_ns
+        self.n = i + k
+        return i
 
     def next_row(self, header: ros.Header, log_ns: int) -> int:
         """A new row (grown when full) with the header's stamp and the log time set; its index."""
@@ -153,17 +161,12 @@ class JointCollector:
         if not self._identity or any(v is not None and v.shape[1] != n for v in kept.values()):
             return False
         self._flush()
-        buf = self.buf
-        assert buf is not None
+        assert self.buf is not None
         k = len(log_ns)
-        while buf.n + k > buf.cap:
-            buf.grow()
-        a, i = buf.arrays, buf.n
-        a["stamp"][i:i + k], a["log"][i:i + k] = columns.stamp_ns, log_ns
+        i = self.buf.reserve(k, columns.stamp_ns, log_ns)
         for key, values in kept.items():
             if values is not None:
-                a[key][i:i + k] = values
-        buf.n = i + k
+                self.buf.arrays[key][i:i + k] = values
         return True
 
     def _flush(self) -> None:
@@ -171,15 +174,11 @@ class JointCollector:
         k = len(self._ints) // 2
         if not k or self.buf is None:
             return
-        buf = self.buf
-        while buf.n + k > buf.cap:
-            buf.grow()
-        a, i = buf.arrays, buf.n
         ints = np.array(self._ints, dtype=np.int64).reshape(k, 2)
         rows = np.array(self._rows, dtype=float).reshape(k, 2, -1)
-        a["stamp"][i:i + k], a["log"][i:i + k] = ints[:, 0], ints[:, 1]
+        i = self.buf.reserve(k, ints[:, 0], ints[:, 1])
+        a = self.buf.arrays
         a["position"][i:i + k], a["velocity"][i:i + k] = rows[:, 0], rows[:, 1]
-        buf.n = i + k
         self._ints.clear()
         self._rows.clear()
 
@@ -224,14 +223,10 @@ class WrenchCollector:
     def add_columns(self, columns: WrenchColumns, log_ns: np.ndarray) -> bool:
         """A decoded chunk (see readers.columnar)."""
         self._flush()
-        buf = self.buf
         k = len(log_ns)
-        while buf.n + k > buf.cap:
-            buf.grow()
-        a, i = buf.arrays, buf.n
-        a["stamp"][i:i + k], a["log"][i:i + k] = columns.stamp_ns, log_ns
+        i = self.buf.reserve(k, columns.stamp_ns, log_ns)
+        a = self.buf.arrays
         a["force"][i:i + k], a["torque"][i:i + k] = columns.force, columns.torque
-        buf.n = i + k
         if self.frame_id is None:
             self.frame_id = columns.frame_id
         return True
@@ -240,15 +235,11 @@ class WrenchCollector:
         k = len(self._ints) // 2
         if not k:
             return
-        buf = self.buf
-        while buf.n + k > buf.cap:
-            buf.grow()
-        a, i = buf.arrays, buf.n
         ints = np.array(self._ints, dtype=np.int64).reshape(k, 2)
         floats = np.array(self._floats, dtype=float).reshape(k, 6)
-        a["stamp"][i:i + k], a["log"][i:i + k] = ints[:, 0], ints[:, 1]
+        i = self.buf.reserve(k, ints[:, 0], ints[:, 1])
+        a = self.buf.arrays
         a["force"][i:i + k], a["torque"][i:i + k] = floats[:, :3], floats[:, 3:]
-        buf.n = i + k
         self._ints.clear()
         self._floats.clear()
 
@@ -363,6 +354,8 @@ class FrankaStateCollector:
         a = self.buf.trimmed()
         orientation = a["orientation"]
         if not self.ros2:
+            from scipy.spatial.transform import Rotation  # lazy: ~0.1-0.25 s to import; only ROS 1 Franka states
+
             orientation = Rotation.from_matrix(a["rotation"]).as_quat()  # x, y, z, w
         common = (self.topic, self.msgtype, a["stamp"], a["log"])
         tau = a["tau"] if np.isfinite(a["tau"]).any() else None

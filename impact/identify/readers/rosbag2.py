@@ -11,6 +11,9 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+import zstandard
+from ruamel.yaml import YAML
+
 from impact.errors import LogError
 from impact.identify.readers.messages import TopicRequest
 from impact.identify.readers.rosbags_common import Extracted, Progress, extract_from_reader, open_anyreader
@@ -19,8 +22,6 @@ STORAGE_SUFFIXES = (".db3", ".mcap")
 
 
 def _metadata(folder: Path) -> dict:
-    from ruamel.yaml import YAML
-
     try:
         data = YAML(typ="safe").load((folder / "metadata.yaml").read_text())
         return dict(data["rosbag2_bagfile_information"])
@@ -39,8 +40,6 @@ def _storage_files(folder: Path, meta: dict | None) -> list[Path]:
 
 
 def _decompress_file(path: Path, into: Path) -> Path:
-    import zstandard
-
     out = into / path.name.removesuffix(".zstd")
     try:
         with path.open("rb") as src, out.open("wb") as dst:
@@ -60,8 +59,6 @@ def _read_storage_files(files: list[Path], request: TopicRequest, progress: Prog
             raise LogError(f"not a rosbag2 storage file (.db3 or .mcap): {', '.join(bad)}")
         unpack = None
         if message_compressed:
-            import zstandard
-
             unpack = zstandard.ZstdDecompressor().decompress
         reader = open_anyreader(plain)
         single = plain[0] if len(plain) == 1 and plain[0].suffix == ".mcap" else None

@@ -12,6 +12,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
+
 from impact.errors import LogError
 from impact.identify.readers.columnar import ColumnBatcher, decode_joint_states, decode_wrenches
 from impact.identify.readers.mcap_scan import McapScan, ScanRefused
@@ -37,9 +41,7 @@ class Extracted:
     scanned: bool = False  # read by readers.mcap_scan rather than rosbags' storage layer
 
 
-def default_typestore():
-    from rosbags.typesys import Stores, get_typestore
-
+def default_typestore() -> Typestore:
     return get_typestore(Stores.ROS2_HUMBLE)
 
 
@@ -50,8 +52,6 @@ def _describe(exc: BaseException) -> str:
 
 def open_anyreader(paths: Sequence[Path]):
     """An opened AnyReader, or LogError saying why the files cannot be read."""
-    from rosbags.highlevel import AnyReader
-
     try:
         reader = AnyReader(list(paths), default_typestore=default_typestore())
         reader.open()

@@ -15,11 +15,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from impact.errors import LogError
 from impact.identify.readers.messages import TopicRequest
 from impact.identify.readers.rosbags_common import Extracted
-from impact.identify.streams import JointStream, PoseStream, WrenchStream
+from impact.identify.streams import JointStream, PoseStream, Stream, WrenchStream
 
 FORCE = [f"force_{a}_N" for a in "xyz"]
 TORQUE = [f"torque_{a}_Nm" for a in "xyz"]
@@ -27,9 +28,7 @@ POS = [f"pos_{a}_m" for a in "xyz"]
 QUAT = [f"quat_{a}" for a in "xyzw"]
 
 
-def _load(path: Path, fmt: str):
-    import pandas as pd
-
+def _load(path: Path, fmt: str) -> pd.DataFrame:
     try:
         if fmt == "csv":
             # pandas < 3 (the newest on Python 3.10) parses floats with a fast converter that can miss the last
@@ -66,8 +65,6 @@ def _times(df, rows: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray, boo
 
 def read_table(paths: Sequence[Path], fmt: str, request: TopicRequest) -> Extracted:
     """Joint, wrench and pose streams of one or several tables (concatenated)."""
-    import pandas as pd
-
     frames = [_load(p, fmt) for p in paths]
     df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
     what = paths[0].name if len(paths) == 1 else f"{len(paths)} tables"
@@ -94,38 +91,36 @@ def read_table(paths: Sequence[Path], fmt: str, request: TopicRequest) -> Extrac
     chosen: dict[str, str] = {}
     available: dict[str, str] = {}
     counts: dict[str, int] = {}
-    if q_cols:
-        r = rows_of("joint", q_cols)
-        if len(r):
-            stamp, log, hh = _times(df, r, what)
-            n = len(q_cols)
-            names = tuple(f"panda_joint{i}" for i in range(1, n + 1))
-            streams["joints"] = JointStream(
-                "joint", "table", stamp, log, "", hh, names=names, position=block(q_cols, r),
-                velocity=block(qd_cols, r) if len(qd_cols) == n else None,
-                effort=block(tau_cols, r) if len(tau_cols) == n else None,
-                external_torque=block(ext_cols, r) if len(ext_cols) == n else None,
-            )
-            chosen["joint"] = "joint"
-            available["joint"], counts["joint"] = "table rows (q*_rad)", len(r)
-    if all(c in columns for c in FORCE):
-        r = rows_of("wrench", FORCE)
-        if len(r):
-            stamp, log, hh = _times(df, r, what)
-            frame = str(frame_col[r[0]]) if frame_col is not None else ""
-            streams["wrench"] = WrenchStream("wrench", "table", stamp, log, frame, hh, force=block(FORCE, r),
-                                             torque=block(TORQUE, r) if all(c in columns for c in TORQUE) else None)
-            chosen["wrench"] = "wrench"
-            available["wrench"], counts["wrench"] = "table rows (force_*_N)", len(r)
-    if all(c in columns for c in POS):
-        r = rows_of("pose", POS)
-        if len(r):
-            stamp, log, hh = _times(df, r, what)
-            frame = str(frame_col[r[0]]) if frame_col is not None else ""
-            streams["pose"] = PoseStream("pose", "table", stamp, log, frame, hh, position=block(POS, r),
-                                         orientation=block(QUAT, r) if all(c in columns for c in QUAT) else None)
-            chosen["pose"] = "pose"
-            available["pose"], counts["pose"] = "table rows (pos_*_m)", len(r)
+
+    def header(role: str, rows: np.ndarray) -> tuple[str, str, np.ndarray, np.ndarray, str, bool]:
+        """A stream's leading fields: topic (the role), type, stamps, log times, frame id, has_header."""
+        stamp, log, has_header = _times(df, rows, what)
+        return role, "table", stamp, log, str(frame_col[rows[0]]) if frame_col is not None else "", has_header
+
+    def found(role: str, key: str, rows: np.ndarray, stream: Stream, label: str) -> None:
+        streams[key], chosen[role] = stream, role
+        available[role], counts[role] = f"table rows ({label})", len(rows)
+
+    r = rows_of("joint", q_cols) if q_cols else np.zeros(0, dtype=int)
+    if len(r):
+        n = len(q_cols)
+        stamp, log, hh = _times(df, r, what)
+        names = tuple(f"panda_joint{i}" for i in range(1, n + 1))
+        found("joint", "joints", r, JointStream(
+            "joint", "table", stamp, log, "", hh, names=names, position=block(q_cols, r),
+            velocity=block(qd_cols, r) if len(qd_cols) == n else None,
+            effort=block(tau_cols, r) if len(tau_cols) == n else None,
+            external_torque=block(ext_cols, r) if len(ext_cols) == n else None), "q*_rad")
+    r = rows_of("wrench", FORCE) if all(c in columns for c in FORCE) else np.zeros(0, dtype=int)
+    if len(r):
+        found("wrench", "wrench", r, WrenchStream(*header("wrench", r), force=block(FORCE, r),
+                                                  torque=block(TORQUE, r) if all(c in columns for c in TORQUE) else None),
+              "force_*_N")
+    r = rows_of("pose", POS) if all(c in columns for c in POS) else np.zeros(0, dtype=int)
+    if len(r):
+        found("pose", "pose", r, PoseStream(*header("pose", r), position=block(POS, r),
+                                            orientation=block(QUAT, r) if all(c in columns for c in QUAT) else None),
+              "pos_*_m")
     if not chosen:
         raise LogError(
             f"{what}: no usable columns (docs/log-formats.md: q1_rad.., force_x_N.., pos_x_m..); "
