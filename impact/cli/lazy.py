@@ -8,21 +8,24 @@ it, to print its help or to complete its options), not before: ``impact --help``
 --help`` import no command module, and so none of the heavy lower layers (pinocchio, casadi, scipy,
 matplotlib, dask, pylibfranka).
 
-Start-up on the 2-core build machine (``--help`` of each, median of 9 runs alternating with the tree
-before this change, whose application imported every command module at start and the lower layers inside
-the command functions; load average about 2):
+Start-up, measured on the 2-core build machine against the start tree (06483f1: the application imported
+every command module at start-up, and the lower layers inside the command functions): median of 11 runs of
+``--help``, the two trees alternating, load average about 4 (other jobs running), CPU time (user + system)
+with the wall time in brackets:
 
-==============================  =======  =======
-command                          before   after
-==============================  =======  =======
-``impact --help``                0.49 s   0.30 s
-``impact tables --help``         0.52 s   0.31 s
-``impact plan --help``           0.52 s   1.05 s
-``impact tables lookup --help``  0.55 s   0.44 s
-==============================  =======  =======
+==============================  ===============  ===============
+command                          before           after
+==============================  ===============  ===============
+``impact --help``                0.42 s (0.82)    0.22 s (0.43)
+``impact tables --help``         0.53 s (1.00)    0.34 s (0.67)
+``impact tables lookup --help``  0.53 s (0.88)    0.52 s (0.81)
+``impact plan --help``           0.58 s (1.11)    1.16 s (2.10)
+==============================  ===============  ===============
 
-``plan --help`` is slower because the plan module now imports the planner (casadi, scipy, pinocchio) at
-its top; running ``impact plan`` imports it in both trees.
+``plan --help`` pays for the plan module's imports at its top (the planner: scipy.optimize, casadi; the robot
+presets: pinocchio, scipy.spatial), which a run of ``impact plan`` imports in both trees (``plan --q ... --json``,
+median of 5, each tree with its own lower layers: 1.54 s CPU before, 1.38 s after). Deferring them again would
+take a second, lazily imported module per command.
 """
 from __future__ import annotations
 
