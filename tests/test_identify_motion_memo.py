@@ -22,4 +22,5 @@ def test_memo_gives_the_same_bits_as_tool_motion(robot) -> None:
                 assert (a is None) == (b is None)
                 if a is not None:
                     assert np.array_equal(a, b)
-    assert memo._entries[None].done.sum() < 3000 * 0.9  # only what was asked was computed
+    assert (memo._entries[None].slot >= 0).sum() < 3000 * 0.9  # only what was asked was computed
+    assert len(memo._entries[None].pos) == (memo._entries[None].slot >= 0).sum()  # and only that is kept

@@ -23,12 +23,12 @@ class Contacts:
     """The rough contacts of one fit, on the samples with a finite force (``AlignedStreams.t_valid``)."""
 
     bias: Bias
-    force: np.ndarray  # (N, 3) N, the force with the bias removed (sensor frame)
+    window_force: np.ndarray  # (len(window_rows), 3) N, the force there with the bias removed (sensor frame)
     merge: int  # samples: contact runs closer than this are one segment
     rough: list[tuple[int, int]]  # rough contact segments
     windows: list[tuple[int, int]]  # the segments grown by WINDOW_MARGIN_S, merged
     window_rows: np.ndarray  # the samples of the windows, in order
-    where: np.ndarray  # each sample's index in window_rows (-1 outside the windows)
+    rough_local: list[tuple[int, int]]  # the rough segments as ranges of window_rows
     noise_n: float  # N, free-motion noise of the force (per-axis RMS)
 
 
@@ -88,7 +88,9 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
     windows = _grow(rough, margin, len(tv))
     rows = np.concatenate([np.arange(a, b) for a, b in windows])
-    where = np.full(len(tv), -1)
+    where = np.full(len(tv), -1)  # each sample's index in rows
     where[rows] = np.arange(len(rows))
+    rough_local = [(int(where[a]), int(where[b - 1]) + 1) for a, b in rough]
     noise_n = float(np.sqrt(np.mean(bias.noise_std**2))) if bias.noise_std.size else 0.0
-    return Contacts(bias, force, merge, rough, windows, rows, where, noise_n)
+    # only the windows' force is kept: the whole stream's is as large as the log's force
+    return Contacts(bias, force[rows], merge, rough, windows, rows, rough_local, noise_n)

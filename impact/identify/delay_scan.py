@@ -85,6 +85,7 @@ def _with_latency(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResu
     """Estimate the force's delay behind the motion from the data; refit with it removed."""
     assert res.scan is not None
     first = estimate_latency(res.scan, opt.max_latency)
+    res.scan = None  # the first fit's scan data is not used again (each refit has its own): its memory back
     # A delay and a damping change look alike to first order (f(t) ~ k z + (d - k tau) zd); only the
     # accelerations tell them apart. A delay the data do not support clearly (|tau| < SIGNIFICANT_SE
     # standard errors) is not removed, but the intervals widen to cover it.

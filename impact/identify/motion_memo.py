@@ -20,15 +20,24 @@ from impact.robot import RobotModel
 
 @dataclass
 class _Entry:
+    """The samples computed so far, in the order computed; ``slot`` says where each sample is."""
+
+    slot: np.ndarray  # (N,) int32, each sample's row in the arrays below, -1 when not computed yet
     pos: np.ndarray
     vel: np.ndarray | None
     rot: np.ndarray | None
-    done: np.ndarray  # bool per sample
+
+    def add(self, rows: np.ndarray, pos: np.ndarray, vel: np.ndarray | None, rot: np.ndarray | None) -> None:
+        self.slot[rows] = np.arange(len(self.pos), len(self.pos) + len(rows), dtype=np.int32)
+        self.pos = np.concatenate([self.pos, pos])
+        self.vel = None if self.vel is None or vel is None else np.concatenate([self.vel, vel])
+        self.rot = None if self.rot is None or rot is None else np.concatenate([self.rot, rot])
 
 
 @dataclass
 class MotionMemo:
-    """``at(rows, frame)`` = ``tool_motion(robot, q, qd, frame, rows=rows)``, each sample computed once."""
+    """``at(rows, frame)`` = ``tool_motion(robot, q, qd, frame, rows=rows)``, each sample computed once
+    (and kept for the samples asked for only, not the whole stream)."""
 
     robot: RobotModel
     q: np.ndarray
@@ -39,21 +48,16 @@ class MotionMemo:
            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         entry = self._entries.get(rotation_frame)
         if entry is None:
-            n = len(self.q)
-            entry = _Entry(np.empty((n, 3)), None if self.qd is None else np.empty((n, 3)),
-                           None if rotation_frame is None else np.empty((n, 3, 3)), np.zeros(n, dtype=bool))
+            entry = _Entry(np.full(len(self.q), -1, dtype=np.int32), np.empty((0, 3)),
+                           None if self.qd is None else np.empty((0, 3)),
+                           None if rotation_frame is None else np.empty((0, 3, 3)))
             self._entries[rotation_frame] = entry
         rows = np.asarray(rows, dtype=np.intp)
-        todo = np.zeros(len(entry.done), dtype=bool)
+        todo = np.zeros(len(entry.slot), dtype=bool)
         todo[rows] = True
-        missing = np.flatnonzero(todo & ~entry.done)  # = np.unique(rows[~done[rows]]), without sorting
+        missing = np.flatnonzero(todo & (entry.slot < 0))  # = np.unique of the rows not computed yet
         if len(missing):
-            pos, vel, rot = tool_motion(self.robot, self.q, self.qd, rotation_frame, rows=missing)
-            entry.pos[missing] = pos
-            if entry.vel is not None and vel is not None:
-                entry.vel[missing] = vel
-            if entry.rot is not None and rot is not None:
-                entry.rot[missing] = rot
-            entry.done[missing] = True
-        return (entry.pos[rows], None if entry.vel is None else entry.vel[rows],
-                None if entry.rot is None else entry.rot[rows])
+            entry.add(missing, *tool_motion(self.robot, self.q, self.qd, rotation_frame, rows=missing))
+        at = entry.slot[rows]
+        return (entry.pos[at], None if entry.vel is None else entry.vel[at],
+                None if entry.rot is None else entry.rot[at])

@@ -68,10 +68,10 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
     kinematics = kinematics_for(prep.method, prep.robot, aligned.kin, prep.motion)
     motion = kinematics.motion(aligned.valid_rows[rows], aligned.t, contacts.windows, report.notes, reading)
     pos = motion.position
-    force = contacts.force[rows]
+    force = contacts.window_force
     if motion.rotation is not None:
         force = np.einsum("nij,nj->ni", motion.rotation, force)
-    rough_local = [(contacts.where[a], contacts.where[b - 1] + 1) for a, b in contacts.rough]
+    rough_local = contacts.rough_local
     in_contact = np.concatenate([np.arange(a, b) for a, b in rough_local])
     disp = np.concatenate([pos[a:b] - pos[a] for a, b in rough_local])
     n, normal_source, normal_angle = _normal(force[in_contact], disp, opt, report)
