@@ -17,6 +17,7 @@ from impact.material import Material
 from impact.plan import Planner, PlanStatus, plan_robust
 from impact.robot.model import RobotModel
 from impact.robot.vectors import unit
+from impact.sim.planned import table_plan_options
 from impact.tables.format import Status
 from impact.tables.query import table_point
 from impact.tables.reader import Table
@@ -91,8 +92,6 @@ class TableSpeedLimit:
 def posture_fallback(table: Table, robot: RobotModel, material: Material, normal: np.ndarray) -> PlannerSpeedLimit:
     """The planner at the measured posture with the table's settings (robust if the table is): the safe
     answer where the table's posture check refuses (every cycle: a held value would not be exact)."""
-    from impact.sim.experiment import table_plan_options  # a real cycle: experiment imports closed_loop, which imports this
-
     robust = bool(table.metadata.get("spec", {}).get("robust", False))
     return PlannerSpeedLimit(Planner(robot, table_plan_options(table)), material, unit(normal), robust=robust)
 
