@@ -19,9 +19,10 @@ import numpy as np
 from impact.errors import InputError
 from impact.material import Material
 from impact.plan import Planner
-from impact.sim.speed_limits import FixedSpeedLimit, table_point
+from impact.sim.speed_limits import FixedSpeedLimit
 from impact.tables import Table
 from impact.tables.format import AxisKind
+from impact.tables.query import table_point
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ def table_materials(table: Table) -> list[tuple[str, dict[str, float] | int]]:
     names = [a.name for a in table.axes if a.name in ("stiffness", "damping", "max_penetration")]
     if not names:
         raise InputError("the table has no material axis; give the baseline speed with --baseline-speed")
-    grids = [np.linspace(a.min, a.max, a.count) for a in table.axes if a.name in names]
+    grids = [a.values() for a in table.axes if a.name in names]
     out: list[tuple[str, dict[str, float] | int]] = []
     for combo in itertools.product(*grids):
         values = dict(zip(names, (float(v) for v in combo)))
