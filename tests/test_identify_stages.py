@@ -97,7 +97,9 @@ def test_detect_contacts_finds_the_constructed_contacts() -> None:
     margin = round(WINDOW_MARGIN_S * rate)
     assert c.windows == [(s - margin, e + margin) for s, e in c.rough]
     assert np.array_equal(c.window_rows, np.concatenate([np.arange(s, e) for s, e in c.windows]))
-    assert np.array_equal(c.force, force - c.bias.force)
+    assert np.array_equal(c.window_force, (force - c.bias.force)[c.window_rows])
+    assert c.rough_local == [(int(np.flatnonzero(c.window_rows == s)[0]), int(np.flatnonzero(c.window_rows == e - 1)[0]) + 1)
+                             for s, e in c.rough]
 
 
 def test_choose_method_gives_the_enum(robot) -> None:
