@@ -59,6 +59,15 @@ static void trajectory_of(double *out, const Layout *L, int h, double dt, const 
     }
 }
 
+/* the LP, certified with rows kept to LP_FEAS_TOL (or feas_tol if smaller): by steepest edge (fewer steps),
+ * else along Dantzig's path; iterations or the negative code of the last attempt */
+static int certified_lp(const double *G, const double *hv, int m, int n, const Structure *S, double feas_tol,
+                        double *y, double *lam, double *W, ptrdiff_t wlen) {
+    double tol = LP_FEAS_TOL < feas_tol ? LP_FEAS_TOL : feas_tol;
+    int it = fc_lp(G, hv, m, n, S, 1, tol, y, lam, W, wlen);
+    return it >= 0 ? it : fc_lp(G, hv, m, n, S, 0, tol, y, lam, W, wlen);
+}
+
 /* the whole plan after the model terms (see fast.py for the arguments); returns the LP rows (> 0) or a
  * negative code: -30 q outside its limits, -31 a normal without direction, -15/-16 no certificate (-16: the
  * tampered answer of a test), and those of fc_prepare and fc_lp */
@@ -78,9 +87,9 @@ static int plan(const double *q, const double *nrm, const double *J6, const doub
     double t1 = seconds(), *G = out + L.G, *hv = out + L.hv, *y = out + L.y, *lam = out + L.lam;
     Structure st;
     fc_structure(out, codes, h, rows, &st);
-    int it = fc_lp(G, hv, rows, h, &st, feas_tol, y, lam, W, wlen);
+    int it = certified_lp(G, hv, rows, h, &st, feas_tol, y, lam, W, wlen);
     if (it < 0) return it;
-    if (perturb != 0.0) { y[0] += perturb; if (!fc_lp_certify(G, hv, rows, h, y, lam, feas_tol)) return -16; }
+    if (perturb != 0.0) { y[0] += perturb; if (!fc_lp_certify(G, hv, rows, h, y, lam, LP_FEAS_TOL < feas_tol ? LP_FEAS_TOL : feas_tol)) return -16; }
     S[S_LPIT] = it;
     S[S_NBIND] = fc_binding(codes, lam, rows, out + L.bind, out + L.bind + L.rows_max);
     double t2 = seconds();
@@ -136,7 +145,7 @@ static int matrices(PyObject **objs, int count, const Py_ssize_t *sizes, const i
     return 1;
 }
 
-/* lp(G, hv, m, n, y, lam, work, feas_tol) -> iterations or a negative code (fc_lp, rows taken one by one) */
+/* lp(G, hv, m, n, y, lam, work, feas_tol) -> iterations or a negative code (as solve's LP, rows one by one) */
 static PyObject *lp(PyObject *self, PyObject *args) {
     PyObject *o[5];
     int m, n;
@@ -147,7 +156,7 @@ static PyObject *lp(PyObject *self, PyObject *args) {
     Py_ssize_t sizes[5] = {(Py_ssize_t)m * n, m, n, m, 1};
     int writable[5] = {0, 0, 1, 1, 1};
     if (!matrices(o, 5, sizes, writable, b)) return NULL;
-    int rc = fc_lp(b[0].buf, b[1].buf, m, n, NULL, tol, b[2].buf, b[3].buf, b[4].buf, b[4].len / 8);
+    int rc = certified_lp(b[0].buf, b[1].buf, m, n, NULL, tol, b[2].buf, b[3].buf, b[4].buf, b[4].len / 8);
     release(b, 5);
     return PyLong_FromLong(rc);
 }

@@ -50,8 +50,8 @@ void fc_rows_times(const Structure *S, const double *d, double *Gd, double *scra
 
 /* max y_0 s.t. G y <= hv: iterations (>= 0) or a negative code; *certified set when the answer passed
  * fc_lp_certify (always checked before returning success) */
-int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, double feas_tol, double *y,
-          double *lam, double *W, ptrdiff_t wlen);
+int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, int steepest, double feas_tol,
+          double *y, double *lam, double *W, ptrdiff_t wlen);
 int fc_lp_certify(const double *G, const double *hv, int m, int n, const double *y, const double *lam,
                   double feas_tol);
 int fc_binding(const long long *codes, const double *lam, int m, double *bcodes, double *btotals);
@@ -65,4 +65,5 @@ int fc_qp_kkt(const double *H, const double *g, const double *G, const double *h
 
 #define CERTIFY_TOL 1e-10 /* LP: stationarity and duality gap (rows of unit norm); multipliers >= -this */
 #define KKT_TOL 1e-9      /* QP: stationarity and complementarity (unit Hessian diagonal) */
+#define LP_FEAS_TOL 1e-11 /* LP: rows kept to this (unit norm) at most, so that zd_1 cannot pass the optimum by more */
 #endif

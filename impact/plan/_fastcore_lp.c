@@ -78,12 +78,12 @@ int fc_lp_certify(const double *G, const double *hv, int m, int n, const double 
  * max y_0 s.t. G y <= hv (G: m x n, row-major). Primal simplex on the inequality form from y = 0: the
  * basis holds n rows, real rows of G or "artificial" unit rows e_k (free multipliers, which leave first);
  * BT stores the basis inverse by columns (BT[j] = column j of B^-1), so that the multipliers of the
- * objective e_0 are BT[i][0]. Dantzig pricing, Harris's two-pass ratio test, Bland's rule after degenerate
- * steps. The ratio test's products G d run by the structure S when given (else row by row). A success is
+ * objective e_0 are BT[i][0]. Dantzig or steepest-edge pricing (the gain per unit length of the edge: the
+ * edges are the columns of B^-1, at hand), Harris's two-pass ratio test, Bland's rule after degenerate steps. The ratio test's products G d run by the structure S when given (else row by row). A success is
  * returned only for an answer that passed fc_lp_certify: at the first optimal basis (product-form factors),
  * else after refactoring it afresh. lam (m) receives the multipliers (0 off the basis). */
-int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, double feas_tol, double *y,
-          double *lam, double *W, ptrdiff_t wlen) {
+int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, int steepest, double feas_tol,
+          double *y, double *lam, double *W, ptrdiff_t wlen) {
     ptrdiff_t need = 3 * (ptrdiff_t)n * n + 3 * (ptrdiff_t)m + 9 * (ptrdiff_t)n + 3;
     if (wlen < need) return -13;
     double *BT = W, *slack = BT + (ptrdiff_t)n * n, *Gd = slack + m, *d = Gd + m, *alpha = d + n;
@@ -117,6 +117,8 @@ int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, d
             int art = basis[i] < 0.0;
             double sc = art ? fabs(l) : -l;
             if (sc <= eps_d) continue;
+            /* steepest edge: the gain of y_0 per unit length of the edge d = -/+ column i of B^-1 */
+            if (steepest) sc /= sqrt(fc_dot(BT + (ptrdiff_t)i * n, BT + (ptrdiff_t)i * n, n));
             if (art) sc += 1e6; /* artificial rows leave before real ones */
             if (bland) {
                 double key = art ? -1e9 + i : basis[i];
@@ -124,6 +126,13 @@ int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, d
             } else if (sc > score) { sel = i; score = sc; }
         }
         if (sel < 0) { /* optimal on these factors: certified as they are, or confirmed on fresh ones */
+            for (int q = 0; q < n; q++) { /* the basis's vertex B^-1 b afresh (no drift of the steps' sums) */
+                double s2 = 0.0;
+                for (int j = 0; j < n; j++)
+                    s2 += BT[(ptrdiff_t)j * n + q] * (basis[j] >= 0.0 ? hv[(int)basis[j]] : y[(int)(-1.0 - basis[j])]);
+                d[q] = s2;
+            }
+            memcpy(y, d, sizeof(double) * n);
             multipliers(BT, basis, m, n, lam);
             if (fc_lp_certify(G, hv, m, n, y, lam, feas_tol)) return it;
             if (fresh || restarts > 3) return -15;

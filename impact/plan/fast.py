@@ -10,11 +10,12 @@ of the problem instead of general array code:
   joint rows and the direct polygon (eqs. 12-13, the box-and-clip construction of
   :func:`impact.plan.polygon.direct_polygon`), the exact ZOH (eq. 5), the Toeplitz prediction maps
   and the normalised rows in the reduced variables, the secondary objective;
-* the LP ``max zd_1``: a dense primal simplex whose ratio test runs on the rows' structure (four
-  Toeplitz products per step instead of one product per row), and whose answer is **certified** in
-  the core before it is used (every row kept to the feasibility tolerance, multipliers
-  non-negative, stationarity and duality gap below 1e-10): a certified vertex is the LP optimum,
-  whatever the algorithm that found it;
+* the LP ``max zd_1``: a dense primal simplex (steepest-edge pricing, else Dantzig's) whose ratio
+  test runs on the rows' structure (``G d`` for every row from one run of the ZOH recursion over the
+  horizon), and whose answer is **certified** in the core before it is used (every row kept to
+  1e-11, the rows having unit norm, so that zd_1 cannot pass the optimum by more than round-off;
+  multipliers non-negative, stationarity and duality gap below 1e-10): a certified vertex is the LP
+  optimum, whatever the algorithm that found it;
 * the binding limit: the multipliers summed by limit in the core, in the reference's order of
   additions; ranked and worded here as by the reference's aggregation;
 * the secondary QP: Goldfarb-Idnani's dual active-set method in the core, its answer checked there
@@ -51,6 +52,7 @@ if TYPE_CHECKING:  # the planner imports this module; only its types are needed 
 SOLVER_LABEL = "simplex (certified)"  # what PlanResult.solver says: the LP that gave v_max
 CERTIFY_TOL = 1e-10  # the LP certificate's stationarity and duality gap (rows of unit norm): CERTIFY_TOL in C
 KKT_TOL = 1e-9  # the QP's stationarity and complementarity (unit Hessian diagonal): KKT_TOL in _fastcore.h
+LP_FEAS_TOL = 1e-11  # rows kept by a certified LP vertex (unit norm): LP_FEAS_TOL in _fastcore.h
 _S = {"zd_min": 0, "zd_max": 1, "mass": 4, "edges": 5, "scale": 6, "rows": 8, "t_prepare": 9, "t_lp": 10,
       "t_qp": 11, "n_bind": 12, "qp_ok": 13}  # slots of the core's scalars (enum S_* in _fastcore.h)
 _SECONDARY_CODE = {"none": 0, "force": 1, "effort": 2}
