@@ -40,7 +40,7 @@ def noise_std(signal: np.ndarray) -> np.ndarray:
     """Robust per-column noise level from first differences (median absolute deviation)."""
     diff = np.diff(signal, axis=0)
     mad = np.median(np.abs(diff - np.median(diff, axis=0)), axis=0)
-    return 1.4826 * mad / np.sqrt(2.0)
+    return np.asarray(1.4826 * mad / np.sqrt(2.0))
 
 
 def smooth(x: np.ndarray, width: int) -> np.ndarray:
@@ -162,7 +162,7 @@ def normal_from_force(force: np.ndarray, displacements: np.ndarray) -> np.ndarra
     depth = displacements @ n
     if np.dot(depth - depth.mean(), mag - mag.mean()) < 0:
         n = -n
-    return n
+    return np.asarray(n)
 
 
 def detect_sign(normal_component: np.ndarray) -> int:

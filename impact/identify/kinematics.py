@@ -24,14 +24,14 @@ def _rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     x, y, z = axis
     K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    return np.asarray(np.eye(3) + s * K + (1.0 - c) * (K @ K))
 
 
 def _rotate(R: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """``R @ Rot(axis, angle)`` for stacks; column arithmetic when the axis is x, y or z."""
     k = int(np.argmax(np.abs(axis)))
     if abs(axis[k]) != 1.0:
-        return R @ _rotations(axis, angle)
+        return np.asarray(R @ _rotations(axis, angle))
     i, j = [(1, 2), (2, 0), (0, 1)][k]  # Rot_k mixes columns i and j
     s = np.sign(axis[k]) * np.sin(angle)[:, None]
     c = np.cos(angle)[:, None]
@@ -165,4 +165,4 @@ def force_from_torques(robot: RobotModel, q: np.ndarray, tau_ext: np.ndarray) ->
         for i in range(n):
             J = pin.computeFrameJacobian(model, data, q[i], tool, pin.LOCAL_WORLD_ALIGNED)
             JT[i] = J[:3].T
-    return np.einsum("nij,nj->ni", np.linalg.pinv(JT), tau_ext)
+    return np.asarray(np.einsum("nij,nj->ni", np.linalg.pinv(JT), tau_ext))

@@ -26,6 +26,7 @@ correlated within a segment). It is carried into ``k`` and ``d`` through
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -71,7 +72,8 @@ class LatencyEstimate:
     samples: int
 
 
-def _segment_sums(zd_, vd_, f, group, n_groups):
+def _segment_sums(zd_: np.ndarray, vd_: np.ndarray, f: np.ndarray, group: np.ndarray, n_groups: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-segment sufficient statistics of the demeaned regression: (G, 2, 2), (G, 2), (G,)."""
     X = np.stack([zd_, vd_], axis=1)
     counts = np.maximum(np.bincount(group, minlength=n_groups).astype(float), 1.0)
@@ -103,7 +105,7 @@ class _Scan:
         self.n_groups = data.n_groups
         self._blocks = _GroupBlocks.of(self.group, self.f, self.n_groups)
 
-    def sums(self, tau: float):
+    def sums(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ts = self.t - tau
         z = np.interp(ts, self.d.t_w, self.d.zn_w)
         v = np.interp(ts, self.d.t_w, self.d.vn_w)
@@ -161,7 +163,7 @@ class _GroupBlocks:
         return A, b, self.c
 
 
-def _refine(fun, grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
+def _refine(fun: Callable[[float], float], grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
     """Sub-sample minimum of ``fun`` around the best grid point (golden section / Brent, bounded)."""
     i = int(np.argmin(values))
     lo = grid[max(i - 1, 0)]

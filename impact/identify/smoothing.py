@@ -39,7 +39,7 @@ def smooth_pieces(x: np.ndarray, splits: np.ndarray) -> np.ndarray:
     long_enough = ends - starts >= WINDOW
     starts, ends = starts[long_enough], ends[long_enough]
     if not len(starts):
-        return y
+        return np.asarray(y)
     # interior: the centred filter, used only where the whole window lies inside one piece
     full = np.convolve(x, CENTRE, mode="same")
     inside = np.zeros(len(x) + 1, dtype=int)
@@ -51,4 +51,4 @@ def smooth_pieces(x: np.ndarray, splits: np.ndarray) -> np.ndarray:
     offsets = np.arange(WINDOW)
     y[starts[:, None] + np.arange(HALF)] = x[starts[:, None] + offsets] @ LEFT.T
     y[ends[:, None] - HALF + np.arange(HALF)] = x[ends[:, None] - WINDOW + offsets] @ RIGHT.T
-    return y
+    return np.asarray(y)

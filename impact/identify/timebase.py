@@ -38,7 +38,7 @@ class StreamTiming:
     start_ns: int = 0
     end_ns: int = 0
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from impact.errors import LogError
 from impact.identify.readers.messages import TopicRequest
 from impact.identify.readers.rosbags_common import Extracted, NoRobotTopics, Progress
-from impact.identify.streams import LogData, SourceFile
+from impact.identify.streams import JointStream, LogData, PoseStream, SourceFile, WrenchStream
 
 __all__ = ["NoRobotTopics", "TopicRequest", "detect_format", "read_log"]
 
@@ -101,10 +101,12 @@ def read_log(paths: Sequence[Path | str], request: TopicRequest = TopicRequest()
         digests = pool.map(_sha256, files)  # hashing releases the GIL: it overlaps the reading
         extracted = _read(fmt, files, request, progress)
         sources = [SourceFile(p, d, fmt) for p, d in zip(files, digests)]
-    streams = extracted.streams
+    joints, wrench, pose = (extracted.streams.get(role) for role in ("joints", "wrench", "pose"))
     return LogData(
         sources=sources, format=fmt, available=extracted.available, counts=extracted.counts,
-        joints=streams.get("joints"), wrench=streams.get("wrench"), pose=streams.get("pose"),  # type: ignore[arg-type]
+        joints=joints if isinstance(joints, JointStream) else None,
+        wrench=wrench if isinstance(wrench, WrenchStream) else None,
+        pose=pose if isinstance(pose, PoseStream) else None,
         topics=extracted.chosen, notes=extracted.notes, messages_read=extracted.messages_read,
     )
 

@@ -23,6 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 JOINT_FIELDS = ("position", "velocity", "effort")
+Payload = bytes | memoryview  # one message's serialised bytes
 _U32 = struct.Struct("<I")
 
 
@@ -65,7 +66,7 @@ class _Walker:
             raise ValueError("short message")
         (value,) = _U32.unpack_from(self.raw, self.pos)
         self.pos += 4
-        return value
+        return int(value)
 
     def string(self) -> str:
         length = self.u32()
@@ -153,10 +154,10 @@ def payload_matrix(buffer: bytes | memoryview, starts: np.ndarray, ends: np.ndar
         if stride >= length and (np.diff(starts) == stride).all():
             return np.lib.stride_tricks.as_strided(data[int(starts[0]):], (len(starts), length), (stride, 1),
                                                    writeable=False)
-    return np.lib.stride_tricks.sliding_window_view(data, length)[starts]
+    return np.asarray(np.lib.stride_tricks.sliding_window_view(data, length)[starts])
 
 
-def _matrix(raws: Sequence[bytes] | np.ndarray) -> np.ndarray | None:
+def _matrix(raws: Sequence[Payload] | np.ndarray) -> np.ndarray | None:
     if isinstance(raws, np.ndarray):
         return raws if raws.ndim == 2 and len(raws) else None
     if not raws or any(len(r) != len(raws[0]) for r in raws):
@@ -164,7 +165,7 @@ def _matrix(raws: Sequence[bytes] | np.ndarray) -> np.ndarray | None:
     return np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), len(raws[0]))
 
 
-def _rows(raws: Sequence[bytes] | np.ndarray, layout_of: Callable[[bytes, bool], _Layout], ros1: bool
+def _rows(raws: Sequence[Payload] | np.ndarray, layout_of: Callable[[bytes, bool], _Layout], ros1: bool
           ) -> tuple[_Layout, np.ndarray] | None:
     """The chunk as a (k, length) byte matrix when every message shares the first one's layout
     (``raws``: the payloads, or already their matrix)."""
@@ -194,7 +195,7 @@ def _floats(rows: np.ndarray, at: int, count: int) -> np.ndarray:
     return np.ascontiguousarray(rows[:, at:at + 8 * count]).view("<f8").astype(float, copy=False)
 
 
-def decode_joint_states(raws: Sequence[bytes] | np.ndarray, ros1: bool) -> JointColumns | None:
+def decode_joint_states(raws: Sequence[Payload] | np.ndarray, ros1: bool) -> JointColumns | None:
     """A chunk of raw sensor_msgs/JointState payloads, or ``None`` when its layout is not uniform."""
     found = _rows(raws, _joint_layout, ros1)
     if found is None:
@@ -204,7 +205,7 @@ def decode_joint_states(raws: Sequence[bytes] | np.ndarray, ros1: bool) -> Joint
     return JointColumns(_stamps(rows, layout.stamp_at, ros1), layout.names, layout.frame_id, values)
 
 
-def decode_wrenches(raws: Sequence[bytes] | np.ndarray, ros1: bool) -> WrenchColumns | None:
+def decode_wrenches(raws: Sequence[Payload] | np.ndarray, ros1: bool) -> WrenchColumns | None:
     """A chunk of raw geometry_msgs/WrenchStamped payloads, or ``None`` when its layout is not uniform."""
     found = _rows(raws, _wrench_layout, ros1)
     if found is None:
@@ -235,15 +236,15 @@ class ColumnBatcher:
     ``collector.add``.
     """
 
-    def __init__(self, collector: ColumnSink, decode: Callable[[Sequence[bytes] | np.ndarray, bool], object | None],
-                 deserialize: Callable[[bytes, str], object], msgtype: str, ros1: bool) -> None:
+    def __init__(self, collector: ColumnSink, decode: Callable[[Sequence[Payload] | np.ndarray, bool], object | None],
+                 deserialize: Callable[[Payload, str], object], msgtype: str, ros1: bool) -> None:
         self.collector, self.decode, self.deserialize = collector, decode, deserialize
         self.msgtype, self.ros1 = msgtype, ros1
-        self.raws: list[bytes] = []
+        self.raws: list[Payload] = []
         self.logs: list[int] = []
         self.decoded = 0  # messages that took the whole-chunk path
 
-    def add(self, raw: bytes, log_ns: int) -> None:
+    def add(self, raw: Payload, log_ns: int) -> None:
         self.raws.append(raw)
         self.logs.append(log_ns)
         if len(self.raws) >= CHUNK:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import zstandard
 from ruamel.yaml import YAML
@@ -21,7 +22,7 @@ from impact.identify.readers.rosbags_common import Extracted, Progress, extract_
 STORAGE_SUFFIXES = (".db3", ".mcap")
 
 
-def _metadata(folder: Path) -> dict:
+def _metadata(folder: Path) -> dict[str, Any]:
     try:
         data = YAML(typ="safe").load((folder / "metadata.yaml").read_text())
         return dict(data["rosbag2_bagfile_information"])
@@ -29,7 +30,7 @@ def _metadata(folder: Path) -> dict:
         raise LogError(f"{folder}/metadata.yaml is not valid rosbag2 metadata ({type(exc).__name__}: {exc})") from None
 
 
-def _storage_files(folder: Path, meta: dict | None) -> list[Path]:
+def _storage_files(folder: Path, meta: dict[str, Any] | None) -> list[Path]:
     if meta is not None:
         files = [folder / Path(p).name for p in meta.get("relative_file_paths", [])]
         missing = [str(p) for p in files if not p.exists()]

@@ -7,23 +7,25 @@ Humble standard types.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+from rosbags.interfaces import Connection
 from rosbags.typesys.store import Typestore
 
 from impact.errors import LogError
-from impact.identify.readers.columnar import ColumnBatcher, decode_joint_states, decode_wrenches
+from impact.identify.readers.columnar import ColumnBatcher, Payload, decode_joint_states, decode_wrenches
 from impact.identify.readers.mcap_scan import McapScan, ScanRefused
 from impact.identify.readers.collectors import Collector, JointCollector, WrenchCollector, assemble, make_collectors
+from impact.identify.streams import Stream
 from impact.identify.readers.messages import JOINT_TYPES, WRENCH_TYPES, TopicRequest, choose_topics, normalize_type
 
 Progress = Callable[[int, int], None]  # (messages done, messages expected)
-Deserialize = Callable[[bytes, str], Any]  # rosbags' deserialize_cdr / deserialize_ros1: a message object
+Deserialize = Callable[[Payload, str], Any]  # rosbags' deserialize_cdr / deserialize_ros1: a message object
 PROGRESS_EVERY = 20000
 
 
@@ -33,7 +35,7 @@ class Extracted:
 
     available: dict[str, str]
     counts: dict[str, int]
-    streams: dict[str, object]
+    streams: dict[str, Stream | None]
     chosen: dict[str, str]
     notes: list[str] = field(default_factory=list)
     messages_read: int = 0
@@ -50,7 +52,7 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if type(exc).__name__ not in text else text
 
 
-def open_anyreader(paths: Sequence[Path]):
+def open_anyreader(paths: Sequence[Path]) -> AnyReader:
     """An opened AnyReader, or LogError saying why the files cannot be read."""
     try:
         reader = AnyReader(list(paths), default_typestore=default_typestore())
@@ -64,7 +66,7 @@ def open_anyreader(paths: Sequence[Path]):
     return reader
 
 
-def topic_table(connections) -> tuple[dict[str, str], dict[str, int]]:
+def topic_table(connections: Iterable[Connection]) -> tuple[dict[str, str], dict[str, int]]:
     available: dict[str, str] = {}
     counts: dict[str, int] = {}
     for c in connections:
@@ -73,7 +75,7 @@ def topic_table(connections) -> tuple[dict[str, str], dict[str, int]]:
     return available, counts
 
 
-def extract_from_reader(reader, request: TopicRequest, progress: Progress | None, what: str,
+def extract_from_reader(reader: AnyReader, request: TopicRequest, progress: Progress | None, what: str,
                         unpack: Callable[[bytes], bytes] | None = None, columnar: bool = True,
                         mcap_file: Path | None = None) -> Extracted:
     """Choose topics on an opened AnyReader and collect their messages.
@@ -149,9 +151,9 @@ def _collect_scanned(scan: McapScan, chosen: dict[str, str], available: dict[str
     return collectors, batchers, done
 
 
-def _collect(source, chosen: dict[str, str], available: dict[str, str], counts: dict[str, int],
+def _collect(source: Iterable[tuple[str, int, Payload]], chosen: dict[str, str], available: dict[str, str], counts: dict[str, int],
              deser: Deserialize, is2: bool, columnar: bool, progress: Progress | None,
-             expected: int) -> tuple[dict[str, object], dict[str, ColumnBatcher], int]:
+             expected: int) -> tuple[dict[str, Collector], dict[str, ColumnBatcher], int]:
     """Fill fresh collectors from ``(topic, log time, payload)`` triples in log order."""
     collectors = make_collectors(chosen, available, counts)
     adders = {t: col.add for t, col in collectors.items()}

@@ -48,7 +48,7 @@ def _joint_columns(columns: list[str], prefix: str, unit: str) -> list[str]:
     return [c for _, c in found]
 
 
-def _times(df, rows: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray, bool]:
+def _times(df: pd.DataFrame, rows: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray, bool]:
     cols = df.columns
     if "log_time_ns" in cols:
         log = df["log_time_ns"].to_numpy()[rows]
@@ -84,10 +84,10 @@ def read_table(paths: Sequence[Path], fmt: str, request: TopicRequest) -> Extrac
         return np.flatnonzero(df[cols].notna().all(axis=1).to_numpy())
 
     def block(cols: list[str], rows: np.ndarray) -> np.ndarray:
-        return df[cols].to_numpy(dtype=float)[rows]
+        return np.asarray(df[cols].to_numpy(dtype=float)[rows])
 
     frame_col = df["frame_id"].fillna("").astype(str).to_numpy() if "frame_id" in columns else None
-    streams: dict[str, object] = {"joints": None, "wrench": None, "pose": None}
+    streams: dict[str, Stream | None] = {"joints": None, "wrench": None, "pose": None}
     chosen: dict[str, str] = {}
     available: dict[str, str] = {}
     counts: dict[str, int] = {}
