@@ -5,15 +5,18 @@
 
 Prints the median time of each stage over N random configurations and materials, the ratio
 of the median full solve to the 1 ms budget in which the paper re-solved online, and the goal
-of 0.25 ms. ``fast`` is the fast path (``PlanOptions(core="fast")``, impact/plan/fast.py: compiled core,
-certified simplex LP, DAQP secondary QP) beside the reference path ``daqp``: both in the same run, with
-their ratio, p99 and how many fast solves the core certified itself. Every column runs in its own worker process on the same configurations, and the
+of 0.25 ms. ``fast`` is the fast path (``PlanOptions(core="fast")``, impact/plan/fast.py: one call into
+the compiled core for limits, polygon, the certified simplex LP, the binding sums and the Goldfarb-Idnani
+secondary QP) beside the reference path ``daqp``: both in the same run, with their ratio, p99 and how many
+fast solves the core certified itself. The fast path's stages: model_terms (Pinocchio, Python), assembly
+(the core's limits, polygon and rows), lp (the core's LP, certificate and binding sums), binding (ranking
+and wording, Python), qp (the core's QP, KKT check and trajectory, then the result objects, Python). Every column runs in its own worker process on the same configurations, and the
 workers take turns in blocks of 50 solves, so that the load of the shared machine hits all
 columns alike: compare the columns, not absolute numbers.
 
 ``--baseline REV`` adds columns for the planner as it was at git revision REV (exported with
-``git archive`` into a temporary folder): before/after from one run, and a check that both give
-the same v_max. ``--blas-threads``: OpenBLAS threads of the workers (OPENBLAS_NUM_THREADS).
+``git archive`` into a temporary folder, its compiled core built there when it has one): before/after
+from one run, and a check that both give the same v_max. ``--blas-threads``: OpenBLAS threads of the workers (OPENBLAS_NUM_THREADS).
 Threads cannot help on these tiny matrices and may cost, so the default is 1 (measured here
 with ``1,default``: no difference beyond noise); ``default`` leaves the library's own choice.
 """
@@ -153,6 +156,11 @@ def export_revision(rev: str, into: Path) -> Path:
     """The ``impact`` package as it was at ``rev`` (git archive), for a side-by-side baseline."""
     archive = subprocess.run(["git", "archive", rev, "impact"], cwd=ROOT, capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    setup = subprocess.run(["git", "show", f"{rev}:setup.py"], cwd=ROOT, capture_output=True)
+    if setup.returncode == 0:  # a revision with the compiled core: built in place there
+        (into / "setup.py").write_bytes(setup.stdout)
+        subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=into, check=True,
+                       capture_output=True)
     return into
 
 
