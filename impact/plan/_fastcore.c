@@ -100,7 +100,10 @@ static int plan(const double *q, const double *nrm, const double *J6, const doub
         memset(floor, 0, sizeof(double) * h);
         floor[0] = -1.0;
         hv[rows] = -(y[0] - opt_tol);
-        int qit = fc_qp(out + L.H, out + L.g, G, hv, rows + 1, h, &st, x, lamq, W, wlen);
+        double *first = out + L.first; /* the LP's binding rows and the floor: most of the QP's active set */
+        for (int r = 0; r < rows; r++) first[r] = lam[r];
+        first[rows] = 1.0;
+        int qit = fc_qp(out + L.H, out + L.g, G, hv, rows + 1, h, &st, first, x, lamq, W, wlen);
         S[S_QPIT] = qit;
         S[S_QPOK] = qit >= 0 && fc_qp_kkt(out + L.H, out + L.g, G, hv, rows + 1, h, x, lamq, feas_tol);
         y_plan = x;
@@ -171,7 +174,8 @@ static PyObject *qp(PyObject *self, PyObject *args) {
     Py_ssize_t sizes[7] = {(Py_ssize_t)n * n, n, (Py_ssize_t)m * n, m, n, m, 1};
     int writable[7] = {0, 0, 0, 0, 1, 1, 1};
     if (!matrices(o, 7, sizes, writable, b)) return NULL;
-    int rc = fc_qp(b[0].buf, b[1].buf, b[2].buf, b[3].buf, m, n, NULL, b[4].buf, b[5].buf, b[6].buf, b[6].len / 8);
+    int rc = fc_qp(b[0].buf, b[1].buf, b[2].buf, b[3].buf, m, n, NULL, NULL, b[4].buf, b[5].buf, b[6].buf,
+                   b[6].len / 8);
     release(b, 7);
     return PyLong_FromLong(rc);
 }

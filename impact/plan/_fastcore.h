@@ -16,7 +16,7 @@ enum {
 
 /* float64 offsets of the output buffer for a horizon h (fc_layout) */
 typedef struct {
-    ptrdiff_t scal, poly, Z, ZD, ZDD, F, tlast, G, hv, H, g, resp, dyn, desc, coef, y, lam, x, lamq, traj, bind, total;
+    ptrdiff_t scal, poly, Z, ZD, ZDD, F, tlast, G, hv, H, g, resp, dyn, desc, coef, first, y, lam, x, lamq, traj, bind, total;
     ptrdiff_t rows_max, codes_total, work;
 } Layout;
 
@@ -57,9 +57,10 @@ int fc_lp_certify(const double *G, const double *hv, int m, int n, const double 
 int fc_binding(const long long *codes, const double *lam, int m, double *bcodes, double *btotals);
 
 /* min 1/2 x'Hx + g'x s.t. G x <= hv (Goldfarb-Idnani): iterations (>= 0) or a negative code; with S, the
- * rows but the last (the floor on zd_1) are S's */
+ * rows but the last (the floor on zd_1) are S's; rows with first[i] > 0 are added before the others while
+ * violated (first may be NULL) */
 int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, const Structure *S,
-          double *x, double *lam, double *W, ptrdiff_t wlen);
+          const double *first, double *x, double *lam, double *W, ptrdiff_t wlen);
 int fc_qp_kkt(const double *H, const double *g, const double *G, const double *hv, int m, int n, const double *x,
               const double *lam, double feas_tol);
 

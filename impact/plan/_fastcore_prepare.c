@@ -31,6 +31,7 @@ Layout fc_layout(int h) {
     L.dyn = o; o += 9;
     L.desc = o; o += 4 * rows;
     L.coef = o; o += 2 * rows; /* ca, cb of the kept rows */
+    L.first = o; o += rows;    /* the rows the secondary QP adds first */
     L.y = o; o += h;
     L.lam = o; o += rows;
     L.x = o; o += h;

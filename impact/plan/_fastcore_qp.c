@@ -8,11 +8,11 @@
 /* fc_qp -> iterations (>= 0) or a negative code (-20 H not positive definite,
  * -21 infeasible, -22 iteration limit, -23 work buffer too small).
  * min 1/2 x'Hx + g'x s.t. G x <= hv by the dual active-set method of Goldfarb & Idnani (1983): from the
- * unconstrained minimum, the most violated row is added in turn (partial steps drop rows whose multiplier
+ * unconstrained minimum, a violated row is added in turn (partial steps drop rows whose multiplier
  * would turn negative), with J = L^-T Q and the upper-triangular R of the active normals updated by Givens
  * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). */
 int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, const Structure *S,
-          double *x, double *lam, double *W, ptrdiff_t wlen) {
+          const double *first, double *x, double *lam, double *W, ptrdiff_t wlen) {
     int rc = 0;
     ptrdiff_t need = 3 * (ptrdiff_t)n * n + 10 * (ptrdiff_t)n + 5 * (ptrdiff_t)m + 3;
     if (wlen < need || (S && S->m != m - 1)) return -23;
@@ -56,10 +56,13 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
     const int max_it = 4 * (m + n);
     const double viol_tol = 1e-12;
     for (;;) {
-        /* step 1: the most violated row off the active set */
+        /* step 1: a violated row off the active set */
         int p = -1;
         double worst = -viol_tol;
-        for (int i = 0; S && i < m; i++) if (inA[i] == 0.0 && slack[i] < worst) { worst = slack[i]; p = i; }
+        /* (any violated row may be added, Goldfarb & Idnani: the ones marked first, then the most violated) */
+        for (int i = 0; S && first && i < m; i++)
+            if (first[i] > 0.0 && inA[i] == 0.0 && slack[i] < worst) { worst = slack[i]; p = i; }
+        for (int i = 0; S && p < 0 && i < m; i++) if (inA[i] == 0.0 && slack[i] < worst) { worst = slack[i]; p = i; }
         for (int i = 0; !S && i < m; i++) {
             if (slack[i] - (moved - seen[i]) >= -viol_tol) continue; /* cannot be violated */
             if (seen[i] != moved) {
