@@ -292,3 +292,25 @@ def test_core_qp_is_certified_and_gives_daqps_optimum(robot, cases):
     print(f"core QP: {certified} of {total} certified; worst relative objective difference to DAQP {worst:.1e}")
     assert certified >= 0.9 * total and total >= 25
     assert worst <= 1e-6
+
+
+def test_an_uncertified_qp_answer_is_replaced_by_daqps(robot):
+    """When the core's QP answer fails its KKT check, the plan is DAQP's on the same arrays (as the
+    reference's secondary step): the trajectory follows DAQP's answer and has the reference plan's cost."""
+    from impact.plan import solvers
+
+    quick = Planner(robot, PlanOptions(core="fast"))
+    core = quick._fast
+    q = np.array(READY_POSE)
+    own = quick.solve(q, DICE)
+    assert own.solver == fast.SOLVER_LABEL and core._scal[13] == 1.0  # certified by the core itself
+    rows = int(core._scal[8])
+    core._scal[13] = 0.0  # as if the KKT check had failed
+    traj = core._trajectory(rows)
+    sol = solvers.solve(core._H, core._g, core._G[:rows + 1], core._hv[:rows + 1], solver="daqp")
+    assert sol.found
+    np.testing.assert_allclose(traj.u[:-1], sol.x[1:] / 0.025, rtol=1e-12, atol=1e-12)
+    assert traj.zd[0] == pytest.approx(sol.x[0], rel=1e-12)
+    ref = Planner(robot, PlanOptions()).solve(q, DICE)
+    cost, cost_ref, cost_own = (float(np.sum((60.0 - t.f) ** 2)) for t in (traj, ref.trajectory, own.trajectory))
+    assert cost == pytest.approx(cost_ref, rel=1e-6) and cost_own == pytest.approx(cost_ref, rel=1e-6)
