@@ -305,8 +305,7 @@ def test_an_uncertified_qp_answer_is_replaced_by_daqps(robot):
     own = quick.solve(q, DICE)
     assert own.solver == fast.SOLVER_LABEL and core._scal[13] == 1.0  # certified by the core itself
     rows = int(core._scal[8])
-    core._scal[13] = 0.0  # as if the KKT check had failed
-    traj = core._trajectory(rows)
+    traj = core._trajectory(rows, False)  # as if the KKT check had failed
     sol = solvers.solve(core._H, core._g, core._G[:rows + 1], core._hv[:rows + 1], solver="daqp")
     assert sol.found
     np.testing.assert_allclose(traj.u[:-1], sol.x[1:] / 0.025, rtol=1e-12, atol=1e-12)

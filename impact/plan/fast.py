@@ -106,6 +106,8 @@ class FastPath:
         self._traj = out[lay["traj"]:lay["traj"] + 3 * n1 + 3 * h]
         self._bind = out[lay["bind"]:lay["bind"] + 2 * rows_max]
         self._pcodes = self._codes[rows_max:]
+        self._poly = lay["poly"]
+        self._secondary = _SECONDARY_CODE[options.secondary]
         self._zeros = np.zeros(robot.nq)
         f_max = math.nan if options.force_max is None else float(options.force_max)
         # k, d, z_max (per call), dt, f_max, f_des, optimum and feasibility tolerances, test perturbation
@@ -139,30 +141,27 @@ class FastPath:
         num = self._num
         num[0], num[1], num[2] = material.stiffness, material.damping, material.max_penetration
         rows = self._core.solve(q, np.asarray(normal, dtype=float), J6, data.M, data.nle, self._lims, num,
-                                _SECONDARY_CODE[o.secondary], o.horizon, self._out, self._codes, self._work)
+                                self._secondary, o.horizon, self._out, self._codes, self._work)
         if rows <= 0:
             return None  # not handled, or not certified: the reference path answers
         t2 = clock()
-        scal = self._scal
+        sc = self._scal.tolist()  # the core's scalars as Python floats, read once (slots: _S)
         v = float(self._y[0])
         if v <= 1e-12:  # zd_1 = 0 is the optimum (round-off may leave -1e-15)
             v = 0.0
-        binding, detail, sens = self._binding(int(scal[_S["n_bind"]])) if o.binding else (Binding.NONE, "", {})
+        binding, detail, sens = self._binding(int(sc[_S["n_bind"]])) if o.binding else (Binding.NONE, "", {})
         t3 = clock()
-        traj = self._trajectory(rows)
-        e = int(scal[_S["edges"]])
-        block = self._out[self._lay["poly"]:self._lay["poly"] + 5 * e].copy()
+        traj = self._trajectory(rows, sc[_S["qp_ok"]] != 0.0)
+        e = int(sc[_S["edges"]])
+        block = self._out[self._poly:self._poly + 5 * e].copy()
         polygon = Polygon(block[:2 * e].reshape(e, 2), block[2 * e:4 * e].reshape(e, 2), block[4 * e:],
-                          self._pcodes[:e].copy(), "direct", 0.0,
-                          (float(scal[_S["scale"]]), float(scal[_S["scale"] + 1])))
+                          self._pcodes[:e].copy(), "direct", 0.0, (sc[_S["scale"]], sc[_S["scale"] + 1]))
         t4 = clock()
-        timings = {"model_terms": t1 - t0, "polygon": 0.0, "assembly": float(scal[_S["t_prepare"]]),
-                   "lp": float(scal[_S["t_lp"]]), "binding": t3 - t2, "qp": float(scal[_S["t_qp"]]) + (t4 - t3),
-                   "between": 0.0}
-        timings["total"] = clock() - t0
+        timings = {"model_terms": t1 - t0, "polygon": 0.0, "assembly": sc[_S["t_prepare"]], "lp": sc[_S["t_lp"]],
+                   "binding": t3 - t2, "qp": sc[_S["t_qp"]] + (t4 - t3), "between": 0.0, "total": clock() - t0}
         return PlanResult(v_max=v, status=PlanStatus.OPTIMAL, reason="", binding=binding, binding_detail=detail,
-                          effective_mass=float(scal[_S["mass"]]), polygon=polygon, trajectory=traj,
-                          velocity_bounds=(float(scal[_S["zd_min"]]), float(scal[_S["zd_max"]])),
+                          effective_mass=sc[_S["mass"]], polygon=polygon, trajectory=traj,
+                          velocity_bounds=(sc[_S["zd_min"]], sc[_S["zd_max"]]),
                           n_inequalities=n_inequalities(o.horizon, e), solver=SOLVER_LABEL, material=material,
                           timings=timings, sensitivities=sens)
 
@@ -178,11 +177,11 @@ class FastPath:
         sens = {self._describe(c, names): totals[c] for c in ranked[:4]}  # the four largest
         return decode(ranked[0]).kind, self._describe(ranked[0], names), sens
 
-    def _trajectory(self, rows: int) -> Trajectory:
+    def _trajectory(self, rows: int, certified: bool) -> Trajectory:
         """The plan's trajectory (the core's block); if the core's QP answer was not certified, DAQP's on the
         same arrays, as in the reference, or the LP's vertex when DAQP fails too (as the reference)."""
         o, h = self.options, self.options.horizon
-        if self._scal[_S["qp_ok"]] == 0.0:
+        if not certified:
             G, hv = self._G[:rows + 1], self._hv[:rows + 1]  # the LP's rows and the floor on zd_1 (set by the core)
             sol = solvers.solve(self._H, self._g, G, hv, solver="daqp")
             x = sol.x if sol.found and float((G @ sol.x - hv).max()) <= o.feasibility_tolerance else self._y
