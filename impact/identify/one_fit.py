@@ -2,6 +2,8 @@
 and the wrench read in a given frame, and what the delay scan needs from it."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from impact.identify.align import AlignedStreams, PreparedStreams, align_streams
@@ -82,6 +84,7 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     aligned = align_streams(prep, offset_ns)
     report.note(aligned.note)
     contacts = detect_contacts(aligned, opt)
+    aligned = replace(aligned, force=np.empty((0, 3)))  # the whole stream's force is not read again: its memory back
     proj = project_on_normal(prep, aligned, contacts, reading, opt, report)
     onsets = refine_onsets(aligned, contacts, proj, opt)
     fitted = fit_material(onsets, opt, final, report)
