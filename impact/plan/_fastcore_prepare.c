@@ -231,8 +231,11 @@ static void prediction(const double A[4], const double Bv[2], double k, double d
     for (int b = 0; b < 4; b++)
         for (int i = 0; i < nr[b]; i++) {
             double *row = maps[b] + (ptrdiff_t)i * n1;
+            const double *r1 = R1 + offs[b] + i + 1; /* row[j] = R1[offs + i - j + 1] for j <= i + 1 */
+            int top = i + 1 < h ? i + 1 : h;
             row[0] = R0[offs[b] + i];
-            for (int j = 1; j < n1; j++) row[j] = (i - (j - 1) >= 0) ? R1[offs[b] + i - (j - 1)] : 0.0;
+            for (int j = 1; j <= top; j++) row[j] = r1[-j];
+            for (int j = top + 1; j < n1; j++) row[j] = 0.0;
         }
 }
 
@@ -309,10 +312,10 @@ static int secondary_objective(const double *Fm, const double *tl, int secondary
         memset(H, 0, sizeof(double) * (size_t)h * h);
         memset(g, 0, sizeof(double) * h);
         for (int i = 0; i < h; i++) { /* H = 2 Fy' Fy (upper triangle), g = -2 f_des Fy' 1, row by row of Fy */
-            const double *fi = Fy + (ptrdiff_t)i * h;
+            const double *restrict fi = Fy + (ptrdiff_t)i * h;
             for (int r = 0; r < h; r++) {
                 const double a = fi[r];
-                double *hr = H + (ptrdiff_t)r * h;
+                double *restrict hr = H + (ptrdiff_t)r * h;
                 g[r] += a;
                 for (int c2 = r; c2 < h; c2++) hr[c2] += a * fi[c2];
             }
