@@ -72,7 +72,7 @@ class RecursiveLeastSquares:
         return _solve2(SS[0, 0], SS[0, 1], SS[1, 1], FS[0], FS[1], lam)
 
 
-def _solve2(a, b, c, p, q, lam: float) -> np.ndarray:
+def _solve2(a: np.ndarray, b: np.ndarray, c: np.ndarray, p: np.ndarray, q: np.ndarray, lam: float) -> np.ndarray:
     """``[p, q] [[a, b], [b, c]] + lam I)^-1`` for arrays of symmetric 2x2 systems."""
     a = np.asarray(a, dtype=float) + lam
     c = np.asarray(c, dtype=float) + lam
@@ -110,14 +110,14 @@ def _newey_west(X: np.ndarray, u: np.ndarray, lags: int) -> np.ndarray:
         w = 1.0 - lag / (lags + 1.0)
         G = g[lag:].T @ g[:-lag]
         S += w * (G + G.T)
-    return S
+    return np.asarray(S)
 
 
 def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tuple[np.ndarray, np.ndarray]:
     """Values minus their group means, and the group means (``values`` may be 2-D, rows = samples)."""
     counts = np.bincount(groups, minlength=n_groups).astype(float)
     v2 = values.reshape(len(values), -1)
-    means = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
+    means: np.ndarray = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
     means /= np.maximum(counts, 1.0)[:, None]
     return (v2 - means[groups]).reshape(values.shape), means.reshape((n_groups, *values.shape[1:]))
 

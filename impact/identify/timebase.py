@@ -11,6 +11,7 @@ kinematic stream's clock using the log times, and the shift is reported.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class StreamTiming:
     start_ns: int = 0
     end_ns: int = 0
 
-    def as_dict(self) -> dict[str, object]:
+    def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
 
 
