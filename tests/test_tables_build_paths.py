@@ -42,15 +42,20 @@ chunk_size = 4
 """
 
 
+POSITION_ROBUST = POSITION.replace("chunk_size = 4", "chunk_size = 4\nrobust = true")
+
+
 @pytest.fixture(scope="module")
 def compiled() -> None:
     assert fast.available(), "the compiled planner core is not built: run `pip install -e .` (make install)"
 
 
-@pytest.mark.parametrize("grid", [JOINT, POSITION], ids=["joint", "position"])
+@pytest.mark.parametrize("grid", [JOINT, POSITION, POSITION_ROBUST], ids=["joint", "position", "position-robust"])
 def test_same_table_bytes_from_both_paths(grid: str, tmp_path: Path, compiled: None) -> None:
-    write_material(tmp_path / "dice.toml", MaterialDocument(Material("dice", 1000.0, 20.0, 0.05)), force=True)
-    write_material(tmp_path / "rubber.toml", MaterialDocument(Material("rubber", 5000.0, 50.0, 0.01)), force=True)
+    write_material(tmp_path / "dice.toml", MaterialDocument(Material("dice", 1000.0, 20.0, 0.05, (960.0, 1040.0),
+                                                                      (18.0, 22.0))), force=True)
+    write_material(tmp_path / "rubber.toml", MaterialDocument(Material("rubber", 5000.0, 50.0, 0.01, (4800.0, 5200.0),
+                                                                          (45.0, 55.0))), force=True)
     (tmp_path / "g.toml").write_text(grid)
     spec = load_grid(tmp_path / "g.toml")
     out = {}
@@ -74,7 +79,36 @@ def test_fast_path_answers_the_samples_of_a_build(tmp_path: Path, compiled: None
     for k, d in ((300.0, 5.0), (3000.0, 40.0), (1200.0, 12.0)):
         m = Material("grid", k, d, 0.03)
         a = ref.planner.solve(q, m, normal=ref.normal)
-        b = quick.planner.solve(q, m, normal=quick.normal)
-        assert b.solver == fast.SOLVER_LABEL
+        assert quick.sampler is not None and ref.sampler is None
+        b = quick.sampler.sample(q, m, quick.normal)
+        assert b is not None  # certified by the core itself
         assert b.v_max == pytest.approx(a.v_max, rel=1e-9, abs=1e-12)
-        assert b.binding == a.binding and b.status == a.status
+        assert b.effective_mass == pytest.approx(a.effective_mass, rel=1e-12)
+        assert b.binding == a.binding and a.solver == "daqp"
+
+
+def test_sample_agrees_with_solve_at_every_posture_in_any_order(tmp_path: Path, compiled: None) -> None:
+    """FastPath.sample (a build's value-only entry, which keeps the last posture's model terms) gives exactly
+    FastPath.solve's v_max, effective mass and binding, at the postures of a certificate visited in a shuffled
+    order with the materials interleaved, and declines exactly where solve declines."""
+    (tmp_path / "g.toml").write_text(JOINT)
+    spec = load_grid(tmp_path / "g.toml")
+    ev = Evaluator(spec, core="fast")
+    assert ev.sampler is not None
+    rng = np.random.default_rng(3)
+    q0 = np.array(spec.q_ref)
+    postures = [q0 + rng.uniform(-0.3, 0.3, q0.shape) for _ in range(6)]
+    materials = [Material("m", float(k), float(d), 0.03) for k, d in zip(rng.uniform(300, 3000, 5),
+                                                                          rng.uniform(5, 40, 5), strict=True)]
+    visits = [(p, m) for p in postures for m in materials] * 2
+    order = rng.permutation(len(visits))
+    answered = 0
+    for i in order:
+        q, m = visits[i]
+        s = ev.sampler.sample(q, m, ev.normal)
+        full = ev.sampler.solve(q, m, ev.normal)
+        assert (s is None) == (full is None)
+        if s is not None:
+            answered += 1
+            assert (s.v_max, s.effective_mass, s.binding) == (full.v_max, full.effective_mass, full.binding)
+    assert answered >= len(visits) // 2

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -76,6 +77,15 @@ def handles(options: PlanOptions) -> bool:
 
 
 
+@dataclass(frozen=True)
+class SampleValue:
+    """What a table build keeps of one plan (:meth:`FastPath.sample`)."""
+
+    v_max: float  # m/s
+    effective_mass: float  # kg
+    binding: Binding
+
+
 class FastPath:
     """Buffers and views of the compiled core for one robot and one set of options (one per thread)."""
 
@@ -115,6 +125,8 @@ class FastPath:
                               options.feasibility_tolerance, 0.0])
         self._limits = robot.limits
         self._lims = self._pack_limits()
+        self._terms_key: bytes | None = None  # sample(): the posture whose terms _terms holds
+        self._terms: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
 
     def _pack_limits(self) -> np.ndarray:
         lim = self._limits
@@ -164,6 +176,46 @@ class FastPath:
                           velocity_bounds=(sc[_S["zd_min"]], sc[_S["zd_max"]]),
                           n_inequalities=n_inequalities(o.horizon, e), solver=SOLVER_LABEL, material=material,
                           timings=timings, sensitivities=sens)
+
+    def sample(self, q: np.ndarray, material: Material, normal: np.ndarray) -> SampleValue | None:
+        """:meth:`solve` for a table build: the same core call, the same certificate and the same binding rank,
+        without the trajectory, the polygon, the limits' wording or the result object (``None``: the reference
+        path answers). ``tests/test_tables_build_paths.py`` checks it against :meth:`solve`."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != self._zeros.shape:
+            return None
+        if self.robot.limits is not self._limits:
+            self._limits = self.robot.limits
+            self._lims = self._pack_limits()
+        J6, M, nle = self._terms_at(q)
+        num = self._num
+        num[0], num[1], num[2] = material.stiffness, material.damping, material.max_penetration
+        rows = self._core.solve(q, np.asarray(normal, dtype=float), J6, M, nle, self._lims, num,
+                                self._secondary, self.options.horizon, self._out, self._codes, self._work)
+        if rows <= 0:
+            return None
+        v = float(self._y[0])
+        binding = Binding.NONE
+        n_codes = int(self._scal[_S["n_bind"]])
+        if self.options.binding and n_codes:
+            totals = self._bind[self._rows_max:self._rows_max + n_codes]
+            binding = decode(int(self._bind[int(np.argmax(totals))])).kind  # the first largest, as _binding ranks
+        return SampleValue(0.0 if v <= 1e-12 else v, float(self._scal[_S["mass"]]), binding)
+
+    def _terms_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tool Jacobian, mass matrix and nonlinear effects at ``q`` (qd = 0), as copies: a build solves
+        many materials at one posture, so the last posture's terms are kept, keyed by the exact bytes of ``q``
+        (the same inputs give the same terms: the answer still does not depend on earlier calls)."""
+        key = q.tobytes()
+        if self._terms_key != key:
+            robot = self.robot
+            model, data = robot.model, robot.data
+            pin.computeAllTerms(model, data, q, self._zeros)
+            pin.updateFramePlacements(model, data)
+            J6 = pin.getFrameJacobian(model, data, robot.tool_id, pin.LOCAL_WORLD_ALIGNED)
+            self._terms = (np.array(J6), np.array(data.M), np.array(data.nle))
+            self._terms_key = key
+        return self._terms
 
     def _binding(self, n_codes: int) -> tuple[Binding, str, dict]:
         """The limit with the largest summed LP multiplier, as :func:`impact.plan.planner._binding` ranks them

@@ -19,7 +19,7 @@ import numpy as np
 
 from impact.errors import ModelError, PlanError, TableError, UnreachableError
 from impact.material import Material
-from impact.plan import PlanOptions, Planner, PlanStatus, plan_robust
+from impact.plan import PlanOptions, Planner, PlanStatus, fast, plan_robust
 from impact.plan.planner import DEFAULT_NORMAL
 from impact.robot.presets import resolve_robot
 from impact.tables.blas_threads import single_threaded_blas
@@ -73,7 +73,10 @@ def planner_options(spec: GridSpec, core: str = "reference") -> PlanOptions:
         raise TableError(f"grid spec [planner]: {exc}") from None
 
 
-BUILD_CORE = "reference"  # the planner path of builds (bench/tables_paths.py measures both side by side)
+# The planner path of builds: the compiled fast path where it is built (its value-only entry, certified, with
+# the reference path for what it cannot certify), else the reference path. Both give the same table bytes
+# (tests/test_tables_build_paths.py); bench/tables_paths.py measures 3.3x the solves per second per core.
+BUILD_CORE = "fast" if fast.available() else "reference"
 
 
 class SharedLimitsPlanner(Planner):
@@ -111,7 +114,13 @@ class Evaluator:
         self.spec = spec
         self.lattice = lattice(spec)
         self.robot = spec_robot(spec)
-        self.planner = SharedLimitsPlanner(self.robot, planner_options(spec, core))
+        options = planner_options(spec, core)
+        # the fast path's value-only entry (plan.fast.FastPath.sample) where it handles the options and the spec
+        # is not robust (robust minima go through plan_robust); the planner then answers only what the fast path
+        # could not certify, on the reference path (no second attempt of the same core call)
+        use_sampler = core == "fast" and fast.handles(options) and not spec.robust
+        self.sampler = fast.FastPath(self.robot, options) if use_sampler else None
+        self.planner = SharedLimitsPlanner(self.robot, planner_options(spec) if use_sampler else options)
         self.normal = np.array(spec.normal)
         self.q_ref = np.array(spec.q_ref)
         self.free_joints = free_joints(spec.mode, self.robot.joint_names, [a.name for a in spec.config_axes])
@@ -148,6 +157,10 @@ class Evaluator:
 
     def solve(self, q: np.ndarray, material: Any) -> tuple[float, float, int, int]:
         """``(v_max, effective_mass, binding, status)`` of one sample."""
+        if self.sampler is not None:
+            quick = self.sampler.sample(q, material, self.normal)
+            if quick is not None and math.isfinite(quick.v_max):  # certified; else the planner answers below
+                return max(0.0, quick.v_max), quick.effective_mass, int(quick.binding), int(Status.OK)
         try:
             if self.spec.robust:
                 res, _corner = plan_robust(self.planner, q, material, normal=self.normal)

@@ -157,7 +157,7 @@ def exact_optima(spec_json: str, points: np.ndarray, offsets: np.ndarray | None 
     (clipped to the joint limits) of each reachable point, its table coordinates (the tool position of that
     posture, or its axis joints) and the exact ``v_max`` there: what a robot inside the tolerance gets."""
     spec = GridSpec.from_json(spec_json)
-    ev = Evaluator(spec)
+    ev = Evaluator(spec, core="reference")  # the exact MPC on the reference path: independent of the build's
     nc = len(spec.config_axes)
     names = [a.name for a in ev.lattice.axes]
     optimum = np.zeros(len(points))
