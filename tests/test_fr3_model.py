@@ -171,6 +171,18 @@ def test_tool_frame_is_flange_times_f_t_ee(fr3):
     assert np.allclose(parse_f_t_ee(",".join(repr(float(v)) for v in T.T.reshape(-1))), T)
 
 
+def test_f_t_ee_roll_pitch_yaw_is_scipys_extrinsic_xyz():
+    """The 6-number --f-t-ee: rotation as scipy's Rotation.from_euler("xyz") (an independent implementation)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        xyz, rpy = rng.uniform(-0.2, 0.2, 3), rng.uniform(-3.2, 3.2, 3)
+        T = parse_f_t_ee(",".join(repr(float(v)) for v in (*xyz, *rpy)))
+        assert np.allclose(T[:3, :3], Rotation.from_euler("xyz", rpy).as_matrix(), rtol=0.0, atol=2e-15)
+        assert np.array_equal(T[:3, 3], xyz) and np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0])
+
+
 def test_damaged_model_file_is_refused_at_load(tmp_path):
     text = fr3_urdf_path().read_text()
     bad = tmp_path / "fr3.urdf"

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
 from impact.errors import InputError, ModelError
 from impact.robot.limits import FR3_LIMITS, PANDA_LIMITS, JointLimits, load_limits, preset_limits
@@ -69,7 +68,7 @@ def parse_f_t_ee(text: str | None) -> np.ndarray | None:
     if len(v) == 3:
         T[:3, 3] = v
     elif len(v) == 6:
-        T[:3, :3] = Rotation.from_euler("xyz", v[3:]).as_matrix()
+        T[:3, :3] = pin.rpy.rpyToMatrix(*v[3:])  # Rz(yaw) Ry(pitch) Rx(roll): extrinsic x, y, z
         T[:3, 3] = v[:3]
     elif len(v) == 16:
         T = np.array(v).reshape(4, 4).T
