@@ -14,57 +14,10 @@ import numpy as np
 from impact.identify.readers import ros_types as ros
 from impact.identify.readers.columnar import JointColumns, WrenchColumns
 from impact.identify.readers.messages import normalize_type
+from impact.identify.readers.row_buffer import RowBuffer
 from impact.identify.streams import JointStream, PoseStream, Stream, WrenchStream
 
 CHUNK = 4096  # messages gathered in Python lists before they are moved into numpy arrays
-
-
-class _Buffer:
-    """Arrays of one stream, preallocated and grown by doubling."""
-
-    def __init__(self, capacity: int, shapes: dict[str, tuple[int, ...]], dtypes: dict[str, type] | None = None) -> None:
-        self.n = 0
-        self.cap = max(int(capacity), 16)
-        dtypes = dtypes or {}
-        self.arrays: dict[str, np.ndarray] = {
-            name: np.full((self.cap, *shape), np.nan if dtypes.get(name, float) is float else 0, dtype=dtypes.get(name, float))
-            for name, shape in shapes.items()
-        }
-
-    def grow(self) -> None:
-        new_cap = self.cap * 2
-        for name, a in self.arrays.items():
-            b = np.full((new_cap, *a.shape[1:]), np.nan if a.dtype.kind == "f" else 0, dtype=a.dtype)
-            b[: self.cap] = a
-            self.arrays[name] = b
-        self.cap = new_cap
-
-    def trimmed(self) -> dict[str, np.ndarray]:
-        return {k: v[: self.n] for k, v in self.arrays.items()}
-
-    def reserve(self, k: int, stamp_ns: np.ndarray, log_ns: np.ndarray) -> int:
-        """Room for ``k`` more rows (grown as needed) with their stamps and log times set; the first's index."""
-        while self.n + k > self.cap:
-            self.grow()
-        i = self.n
-        self.arrays["stamp"][i:i + k], self.arrays["log"][i:i + k] = stamp_ns, log_ns
-        self.n = i + k
-        return i
-
-    def next_row(self, header: ros.Header, log_ns: int) -> int:
-        """A new row (grown when full) with the header's stamp and the log time set; its index."""
-        if self.n == self.cap:
-            self.grow()
-        i = self.n
-        self.arrays["stamp"][i] = _stamp_ns(header)
-        self.arrays["log"][i] = log_ns
-        self.n = i + 1
-        return i
-
-
-def _stamp_ns(header: ros.Header) -> int:
-    st = header.stamp
-    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
 
 
 class JointCollector:
@@ -74,7 +27,7 @@ class JointCollector:
         self.topic, self.msgtype = topic, msgtype
         self.capacity = capacity
         self.fields = fields  # which of position, velocity, effort to keep (identify needs no measured torques)
-        self.buf: _Buffer | None = None
+        self.buf: RowBuffer | None = None
         self.names: list[str] | None = None
         self._last_names: list[str] | None = None
         self._perm: np.ndarray | None = None  # message index of each stream joint, -1 when absent
@@ -90,7 +43,7 @@ class JointCollector:
         n = len(names)
         shapes: dict[str, tuple[int, ...]] = {"stamp": (), "log": ()}
         shapes.update({f: (n,) for f in self.fields})
-        self.buf = _Buffer(self.capacity, shapes, {"stamp": np.int64, "log": np.int64})
+        self.buf = RowBuffer(self.capacity, shapes, {"stamp": np.int64, "log": np.int64})
 
     def _remap(self, names: list[str]) -> None:
         assert self.names is not None
@@ -203,7 +156,7 @@ class WrenchCollector:
 
     def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
         self.topic, self.msgtype = topic, msgtype
-        self.buf = _Buffer(capacity, {"stamp": (), "log": (), "force": (3,), "torque": (3,)},
+        self.buf = RowBuffer(capacity, {"stamp": (), "log": (), "force": (3,), "torque": (3,)},
                            {"stamp": np.int64, "log": np.int64})
         self.frame_id: str | None = None
         self._ints: list[int] = []  # a chunk of (stamp, log) pairs, moved into the arrays every CHUNK messages
@@ -258,7 +211,7 @@ class PoseCollector:
     def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
         self.topic, self.msgtype = topic, msgtype
         self.is_transform = normalize_type(msgtype).endswith("TransformStamped")
-        self.buf = _Buffer(capacity, {"stamp": (), "log": (), "position": (3,), "orientation": (4,)},
+        self.buf = RowBuffer(capacity, {"stamp": (), "log": (), "position": (3,), "orientation": (4,)},
                            {"stamp": np.int64, "log": np.int64})
         self.frame_id: str | None = None
         self.child = ""
@@ -300,7 +253,7 @@ class FrankaStateCollector:
     def __init__(self, topic: str, msgtype: str, capacity: int) -> None:
         self.topic, self.msgtype = topic, msgtype
         self.ros2 = normalize_type(msgtype).endswith("FrankaRobotState")
-        self.buf = _Buffer(
+        self.buf = RowBuffer(
             capacity,
             {"stamp": (), "log": (), "q": (7,), "dq": (7,), "tau": (7,), "tau_ext": (7,), "force": (3,),
              "torque": (3,), "position": (3,), "orientation": (4,), "rotation": (3, 3)},
