@@ -3,6 +3,7 @@
 #ifndef IMPACT_FASTCORE_H
 #define IMPACT_FASTCORE_H
 #include <stddef.h>
+#include <string.h>
 
 #define NJ_MAX 16
 #define ROWS_MAX (4 * NJ_MAX + 2)
@@ -32,7 +33,24 @@ typedef struct {
 } Structure;
 
 Layout fc_layout(int h);
-/* a . b with four independent partial sums (one running sum waits on the latency of every addition) */
+/* a . b with four independent partial sums (one running sum waits on the latency of every addition); the
+ * sums s0..s3 run as two pairs of vector lanes where the compiler has vector types (the same multiplications
+ * and additions in the same order per lane: the same bits as the scalar loop) */
+#if defined(__GNUC__) && !defined(FC_SCALAR_DOT)
+typedef double fc_v2 __attribute__((vector_size(16)));
+static inline fc_v2 fc_load2(const double *p) { fc_v2 v; memcpy(&v, p, sizeof v); return v; }
+static inline double fc_dot(const double *a, const double *b, int n) {
+    fc_v2 s01 = {0.0, 0.0}, s23 = {0.0, 0.0};
+    int j = 0;
+    for (; j + 4 <= n; j += 4) {
+        s01 += fc_load2(a + j) * fc_load2(b + j);
+        s23 += fc_load2(a + j + 2) * fc_load2(b + j + 2);
+    }
+    double s0 = s01[0];
+    for (; j < n; j++) s0 += a[j] * b[j];
+    return (s0 + s01[1]) + (s23[0] + s23[1]);
+}
+#else
 static inline double fc_dot(const double *a, const double *b, int n) {
     double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
     int j = 0;
@@ -40,6 +58,7 @@ static inline double fc_dot(const double *a, const double *b, int n) {
     for (; j < n; j++) s0 += a[j] * b[j];
     return (s0 + s1) + (s2 + s3);
 }
+#endif
 
 /* limits, polygon, ZOH, maps, rows and the secondary objective: the number of rows (> 0) or a negative code */
 int fc_prepare(const double *J, const double *M, int m_fortran, const double *hvec, const double *lims, int n,

@@ -21,7 +21,7 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
     /* rows have unit norm, so a step t z moves every slack by at most t |z|: a row's slack is recomputed only
      * when its last exact value minus the distance moved since (moved - seen[i]) may be negative */
     double *seen = act + 2 * n, moved = 0.0, *inA = seen + m; /* inA[i] != 0: row i is active */
-    /* with the structure S, every slack is kept up to date instead: G z by S after each primal step */
+    /* with the structure S, every slack is taken afresh instead (G x by S) before each row is chosen */
     double *Gz = inA + m, *scratch = Gz + m;
     /* J is stored by columns (JX(i, j) = J_ij), so that its column operations run over contiguous memory */
 #define JX(i, j) J[(size_t)(j) * n + (i)]
@@ -59,6 +59,11 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
         /* step 1: a violated row off the active set */
         int p = -1;
         double worst = -viol_tol;
+        if (S && it > 0) { /* every slack afresh at x: G x by S, once per row added (not per primal step) */
+            fc_rows_times(S, x, Gz, scratch);
+            Gz[m - 1] = -x[0];
+            for (int i = 0; i < m; i++) slack[i] = hv[i] - Gz[i];
+        }
         /* (any violated row may be added, Goldfarb & Idnani: the ones marked first, then the most violated) */
         for (int i = 0; S && first && i < m; i++)
             if (first[i] > 0.0 && inA[i] == 0.0 && slack[i] < worst) { worst = slack[i]; p = i; }
@@ -101,11 +106,6 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
                 double zn = 0.0;
                 for (int i = 0; i < n; i++) { x[i] += t * z[i]; zn += z[i] * z[i]; }
                 moved += t * sqrt(zn) * (1.0 + 1e-12);
-                if (S) {
-                    fc_rows_times(S, z, Gz, scratch);
-                    Gz[m - 1] = -z[0];
-                    for (int i = 0; i < m; i++) slack[i] -= t * Gz[i];
-                }
                 slack[p] = hv[p] - fc_dot(gp, x, n); /* the slack of p, exact */
                 seen[p] = moved;
             }

@@ -125,6 +125,7 @@ class FastPath:
                               options.feasibility_tolerance, 0.0])
         self._limits = robot.limits
         self._lims = self._pack_limits()
+        self._words: dict[int, tuple[Binding, str]] = {}  # _word(): limit code -> kind, wording
         self._terms_key: bytes | None = None  # sample(): the posture whose terms _terms holds
         self._terms: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
 
@@ -219,15 +220,25 @@ class FastPath:
 
     def _binding(self, n_codes: int) -> tuple[Binding, str, dict]:
         """The limit with the largest summed LP multiplier, as :func:`impact.plan.planner._binding` ranks them
-        (the sums come from the core, added in the reference's order)."""
+        (the sums come from the core, added in the reference's order; ``sorted`` is stable, so ties keep the
+        order in which the codes first appear, as the reference's dict does)."""
         if n_codes == 0:
             return Binding.NONE, "", {}
-        codes = self._bind[:n_codes].astype(np.int64).tolist()
-        totals = dict(zip(codes, self._bind[self._rows_max:self._rows_max + n_codes].tolist()))
-        ranked = sorted(totals, key=totals.__getitem__, reverse=True)
-        names = self.robot.joint_names
-        sens = {self._describe(c, names): totals[c] for c in ranked[:4]}  # the four largest
-        return decode(ranked[0]).kind, self._describe(ranked[0], names), sens
+        rm = self._rows_max
+        codes = self._bind[:n_codes].tolist()
+        totals = self._bind[rm:rm + n_codes].tolist()
+        order = sorted(range(n_codes), key=totals.__getitem__, reverse=True) if n_codes > 1 else [0]
+        words = [self._word(int(codes[i])) for i in order[:4]]  # the four largest
+        sens = {w[1]: totals[i] for w, i in zip(words, order)}
+        return words[0][0], words[0][1], sens
+
+    def _word(self, code: int) -> tuple[Binding, str]:
+        """A limit code's kind and the reference's wording of it: a pure function of the code and the joint
+        names, remembered per code (it changes no answer)."""
+        word = self._words.get(code)
+        if word is None:
+            word = self._words[code] = (decode(code).kind, self._describe(code, self.robot.joint_names))
+        return word
 
     def _trajectory(self, rows: int, certified: bool) -> Trajectory:
         """The plan's trajectory (the core's block); if the core's QP answer was not certified, DAQP's on the
