@@ -84,12 +84,13 @@ int fc_lp_certify(const double *G, const double *hv, int m, int n, const double 
  * else after refactoring it afresh. lam (m) receives the multipliers (0 off the basis). */
 int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, int steepest, double feas_tol,
           double *y, double *lam, double *W, ptrdiff_t wlen) {
-    ptrdiff_t need = 3 * (ptrdiff_t)n * n + 3 * (ptrdiff_t)m + 9 * (ptrdiff_t)n + 3;
+    ptrdiff_t need = 3 * (ptrdiff_t)n * n + 4 * (ptrdiff_t)m + 9 * (ptrdiff_t)n + 3;
     if (wlen < need) return -13;
     double *BT = W, *slack = BT + (ptrdiff_t)n * n, *Gd = slack + m, *d = Gd + m, *alpha = d + n;
     double *inb = alpha + n; /* basis position + 1 of each real row (0: not basic), as doubles */
     double *basis = inb + m; /* >= 0: real row; < 0: artificial -1 - k */
     double *scratch = basis + n, *rscratch = scratch + 2 * (ptrdiff_t)n * n + n;
+    double *cand = rscratch + 4 * (ptrdiff_t)n + 3; /* the ratio test's candidate rows (indices as doubles) */
     memset(BT, 0, sizeof(double) * (size_t)n * n);
     for (int j = 0; j < n; j++) { BT[(ptrdiff_t)j * n + j] = 1.0; basis[j] = -1.0 - j; y[j] = 0.0; }
     for (int r = 0; r < m; r++) {
@@ -149,15 +150,19 @@ int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, i
         else for (int r = 0; r < m; r++) Gd[r] = fc_dot(G + (ptrdiff_t)r * n, d, n);
         for (int i = 0; i < n; i++) if (basis[i] >= 0.0) Gd[(int)basis[i]] = 0.0; /* basic rows stay put */
         double tmax = INFINITY; /* (divisions only where the bound improves: s / g < t <=> s < t g for g > 0) */
+        int nc = 0; /* the rows the step moves towards their bound (Gd > eps_p): the second pass reads only these */
         for (int r = 0; r < m; r++) {
             double s2 = Gd[r], room = POS(slack[r]) + harris;
-            if (s2 > eps_p && room < tmax * s2) tmax = room / s2;
+            if (!(s2 > eps_p)) continue;
+            cand[nc++] = r;
+            if (room < tmax * s2) tmax = room / s2;
         }
         if (!isfinite(tmax)) return -10;
         int enter = -1;
         double smax = 0.0, tmin = INFINITY;
-        for (int r = 0; r < m; r++) {
-            if (Gd[r] <= eps_p || POS(slack[r]) > tmax * Gd[r]) continue;
+        for (int c = 0; c < nc; c++) {
+            int r = (int)cand[c];
+            if (POS(slack[r]) > tmax * Gd[r]) continue;
             if (!bland) { if (Gd[r] > smax) { smax = Gd[r]; enter = r; } continue; }
             double t = POS(slack[r]) / Gd[r];
             if (enter < 0 || t < tmin - 1e-15) { tmin = t; enter = r; }

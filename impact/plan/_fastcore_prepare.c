@@ -317,6 +317,7 @@ static int secondary_objective(const double *Fm, const double *tl, int secondary
                 const double a = fi[r];
                 double *restrict hr = H + (ptrdiff_t)r * h;
                 g[r] += a;
+                if (a == 0.0) continue; /* F is causal: Fy has zeros above its diagonal (adding 0 changes nothing) */
                 for (int c2 = r; c2 < h; c2++) hr[c2] += a * fi[c2];
             }
         }
