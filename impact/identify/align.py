@@ -177,6 +177,10 @@ def align_streams(prep: PreparedStreams, offset_ns: int) -> AlignedStreams:
     idx_valid = np.flatnonzero(valid)
     if len(idx_valid) == len(t):
         force_valid, t_valid = force, t  # no copies when every sample has a force
+    elif int(idx_valid[-1]) - int(idx_valid[0]) + 1 == len(idx_valid):
+        # one run of valid samples (the force missing only at the ends): views of it, not copies
+        run = slice(int(idx_valid[0]), int(idx_valid[-1]) + 1)
+        force_valid, t_valid = force[run], t[run]
     else:
         force_valid, t_valid = force[idx_valid], t[idx_valid]
     return AlignedStreams(kin, native, t, step_s, note, timings, idx_valid, force_valid, t_valid)

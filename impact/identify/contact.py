@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.errors import FitError
+from impact.identify.blocked import masked_mean, masked_std, row_norms
 
 DEFAULT_THRESHOLD = 2.0  # N, as in the paper
 
@@ -31,6 +32,23 @@ def _dilate(mask: np.ndarray, width: int) -> np.ndarray:
         return mask
     if len(mask) < 2 * width + 1:  # shorter than the window: np.convolve's "same" length is the window's
         return np.convolve(mask.astype(float), np.ones(2 * width + 1), mode="same") > 0
+    # each run of Trues [a, b) grown to [a - width, b + width): +1 where a grown run starts, -1 where it
+    # stops, summed (the same Trues as counting the Trues in [i - width, i + width], with two small arrays)
+    n = len(mask)
+    edges = np.diff(mask.view(np.int8), prepend=np.int8(0), append=np.int8(0))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    step = np.zeros(n + 1, dtype=np.int32)
+    np.add.at(step, np.maximum(starts - width, 0), 1)
+    np.add.at(step, np.minimum(stops + width, n), -1)
+    return np.asarray(np.cumsum(step[:n], dtype=np.int32) > 0)
+
+
+def _dilate_plain(mask: np.ndarray, width: int) -> np.ndarray:
+    """:func:`_dilate` by counting the Trues in each window (the reference, for the tests)."""
+    if width <= 0 or not mask.any():
+        return mask
+    if len(mask) < 2 * width + 1:
+        return np.convolve(mask.astype(float), np.ones(2 * width + 1), mode="same") > 0
     counts = np.concatenate([[0], np.cumsum(mask, dtype=np.int64)])  # Trues in [i - width, i + width] > 0
     idx = np.arange(len(mask))
     return np.asarray(counts[np.minimum(idx + width + 1, len(mask))] - counts[np.maximum(idx - width, 0)] > 0)
@@ -38,9 +56,12 @@ def _dilate(mask: np.ndarray, width: int) -> np.ndarray:
 
 def noise_std(signal: np.ndarray) -> np.ndarray:
     """Robust per-column noise level from first differences (median absolute deviation)."""
-    diff = np.diff(signal, axis=0)
-    mad = np.median(np.abs(diff - np.median(diff, axis=0)), axis=0)
-    return np.asarray(1.4826 * mad / np.sqrt(2.0))
+    if signal.ndim == 1:
+        diff = np.diff(signal)
+        mad = np.median(np.abs(diff - np.median(diff)))
+        return np.asarray(1.4826 * mad / np.sqrt(2.0))
+    # column by column: the temporaries are one column long (the same medians as along axis 0)
+    return np.array([noise_std(np.ascontiguousarray(signal[:, j])) for j in range(signal.shape[1])])
 
 
 def smooth(x: np.ndarray, width: int) -> np.ndarray:
@@ -68,11 +89,11 @@ def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias
         b = np.median(force, axis=0)
     free = np.ones(n, dtype=bool)
     for _ in range(4):
-        contact = smooth(np.linalg.norm(force - b, axis=1), 5) > quiet
+        contact = smooth(row_norms(force, b), 5) > quiet
         free = ~_dilate(contact, margin)
         if free.sum() < 10:
             break
-        b_new = force[free].mean(axis=0)
+        b_new = masked_mean(force, free)  # = force[free].mean(axis=0), by blocks
         if np.allclose(b_new, b, atol=1e-9):
             break
         b = b_new
@@ -82,7 +103,7 @@ def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias
             f"(|F| varies by more than {quiet:.3g} N everywhere); record some free motion, "
             "or give the bias with --force-bias"
         )
-    return Bias(b, force[free].std(axis=0), int(free.sum()))
+    return Bias(b, masked_std(force, free), int(free.sum()))
 
 
 def segments(mask: np.ndarray, breaks: np.ndarray, merge: int) -> list[tuple[int, int]]:
@@ -158,7 +179,7 @@ def normal_from_force(force: np.ndarray, displacements: np.ndarray) -> np.ndarra
     if norm <= 0:
         raise FitError("cannot estimate the contact normal: the mean contact force is zero; give it with --normal")
     n = mean / norm
-    mag = np.linalg.norm(force, axis=1)
+    mag = row_norms(force)
     depth = displacements @ n
     if np.dot(depth - depth.mean(), mag - mag.mean()) < 0:
         n = -n

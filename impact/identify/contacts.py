@@ -8,6 +8,7 @@ import numpy as np
 
 from impact.errors import FitError
 from impact.identify.align import AlignedStreams
+from impact.identify.blocked import masked_std, row_norms
 from impact.identify.contact import Bias, estimate_bias, segments, smooth
 from impact.identify.options import IdentifyOptions
 from impact.identify.timebase import GAP_FACTOR
@@ -56,13 +57,14 @@ def _bias(force: np.ndarray, opt: IdentifyOptions) -> Bias:
     if opt.force_bias is None:
         return estimate_bias(force, opt.threshold)
     bias = Bias(np.asarray(opt.force_bias, float), np.zeros(3), 0, True)
-    free0 = np.linalg.norm(force - bias.force, axis=1) < 0.5 * opt.threshold
+    free0 = row_norms(force, bias.force) < 0.5 * opt.threshold
     if free0.sum() > 10:
-        bias.noise_std = force[free0].std(axis=0)
+        bias.noise_std = masked_std(force, free0)  # = force[free0].std(axis=0), by blocks
     return bias
 
 
-def _no_contact(mag: np.ndarray, threshold: float, raw: np.ndarray) -> FitError:
+def _no_contact(raw: np.ndarray, bias: np.ndarray, threshold: float) -> FitError:
+    mag = row_norms(raw, bias)
     return FitError(
         f"no contact found: the force (bias removed) never exceeds the threshold {threshold:g} N; "
         f"the largest force seen is {float(np.nanmax(mag)) if mag.size else 0.0:.3g} N "
@@ -75,22 +77,28 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
     """Bias, rough contacts where the smoothed ``|F - b|`` exceeds the threshold, and their windows."""
     raw, tv = aligned.force, aligned.t_valid
     bias = _bias(raw, opt)
-    force = raw - bias.force
-    mag = np.linalg.norm(force, axis=1)
+    b = bias.force
     dt_med = float(np.median(np.diff(tv)))
     breaks = contact_breaks(tv)
     merge = max(1, int(round(MERGE_S / dt_med)))
     # detect on the force averaged over a few samples, so that noise alone does not count as contact
-    mag_s = np.linalg.norm(np.stack([smooth(force[:, i], SMOOTH_SAMPLES) for i in range(3)], axis=1), axis=1)
+    # (each axis of F - b smoothed, then |.|: sqrt((x^2 + y^2) + z^2), the sum np.linalg.norm makes of a row)
+    sq = np.zeros(len(raw))
+    for i in range(3):
+        axis = smooth(raw[:, i] - b[i], SMOOTH_SAMPLES)
+        sq += np.multiply(axis, axis, out=axis)
+    mag_s = np.sqrt(sq, out=sq)
     rough = [s for s in segments(mag_s > opt.threshold, breaks, merge) if s[1] - s[0] >= 2]
+    del sq, mag_s
     if not rough:
-        raise _no_contact(mag, opt.threshold, raw)
+        raise _no_contact(raw, b, opt.threshold)
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
     windows = _grow(rough, margin, len(tv))
-    rows = np.concatenate([np.arange(a, b) for a, b in windows])
-    where = np.full(len(tv), -1)  # each sample's index in rows
-    where[rows] = np.arange(len(rows))
-    rough_local = [(int(where[a]), int(where[b - 1]) + 1) for a, b in rough]
+    rows = np.concatenate([np.arange(lo, hi) for lo, hi in windows])
+    # each rough segment as a range of rows (sorted, holding every sample of the segment)
+    first = np.searchsorted(rows, [lo for lo, _ in rough])
+    last = np.searchsorted(rows, [hi - 1 for _, hi in rough])
+    rough_local = [(int(i), int(j) + 1) for i, j in zip(first, last)]
     noise_n = float(np.sqrt(np.mean(bias.noise_std**2))) if bias.noise_std.size else 0.0
-    # only the windows' force is kept: the whole stream's is as large as the log's force
-    return Contacts(bias, force[rows], merge, rough, windows, rows, rough_local, noise_n)
+    # only the windows' force is kept (= (raw - b)[rows]): the whole stream's is as large as the log's force
+    return Contacts(bias, raw[rows] - b, merge, rough, windows, rows, rough_local, noise_n)

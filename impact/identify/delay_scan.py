@@ -12,7 +12,7 @@ from impact.identify.kinds import OffsetSource
 from impact.identify.latency import LatencyEstimate, estimate_latency, other_minima, replace_latency
 from impact.identify.one_fit import fit_once
 from impact.identify.options import IdentifyOptions
-from impact.identify.result import IdentifyResult
+from impact.identify.result import Dataset, IdentifyResult
 
 MIN_SCAN_SPEED_SPREAD = 2e-3  # m/s: with less spread of the speed along n a delay is not identifiable
 LATENCY_LOCAL_S = 0.003  # s, after a delay is removed, what remains is looked for within +- this
@@ -86,6 +86,7 @@ def _with_latency(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResu
     assert res.scan is not None
     first = estimate_latency(res.scan, opt.max_latency)
     res.scan = None  # the first fit's scan data is not used again (each refit has its own): its memory back
+    res.data = Dataset(*(np.empty(0) for _ in range(5)))  # nor its contact samples: the refit's are returned
     # A delay and a damping change look alike to first order (f(t) ~ k z + (d - k tau) zd); only the
     # accelerations tell them apart. A delay the data do not support clearly (|tau| < SIGNIFICANT_SE
     # standard errors) is not removed, but the intervals widen to cover it.

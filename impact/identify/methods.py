@@ -15,6 +15,7 @@ import numpy as np
 from impact.errors import LogError
 from impact.identify.frames import Reading
 from impact.identify.kinds import FrameKind, Method
+from impact.identify.blocked import largest_finite_abs
 from impact.identify.kinematics import tool_motion
 from impact.identify.motion_memo import MotionMemo
 from impact.identify.streams import JointStream, LogData, PoseStream, Stream
@@ -52,9 +53,7 @@ def map_joints(joints: JointStream, joint_map: dict[str, str], model_names: tupl
 
 def check_units(stream: Stream) -> None:
     """Positions that look like millimetres (or degrees) are an error."""
-    def largest(a: np.ndarray) -> float:
-        finite = np.isfinite(a)
-        return float(np.abs(np.where(finite, a, 0.0)).max()) if finite.any() else 0.0
+    largest = largest_finite_abs  # by blocks of rows: no temporary as large as the stream
 
     if isinstance(stream, PoseStream):
         top = largest(stream.position)

@@ -38,14 +38,17 @@ def timing_notes(timings: list[StreamTiming]) -> list[str]:
 
 
 def _scan_kinematics(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, proj: Projection,
-                     t_w: np.ndarray, max_latency: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     t_w: np.ndarray, max_latency: float, along_n: tuple[np.ndarray, np.ndarray] | None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times, position and velocity along ``n`` for the delay scan: at the kinematic stream's own rate
     (not interpolated onto a slower force stream) and smoothed by a zero-phase quadratic
     Savitzky-Golay filter, so that interpolating them at a fraction of a sample does not change
-    their noise (which would ripple the residual with the sample period)."""
+    their noise (which would ripple the residual with the sample period). ``along_n``: the window
+    samples' position and velocity along n (without native kinematics)."""
     n, windows = proj.normal, contacts.windows
     if aligned.native is None:
-        t_s, zn, vn = t_w, proj.position @ n, proj.velocity @ n
+        assert along_n is not None
+        t_s, (zn, vn) = t_w, along_n
         splits = window_pieces(windows, t_w)
     else:
         kin, tk = aligned.native
@@ -64,14 +67,22 @@ def _scan_kinematics(prep: PreparedStreams, aligned: AlignedStreams, contacts: C
     return t_s, smooth_pieces(zn, splits), smooth_pieces(vn, splits)  # = savgol_filter(., 7, 2) per piece
 
 
+def along_normal(aligned: AlignedStreams, proj: Projection) -> tuple[np.ndarray, np.ndarray] | None:
+    """The window samples' position and velocity along n, for the delay scan (None: it uses the
+    kinematics at their own rate)."""
+    return (proj.position @ proj.normal, proj.velocity @ proj.normal) if aligned.native is None else None
+
+
 def scan_data(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, proj: Projection,
-              onsets: Onsets, fitted: MaterialFit, max_latency: float) -> ScanData:
-    """What a delay scan needs: the kinematics along n on the windows, and each fit sample's block."""
+              onsets: Onsets, fitted: MaterialFit, max_latency: float,
+              along_n: tuple[np.ndarray, np.ndarray] | None) -> ScanData:
+    """What a delay scan needs: the kinematics along n on the windows, and each fit sample's block
+    (``along_n``: :func:`along_normal`)."""
     s, bounds, t_w = fitted.samples, onsets.bounds, onsets.t_w
     blk_of = np.searchsorted(bounds, s.local, side="right") - 1
     starts = t_w[bounds[:-1]]
     ends = t_w[np.maximum(bounds[1:] - 1, 0)]
-    t_s, zn_s, vn_s = _scan_kinematics(prep, aligned, contacts, proj, t_w, max_latency)
+    t_s, zn_s, vn_s = _scan_kinematics(prep, aligned, contacts, proj, t_w, max_latency, along_n)
     return ScanData(t_w=t_s, zn_w=zn_s, vn_w=vn_s, block_start_s=starts[blk_of], block_end_s=ends[blk_of],
                     t=s.t, f=s.f, group=s.group, n_groups=onsets.n_segments, step_s=aligned.step_s)
 
@@ -86,7 +97,13 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     contacts = detect_contacts(aligned, opt)
     aligned = replace(aligned, force=np.empty((0, 3)))  # the whole stream's force is not read again: its memory back
     proj = project_on_normal(prep, aligned, contacts, reading, opt, report)
+    # what no later stage reads, its memory back: the windows' force in the sensor frame, the time base
+    # before the force's validity (the valid samples' times stay)
+    contacts = replace(contacts, window_force=np.empty((0, 3)))
+    aligned = replace(aligned, t=np.empty(0), valid_rows=np.empty(0, dtype=np.intp))
     onsets = refine_onsets(aligned, contacts, proj, opt)
+    along_n = along_normal(aligned, proj)
+    proj = replace(proj, position=np.empty((0, 3)), velocity=np.empty((0, 3)))  # (W, 3) each: kept as along_n
     fitted = fit_material(onsets, opt, final, report)
     report.notes.extend(timing_notes(aligned.timings))
     s = fitted.samples
@@ -99,6 +116,6 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
         clock_reason=prep.clock_reason, clock_offset_s=offset_ns * 1e-9, timings=aligned.timings,
         topics=dict(topics), report=report, data=Dataset(s.t, s.z, s.zd, s.f, s.group, fitted.depth),
         largest_force=float(np.max(proj.f)), reading=reading, frame_choice=reading.label,
-        scan=scan_data(prep, aligned, contacts, proj, onsets, fitted, opt.max_latency), noise_n=contacts.noise_n,
+        scan=scan_data(prep, aligned, contacts, proj, onsets, fitted, opt.max_latency, along_n), noise_n=contacts.noise_n,
         normal_angle_deg=proj.normal_angle_deg,
     )

@@ -93,6 +93,25 @@ def _regions(segs: list[Segment], bounds: np.ndarray) -> list[tuple[int, int]]:
 
 def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarray, proj: Projection,
              t_w: np.ndarray) -> ContactSamples:
+    """The samples of ``spans``, each segment's written into its place (no per-segment parts kept
+    beside the whole: the same values as :func:`collect_plain`'s concatenation)."""
+    n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
+    total = sum(b - a for a, b in spans)
+    z, zd, ff, t = (np.empty(total) for _ in range(4))
+    group, local = np.empty(total, dtype=np.int_), np.empty(total, dtype=np.int_)
+    at = 0
+    for j, (a, b) in enumerate(spans):
+        out = slice(at, at + b - a)
+        z[out] = (pos[a:b] - segs[j].onset) @ n + shift[j]
+        zd[out], ff[out], t[out] = vel[a:b] @ n, f[a:b], t_w[a:b]
+        group[out], local[out] = j, np.arange(a, b)
+        at += b - a
+    return ContactSamples(z, zd, ff, t, group, local)
+
+
+def collect_plain(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarray, proj: Projection,
+                  t_w: np.ndarray) -> ContactSamples:
+    """:func:`_collect` by concatenating each segment's arrays (the reference, for the tests)."""
     n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
     parts = [((pos[a:b] - segs[j].onset) @ n + shift[j], vel[a:b] @ n, f[a:b], t_w[a:b], np.full(b - a, j),
               np.arange(a, b)) for j, (a, b) in enumerate(spans)]

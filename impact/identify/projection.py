@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.identify.align import AlignedStreams, PreparedStreams
+from impact.identify.blocked import row_norms
 from impact.identify.contact import detect_sign, estimate_normal, normal_from_force
 from impact.identify.contacts import Contacts
 from impact.identify.frames import Reading
@@ -36,7 +37,7 @@ def _normal(force: np.ndarray, disp: np.ndarray, opt: IdentifyOptions,
     if opt.normal is not None:
         n = np.asarray(opt.normal, float)
         return n / np.linalg.norm(n), "given (--normal)", float("nan")
-    n_motion, share = estimate_normal(disp, np.linalg.norm(force, axis=1))
+    n_motion, share = estimate_normal(disp, row_norms(force))
     if opt.normal_from == "motion":
         return n_motion, f"estimated from the motion during contact ({100 * share:.1f} % of it along n)", float("nan")
     n = normal_from_force(force, disp)
@@ -61,6 +62,16 @@ def _sign(fn_contact: np.ndarray, opt: IdentifyOptions, report: Diagnostics) -> 
     return sign, f"given (--force-sign {opt.force_sign})"
 
 
+def _displacements(pos: np.ndarray, spans: list[tuple[int, int]]) -> np.ndarray:
+    """``np.concatenate([pos[a:b] - pos[a] for a, b in spans])``, each span written into its place."""
+    out = np.empty((sum(b - a for a, b in spans), 3))
+    at = 0
+    for a, b in spans:
+        np.subtract(pos[a:b], pos[a], out=out[at:at + b - a])
+        at += b - a
+    return out
+
+
 def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, reading: Reading,
                       opt: IdentifyOptions, report: Diagnostics) -> Projection:
     """Kinematics on the windows, the wrench read in ``reading``, normal and sign, normal force."""
@@ -73,7 +84,7 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
         force = np.einsum("nij,nj->ni", motion.rotation, force)
     rough_local = contacts.rough_local
     in_contact = np.concatenate([np.arange(a, b) for a, b in rough_local])
-    disp = np.concatenate([pos[a:b] - pos[a] for a, b in rough_local])
+    disp = _displacements(pos, rough_local)
     n, normal_source, normal_angle = _normal(force[in_contact], disp, opt, report)
     fn_raw = force @ n
     sign, sign_source = _sign(fn_raw[in_contact], opt, report)

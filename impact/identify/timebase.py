@@ -128,14 +128,24 @@ def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step:
     out = np.empty((len(t_dst), values.shape[1]))
     for j in range(values.shape[1]):
         out[:, j] = np.interp(t_dst, t_src, values[:, j])
-    idx = np.searchsorted(t_src, t_dst, side="right")
-    lo = np.clip(idx - 1, 0, len(t_src) - 1)
-    hi = np.clip(idx, 0, len(t_src) - 1)
-    span = t_src[hi] - t_src[lo]
-    exact = t_src[lo] == t_dst  # a sample taken as it is, even next to a gap
-    bad = (t_dst < t_src[0]) | (t_dst > t_src[-1]) | ((span > max_step) & ~exact)
-    out[bad] = np.nan
+    out[_outside(t_src, t_dst, max_step)] = np.nan
     return out
+
+
+def _outside(t_src: np.ndarray, t_dst: np.ndarray, max_step: float, block: int = 1 << 16) -> np.ndarray:
+    """Where ``t_dst`` is outside ``t_src`` or inside a gap longer than ``max_step`` (and not on a
+    sample of ``t_src``), one block of ``t_dst`` at a time (every element is its own)."""
+    bad = np.empty(len(t_dst), dtype=bool)
+    last = len(t_src) - 1
+    for i in range(0, len(t_dst), block):
+        td = t_dst[i:i + block]
+        idx = np.searchsorted(t_src, td, side="right")
+        lo = np.clip(idx - 1, 0, last)
+        hi = np.clip(idx, 0, last)
+        span = t_src[hi] - t_src[lo]
+        exact = t_src[lo] == td  # a sample taken as it is, even next to a gap
+        bad[i:i + block] = (td < t_src[0]) | (td > t_src[-1]) | ((span > max_step) & ~exact)
+    return bad
 
 
 def gap_breaks(t: np.ndarray) -> np.ndarray:
