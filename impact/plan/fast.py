@@ -62,7 +62,7 @@ _SECONDARY_CODE = {"none": 0, "force": 1, "effort": 2}
 def available() -> bool:
     """Whether the compiled core is built (``pip install -e .`` builds it)."""
     try:
-        from impact.plan import _fastcore  # noqa: F401
+        from impact.plan import _fastcore  # type: ignore[attr-defined]  # noqa: F401 - a compiled extension, no stubs
     except ImportError:
         return False
     return True
@@ -90,7 +90,7 @@ class FastPath:
     """Buffers and views of the compiled core for one robot and one set of options (one per thread)."""
 
     def __init__(self, robot: RobotModel, options: PlanOptions) -> None:
-        from impact.plan import _fastcore
+        from impact.plan import _fastcore  # type: ignore[attr-defined]  # a compiled extension, no stubs
         from impact.plan.planner import _describe  # the reference's wording of a limit (cached)
 
         self._core = _fastcore
@@ -218,7 +218,7 @@ class FastPath:
             self._terms_key = key
         return self._terms
 
-    def _binding(self, n_codes: int) -> tuple[Binding, str, dict]:
+    def _binding(self, n_codes: int) -> tuple[Binding, str, dict[str, float]]:
         """The limit with the largest summed LP multiplier, as :func:`impact.plan.planner._binding` ranks them
         (the sums come from the core, added in the reference's order; ``sorted`` is stable, so ties keep the
         order in which the codes first appear, as the reference's dict does)."""

@@ -11,9 +11,14 @@ infeasible at the primal-infeasibility tolerance that qpsolvers lets us set).
 """
 from __future__ import annotations
 
+import functools
+import os
+import sys
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
+import daqp
 import numpy as np
 
 from impact.errors import PlanError
@@ -21,7 +26,7 @@ from impact.errors import PlanError
 BACKENDS = ("daqp", "piqp", "highs")
 
 # Settings per back end: tight tolerances, an answer above the optimum is a safety defect.
-_SETTINGS: dict[str, dict] = {
+_SETTINGS: dict[str, dict[str, Any]] = {
     # primal_tol below 1e-9 makes DAQP cycle on long horizons; dual_tol 1e-10 removes early stops
     # up to 7e-7 below the optimum seen at the default.
     "daqp": {"primal_tol": 1e-8, "dual_tol": 1e-10, "iter_limit": 100000},
@@ -43,30 +48,22 @@ class Solved:
     found: bool
 
 
-_HIGHS_BANNER_SHOWN = []
-
-
+@functools.cache  # once per process: the banner comes with the first model only
 def _silence_highs_banner() -> None:
     """HiGHS prints a banner on stdout when its first model is created; that would spoil --json."""
-    if _HIGHS_BANNER_SHOWN:
-        return
-    import os
-    import sys
-
-    import highspy
+    import highspy  # a non-default back end's library: loaded when first used (as qpsolvers below)
 
     sys.stdout.flush()
     saved = os.dup(1)
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), 1)
-            h = highspy.Highs()
+            h = highspy.Highs()  # type: ignore[no-untyped-call]  # highspy has no type information
             h.setOptionValue("output_flag", False)
             del h
     finally:
         os.dup2(saved, 1)
         os.close(saved)
-    _HIGHS_BANNER_SHOWN.append(True)
 
 
 def check_backend(name: str) -> str:
@@ -88,12 +85,14 @@ def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: 
     check_backend(solver)
     if solver == "daqp" and not via_qpsolvers and A is None and lb is None and ub is None:
         return _daqp_direct(H, g, G, h)
+    # qpsolvers (about 0.2-0.3 s to import, measured with -X importtime) serves the non-default back ends
+    # only: the default DAQP route above and the fast path never load it
     from qpsolvers import Problem, solve_problem
 
     n = g.size
     P = np.zeros((n, n)) if H is None else H
     if solver == "highs":
-        import scipy.sparse as sp
+        import scipy.sparse as sp  # with qpsolvers, for HiGHS only
 
         _silence_highs_banner()
         P, G = sp.csc_matrix(P), sp.csc_matrix(G)
@@ -113,8 +112,6 @@ def solve(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray, A: 
 
 
 def _daqp_direct(H: np.ndarray | None, g: np.ndarray, G: np.ndarray, h: np.ndarray) -> Solved:
-    import daqp
-
     m, n = G.shape
     P = np.zeros((n, n)) if H is None else np.ascontiguousarray(H, dtype=float)
     blower = np.empty(m)
