@@ -129,6 +129,12 @@ class FastPath:
         self._terms_key: bytes | None = None  # sample(): the posture whose terms _terms holds
         self._terms: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
 
+    def _refresh_limits(self) -> None:
+        """A robot given new limits since the last call: pack them again."""
+        if self.robot.limits is not self._limits:
+            self._limits = self.robot.limits
+            self._lims = self._pack_limits()
+
     def _pack_limits(self) -> np.ndarray:
         lim = self._limits
         return np.ascontiguousarray(np.concatenate([lim.q_min, lim.q_max, lim.qd_max, lim.qdd_max, lim.tau_max]),
@@ -143,9 +149,7 @@ class FastPath:
         q = np.asarray(q, dtype=float)
         if q.shape != self._zeros.shape:
             return None  # the reference words the error
-        if robot.limits is not self._limits:  # a robot given new limits: packed again
-            self._limits = robot.limits
-            self._lims = self._pack_limits()
+        self._refresh_limits()
         model, data = robot.model, robot.data
         pin.computeAllTerms(model, data, q, self._zeros)  # CRBA (upper triangle), nle, joint Jacobians
         pin.updateFramePlacements(model, data)
@@ -185,9 +189,7 @@ class FastPath:
         q = np.asarray(q, dtype=float)
         if q.shape != self._zeros.shape:
             return None
-        if self.robot.limits is not self._limits:
-            self._limits = self.robot.limits
-            self._lims = self._pack_limits()
+        self._refresh_limits()
         J6, M, nle = self._terms_at(q)
         num = self._num
         num[0], num[1], num[2] = material.stiffness, material.damping, material.max_penetration
