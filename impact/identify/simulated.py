@@ -8,13 +8,17 @@ coverage of the 95 % intervals) where writing and reading files would dominate.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from impact.identify.streams import JointStream, LogData, PoseStream, SourceFile, WrenchStream
 
+if TYPE_CHECKING:  # the type only: identify does not import the simulator to read its streams
+    from impact.sim.learning import SimulatedLog
 
-def log_data(sim, with_pose: bool = True, name: str = "simulated") -> LogData:
+
+def log_data(sim: SimulatedLog, with_pose: bool = True, name: str = "simulated") -> LogData:
     """``LogData`` of a ``impact.sim.learning.SimulatedLog`` (joints, wrench, optionally the tool pose)."""
     j, w, p = sim.joints, sim.wrench, sim.pose
     joints = JointStream("/joint_states", "sensor_msgs/msg/JointState", np.asarray(j.stamp_ns), np.asarray(j.log_time_ns),

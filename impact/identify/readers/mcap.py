@@ -37,8 +37,8 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
                                    or any(c not in summary.channels for c in st.channel_message_counts)):
                 raise KeyError("summary without repeated channels or schemas")
             for cid, ch in summary.channels.items():
-                schema = summary.schemas[ch.schema_id]  # KeyError when schemas are not repeated
-                available[ch.topic] = normalize_type(schema.name)
+                # KeyError when schemas are not repeated
+                available[ch.topic] = normalize_type(summary.schemas[ch.schema_id].name)
                 n = summary.statistics.channel_message_counts.get(cid, 0) if summary.statistics else 0
                 counts[ch.topic] = counts.get(ch.topic, 0) + n
             if summary.statistics is not None:
@@ -83,8 +83,9 @@ class _Decoders:
             self.store.register(types)
             store = self.store
 
-            def decode(data: bytes, _name: str = name) -> Any:
+            def from_store(data: bytes, _name: str = name) -> Any:
                 return store.deserialize_cdr(data, _name)
+            decode: Decode = from_store
         except Exception:
             decoder = DecoderFactory().decoder_for("cdr", schema)
             if decoder is None:
