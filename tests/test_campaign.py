@@ -118,3 +118,118 @@ def test_impact_cli_table_mode_reports_the_posture_at_contact(table_path, cli):
     # a robust table: the pre-impact speed is compared with the robust optimum too (never above it)
     assert d["robust_optimum_at_contact_m_s"] <= d["planner_optimum_at_contact_m_s"] + 1e-9
     assert run["pre_impact_velocity_m_s"] <= d["robust_optimum_at_contact_m_s"]
+
+
+# -- the closed loop's table speed limit (impact.sim.speed_limits.table_speed_limit) against the planner:
+# a refused posture is answered by the planner there, exactly (not capped by the table's value: the cap cost
+# the Fig. 4 run the table's posture certificate, docs/closed-loop.md); once the planner has answered, an
+# accepted posture gets the larger of the table's value and the planner's (never more than the planner at that
+# posture); reset hands it back to the table alone; a query outside the grid is never handed to the planner.
+NORMAL = np.array([0.0, 0.0, -1.0])
+
+
+@pytest.fixture(scope="module")
+def table(table_path):
+    from impact.tables import Table
+
+    return Table.open(table_path)
+
+
+@pytest.fixture(scope="module")
+def robust_at(robot, table_path):
+    from impact.plan import Planner, plan_robust
+    from impact.sim.experiment import table_plan_options
+    from impact.tables import Table
+
+    planner = Planner(robot, table_plan_options(Table.open(table_path)))
+    return lambda q: float(plan_robust(planner, q, DICE, normal=NORMAL)[0].v_max)
+
+
+@pytest.fixture(scope="module")
+def postures(table):
+    """(position, the table's node postures interpolated there, a posture 0.05 rad away in joint 3)."""
+    from impact.tables.query import table_point
+
+    out = []
+    for p in ([0.45, 0.0, 0.3], [0.52, 0.02, 0.25], [0.42, -0.03, 0.38]):
+        p = np.array(p)
+        point = table_point(table, p, DICE)
+        q = np.array([table.lookup_one(point, channel=f"q_node_{j}").value for j in range(7)])
+        off = q.copy()
+        off[2] += 0.05  # outside the certified tolerance (< 0.02 rad)
+        out.append((p, q, off))
+    return out
+
+
+def test_a_refused_posture_is_answered_by_the_planner_there_uncapped(robot, table, robust_at, postures):
+    from impact.sim.speed_limits import table_speed_limit
+    from impact.tables.format import Status
+    from impact.tables.query import table_point
+
+    limit = table_speed_limit(table, robot, DICE, NORMAL)
+    zero = np.zeros(7)
+    for p, _, off in postures:
+        point = table_point(table, p, DICE)
+        assert table.lookup_checked_one(point, off).status == Status.POSTURE_MISMATCH
+        answer = limit(off, zero, p)
+        assert answer.ok and "POSTURE_MISMATCH" in answer.status
+        assert answer.value == pytest.approx(robust_at(off), abs=1e-12)  # the planner, never the table alone
+    assert limit.fallbacks == limit.lookups == len(postures)
+
+
+def test_the_kept_planner_answers_with_the_larger_safe_value(robot, table, robust_at, postures):
+    from impact.sim.speed_limits import table_speed_limit
+    from impact.tables.format import Status
+    from impact.tables.query import table_point
+
+    limit = table_speed_limit(table, robot, DICE, NORMAL)
+    zero = np.zeros(7)
+    p0, _, off0 = postures[0]
+    limit(off0, zero, p0)  # refused: the planner has answered
+    for p, q, _ in postures:
+        checked = table.lookup_checked_one(table_point(table, p, DICE), q)
+        assert checked.status == Status.OK
+        exact = robust_at(q)
+        assert checked.value <= exact + 1e-9  # the table's promise at an accepted posture
+        answer = limit(q, zero, p)
+        assert answer.ok and answer.value == pytest.approx(max(exact, float(checked.value)), abs=1e-12)
+        assert float(checked.value) <= answer.value <= exact + 1e-9
+    assert limit.kept == len(postures) and limit.fallbacks == 1
+    limit.reset()  # a new approach: the table alone again, without a solve
+    for p, q, _ in postures:
+        checked = table.lookup_checked_one(table_point(table, p, DICE), q)
+        answer = limit(q, zero, p)
+        assert answer.ok and answer.status == "ok" and answer.value == float(checked.value)
+    assert limit.kept == limit.fallbacks == 0 and limit.lookups == len(postures)
+
+
+def test_a_query_outside_the_grid_is_not_handed_to_the_planner(robot, table, postures):
+    from impact.sim.speed_limits import table_speed_limit
+
+    limit = table_speed_limit(table, robot, DICE, NORMAL)
+    zero = np.zeros(7)
+    p0, _, off0 = postures[0]
+    limit(off0, zero, p0)
+    outside = np.array([0.45, 0.0, 0.5])  # above the box
+    for q in (postures[0][1], off0):
+        answer = limit(q, zero, outside)
+        assert not answer.ok and answer.value == 0.0 and answer.status == "OUT_OF_RANGE"
+    assert limit.fallbacks == 1 and limit.kept == 0
+
+
+def test_table_mode_run_hits_below_the_robust_optimum_at_the_touch(robot, table, robust_at):
+    from impact.sim.impact_experiment import ImpactSetup, run_impact_experiment
+    from impact.sim.planned import PlannedMaterial
+
+    planned = PlannedMaterial(DICE, "dice", table)
+    setup = ImpactSetup(contact=(0.48, 0.0, 0.26), height=0.1, settle=0.1, baseline=False, noise=False)
+    result = run_impact_experiment(robot, planned, setup)
+    run = result.run
+    assert run.touch_index is not None and not run.limits.violated
+    q_touch = run.q[run.touch_index]
+    exact = robust_at(q_touch)
+    assert run.pre_impact_velocity <= exact
+    # the limit before the touch is the planner's at the measured posture, not the table's certified value
+    last = int(np.flatnonzero(np.isfinite(run.v_limit[:run.detection_index]))[-1])
+    assert run.v_limit[last] == pytest.approx(robust_at(run.q[last]), rel=1e-9)  # ideal sensors: q measured = q
+    assert result.posture_fallback_fraction is not None and result.posture_fallback_fraction > 0.5

@@ -17,9 +17,9 @@ Each run draws
 The controller always plans with (looks up) the *planned* material, through the
 posture-checked lookup with the measured joint angles; where the table refuses
 the posture (most of the approach: the arm meets the node posture only near the
-contact), the planner at the measured posture answers, capped by the table's
-value (:class:`~impact.sim.closed_loop.TableSpeedLimit`); each run reports the
-share of such answers (``posture_fallback_fraction``). Every run
+contact), the planner at the measured posture answers, and it keeps answering
+once it has (:func:`~impact.sim.speed_limits.table_speed_limit`); each run reports
+the share of refused postures (``posture_fallback_fraction``). Every run
 is simulated at 1 kHz with noisy sensors and watched by the limits monitor;
 the report holds the largest ratio to each limit over all runs and the number
 of runs with any violation. Runs are spread over a process pool.
@@ -45,7 +45,7 @@ from impact.sim.experiment import (NodePosture, approach_path, corridor_problem,
                                    run_impact, self_motion)
 from impact.sim.limits_monitor import LimitReport, combine
 from impact.sim.sensors import SensorConfig
-from impact.sim.speed_limits import TableSpeedLimit, posture_fallback
+from impact.sim.speed_limits import table_speed_limit
 from impact.tables import Table
 
 MATERIAL_MODES = ("interval", "nominal", "shifted")
@@ -229,7 +229,7 @@ def draw_cases(robot: RobotModel, table: Table, planned: Material, cfg: Campaign
     rng = np.random.default_rng(cfg.seed)
     box = _position_box(table)
     normal = np.asarray(cfg.normal, dtype=float)
-    limit = TableSpeedLimit(table, planned, label, fallback=posture_fallback(table, robot, planned, normal))
+    limit = table_speed_limit(table, robot, planned, normal, label)
     cases: list[Case] = []
     redraws = 0
     while len(cases) < cfg.runs:
@@ -242,6 +242,7 @@ def draw_cases(robot: RobotModel, table: Table, planned: Material, cfg: Campaign
             except ImpactError:
                 redraws += 1
                 continue
+            limit.reset()  # each draw's corridor on its own
             if corridor_problem(robot, limit, path, every=20) is not None:
                 redraws += 1
                 continue
@@ -279,7 +280,7 @@ def simulate_case(robot: RobotModel, table: Table, planned: Material, case: Case
     posture = NodePosture.of_table(table)
     try:
         q_start, _, path = planned_approach(robot, np.asarray(case.contact_position), normal, case.height, posture)
-        limit = TableSpeedLimit(table, planned, label, fallback=posture_fallback(table, robot, planned, normal))
+        limit = table_speed_limit(table, robot, planned, normal, label)
         controller = ImpactController(robot, normal, limit, planned, ControllerConfig(f_des=case.f_des),
                                       posture_path=path)
         block = KelvinVoigtBlock(case.stiffness, case.damping, surface=np.asarray(case.contact_position),

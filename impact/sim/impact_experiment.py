@@ -29,7 +29,7 @@ from impact.sim.experiment import (ImpactRun, NodePosture, corridor_problem, pla
 from impact.sim.pairs import PAIRS
 from impact.sim.planned import PlannedMaterial
 from impact.sim.sensors import SensorConfig
-from impact.sim.speed_limits import PlannerSpeedLimit, SpeedLimit, TableSpeedLimit, posture_fallback
+from impact.sim.speed_limits import PlannerSpeedLimit, SpeedLimit, TableSpeedLimit, table_speed_limit
 
 Status = Callable[[str], AbstractContextManager[Any]]  # shows "simulating ..." while a run lasts
 
@@ -169,12 +169,11 @@ def _speed_limit(robot: RobotModel, planned: PlannedMaterial, planner: Planner, 
     if table is None:
         return (PlannerSpeedLimit(planner, material, normal, every=replan_every),
                 f"planner every {replan_every} cycle(s), material {material.name}")
-    limit = TableSpeedLimit(table, material, planned.label,
-                            fallback=posture_fallback(table, robot, material, normal))
+    limit = table_speed_limit(table, robot, material, normal, planned.label)
     problem = corridor_problem(robot, limit, path.q, every=10)
     if problem:
         raise InputError(problem)
-    limit.lookups = limit.fallbacks = 0  # count the run's cycles only
+    limit.reset()  # the run's cycles only, and the table alone again until it refuses a posture
     return limit, f"table {table.source} (material {planned.label})"
 
 
