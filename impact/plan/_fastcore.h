@@ -32,6 +32,16 @@ typedef struct {
     const double *ca, *cb;    /* per row: the coefficients (scaled with the row) */
 } Structure;
 
+/* FC_WIDE: the hot loops compiled twice, for AVX2 and for the baseline x86-64, the first chosen at load time
+ * where the CPU has it (GCC's target_clones, ELF ifuncs). Contraction into fused multiply-adds is off for the
+ * whole core (setup.py: -ffp-contract=off), so both clones give the same bits: the wider vectors only run the
+ * same per-element multiplications and additions side by side (bench/plan.py measures the gain). */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && !defined(FC_NO_CLONES)
+#define FC_WIDE __attribute__((target_clones("avx2", "default")))
+#else
+#define FC_WIDE
+#endif
+
 Layout fc_layout(int h);
 /* a . b with four independent partial sums (one running sum waits on the latency of every addition); the
  * sums s0..s3 run as two pairs of vector lanes where the compiler has vector types (the same multiplications
@@ -66,6 +76,11 @@ int fc_prepare(const double *J, const double *M, int m_fortran, const double *hv
                double *out, long long *codes);
 void fc_structure(const double *out, const long long *codes, int h, int rows, Structure *S);
 void fc_rows_times(const Structure *S, const double *d, double *Gd, double *scratch);
+void fc_states(const Structure *S, const double *d, double *s);
+/* row r of G times d from the states s of d (fc_states) */
+static inline double fc_row_at(const Structure *S, const double *s, int r) {
+    return S->ca[r] * s[S->ia[r]] + S->cb[r] * s[S->ib[r]];
+}
 
 /* max y_0 s.t. G y <= hv: iterations (>= 0) or a negative code; *certified set when the answer passed
  * fc_lp_certify (always checked before returning success) */

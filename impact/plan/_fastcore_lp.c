@@ -56,7 +56,7 @@ static void multipliers(const double *BT, const double *basis, int m, int n, dou
 /* Primal feasibility (every row to feas_tol), dual feasibility (multipliers >= -CERTIFY_TOL), stationarity
  * G^T lam = e_0 and the duality gap hv . lam - y_0, both to CERTIFY_TOL: together they prove that y_0 is the
  * optimum of max y_0 s.t. G y <= hv. NaN fails every test. Returns 1 when certified. */
-int fc_lp_certify(const double *G, const double *hv, int m, int n, const double *y, const double *lam,
+FC_WIDE int fc_lp_certify(const double *G, const double *hv, int m, int n, const double *y, const double *lam,
                   double feas_tol) {
     double r[4 * NJ_MAX + 2048], gap = -y[0];
     if (n > (int)(sizeof r / sizeof r[0])) return 0;
@@ -82,7 +82,7 @@ int fc_lp_certify(const double *G, const double *hv, int m, int n, const double 
  * edges are the columns of B^-1, at hand), Harris's two-pass ratio test, Bland's rule after degenerate steps. The ratio test's products G d run by the structure S when given (else row by row). A success is
  * returned only for an answer that passed fc_lp_certify: at the first optimal basis (product-form factors),
  * else after refactoring it afresh. lam (m) receives the multipliers (0 off the basis). */
-int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, int steepest, double feas_tol,
+FC_WIDE int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, int steepest, double feas_tol,
           double *y, double *lam, double *W, ptrdiff_t wlen) {
     ptrdiff_t need = 3 * (ptrdiff_t)n * n + 4 * (ptrdiff_t)m + 9 * (ptrdiff_t)n + 3;
     if (wlen < need) return -13;
@@ -149,21 +149,28 @@ int fc_lp(const double *G, const double *hv, int m, int n, const Structure *S, i
         if (S) fc_rows_times(S, d, Gd, rscratch);
         else for (int r = 0; r < m; r++) Gd[r] = fc_dot(G + (ptrdiff_t)r * n, d, n);
         for (int i = 0; i < n; i++) if (basis[i] >= 0.0) Gd[(int)basis[i]] = 0.0; /* basic rows stay put */
-        double tmax = INFINITY; /* (divisions only where the bound improves: s / g < t <=> s < t g for g > 0) */
-        int nc = 0; /* the rows the step moves towards their bound (Gd > eps_p): the second pass reads only these */
-        for (int r = 0; r < m; r++) {
-            double s2 = Gd[r], room = POS(slack[r]) + harris;
-            if (!(s2 > eps_p)) continue;
-            cand[nc++] = r;
-            if (room < tmax * s2) tmax = room / s2;
+        /* (written without data-dependent branches: which rows pass each test is unpredictable, and a
+         * mispredicted branch per row cost more than the arithmetic) */
+        int nc = 0; /* the rows the step moves towards their bound (Gd > eps_p): the later passes read only these */
+        for (int r = 0; r < m; r++) { cand[nc] = r; nc += Gd[r] > eps_p; }
+        double tmax = INFINITY;
+        for (int c = 0; c < nc; c++) {
+            int r = (int)cand[c];
+            double ratio = (POS(slack[r]) + harris) / Gd[r];
+            tmax = ratio < tmax ? ratio : tmax;
         }
         if (!isfinite(tmax)) return -10;
         int enter = -1;
         double smax = 0.0, tmin = INFINITY;
-        for (int c = 0; c < nc; c++) {
+        for (int c = 0; !bland && c < nc; c++) { /* among the rows that block within tmax, the largest pivot */
+            int r = (int)cand[c];
+            int take = POS(slack[r]) <= tmax * Gd[r] && Gd[r] > smax;
+            smax = take ? Gd[r] : smax;
+            enter = take ? r : enter;
+        }
+        for (int c = 0; bland && c < nc; c++) { /* Bland: the first of the nearest */
             int r = (int)cand[c];
             if (POS(slack[r]) > tmax * Gd[r]) continue;
-            if (!bland) { if (Gd[r] > smax) { smax = Gd[r]; enter = r; } continue; }
             double t = POS(slack[r]) / Gd[r];
             if (enter < 0 || t < tmin - 1e-15) { tmin = t; enter = r; }
         }

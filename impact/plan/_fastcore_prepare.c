@@ -347,7 +347,7 @@ static int secondary_objective(const double *Fm, const double *tl, int secondary
  * handled, -4 a contradiction (a row without direction that fails), -5 holding still infeasible, -6 a polygon
  * the box-and-clip leaves to the careful construction, -7 a non-finite input, -99 out of memory.
  * lims: q_min, q_max, qd_max, qdd_max, tau_max (n each). */
-int fc_prepare(const double *J, const double *M, int m_fortran, const double *hvec, const double *lims, int n,
+FC_WIDE int fc_prepare(const double *J, const double *M, int m_fortran, const double *hvec, const double *lims, int n,
                double k, double d, double z_max, double dt, double f_max, double f_des, int secondary, int h,
                double *out, long long *codes) {
     Layout L = fc_layout(h);
@@ -407,23 +407,33 @@ void fc_structure(const double *out, const long long *codes, int h, int rows, St
     S->tl = out + L.tlast;
 }
 
-/* Gd = G d for every row by the structure: the trajectory of x = T d by the ZOH recursion (about 10 h
- * operations instead of rows x h), then two multiplications per row. scratch: 4 h + 3 doubles. */
-void fc_rows_times(const Structure *S, const double *d, double *Gd, double *scratch) {
+/* the trajectory s of x = T d by the ZOH recursion (eq. 5; about 10 h operations instead of rows x h):
+ * z_1..z_{h+1}, zd_1..zd_{h+1}, zdd_1..zdd_h, f_1..f_h (4 h + 2 doubles) */
+FC_WIDE void fc_states(const Structure *S, const double *d, double *s) {
     int h = S->h, n1 = h + 1;
     const double *D = S->dyn, a0 = D[0], a1 = D[1], a2 = D[2], a3 = D[3], b0 = D[4], b1 = D[5];
-    const double k = D[6], c = D[7], dt = D[8];
-    double *s = scratch, *z = s, *v = s + n1, *acc = s + 2 * n1, *f = acc + h;
+    const double k = D[6], c = D[7], rdt = 1.0 / D[8]; /* (products by 1/dt: these sums only steer the pivots
+                                                           and the QP's choice of rows; every answer is checked
+                                                           on the rows of G themselves) */
+    double *z = s, *v = s + n1, *acc = s + 2 * n1, *f = acc + h;
     double x_last = fc_dot(S->tl, d, h);
     z[0] = 0.0; v[0] = d[0];
     for (int i = 0; i < h; i++) {
-        double u = (i + 1 < h ? d[i + 1] : x_last) / dt;
+        double u = (i + 1 < h ? d[i + 1] : x_last) * rdt;
         z[i + 1] = a0 * z[i] + a1 * v[i] + b0 * u;
         v[i + 1] = a2 * z[i] + a3 * v[i] + b1 * u;
-        acc[i] = (v[i + 1] - v[i]) / dt; /* eq. 6 */
-        f[i] = k * z[i] + c * v[i];      /* eq. 2 */
     }
+    for (int i = 0; i < h; i++) {
+        acc[i] = (v[i + 1] - v[i]) * rdt; /* eq. 6 */
+        f[i] = k * z[i] + c * v[i];       /* eq. 2 */
+    }
+}
+
+/* Gd = G d for every row by the structure: the states of d, then two multiplications per row (fc_row_at).
+ * scratch: 4 h + 3 doubles. */
+FC_WIDE void fc_rows_times(const Structure *S, const double *d, double *Gd, double *scratch) {
+    fc_states(S, d, scratch);
     const long long *ia = S->ia, *ib = S->ib;
-    const double *ca = S->ca, *cb = S->cb;
+    const double *ca = S->ca, *cb = S->cb, *s = scratch;
     for (int r = 0; r < S->m; r++) Gd[r] = ca[r] * s[ia[r]] + cb[r] * s[ib[r]];
 }

@@ -11,7 +11,7 @@
  * unconstrained minimum, a violated row is added in turn (partial steps drop rows whose multiplier
  * would turn negative), with J = L^-T Q and the upper-triangular R of the active normals updated by Givens
  * rotations (H = L L^T). lam (m) receives the multipliers (0 off the active set). */
-int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, const Structure *S,
+FC_WIDE int fc_qp(const double *H, const double *g, const double *G, const double *hv, int m, int n, const Structure *S,
           const double *first, double *x, double *lam, double *W, ptrdiff_t wlen) {
     int rc = 0;
     ptrdiff_t need = 3 * (ptrdiff_t)n * n + 10 * (ptrdiff_t)n + 5 * (ptrdiff_t)m + 3;
@@ -46,11 +46,12 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
     /* x = -H^-1 g = -J J^T g */
     for (int j = 0; j < n; j++) { double s2 = 0.0; for (int i = 0; i < n; i++) s2 += JX(i, j) * g[i]; d[j] = s2; }
     for (int i = 0; i < n; i++) { double s2 = 0.0; for (int j = 0; j < n; j++) s2 += JX(i, j) * d[j]; x[i] = -s2; }
-    if (S) { fc_rows_times(S, x, Gz, scratch); Gz[m - 1] = -x[0]; } /* the last row: -zd_1 <= -v_floor */
+    int n_marked = 0; /* with S: the rows marked first, in order (their indices as doubles, in Gz) */
     for (int i = 0; i < m; i++) {
-        slack[i] = hv[i] - (S ? Gz[i] : fc_dot(G + (size_t)i * n, x, n));
+        slack[i] = S ? 0.0 : hv[i] - fc_dot(G + (size_t)i * n, x, n); /* (with S: read row by row, below) */
         seen[i] = 0.0;
         inA[i] = 0.0;
+        if (S && first && first[i] > 0.0) Gz[n_marked++] = i;
     }
     int q = 0, it = 0;
     const int max_it = 4 * (m + n);
@@ -59,15 +60,23 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
         /* step 1: a violated row off the active set */
         int p = -1;
         double worst = -viol_tol;
-        if (S && it > 0) { /* every slack afresh at x: G x by S, once per row added (not per primal step) */
-            fc_rows_times(S, x, Gz, scratch);
-            Gz[m - 1] = -x[0];
-            for (int i = 0; i < m; i++) slack[i] = hv[i] - Gz[i];
+        if (S) { /* any violated row may be added (Goldfarb & Idnani): the first violated of the rows marked
+                  * first, else the first violated row (in time order; measured: fewer steps than the most
+                  * violated); the states of x once, then rows in order only until one is violated (the last
+                  * row, the floor -zd_1 <= -v_floor, is x_0's) */
+            fc_states(S, x, scratch);
+            for (int c = 0; p < 0 && c < n_marked; c++) {
+                int i = (int)Gz[c];
+                if (inA[i] != 0.0) continue;
+                slack[i] = hv[i] - (i == m - 1 ? -x[0] : fc_row_at(S, scratch, i));
+                if (slack[i] < -viol_tol) p = i;
+            }
+            for (int i = 0; p < 0 && i < m; i++) {
+                if (inA[i] != 0.0) continue;
+                slack[i] = hv[i] - (i == m - 1 ? -x[0] : fc_row_at(S, scratch, i));
+                if (slack[i] < -viol_tol) p = i;
+            }
         }
-        /* (any violated row may be added, Goldfarb & Idnani: the ones marked first, then the most violated) */
-        for (int i = 0; S && first && i < m; i++)
-            if (first[i] > 0.0 && inA[i] == 0.0 && slack[i] < worst) { worst = slack[i]; p = i; }
-        for (int i = 0; S && p < 0 && i < m; i++) if (inA[i] == 0.0 && slack[i] < worst) { worst = slack[i]; p = i; }
         for (int i = 0; !S && i < m; i++) {
             if (slack[i] - (moved - seen[i]) >= -viol_tol) continue; /* cannot be violated */
             if (seen[i] != moved) {
@@ -89,11 +98,8 @@ int fc_qp(const double *H, const double *g, const double *G, const double *hv, i
             memset(z, 0, sizeof(double) * n);
             for (int j = q; j < n; j++) { const double dj = d[j], *cj = &JX(0, j); for (int i = 0; i < n; i++) z[i] += dj * cj[i]; }
             for (int i = 0; i < n; i++) zz -= z[i] * gp[i];
-            for (int i = q - 1; i >= 0; i--) {
-                double s2 = d[i];
-                for (int j = i + 1; j < q; j++) s2 -= R[(size_t)i * n + j] * r[j];
-                r[i] = s2 / R[(size_t)i * n + i];
-            }
+            for (int i = q - 1; i >= 0; i--)
+                r[i] = (d[i] - fc_dot(R + (size_t)i * n + i + 1, r + i + 1, q - i - 1)) / R[(size_t)i * n + i];
             int k = -1;
             double t1 = INFINITY, t2 = INFINITY;
             for (int a = 0; a < q; a++) if (r[a] > 0.0 && u[a] / r[a] < t1) { t1 = u[a] / r[a]; k = a; }
@@ -163,7 +169,7 @@ out:
 /* The QP's optimality conditions: rows kept to feas_tol, multipliers >= -CERTIFY_TOL, stationarity
  * H x + g + G^T lam = 0 and complementarity lam . (hv - G x), both to KKT_TOL (the objective is scaled to a
  * unit Hessian diagonal, the rows to unit norm). NaN fails every test. Returns 1 when certified. */
-int fc_qp_kkt(const double *H, const double *g, const double *G, const double *hv, int m, int n, const double *x,
+FC_WIDE int fc_qp_kkt(const double *H, const double *g, const double *G, const double *hv, int m, int n, const double *x,
               const double *lam, double feas_tol) {
     double grad[4 * NJ_MAX + 2048], comp = 0.0;
     if (n > (int)(sizeof grad / sizeof grad[0])) return 0;
