@@ -313,3 +313,33 @@ def test_an_uncertified_qp_answer_is_replaced_by_daqps(robot):
     ref = Planner(robot, PlanOptions()).solve(q, DICE)
     cost, cost_ref, cost_own = (float(np.sum((60.0 - t.f) ** 2)) for t in (traj, ref.trajectory, own.trajectory))
     assert cost == pytest.approx(cost_ref, rel=1e-6) and cost_own == pytest.approx(cost_ref, rel=1e-6)
+
+
+def test_core_ranking_of_the_binding_limits_is_the_references_on_the_same_multipliers(robot, cases):
+    """The core sums the LP multipliers by limit and ranks the sums (a stable sort in C); the reference's own
+    aggregation (planner._binding: a dict in order of first appearance, Python's sorted) over the same
+    multipliers and limit codes gives the same binding limit, wording and four largest sensitivities, bit for bit."""
+    from types import SimpleNamespace
+
+    from impact.plan.planner import _binding
+
+    store: dict = {}
+    checked = ties = 0
+    for q, normal, mat, f_max, _terms, ref in cases:
+        if ref.status == 2:
+            continue
+        quick = _planners(robot, f_max, store)[1]
+        b = quick.solve(q, mat, normal=normal)
+        if b.solver != fast.SOLVER_LABEL:
+            continue
+        fp = quick._fast
+        rows = int(fp._scal[fast._S["rows"]])
+        lam = fp._lam[:rows].copy()
+        lp = SimpleNamespace(G=fp._G[:rows], codes=fp._codes[:rows].copy())
+        kind, detail, sens = _binding(lp, fp._y.copy(), lam, robot.joint_names)
+        assert (b.binding, b.binding_detail) == (kind, detail)
+        assert list(b.sensitivities.items()) == list(sens.items())
+        checked += 1
+        ties += len(set(sens.values())) < len(sens)
+    assert checked >= 150, checked
+    print(f"ranking checked on {checked} certified cases ({ties} with equal sums)")

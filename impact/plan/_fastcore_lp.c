@@ -201,7 +201,9 @@ FC_WIDE int fc_lp(const double *G, const double *hv, int m, int n, const Structu
 }
 
 /* The multipliers summed by limit code in the order the codes first appear among the rows with lam > 0
- * (the same additions, in the same order, as impact.plan.planner._binding): the number of distinct codes. */
+ * (the same additions, in the same order, as impact.plan.planner._binding), then ranked by their sums, largest
+ * first, equal sums in that order (a stable sort, as Python's sorted(..., reverse=True)): the number of
+ * distinct codes. */
 int fc_binding(const long long *codes, const double *lam, int m, double *bcodes, double *btotals) {
     int nb = 0;
     for (int r = 0; r < m; r++) {
@@ -210,6 +212,12 @@ int fc_binding(const long long *codes, const double *lam, int m, double *bcodes,
         while (b < nb && bcodes[b] != (double)codes[r]) b++;
         if (b == nb) { bcodes[nb] = (double)codes[r]; btotals[nb] = 0.0; nb++; }
         btotals[b] += lam[r];
+    }
+    for (int i = 1; i < nb; i++) { /* insertion sort, descending: an entry passes only strictly smaller sums */
+        double c = bcodes[i], t = btotals[i];
+        int j = i;
+        for (; j > 0 && btotals[j - 1] < t; j--) { bcodes[j] = bcodes[j - 1]; btotals[j] = btotals[j - 1]; }
+        bcodes[j] = c; btotals[j] = t;
     }
     return nb;
 }

@@ -199,10 +199,8 @@ class FastPath:
             return None
         v = float(self._y[0])
         binding = Binding.NONE
-        n_codes = int(self._scal[_S["n_bind"]])
-        if self.options.binding and n_codes:
-            totals = self._bind[self._rows_max:self._rows_max + n_codes]
-            binding = decode(int(self._bind[int(np.argmax(totals))])).kind  # the first largest, as _binding ranks
+        if self.options.binding and self._scal[_S["n_bind"]] > 0:
+            binding = self._word(float(self._bind[0]))[0]  # the core ranks the limits, largest first
         return SampleValue(0.0 if v <= 1e-12 else v, float(self._scal[_S["mass"]]), binding)
 
     def _terms_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -221,25 +219,26 @@ class FastPath:
         return self._terms
 
     def _binding(self, n_codes: int) -> tuple[Binding, str, dict[str, float]]:
-        """The limit with the largest summed LP multiplier, as :func:`impact.plan.planner._binding` ranks them
-        (the sums come from the core, added in the reference's order; ``sorted`` is stable, so ties keep the
-        order in which the codes first appear, as the reference's dict does)."""
+        """The limit with the largest summed LP multiplier and the four largest, as
+        :func:`impact.plan.planner._binding` ranks them: the core sums the multipliers by limit in the
+        reference's order of additions and ranks the sums with a stable sort, as ``sorted(..., reverse=True)``
+        does (ties keep the order in which the codes first appear, as the reference's dict does)."""
         if n_codes == 0:
             return Binding.NONE, "", {}
+        top = min(n_codes, 4)
         rm = self._rows_max
-        codes = self._bind[:n_codes].tolist()
-        totals = self._bind[rm:rm + n_codes].tolist()
-        order = sorted(range(n_codes), key=totals.__getitem__, reverse=True) if n_codes > 1 else [0]
-        words = [self._word(int(codes[i])) for i in order[:4]]  # the four largest
-        sens = {w[1]: totals[i] for w, i in zip(words, order)}
+        words = [self._word(c) for c in self._bind[:top].tolist()]
+        sens = {w[1]: t for w, t in zip(words, self._bind[rm:rm + top].tolist())}
         return words[0][0], words[0][1], sens
 
-    def _word(self, code: int) -> tuple[Binding, str]:
+    def _word(self, code: float) -> tuple[Binding, str]:
         """A limit code's kind and the reference's wording of it: a pure function of the code and the joint
-        names, remembered per code (it changes no answer)."""
+        names, remembered per code (it changes no answer). The core hands codes over as floats (exact integers),
+        which find their int keys."""
         word = self._words.get(code)
         if word is None:
-            word = self._words[code] = (decode(code).kind, self._describe(code, self.robot.joint_names))
+            c = int(code)
+            word = self._words[c] = (decode(c).kind, self._describe(c, self.robot.joint_names))
         return word
 
     def _trajectory(self, rows: int, certified: bool) -> Trajectory:
