@@ -41,7 +41,7 @@ static double seconds(void) {
 }
 
 /* the plan's states and inputs from x (y plus the eliminated last input): t, z, zd, zdd, f, u */
-static void trajectory_of(double *out, const Layout *L, int h, double dt, const double *y) {
+FC_WIDE static void trajectory_of(double *out, const Layout *L, int h, double dt, const double *y) {
     int n1 = h + 1;
     double xt[4 * NJ_MAX + 2048], *T = out + L->traj;
     if (n1 > (int)(sizeof xt / sizeof xt[0])) return;

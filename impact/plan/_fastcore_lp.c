@@ -10,7 +10,7 @@
 /* B^-1 of the basis (rows: G[basis[i]] or the unit row e_k) by Gauss-Jordan with partial pivoting,
  * stored by columns in BT; then y = B^-1 b (b: hv on real rows, the current y_k on artificial ones).
  * Returns 0 for a (numerically) singular basis. scratch: 2 n^2 + n doubles. */
-static int refactor(const double *G, const double *hv, const double *basis, int n, double *BT, double *y,
+FC_WIDE static int refactor(const double *G, const double *hv, const double *basis, int n, double *BT, double *y,
                     double *scratch) {
     double *A = scratch, *I = scratch + (size_t)n * n, *b = I + (size_t)n * n;
     for (int i = 0; i < n; i++) {

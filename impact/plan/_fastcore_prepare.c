@@ -177,7 +177,7 @@ static double effective_mass(const double *J, const double *M, int fortran, int 
 
 /* eq. 12 rows in (zdd, f) with qdd = pinv(J) zdd (qdd0 = 0, Jdot qd = 0): the number of rows, or -5 when
  * holding still is infeasible */
-static int joint_rows(const double *J, const double *M, int fortran, const double *hvec, const double *lims, int n,
+FC_WIDE static int joint_rows(const double *J, const double *M, int fortran, const double *hvec, const double *lims, int n,
                       double f_max, Row *rows) {
     const double *qdd_max = lims + 3 * n, *tau_max = lims + 4 * n;
     double c[NJ_MAX], Mc[NJ_MAX], JJ = 0.0;
@@ -212,7 +212,7 @@ static int joint_rows(const double *J, const double *M, int fortran, const doubl
 
 /* eq. 5 and the prediction maps: the state responses to zd_1 (R0) and to x_1 = dt u_1 (R1), and the four
  * maps laid out (entry (i, j) = R0[i] for j = 0, R1[i - j + 1] for 1 <= j <= i + 1, else 0): Toeplitz */
-static void prediction(const double A[4], const double Bv[2], double k, double d, double dt, int h, double *R0,
+FC_WIDE static void prediction(const double A[4], const double Bv[2], double k, double d, double dt, int h, double *R0,
                        double *R1, double *Zm, double *ZDm, double *ZDDm, double *Fm) {
     int n1 = h + 1;
     double z0 = 0.0, v0 = 1.0, z1 = 0.0, v1 = 0.0;
@@ -242,7 +242,7 @@ static void prediction(const double A[4], const double Bv[2], double k, double d
 /* rows of eq. 15 in y: z_2..z_{h+1} (+,-), zd_1..zd_h (+,-), the polygon per step, each scaled to unit norm
  * (with their structure in desc); a row without direction (|r| <= 1e-12 of the largest: f_1 = d zd_1 with
  * d = 0) is dropped when it holds. Returns the rows kept, or -4 for a contradiction (left to the reference). */
-static int eq15_rows(const Layout *L, double *out, long long *codes, const long long *pcodes, int e, int jv,
+FC_WIDE static int eq15_rows(const Layout *L, double *out, long long *codes, const long long *pcodes, int e, int jv,
                      double z_max, double zd_min, double zd_max, int h) {
     int n1 = h + 1, nrows = 4 * h + e * h, row = 0;
     const double *Zm = out + L->Z, *ZDm = out + L->ZD, *ZDDm = out + L->ZDD, *Fm = out + L->F, *tl = out + L->tlast;
@@ -300,7 +300,7 @@ static int eq15_rows(const Layout *L, double *out, long long *codes, const long 
 
 /* secondary objective (impact.plan.mpc.secondary_objective) in y: 1 force, 2 effort; scaled to a unit
  * Hessian diagonal, with the reference's 1e-8 regularisation. Returns 0 when out of memory. */
-static int secondary_objective(const double *Fm, const double *tl, int secondary, double f_des, double dt, int h,
+FC_WIDE static int secondary_objective(const double *Fm, const double *tl, int secondary, double f_des, double dt, int h,
                                double *H, double *g) {
     int n1 = h + 1;
     double top = 0.0;
