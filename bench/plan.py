@@ -1,7 +1,7 @@
 """Benchmark of one full plan solve (limits, polygon, LP, secondary QP), back ends side by side.
 
     .venv/bin/python bench/plan.py [--n 1000] [--solvers daqp,fast,piqp,highs] [--highs-n 100]
-                                   [--baseline REV] [--blas-threads 1|default|1,default]
+                                   [--baseline REV] [--blas-threads 1|default|1,default] [--gc freeze|default]
 
 Prints the median time of each stage over N random configurations and materials, the ratio
 of the median full solve to the 1 ms budget in which the paper re-solved online, and the goal
@@ -23,6 +23,7 @@ with ``1,default``: no difference beyond noise); ``default`` leaves the library'
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import subprocess
@@ -58,7 +59,7 @@ def cases(robot, n: int, seed: int = 0):
     return out
 
 
-def worker(n: int, solvers: list[str], secondary: str) -> None:
+def worker(n: int, solvers: list[str], secondary: str, gc_mode: str) -> None:
     """Answer one JSON request per stdin line with one JSON line on stdout."""
     import numpy as np
 
@@ -85,6 +86,8 @@ def worker(n: int, solvers: list[str], secondary: str) -> None:
     for p in planners.values():  # warm up (imports, first calls)
         for q, mat in todo[:5]:
             p.solve(q, mat)
+    if gc_mode == "freeze":  # as a 1 kHz loop would: the set-up's objects out of the collector's reach
+        gc.freeze()
     print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
         req = json.loads(line)
@@ -129,7 +132,8 @@ def worker(n: int, solvers: list[str], secondary: str) -> None:
 
 # -- parent: starts the workers, hands out blocks, prints the tables -------------------------------
 class Worker:
-    def __init__(self, label: str, root: Path, threads: str, n: int, solvers: list[str], secondary: str) -> None:
+    def __init__(self, label: str, root: Path, threads: str, n: int, solvers: list[str], secondary: str,
+                 gc_mode: str) -> None:
         env = dict(os.environ)
         env.pop("OPENBLAS_NUM_THREADS", None)
         if threads != "default":
@@ -138,7 +142,7 @@ class Worker:
         self.label = label
         self.proc = subprocess.Popen(
             [sys.executable, str(HERE / "plan.py"), "--worker", "--n", str(n), "--solvers", ",".join(solvers),
-             "--secondary", secondary], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True, cwd=root)
+             "--secondary", secondary, "--gc", gc_mode], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True, cwd=root)
         assert json.loads(self.proc.stdout.readline())["ready"]
 
     def ask(self, **req) -> dict:
@@ -174,11 +178,15 @@ def main() -> None:
     ap.add_argument("--secondary", default="force", help="force | effort | none")
     ap.add_argument("--baseline", default=None, help="git revision to compare with (before/after columns)")
     ap.add_argument("--blas-threads", default="1", help="OPENBLAS_NUM_THREADS of the workers: 1 | default | 1,default")
+    ap.add_argument("--gc", default="freeze", choices=("freeze", "default"),
+                    help="freeze: the workers call gc.freeze() after their set-up, as a 1 kHz loop would, so that "
+                         "Python's cyclic collector does not walk the libraries' objects during solves (default); "
+                         "default: the collector as it comes")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     solvers = args.solvers.split(",")
     if args.worker:
-        worker(args.n, solvers, args.secondary)
+        worker(args.n, solvers, args.secondary, args.gc)
         return
     import numpy as np
 
@@ -190,11 +198,12 @@ def main() -> None:
     for threads in args.blas_threads.split(","):
         for name, root in trees:
             label = name + ("" if threads == "1" else f", BLAS {threads}")
-            workers.append(Worker(label, root, threads, args.n, solvers, args.secondary))
+            workers.append(Worker(label, root, threads, args.n, solvers, args.secondary, args.gc))
         if len(trees) == 2:
             pairs.append((len(workers) - 2, len(workers) - 1))
     print(f"{len(workers)} worker process(es), OPENBLAS_NUM_THREADS = {args.blas_threads} of the workers "
-          f"('default': the library's choice); blocks of {BLOCK} solves in turn", flush=True)
+          f"('default': the library's choice); blocks of {BLOCK} solves in turn; garbage collector: {args.gc}",
+          flush=True)
     gauge_before = workers[0].ask(kind="gauge")["us"]
     load_before = os.getloadavg()
     data = {(w.label, s): [] for w in workers for s in solvers}
@@ -252,7 +261,8 @@ def main() -> None:
                   f"{np.median(b[:, 6]) / np.median(a[:, 6]):.2f}; p99 {1e6 * np.percentile(b[:, 6], 99):.1f} / "
                   f"{1e6 * np.percentile(a[:, 6], 99):.1f} us; CPU median {np.median(b[:, 7]) / np.median(a[:, 7]):.2f}"
                   f"; certified by the core {int(b[:, 9].sum())} of {b.shape[0]}; largest relative v_max "
-                  f"difference {diff:.1e}; goal 0.1 ms: {1e3 * np.median(b[:, 6]) / 0.1:.2f} x")
+                  f"difference {diff:.1e}; goal 0.1 ms: {1e3 * np.median(b[:, 6]) / 0.1:.2f} x, "
+                  f"p99 goal 0.25 ms: {1e3 * np.percentile(b[:, 6], 99) / 0.25:.2f} x")
     print(f"load gauge (100 products of 20 x 20 matrices): {gauge_before:.0f} us before, {gauge_after:.0f} us after "
           "(compare between runs: higher means a busier machine)")
     print(f"load average (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in load_before)} before, "
