@@ -131,10 +131,11 @@ def _wrench_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int, offset_ns: in
     """A wrench stream: the slower of the two streams is the time base, the other interpolated onto it."""
     kin, clock, separate = prep.kin, prep.clock, prep.separate
     w: WrenchStream = prep.force_stream  # type: ignore[assignment]  # not the torque method
-    tk = (t_ns - t0) * 1e-9
-    tf = (times_of(w, clock) - t0 - offset_ns) * 1e-9
-    med_f = float(np.median(np.diff(tf))) if len(tf) > 1 else 0.0
-    med_k = float(np.median(np.diff(tk)))
+    tk = seconds_since(t_ns, t0)  # = (t_ns - t0) * 1e-9
+    tf = seconds_since(times_of(w, clock), t0, offset_ns)  # = (stamps - t0 - offset_ns) * 1e-9
+    # the steps' medians computed in the steps' own array (a median is an order statistic: the same value)
+    med_f = float(np.median(np.diff(tf), overwrite_input=True)) if len(tf) > 1 else 0.0
+    med_k = float(np.median(np.diff(tk), overwrite_input=True))
     native: tuple[Stream, np.ndarray] | None = None
     if separate and med_f > 1.2 * med_k:
         # The force is the slower stream: interpolate the smooth kinematics onto its stamps
@@ -158,6 +159,20 @@ def _wrench_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int, offset_ns: in
             f"({tk[0]:.3f} .. {tk[-1]:.3f} s, {clock} clock) do not overlap in time; try --time log"
         )
     return kin, native, t, force, note, step_s
+
+
+def seconds_since(t_ns: np.ndarray, t0: int, offset_ns: int = 0, block: int = 1 << 16) -> np.ndarray:
+    """``(t_ns - t0 - offset_ns) * 1e-9`` one block of rows at a time (every element is its own: the same
+    bits, without the integer temporaries as long as the stream; ``seconds_since_plain``)."""
+    out = np.empty(len(t_ns))
+    for i in range(0, len(t_ns), block):
+        out[i:i + block] = (t_ns[i:i + block] - t0 - offset_ns) * 1e-9
+    return out
+
+
+def seconds_since_plain(t_ns: np.ndarray, t0: int, offset_ns: int = 0) -> np.ndarray:
+    """:func:`seconds_since` as one expression (the reference, for the tests)."""
+    return np.asarray((t_ns - t0 - offset_ns) * 1e-9)
 
 
 def align_streams(prep: PreparedStreams, offset_ns: int) -> AlignedStreams:

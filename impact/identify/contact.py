@@ -57,21 +57,53 @@ def _dilate_plain(mask: np.ndarray, width: int) -> np.ndarray:
 def noise_std(signal: np.ndarray) -> np.ndarray:
     """Robust per-column noise level from first differences (median absolute deviation)."""
     if signal.ndim == 1:
+        # one array worked in place: a median is an order statistic (the same value whatever the order
+        # it leaves), |diff - m| is elementwise (the same bits as :func:`noise_std_plain`)
         diff = np.diff(signal)
-        mad = np.median(np.abs(diff - np.median(diff)))
+        m = np.median(diff, overwrite_input=True)
+        np.abs(np.subtract(diff, m, out=diff), out=diff)
+        mad = np.median(diff, overwrite_input=True)
         return np.asarray(1.4826 * mad / np.sqrt(2.0))
     # column by column: the temporaries are one column long (the same medians as along axis 0)
-    return np.array([noise_std(np.ascontiguousarray(signal[:, j])) for j in range(signal.shape[1])])
+    return np.array([noise_std(signal[:, j]) for j in range(signal.shape[1])])
+
+
+def noise_std_plain(signal: np.ndarray) -> np.ndarray:
+    """:func:`noise_std` by whole-array expressions (the reference, for the tests)."""
+    diff = np.diff(signal, axis=0)
+    mad = np.median(np.abs(diff - np.median(diff, axis=0)), axis=0)
+    return np.asarray(1.4826 * mad / np.sqrt(2.0))
 
 
 def smooth(x: np.ndarray, width: int) -> np.ndarray:
-    """Centred moving average over ``width`` samples (edges use the samples there)."""
+    """Centred moving average over ``width`` samples (edges use the samples there).
+
+    The sums divided in place by the count of samples each window holds: ``width`` everywhere but
+    within ``width`` of either end, where the counts are those of a short array's ends (the counts
+    of ``np.convolve(ones, ones(width), "same")`` near one end do not depend on how far the other
+    is, once it is ``2 width`` long): the same bits as :func:`smooth_plain`, one array instead of four."""
+    if width <= 1:
+        return x
+    n = len(x)
+    if n < 2 * width:
+        return smooth_plain(x, width)
+    kernel = np.ones(width)
+    out = np.convolve(x, kernel, mode="same")
+    ends = np.convolve(np.ones(2 * width), kernel, mode="same")  # the counts at the first and last width
+    np.divide(out[:width], ends[:width], out=out[:width])
+    np.divide(out[width:n - width], float(width), out=out[width:n - width])
+    np.divide(out[n - width:], ends[width:], out=out[n - width:])
+    return out
+
+
+def smooth_plain(x: np.ndarray, width: int) -> np.ndarray:
+    """:func:`smooth` with the counts as a whole array (the reference, for the tests)."""
     if width <= 1:
         return x
     kernel = np.ones(width)
     num = np.convolve(x, kernel, mode="same")
     den = np.convolve(np.ones_like(x), kernel, mode="same")
-    return num / den
+    return np.asarray(num / den)
 
 
 def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias:

@@ -100,5 +100,8 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
     last = np.searchsorted(rows, [hi - 1 for _, hi in rough])
     rough_local = [(int(i), int(j) + 1) for i, j in zip(first, last)]
     noise_n = float(np.sqrt(np.mean(bias.noise_std**2))) if bias.noise_std.size else 0.0
-    # only the windows' force is kept (= (raw - b)[rows]): the whole stream's is as large as the log's force
-    return Contacts(bias, raw[rows] - b, merge, rough, windows, rows, rough_local, noise_n)
+    # only the windows' force is kept (= (raw - b)[rows]): the whole stream's is as large as the log's force;
+    # the bias taken off the gathered rows in place (elementwise: the same bits as raw[rows] - b)
+    window_force = raw[rows]
+    np.subtract(window_force, b, out=window_force)
+    return Contacts(bias, window_force, merge, rough, windows, rows, rough_local, noise_n)

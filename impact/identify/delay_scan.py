@@ -49,10 +49,12 @@ def _follow(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResult, to
     off = prep.offset_ns + int(round(start * 1e9))
     total, cand = start, est
     for _ in range(REFINEMENTS):
-        again = fit_once(prep, opt, res.reading, off, topics, final=False)
-        assert again.scan is not None
-        rest = estimate_latency(again.scan, opt.max_latency, local=LATENCY_LOCAL_S)
-        del again  # not kept while the next fit runs (its arrays are as large as the log's contacts)
+        scan = fit_once(prep, opt, res.reading, off, topics, final=False).scan
+        assert scan is not None
+        # only the scan data kept while it is scanned and the next fit runs (the fit's result, with its
+        # contact samples, is as large as the log's contacts)
+        rest = estimate_latency(scan, opt.max_latency, local=LATENCY_LOCAL_S)
+        del scan
         total += rest.latency_s
         off += int(round(rest.latency_s * 1e9))
         cand = replace_latency(rest, total)
@@ -84,9 +86,10 @@ def _with_latency(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResu
                   topics: dict[str, str]) -> IdentifyResult:
     """Estimate the force's delay behind the motion from the data; refit with it removed."""
     assert res.scan is not None
+    res.data = Dataset(*(np.empty(0) for _ in range(5)))  # the first fit's samples are not returned (the refit's
+    # are): their memory back before the scan
     first = estimate_latency(res.scan, opt.max_latency)
-    res.scan = None  # the first fit's scan data is not used again (each refit has its own): its memory back
-    res.data = Dataset(*(np.empty(0) for _ in range(5)))  # nor its contact samples: the refit's are returned
+    res.scan = None  # nor is its scan data used again (each refit has its own)
     # A delay and a damping change look alike to first order (f(t) ~ k z + (d - k tau) zd); only the
     # accelerations tell them apart. A delay the data do not support clearly (|tau| < SIGNIFICANT_SE
     # standard errors) is not removed, but the intervals widen to cover it.

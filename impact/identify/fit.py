@@ -65,6 +65,23 @@ class RecursiveLeastSquares:
             self.count += len(a)
         return out
 
+    def update_last(self, z: np.ndarray, zd: np.ndarray, f: np.ndarray, chunk: int = 65536) -> np.ndarray:
+        """``update_many(z, zd, f, chunk)[-1]``: the same sums chunk by chunk, without the (K, 2) trace."""
+        z, zd, f = (np.asarray(a, dtype=float) for a in (z, zd, f))
+        last = self.estimate
+        for start in range(0, len(z), chunk):
+            sl = slice(start, start + chunk)
+            a = self.SS[0, 0] + np.cumsum(z[sl] * z[sl])
+            b = self.SS[0, 1] + np.cumsum(z[sl] * zd[sl])
+            c = self.SS[1, 1] + np.cumsum(zd[sl] * zd[sl])
+            p = self.FS[0] + np.cumsum(f[sl] * z[sl])
+            q = self.FS[1] + np.cumsum(f[sl] * zd[sl])
+            last = _solve2(a[-1:], b[-1:], c[-1:], p[-1:], q[-1:], self.regularization)[-1]  # elementwise
+            self.SS = np.array([[a[-1], b[-1]], [b[-1], c[-1]]])
+            self.FS = np.array([p[-1], q[-1]])
+            self.count += len(a)
+        return np.asarray(last)
+
     @property
     def estimate(self) -> np.ndarray:
         """``[k, d]`` from the sums so far (eq. 22)."""
@@ -119,6 +136,20 @@ def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tu
     v2 = values.reshape(len(values), -1)
     means: np.ndarray = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
     means /= np.maximum(counts, 1.0)[:, None]
+    # column by column: one column of gathered means at a time (elementwise: the same bits as
+    # demean_by_group_plain's v2 - means[groups])
+    out = np.empty(v2.shape)
+    for j in range(v2.shape[1]):
+        np.subtract(v2[:, j], means[groups, j], out=out[:, j])
+    return out.reshape(values.shape), means.reshape((n_groups, *values.shape[1:]))
+
+
+def demean_by_group_plain(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`demean_by_group` with the means gathered for every column at once (the reference, for the tests)."""
+    counts = np.bincount(groups, minlength=n_groups).astype(float)
+    v2 = values.reshape(len(values), -1)
+    means: np.ndarray = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
+    means /= np.maximum(counts, 1.0)[:, None]
     return (v2 - means[groups]).reshape(values.shape), means.reshape((n_groups, *values.shape[1:]))
 
 
@@ -149,18 +180,21 @@ def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarr
     dof = max(K - n_params, 1)
     sigma2 = rss / dof
     Xd = demean_by_group(X, groups, n_groups)[0] if onset_estimated else X
+    raw = X.T @ X
+    del X  # each (K, .) array let go once the last expression that reads it is done (same values)
     rd = demean_by_group(resid, groups, n_groups)[0] if onset_estimated else resid
+    del resid
     XtX = Xd.T @ Xd
     XtX_inv = np.linalg.pinv(XtX)
     cov_ols = sigma2 * XtX_inv
     lags = int(np.ceil(4.0 * (K / 100.0) ** (2.0 / 9.0)))
     cov_hac = XtX_inv @ _newey_west(Xd, rd, lags) @ XtX_inv * (K / dof)
+    del Xd, rd
     se_ols = np.sqrt(np.maximum(np.diag(cov_ols), 0.0))
     se_hac = np.sqrt(np.maximum(np.diag(cov_hac), 0.0))
     se = np.maximum(se_ols, se_hac)
     method = "newey-west" if np.any(se_hac > se_ols) else "ols"
     tq = float(stdtrit(dof, 0.975))  # Student t quantile
-    raw = X.T @ X
     scale = np.sqrt(np.diag(raw))
     scaled = raw / np.outer(scale, scale) if np.all(scale > 0) else raw
     ev = np.linalg.eigvalsh(scaled)
@@ -260,6 +294,7 @@ def depth_trend(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray
         return None
     X = np.stack([z, z * z, zd], axis=1)
     Xd = demean_by_group(X, groups, n_groups)[0]
+    del X  # not read again: its memory back before the least squares
     fd = demean_by_group(f, groups, n_groups)[0]
     theta, *_ = np.linalg.lstsq(Xd, fd, rcond=None)
     r = fd - Xd @ theta

@@ -99,9 +99,10 @@ class _Scan:
         if keep.sum() < 10:
             keep = np.ones(len(data.t), dtype=bool)  # too little margin: np.interp clamps at the ends
         self.d = data
-        self.t = data.t[keep]
-        self.f = data.f[keep]
-        self.group = data.group[keep]
+        if keep.all():  # the fit's own arrays (read only), not copies of every one of their samples
+            self.t, self.f, self.group = data.t, data.f, data.group
+        else:
+            self.t, self.f, self.group = data.t[keep], data.f[keep], data.group[keep]
         self.n_groups = data.n_groups
         self._blocks = _GroupBlocks.of(self.group, self.f, self.n_groups)
 
@@ -109,8 +110,9 @@ class _Scan:
         ts = self.t - tau
         z = np.interp(ts, self.d.t_w, self.d.zn_w)
         v = np.interp(ts, self.d.t_w, self.d.vn_w)
+        del ts
         if self._blocks is not None:
-            return self._blocks.sums(z, v)
+            return self._blocks.sums(z, v, overwrite=True)  # z and v are this call's own
         return _segment_sums(z, v, self.f, self.group, self.n_groups)
 
     def rss(self, tau: float, weights: np.ndarray | None = None) -> float:
@@ -148,13 +150,16 @@ class _GroupBlocks:
         c[ids] = np.add.reduceat(fd * fd, starts)
         return _GroupBlocks(starts, counts, ids, n_groups, fd, c)
 
-    def sums(self, z: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sums(self, z: np.ndarray, v: np.ndarray, overwrite: bool = False
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``overwrite``: ``z`` and ``v`` may be demeaned in place (the caller's own temporaries)."""
         # column by column: np.add.reduceat sums each run in order, on one column as on a stacked array,
-        # so these are the stacked version's sums (tests/test_identify_latency.py), without the copies
+        # so these are the stacked version's sums (tests/test_identify_latency.py), without the copies;
+        # one product at a time, so that at most one temporary as long as the samples is made
         counts, starts, fd = self.counts, self.starts, self.fd
-        x0 = z - np.repeat(np.add.reduceat(z, starts) / counts, counts)
-        x1 = v - np.repeat(np.add.reduceat(v, starts) / counts, counts)
-        per_run = [np.add.reduceat(p, starts) for p in (x0 * x0, x0 * x1, x1 * x1, x0 * fd, x1 * fd)]
+        x0 = np.subtract(z, np.repeat(np.add.reduceat(z, starts) / counts, counts), out=z if overwrite else None)
+        x1 = np.subtract(v, np.repeat(np.add.reduceat(v, starts) / counts, counts), out=v if overwrite else None)
+        per_run = [np.add.reduceat(a * b, starts) for a, b in ((x0, x0), (x0, x1), (x1, x1), (x0, fd), (x1, fd))]
         A = np.zeros((self.n_groups, 2, 2))
         b = np.zeros((self.n_groups, 2))
         A[self.ids, 0, 0], A[self.ids, 0, 1], A[self.ids, 1, 1] = per_run[0], per_run[1], per_run[2]

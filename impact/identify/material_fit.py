@@ -90,8 +90,8 @@ def fit_material(onsets: Onsets, opt: IdentifyOptions, final: bool, report: Diag
         s, depth, d_whole = _restrict_depth(s, depth, opt, report)
     G = onsets.n_segments
     theta = batch_fit(s.z, s.zd, s.f, opt.regularization)  # eq. 18
-    trace = RecursiveLeastSquares(opt.regularization).update_many(s.z, s.zd, s.f)  # eqs. 20-22
-    rls_diff = float(np.max(np.abs(trace[-1] - theta) / np.maximum(np.abs(theta), 1e-12)))
+    rls_last = RecursiveLeastSquares(opt.regularization).update_last(s.z, s.zd, s.f)  # eqs. 20-22, the last step
+    rls_diff = float(np.max(np.abs(rls_last - theta) / np.maximum(np.abs(theta), 1e-12)))
     if d_whole is not None:
         # k over the depth range with d held at the whole contact's: k = sum (f - d zd) z / sum z^2
         theta = np.array([float(np.dot(s.f - d_whole * s.zd, s.z) / (np.dot(s.z, s.z) + opt.regularization)), d_whole])
@@ -114,5 +114,5 @@ def fit_material(onsets: Onsets, opt: IdentifyOptions, final: bool, report: Diag
         zmax, given = observed, False
         report.warn(f"max_penetration set to the largest observed penetration {observed * 1e3:.2f} mm; "
                     "give the allowed deformation with --max-penetration")
-    return MaterialFit(float(theta[0]), float(theta[1]), stats, trace[-1], rls_diff, segs, zmax, given, observed,
+    return MaterialFit(float(theta[0]), float(theta[1]), stats, rls_last, rls_diff, segs, zmax, given, observed,
                        s, depth)

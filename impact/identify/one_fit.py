@@ -103,7 +103,13 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     aligned = replace(aligned, t=np.empty(0), valid_rows=np.empty(0, dtype=np.intp))
     onsets = refine_onsets(aligned, contacts, proj, opt)
     along_n = along_normal(aligned, proj)
-    proj = replace(proj, position=np.empty((0, 3)), velocity=np.empty((0, 3)))  # (W, 3) each: kept as along_n
+    largest_force = float(np.max(proj.f))
+    # (W, 3) each: kept as along_n; the normal force and the window rows are not read again either, nor
+    # are the valid samples' times unless the scan takes the kinematics at their own rate
+    proj = replace(proj, position=np.empty((0, 3)), velocity=np.empty((0, 3)), f=np.empty(0))
+    contacts = replace(contacts, window_rows=np.empty(0, dtype=np.intp))
+    if aligned.native is None:
+        aligned = replace(aligned, t_valid=np.empty(0))
     fitted = fit_material(onsets, opt, final, report)
     report.notes.extend(timing_notes(aligned.timings))
     s = fitted.samples
@@ -115,7 +121,7 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
         force_sign=proj.sign, sign_source=proj.sign_source, bias=contacts.bias, clock=prep.clock,
         clock_reason=prep.clock_reason, clock_offset_s=offset_ns * 1e-9, timings=aligned.timings,
         topics=dict(topics), report=report, data=Dataset(s.t, s.z, s.zd, s.f, s.group, fitted.depth),
-        largest_force=float(np.max(proj.f)), reading=reading, frame_choice=reading.label,
+        largest_force=largest_force, reading=reading, frame_choice=reading.label,
         scan=scan_data(prep, aligned, contacts, proj, onsets, fitted, opt.max_latency, along_n), noise_n=contacts.noise_n,
         normal_angle_deg=proj.normal_angle_deg,
     )

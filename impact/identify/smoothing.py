@@ -42,11 +42,13 @@ def smooth_pieces(x: np.ndarray, splits: np.ndarray) -> np.ndarray:
         return np.asarray(y)
     # interior: the centred filter, used only where the whole window lies inside one piece
     full = np.convolve(x, CENTRE, mode="same")
-    inside = np.zeros(len(x) + 1, dtype=int)
+    inside = np.zeros(len(x) + 1, dtype=np.int32)  # pieces do not overlap: counts are 0 or 1
     np.add.at(inside, starts + HALF, 1)
     np.add.at(inside, ends - HALF, -1)
-    interior = np.cumsum(inside[:-1]) > 0
-    y[interior] = full[interior]
+    interior = np.cumsum(inside[:-1], dtype=np.int32) > 0
+    del inside
+    np.copyto(y, full, where=interior)  # = y[interior] = full[interior], without the gathered copy
+    del full, interior
     # edges: the quadratic through the piece's first or last seven samples
     offsets = np.arange(WINDOW)
     y[starts[:, None] + np.arange(HALF)] = x[starts[:, None] + offsets] @ LEFT.T

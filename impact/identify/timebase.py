@@ -123,8 +123,23 @@ def clock_offset_ns(reference: Stream, other: Stream) -> int:
     return int(round(b - a))
 
 
-def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step: float) -> np.ndarray:
-    """Linear interpolation of ``values`` (rows at ``t_src``) at ``t_dst``; NaN outside or across gaps."""
+def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step: float,
+             block: int = 1 << 16) -> np.ndarray:
+    """Linear interpolation of ``values`` (rows at ``t_src``) at ``t_dst``; NaN outside or across gaps.
+    Column by column, one block of ``t_dst`` at a time (np.interp finds each point's interval on its
+    own: the same bits as :func:`resample_plain`, with one column's copy as the only long temporary)."""
+    out = np.empty((len(t_dst), values.shape[1]))
+    for j in range(values.shape[1]):
+        column = np.ascontiguousarray(values[:, j])
+        for i in range(0, len(t_dst), block):
+            out[i:i + block, j] = np.interp(t_dst[i:i + block], t_src, column)
+        del column
+    out[_outside(t_src, t_dst, max_step)] = np.nan
+    return out
+
+
+def resample_plain(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step: float) -> np.ndarray:
+    """:func:`resample` by whole columns (the reference, for the tests)."""
     out = np.empty((len(t_dst), values.shape[1]))
     for j in range(values.shape[1]):
         out[:, j] = np.interp(t_dst, t_src, values[:, j])

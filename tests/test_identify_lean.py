@@ -1,0 +1,86 @@
+"""The lean forms of identify's whole-stream steps (fewer or smaller temporaries) against the plain
+expressions they replace: the same bits, on random data with the edge cases each form splits on."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from impact.identify.align import seconds_since, seconds_since_plain
+from impact.identify.contact import noise_std, noise_std_plain, smooth, smooth_plain
+from impact.identify.fit import RecursiveLeastSquares, demean_by_group, demean_by_group_plain
+from impact.identify.latency import _GroupBlocks
+from impact.identify.timebase import resample, resample_plain
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=True))
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 1001, 70000])
+def test_noise_std_in_place_is_the_plain_one(n: int) -> None:
+    rng = np.random.default_rng(n)
+    x = rng.normal(0, 0.3, (n, 3)) + np.linspace(0, 5, n)[:, None]
+    x[::7, 1] += 2.0  # steps: differences far from the median
+    before = x.copy()
+    assert _same(noise_std(x), noise_std_plain(x))
+    assert _same(np.asarray(noise_std(x[:, 2])), np.asarray(noise_std_plain(x[:, 2])))
+    assert np.array_equal(x, before)  # the signal itself is not touched
+
+
+@pytest.mark.parametrize("width", [1, 2, 3, 4, 5, 6, 9])
+def test_smooth_with_its_counts_at_the_ends_is_the_plain_one(width: int) -> None:
+    rng = np.random.default_rng(width)
+    for n in (1, 2, width, 2 * width - 1, 2 * width, 2 * width + 1, 3 * width + 2, 5000):
+        x = rng.normal(0, 1, n) * 10.0 ** rng.integers(-3, 4)
+        assert _same(smooth(x, width), smooth_plain(x, width)), (n, width)
+
+
+def test_resample_by_blocks_is_the_plain_one() -> None:
+    rng = np.random.default_rng(3)
+    t_src = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 5000))
+    t_src[2000:] += 0.05  # a gap
+    values = rng.normal(0, 1, (5000, 3))
+    t_dst = np.sort(np.concatenate([rng.uniform(t_src[0] - 0.01, t_src[-1] + 0.01, 7000), t_src[::13]]))
+    for block in (1, 7, 1000, 1 << 16):
+        assert _same(resample(t_src, values, t_dst, 5e-3, block=block), resample_plain(t_src, values, t_dst, 5e-3))
+
+
+def test_seconds_since_by_blocks_is_the_plain_one() -> None:
+    rng = np.random.default_rng(4)
+    t_ns = 1_700_000_000_000_000_000 + np.cumsum(rng.integers(900_000, 1_100_000, 200_003)).astype(np.int64)
+    t0 = int(t_ns[0])
+    for offset in (0, 3_000_000, -123_456_789):
+        for block in (1000, 1 << 16):
+            assert _same(seconds_since(t_ns, t0, offset, block=block), seconds_since_plain(t_ns, t0, offset))
+
+
+def test_demean_by_group_column_by_column_is_the_plain_one() -> None:
+    rng = np.random.default_rng(5)
+    groups = np.sort(rng.integers(0, 40, 9000))
+    groups[::11] = rng.integers(0, 45, len(groups[::11]))  # out of order, and some groups empty
+    for values in (rng.normal(0, 1, 9000), rng.normal(0, 1, (9000, 2)), rng.normal(0, 1, (9000, 3))):
+        got, ref = demean_by_group(values, groups, 45), demean_by_group_plain(values, groups, 45)
+        assert _same(got[0], ref[0]) and _same(got[1], ref[1])
+
+
+@pytest.mark.parametrize("n", [1, 2, 65535, 65536, 65537, 200000])
+def test_recursive_last_estimate_is_the_trace_s_last(n: int) -> None:
+    rng = np.random.default_rng(n)
+    z = rng.uniform(0, 0.01, n)
+    zd = rng.normal(0, 0.05, n)
+    f = 500 * z + 3 * zd + rng.normal(0, 0.1, n)
+    last = RecursiveLeastSquares(1e-9).update_last(z, zd, f)
+    assert _same(last, RecursiveLeastSquares(1e-9).update_many(z, zd, f)[-1])
+
+
+def test_scan_sums_in_place_are_the_copying_ones() -> None:
+    rng = np.random.default_rng(6)
+    group = np.repeat(np.arange(30), rng.integers(5, 400, 30))
+    f = rng.normal(5, 1, len(group))
+    blocks = _GroupBlocks.of(group, f, 30)
+    assert blocks is not None
+    z, v = rng.normal(0, 1e-3, len(group)), rng.normal(0, 1e-2, len(group))
+    ref = blocks.sums(z, v)
+    got = blocks.sums(z.copy(), v.copy(), overwrite=True)
+    for a, b in zip(got, ref):
+        assert _same(a, b)
