@@ -206,7 +206,7 @@ def test_figure_axes_carry_units_and_colour_keys(table, tmp_path, robot):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from impact.cli.plan import plot_plan
+    from impact.cli.plan_run import plot_plan
     from impact.tables.plot import plot_table
 
     seen = []

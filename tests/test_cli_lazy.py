@@ -16,7 +16,12 @@ from impact.cli.app import app
 from impact.cli.lazy import LazyGroup, Placeholder
 
 REPO = Path(__file__).resolve().parents[1]
-HEAVY = ("numpy", "pinocchio", "casadi", "scipy", "matplotlib", "pandas", "pyarrow", "dask", "pylibfranka")
+HEAVY = ("numpy", "pinocchio", "casadi", "scipy", "matplotlib", "pandas", "pyarrow", "dask", "pylibfranka", "daqp")
+# the work of every command: lower layers that --help must not import (each one imports NumPy or worse)
+LOWER = ("impact.plan", "impact.robot", "impact.identify", "impact.tables", "impact.sim", "impact.logs", "impact.franka")
+COMMANDS = ("identify", "plan", "tables build", "tables inspect", "tables lookup", "tables verify", "tables export",
+            "tables plot", "simulate logs", "simulate info", "simulate impact", "simulate campaign", "robot learn",
+            "robot impact", "robot move", "logs info")
 
 
 def tree():
@@ -43,7 +48,9 @@ def imported_by(*args: str) -> dict[str, bool]:
     r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, timeout=120,
                        check=True)
     modules = set(json.loads(r.stderr.strip().splitlines()[-1]))
-    return {name: name in modules for name in (*HEAVY, *sorted(m for m in modules if m.startswith("impact.cli.")))}
+    lower = sorted(m for m in modules if m.startswith(tuple(f"{p}." for p in LOWER)) or m in LOWER)
+    return {name: name in modules for name in (*HEAVY, *sorted(m for m in modules if m.startswith("impact.cli.")),
+                                               *lower)}
 
 
 def test_each_listed_summary_is_the_first_paragraph_of_the_commands_help():
@@ -78,11 +85,38 @@ def test_help_of_the_application_and_of_a_group_imports_no_command_module_and_no
                                  "impact.cli.simulate", "impact.cli.robot"}, (args, commands)
 
 
+def test_the_listed_commands_are_all_the_commands():
+    assert {p for p, command, _ in tree() if not hasattr(command, "list_commands")} == set(COMMANDS)
+
+
+@pytest.mark.parametrize("path", COMMANDS)
+def test_help_of_a_command_imports_its_options_only_and_no_heavy_library(path):
+    loaded = imported_by(*path.split(), "--help")
+    assert not any(loaded[name] for name in HEAVY), (path, {n for n in HEAVY if loaded[n]})
+    assert not any(loaded.get(m) for m in loaded if m.startswith(LOWER)), (path, [m for m in loaded if loaded[m]])
+    assert not any(loaded[m] for m in loaded if m.endswith("_run")), path  # the work: imported when it runs
+
+
 def test_a_command_imports_its_own_module_only():
     loaded = imported_by("tables", "lookup", "--help")
-    assert loaded["impact.cli.tables_query"] and loaded["numpy"]
+    assert loaded["impact.cli.tables_query"] and not loaded.get("impact.cli.tables_query_run")
     assert not any(loaded.get(f"impact.cli.{m}") for m in ("plan", "identify", "tables_build", "simulate_impact"))
-    assert not any(loaded[name] for name in ("pinocchio", "casadi", "matplotlib", "dask", "pylibfranka"))
+
+
+def test_a_run_imports_its_work_and_computes_without_floating_point_warnings():
+    """A run imports the command's work module (and NumPy) when it runs; numpy.errstate is on while it does."""
+    code = ("import sys\nimport numpy\nfrom impact.cli import plan_run\nreal = plan_run.run_plan\n"
+            "def spy(**values):\n    sys.stderr.write(repr(numpy.geterr()) + '\\n')\n    real(**values)\n"
+            "plan_run.run_plan = spy\nfrom impact.cli.app import main\nmain(sys.argv[1:])\n")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    args = ["plan", "--q", "0,-0.3,0,-2.2,0,2.0,0.79", "--stiffness", "1000", "--damping", "20",
+            "--max-penetration", "0.02", "--json"]
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, timeout=300,
+                       check=False)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.splitlines()[0] == repr({"divide": "ignore", "over": "ignore", "under": "ignore",
+                                             "invalid": "ignore"})
+    assert json.loads(r.stdout)["v_max"] > 0
 
 
 @pytest.mark.parametrize(("words", "cword", "want"), [

@@ -8,12 +8,14 @@ import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
-import numpy as np
 from rich.console import Console
 
 from impact.errors import InputError
+
+if TYPE_CHECKING:  # NumPy is imported where a value is made or converted, not for every command's --help
+    import numpy as np
 
 # Results go to stdout (out_console, print_json, streams.result_line); diagnostics, progress bars and "wrote FILE"
 # to stderr (err_console, streams.say). Messages are printed as they are: no Rich markup or highlighting, so text in
@@ -92,6 +94,8 @@ def read_stdin_to(suffix: str, folder: Path) -> Path:
 
 def parse_vector(text: str, size: int | None, what: str) -> np.ndarray:
     """A comma-separated list of numbers, e.g. ``0.5,0,0.3``."""
+    import numpy as np  # here, not at the top: the commands' --help imports no NumPy
+
     try:
         values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
     except ValueError:
@@ -105,6 +109,8 @@ def parse_vector(text: str, size: int | None, what: str) -> np.ndarray:
 
 def jsonable(value: Any) -> Any:
     """``value`` with NumPy arrays and scalars, tuples and paths as JSON types (NaN and infinity: None)."""
+    import numpy as np  # here, not at the top: the commands' --help imports no NumPy
+
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -29,8 +29,8 @@ take a second, lazily imported module per command.
 """
 from __future__ import annotations
 
+import functools
 import importlib
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -71,7 +71,6 @@ class LazyGroup(TyperGroup):
     ) -> tuple[str | None, Command | None, list[str]]:
         if args:
             self.load(args[0])
-        quiet_floating_point(ctx)
         return super().resolve_command(ctx, args)
 
     def load(self, name: str) -> Command | None:
@@ -84,6 +83,8 @@ class LazyGroup(TyperGroup):
         holder = typer.Typer(rich_markup_mode=self.rich_markup_mode, suggest_commands=self.suggest_commands)
         register(holder)
         built = typer.main.get_group(holder).commands[name]
+        if built.callback is not None and not isinstance(built, TyperGroup):  # a group's callback runs before its
+            built.callback = quiet_floating_point(built.callback)  # command's --help: only commands compute
         self.commands[name] = built
         return built
 
@@ -98,13 +99,18 @@ def lazy_group(*entries: Lazy) -> type[LazyGroup]:
     return Group
 
 
-def quiet_floating_point(ctx: Context) -> None:
-    """NumPy's floating-point warnings off while ``ctx`` lives (that is, while its command runs).
+def quiet_floating_point(callback: Callable[..., Any]) -> Callable[..., Any]:
+    """``callback`` (a command's run) with NumPy's floating-point warnings off while it runs.
 
     They say nothing a user can act on: the code checks the finiteness of what it computes and says what is
-    wrong in its own words. NumPy is taken from ``sys.modules`` rather than imported: a command whose module
-    did not import it computes nothing with it, and ``--help`` stays free of it.
+    wrong in its own words. NumPy is imported when the command runs (every command computes with it), not
+    when it is resolved: ``--help`` exits before the callback and stays free of it.
     """
-    numpy = sys.modules.get("numpy")
-    if numpy is not None:
-        ctx.with_resource(numpy.errstate(all="ignore"))
+
+    @functools.wraps(callback)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        numpy = importlib.import_module("numpy")  # here, not at the top: --help never reaches a callback
+        with numpy.errstate(all="ignore"):
+            return callback(*args, **kwargs)
+
+    return run

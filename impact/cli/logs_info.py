@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
@@ -10,7 +11,9 @@ from rich.table import Table
 from impact.cli.common import out_console, print_json
 from impact.cli.options import JsonSummaryOption, LogArg
 from impact.cli.streams import result_line
-from impact.logs.summary import LogSummary, summarize_log
+
+if TYPE_CHECKING:  # the log layer (NumPy, the readers) is imported when a summary is made, not for --help
+    from impact.logs.summary import LogSummary
 
 
 def info_command(log: LogArg, json_out: JsonSummaryOption = False) -> None:
@@ -25,6 +28,8 @@ def register(parent: typer.Typer) -> None:
 
 def show_info(log: Path, json_out: bool) -> None:
     """The summary of ``log`` on stdout: a table, or one JSON object."""
+    from impact.logs.summary import summarize_log  # heavy (NumPy, the log readers): on a run, not for --help
+
     summary = summarize_log(log)
     if json_out:
         print_json(summary.as_dict())

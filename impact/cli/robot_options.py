@@ -10,12 +10,12 @@ import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from impact.robot.model import RobotModel
-from impact.robot.presets import choose_robot, is_limits_file, parse_f_t_ee, resolve_robot
+if TYPE_CHECKING:  # the robot layer (NumPy, Pinocchio) is imported by the methods that build: --help needs none
+    from impact.robot.model import RobotModel
 
 UrdfOption = Annotated[
     Path | None,
@@ -57,6 +57,8 @@ class RobotOptions:
 
     def inputs(self) -> list[Path]:
         """The files these options read (inputs that no output may overwrite)."""
+        from impact.robot.presets import is_limits_file  # Pinocchio: on a run, not for --help
+
         files = [] if self.urdf is None else [Path(self.urdf)]
         if self.limits is not None and is_limits_file(self.limits):
             files.append(Path(self.limits))
@@ -64,12 +66,16 @@ class RobotOptions:
 
     def build(self) -> RobotModel:
         """The robot model (see :func:`impact.robot.presets.resolve_robot`)."""
+        from impact.robot.presets import parse_f_t_ee, resolve_robot  # Pinocchio: on a run, not for --help
+
         model: RobotModel = resolve_robot(self.robot_name, self.limits, urdf=self.urdf, tool_frame=self.tool_frame,
                                           f_t_ee=parse_f_t_ee(self.f_t_ee), payload_mass=self.payload_mass)
         return model
 
     def model_kwargs(self) -> dict[str, Any]:
         """RobotModel keyword arguments (picklable, for worker processes)."""
+        from impact.robot.presets import choose_robot, parse_f_t_ee  # Pinocchio: on a run, not for --help
+
         kwargs: dict[str, Any] = choose_robot(self.robot_name, self.limits, urdf=self.urdf,
                                               tool_frame=self.tool_frame, f_t_ee=parse_f_t_ee(self.f_t_ee),
                                               payload_mass=self.payload_mass).kwargs()

@@ -1,20 +1,18 @@
-"""`impact simulate campaign`: N closed-loop impacts at the table's speed; the largest ratio to every limit."""
+"""`impact simulate campaign`: N closed-loop impacts at the table's speed; the largest ratio to every limit.
+
+The options and help only: :mod:`impact.cli.simulate_campaign_run` does the work and is imported when the command runs,
+so that --help imports none of the heavy lower layers (see :mod:`impact.cli.lazy`).
+"""
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeRemainingColumn
 
-from impact.atomic import check_outputs, write_text_atomic
-from impact.cli.bounds import MAX_CAMPAIGN_RUNS, MAX_WORKERS, at_most
-from impact.cli.common import err_console, files_only, json_text, out_console, parse_vector, print_json
+from impact.cli.bounds import MAX_CAMPAIGN_RUNS, MAX_WORKERS
 from impact.cli.options import LabelOption, StrictAccelerationOption
 from impact.cli.robot_options import RobotOptions, with_robot_options
-from impact.sim.campaign import CampaignConfig, CampaignReport, run_campaign
-from impact.sim.planned import PlannedMaterial, planned_material
 
 TableOption = Annotated[Path, typer.Option("--table", help="Safe-velocity table; contact points are drawn inside "
                                            "its position box and the speed is looked up in it every cycle.",
@@ -59,52 +57,13 @@ def campaign_command(
 
     Reports, over all runs, the largest ratio of joint velocity, acceleration, torque and torque rate to their limits and of the penetration to z_max, and the number of runs with any violation; then the same with the true stiffness --shift stiffer or softer than planned. See docs/closed-loop.md.
     """
-    at_most("--n", runs, MAX_CAMPAIGN_RUNS, "runs", "each is a closed-loop simulation of a few seconds")
-    at_most("--workers", workers, MAX_WORKERS, "processes")
-    check_outputs(files_only({"-o": output}), force, inputs=[table_path, material_path, *robot.inputs()])
-    robot.build()  # fail early on bad robot options
-    robot_args = robot.model_kwargs()
-    planned = planned_material(table_path, material_path, label)
-    cfg = CampaignConfig(runs=runs, seed=seed, forces=tuple(parse_vector(forces, None, "--f-des")),
-                         height_range=(height_min, height_max), materials=materials,
-                         strict_acceleration=strict_acceleration)
-    plans = [("main", cfg)] + ([("shifted", replace(cfg, materials="shifted", shift=shift))] if shift > 0 else [])
-    reports = _run(plans, robot_args, table_path, planned, workers)
-    main = reports["main"].to_dict()
-    if "shifted" in reports:
-        main["shifted"] = reports["shifted"].to_dict()
-    if output is not None:
-        write_text_atomic(output, json_text(main), force)
-    if json_out:
-        print_json(main)
-        return
-    for name, rep in reports.items():
-        d = rep.to_dict()
-        out_console.print(
-            f"{name} ({d['materials']}{'' if name == 'main' else f' +-{shift:.0%} stiffness'}): "
-            f"{d['runs']} runs, {d['violations']} with a violation; largest ratios: "
-            + ", ".join(f"{k} {v:.3f}" for k, v in d["largest"].items())
-            + f"; physical acceleration above its limit in {d['runs_physical_acceleration_above_limit']} runs",
-            highlight=False)
+    from impact.cli.simulate_campaign_run import run_campaigns  # heavy (NumPy, Pinocchio, the planner): not for --help
+
+    run_campaigns(table_path=table_path, runs=runs, material_path=material_path, label=label, materials=materials,
+        shift=shift, forces=forces, height_min=height_min, height_max=height_max, seed=seed, workers=workers,
+        strict_acceleration=strict_acceleration, output=output, force=force, json_out=json_out, robot=robot)
 
 
 def register(parent: typer.Typer) -> None:
     """Add `campaign` to ``parent`` (the `simulate` group)."""
     parent.command("campaign")(campaign_command)
-
-
-def _run(plans: list[tuple[str, CampaignConfig]], robot_args: dict[str, Any], table_path: Path,
-         planned: PlannedMaterial, workers: int | None) -> dict[str, CampaignReport]:
-    """Each campaign of ``plans`` with a progress bar on stderr."""
-    reports = {}
-    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()]
-    with Progress(*columns, console=err_console, transient=True) as bar:
-        for name, c in plans:
-            task = bar.add_task(f"{name} ({c.materials})", total=c.runs)
-
-            def advance(done: int, total: int, task: TaskID = task) -> None:
-                bar.update(task, completed=done)
-
-            reports[name] = run_campaign(robot_args, table_path, planned.material, c, planned.label, workers,
-                                         progress=advance)
-    return reports

@@ -1,4 +1,8 @@
-"""`impact tables build`: solve the MPC over a grid spec and write a table file (resumable)."""
+"""`impact tables build`: solve the MPC over a grid spec and write a table file (resumable).
+
+The options and help only: :mod:`impact.cli.tables_build_run` does the work and is imported when the command runs,
+so that --help imports none of the heavy lower layers (see :mod:`impact.cli.lazy`).
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,14 +10,8 @@ from typing import Annotated
 
 import typer
 
-from impact.atomic import check_outputs
-from impact.cli.bounds import MAX_WORKERS, at_most
-from impact.cli.common import err_console, files_only, print_json
+from impact.cli.bounds import MAX_WORKERS
 from impact.cli.options import ForceFileOption, JsonTextOption
-from impact.cli.streams import say
-from impact.robot.presets import is_limits_file
-from impact.tables.build import BuildInterrupted, BuildReport, RichProgress, build_table, lattice
-from impact.tables.grid import GridSpec, load_grid
 
 GridArg = Annotated[Path, typer.Argument(help="Grid spec (TOML); see docs/grid-example.toml.", show_default=False)]
 OutputOption = Annotated[Path, typer.Option("-o", "--output", help="Table file to write.", show_default=False)]
@@ -41,74 +39,12 @@ def build(grid: GridArg, output: OutputOption, workers: WorkersOption = None, sc
     interrupt, run the same command again and it resumes from them. The same
     spec always gives the same bytes, whichever scheduler runs it.
     """
-    at_most("--workers", workers, MAX_WORKERS, "processes")
-    spec = load_grid(grid)
-    if robust is not None:
-        spec = spec.with_robust(robust)
-    check_outputs(files_only({"-o": output}), force, inputs=_spec_inputs(grid, spec))  # before any work
-    lat = lattice(spec)
-    chunks = lat.chunk_count
-    if not json_out:
-        err_console.print(
-            f"grid {grid}: {spec.node_count()} nodes, {lat.sample_count()} MPC solves "
-            f"(interior sub-samples: {spec.interior}), {chunks} chunks" + (", robust" if spec.robust else ""),
-            highlight=False)
-    parts = Path(str(output) + ".parts")
-    try:
-        report = build_table(spec, output, workers=workers, scheduler=scheduler, force=force,
-                             progress=None if json_out else RichProgress(err_console), max_chunks=max_chunks)
-    except BuildInterrupted as stop:
-        say(f"stopped by {stop.signal_name}: no table written (no worker process left running); {_kept(parts)} of "
-            f"{chunks} chunks are kept in {parts}/; run the same command to resume")
-        raise typer.Exit(128 + stop.signum) from None
-    except KeyboardInterrupt:
-        say(f"interrupted: no table written; {_kept(parts)} of {chunks} chunks are kept in {parts}/; run the same "
-            "command to resume")
-        raise typer.Exit(130) from None
-    _report(report, output, json_out)
-    if not report.complete:
-        raise typer.Exit(3)
+    from impact.cli.tables_build_run import run_build  # heavy (NumPy, the planner, the pools): on a run, not for --help
+
+    run_build(grid=grid, output=output, workers=workers, scheduler=scheduler, robust=robust, force=force,
+        max_chunks=max_chunks, json_out=json_out)
 
 
 def register(parent: typer.Typer) -> None:
     """Add `build` to ``parent`` (the `tables` group)."""
     parent.command()(build)
-
-
-def _kept(parts: Path) -> int:
-    """How many finished chunks a stopped build left in ``parts``."""
-    return len(list(parts.glob("chunk-*.npz"))) if parts.is_dir() else 0
-
-
-def _report(report: BuildReport, output: Path, json_out: bool) -> None:
-    """What the build did: one JSON object on stdout, or lines on stderr."""
-    if report.discarded and not json_out:
-        err_console.print(f"discarded the chunks of an earlier build in {output}.parts/ (--force): "
-                          + "; ".join(report.discarded), highlight=False, markup=False)
-    if json_out:
-        print_json({
-            "output": str(report.output), "complete": report.complete, "nodes": report.nodes,
-            "samples": report.samples, "chunks": report.chunks, "chunks_resumed": report.chunks_resumed,
-            "chunks_computed": report.chunks_computed, "seconds": report.seconds, "scheduler": report.scheduler,
-            "sample_status_counts": report.status_counts, "discarded_because": list(report.discarded),
-        })
-    elif report.complete:
-        err_console.print(
-            f"wrote {output}: {report.nodes} nodes from {report.samples} solves in {report.seconds:.1f} s "
-            f"({report.scheduler}; {report.chunks_resumed} chunks resumed); sample status: {report.status_counts}",
-            highlight=False)
-    else:
-        err_console.print(f"stopped after {report.chunks_computed} chunks ({report.chunks_resumed + report.chunks_computed}"
-                          f" of {report.chunks} done, kept in {output}.parts/); run the same command to resume. "
-                          "No table written yet.", highlight=False)
-
-
-def _spec_inputs(grid: Path, spec: GridSpec) -> list[Path]:
-    """The files a grid spec reads: itself, its limits file, URDF and material files."""
-    files = [grid]
-    if spec.urdf:
-        files.append(Path(spec.urdf))
-    if is_limits_file(spec.limits):
-        files.append(Path(spec.limits))
-    files += [Path(grid).parent / m.source for m in spec.materials if getattr(m, "source", None)]
-    return files

@@ -11,8 +11,6 @@ from impact.cli.common import file_outputs, is_std, print_json, write_stdout
 from impact.cli.options import ForceFileOption, JsonTextOption, TableArg
 from impact.cli.streams import say
 from impact.errors import InputError
-from impact.tables.export import export_table
-from impact.tables.reader import Table
 
 CsvOption = Annotated[Path | None, typer.Option("--csv", help="Write one row per node as CSV (- : stdout).",
                                                 show_default=False)]
@@ -32,6 +30,9 @@ def export(table_file: TableArg, csv: CsvOption = None, parquet: ParquetOption =
     applied (node value less the margin, never below 0; 0 where the status is not ok). Parquet and .npz also
     carry the margin, the grid spec and the provenance (input digests, package versions) as impact.* metadata.
     """
+    from impact.tables.export import export_table  # heavy (NumPy, pandas, pyarrow): on a run, not for --help
+    from impact.tables.reader import Table  # heavy (NumPy): on a run, not for --help
+
     given = {fmt: path for fmt, path in (("csv", csv), ("parquet", parquet), ("npz", npz)) if path is not None}
     if len(given) != 1:
         raise InputError("give exactly one of --csv OUT, --parquet OUT or --npz OUT")

@@ -12,7 +12,6 @@ from impact.cli.options import ForceFileOption, JsonTextOption, TableArg
 from impact.cli.streams import say
 from impact.errors import TableError
 from impact.figure_files import figure_format
-from impact.tables.plot import plot_table
 
 OutputOption = Annotated[Path, typer.Option("-o", "--output", help="Figure to write: PNG, PDF or SVG by the "
                                             "extension; - writes a PNG to stdout.", show_default=False)]
@@ -24,6 +23,8 @@ MaterialOption = Annotated[str | None, typer.Option("--material", help="Material
 def plot(table_file: TableArg, output: OutputOption, channel: ChannelOption = "v_safe",
          material: MaterialOption = None, force: ForceFileOption = False, json_out: JsonTextOption = False) -> None:
     """Draw velocity maps over the workspace: one heat map over the first two axes per slice of the third."""
+    from impact.tables.plot import plot_table  # heavy (NumPy, matplotlib): on a run, not for --help
+
     if channel in ("binding", "status"):
         raise TableError(f"--channel {channel} holds codes; draw v_safe, v_max or effective_mass")
     outputs = check_outputs(file_outputs({"-o": output}, json_out), force, inputs=[table_file])
