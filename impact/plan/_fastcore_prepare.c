@@ -39,7 +39,7 @@ Layout fc_layout(int h) {
     L.traj = o; o += 3 * n1 + 3 * (ptrdiff_t)h; /* t, z, zd (h+1 each), zdd, f, u (h each) */
     L.bind = o; o += 2 * rows;                 /* distinct binding codes, then their summed multipliers */
     L.total = o;
-    L.work = 3 * (ptrdiff_t)h * h + 6 * rows + 8 * (ptrdiff_t)h + 8; /* fc_lp and fc_qp scratch */
+    L.work = 3 * (ptrdiff_t)h * h + 6 * rows + 10 * (ptrdiff_t)h + 8; /* fc_lp and fc_qp scratch */
     return L;
 }
 
