@@ -17,8 +17,9 @@ of the problem instead of general array code:
   multipliers non-negative, stationarity and duality gap below 1e-10): a certified vertex is the LP
   optimum, whatever the algorithm that found it;
 * the binding limit: the multipliers summed by limit in the core, in the reference's order of
-  additions; ranked and worded here as by the reference's aggregation;
-* the secondary QP: Goldfarb-Idnani's dual active-set method in the core, its answer checked there
+  additions, and ranked there by a stable sort as the reference's ``sorted``; worded here;
+* the secondary QP: Goldfarb-Idnani's dual active-set method in the core (started from the rows violated at the
+  unconstrained minimum, taken in together and thinned to a dual-feasible set), its answer checked there
   (KKT: rows kept, multipliers >= 0, stationarity and complementarity below 1e-9), else DAQP on the
   same arrays, as in the reference; the trajectory from the same maps.
 
@@ -125,7 +126,7 @@ class FastPath:
                               options.feasibility_tolerance, 0.0])
         self._limits = robot.limits
         self._lims = self._pack_limits()
-        self._words: dict[int, tuple[Binding, str]] = {}  # _word(): limit code -> kind, wording
+        self._words: dict[float, tuple[Binding, str]] = {}  # _word(): limit code (as the core's float) -> kind, wording
         self._terms_key: bytes | None = None  # sample(): the posture whose terms _terms holds
         self._terms: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
 
@@ -233,12 +234,11 @@ class FastPath:
 
     def _word(self, code: float) -> tuple[Binding, str]:
         """A limit code's kind and the reference's wording of it: a pure function of the code and the joint
-        names, remembered per code (it changes no answer). The core hands codes over as floats (exact integers),
-        which find their int keys."""
+        names, remembered per code (it changes no answer). The core hands codes over as floats (exact integers)."""
         word = self._words.get(code)
         if word is None:
             c = int(code)
-            word = self._words[c] = (decode(c).kind, self._describe(c, self.robot.joint_names))
+            word = self._words[code] = (decode(c).kind, str(self._describe(c, self.robot.joint_names)))
         return word
 
     def _trajectory(self, rows: int, certified: bool) -> Trajectory:
