@@ -33,10 +33,10 @@ typedef struct {
 } Structure;
 
 /* FC_WIDE: the hot loops compiled twice, for AVX2 and for the baseline x86-64, the first chosen at load time
- * where the CPU has it (GCC's target_clones, ELF ifuncs). Contraction into fused multiply-adds is off for the
+ * where the CPU has it (GCC's target_clones: ELF ifuncs, so glibc only). Contraction into fused multiply-adds is off for the
  * whole core (setup.py: -ffp-contract=off), so both clones give the same bits: the wider vectors only run the
  * same per-element multiplications and additions side by side (bench/plan.py measures the gain). */
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && !defined(FC_NO_CLONES)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__) && !defined(FC_NO_CLONES)
 #define FC_WIDE __attribute__((target_clones("avx2", "default")))
 #else
 #define FC_WIDE
