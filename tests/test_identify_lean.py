@@ -84,3 +84,94 @@ def test_scan_sums_in_place_are_the_copying_ones() -> None:
     got = blocks.sums(z.copy(), v.copy(), overwrite=True)
     for a, b in zip(got, ref):
         assert _same(a, b)
+
+
+def test_run_edges_in_bytes_are_the_plain_ones() -> None:
+    from impact.identify.contact import run_edges, run_edges_plain
+
+    rng = np.random.default_rng(7)
+    for mask in (np.zeros(0, bool), np.ones(5, bool), np.zeros(5, bool), rng.random(10000) > 0.3,
+                 rng.random(10000) > 0.97, (rng.random(300) > 0.5).astype(np.int64)):
+        for got, ref in zip(run_edges(mask), run_edges_plain(mask)):
+            assert _same(got, ref)
+
+
+def test_rows_of_the_valid_samples_are_the_indexed_ones() -> None:
+    from impact.identify.align import AlignedStreams
+
+    t = np.arange(100) * 1e-3
+    rows = np.array([0, 3, 4, 5, 50, 89])
+    for valid in (np.ones(100, bool), np.r_[np.zeros(10, bool), np.ones(90, bool)],
+                  np.r_[np.zeros(5, bool), np.ones(90, bool), np.zeros(5, bool)]):
+        first = int(np.argmax(valid))
+        lean = AlignedStreams(None, None, t, 1e-3, "", [], np.empty(0, dtype=np.intp), np.zeros((0, 3)), t,  # type: ignore[arg-type]
+                              first)
+        assert _same(lean.rows_of(rows), np.flatnonzero(valid)[rows])
+
+
+def test_samples_for_the_onset_rounds_are_the_full_ones() -> None:
+    from impact.identify import onsets
+    from impact.identify.projection import Projection
+
+    rng = np.random.default_rng(8)
+    w = 20_000
+    proj = Projection(rng.normal(size=(w, 3)), rng.normal(size=(w, 3)), np.array([0.0, 0.6, -0.8]), "", float("nan"),
+                      1, "", rng.normal(size=w))
+    spans = [(10, 900), (1000, 1001), (2000, 15_000), (15_500, 19_999)]
+    segs = [onsets.Segment(a, b, 0, rng.normal(size=3)) for a, b in spans]
+    shift = rng.normal(size=len(spans)) * 1e-3
+    t_w = np.cumsum(np.full(w, 1e-3))
+    part = onsets._collect(segs, spans, shift, proj, t_w, fitted_only=True)
+    full = onsets.collect_plain(segs, spans, shift, proj, t_w)
+    for name in ("z", "zd", "f", "group"):
+        assert _same(getattr(part, name), getattr(full, name))
+    assert len(part.t) == 0 and len(part.local) == 0
+
+
+@pytest.mark.parametrize("chunk", [1, 37, 1000, 1 << 16])
+def test_scan_sums_by_chunks_of_runs_are_the_whole_ones(chunk: int) -> None:
+    rng = np.random.default_rng(9)
+    group = np.repeat(rng.permutation(40), rng.integers(1, 900, 40))
+    f = rng.normal(5, 1, len(group))
+    blocks = _GroupBlocks.of(group, f, 40)
+    assert blocks is not None
+    t_w = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 3 * len(group)))
+    zn, vn = rng.normal(0, 1e-3, len(t_w)), rng.normal(0, 1e-2, len(t_w))
+    t = np.sort(rng.uniform(t_w[0], t_w[-1], len(group)))
+
+    def shifted(a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        return np.interp(t[a:b] - 0.0007, t_w, zn), np.interp(t[a:b] - 0.0007, t_w, vn)
+
+    ref = blocks.sums(*shifted(0, len(t)))
+    for a, b in zip(blocks.sums_by_chunks(shifted, chunk=chunk), ref):
+        assert _same(a, b)
+
+
+@pytest.mark.parametrize("width", [2, 3, 5, 6])
+def test_smoothing_by_blocks_is_the_whole_array_s(width: int) -> None:
+    from impact.identify.contact import smoothed_blocks
+
+    rng = np.random.default_rng(10 + width)
+    for n in (2 * width, 2 * width + 1, 3 * width, 1000, 70001):
+        x = rng.normal(size=n) * 10.0 ** rng.integers(-3, 4, n)
+        ref = smooth(x, width)
+        for block in (1, 2 * width, 7, 64, 1 << 16):
+            got = np.full(n, np.nan)
+            for a, c, part in smoothed_blocks(lambda lo, hi: x[lo:hi].copy(), n, width, block):
+                got[a:c] = part
+            assert _same(got, ref), (n, block)
+
+
+def test_smoothed_magnitude_above_by_blocks_is_the_plain_one() -> None:
+    from impact.identify.blocked import row_norms
+    from impact.identify.contact import smoothed_above, smoothed_above_plain
+
+    rng = np.random.default_rng(11)
+    for n in (3, 9, 10, 11, 5000, 140_001):
+        raw = rng.normal(0, 1.5, (n, 3)) + rng.normal(0, 0.5, 3)
+        b = rng.normal(0, 0.5, 3)
+        axes = [lambda lo, hi, i=i: raw[lo:hi, i] - b[i] for i in range(3)]
+        ref = smoothed_above_plain([raw[:, i] - b[i] for i in range(3)], 5, 2.0)
+        assert _same(smoothed_above(axes, n, 5, 2.0), ref)
+        norms = smoothed_above([lambda lo, hi: row_norms(raw[lo:hi], b)], n, 5, 2.0)
+        assert _same(norms, smooth(row_norms(raw, b), 5) > 2.0)

@@ -110,9 +110,14 @@ class AlignedStreams:
     step_s: float  # median step of the time base
     note: str  # which stream sets the time base
     timings: list[StreamTiming]
-    valid_rows: np.ndarray  # rows of the time base with a finite force
+    valid_rows: np.ndarray  # rows of the time base with a finite force (empty when ``valid_from`` says them)
     force: np.ndarray  # (N, 3) N, the force at them (sensor frame)
     t_valid: np.ndarray  # s, their times
+    valid_from: int | None = None  # the valid rows are one run from this row (then valid_rows is not kept)
+
+    def rows_of(self, valid: np.ndarray) -> np.ndarray:
+        """The rows of the time base of the valid samples ``valid`` (= ``valid_rows[valid]``)."""
+        return valid + self.valid_from if self.valid_from is not None else self.valid_rows[valid]
 
 
 _TimeBase = tuple[Stream, "tuple[Stream, np.ndarray] | None", np.ndarray, np.ndarray, str, float]
@@ -189,16 +194,17 @@ def align_streams(prep: PreparedStreams, offset_ns: int) -> AlignedStreams:
     valid = np.isfinite(force).all(axis=1)
     if valid.sum() < 2:
         raise LogError(f"the force and kinematic streams do not overlap in time ({prep.clock} clock)")
-    idx_valid = np.flatnonzero(valid)
-    if len(idx_valid) == len(t):
-        force_valid, t_valid = force, t  # no copies when every sample has a force
-    elif int(idx_valid[-1]) - int(idx_valid[0]) + 1 == len(idx_valid):
+    first, count = int(np.argmax(valid)), int(np.count_nonzero(valid))
+    if count == len(t):
+        # no copies when every sample has a force, nor the rows' indices (they are 0 .. N - 1)
+        return AlignedStreams(kin, native, t, step_s, note, timings, np.empty(0, dtype=np.intp), force, t, 0)
+    if bool(np.asarray(valid)[first:first + count].all()):
         # one run of valid samples (the force missing only at the ends): views of it, not copies
-        run = slice(int(idx_valid[0]), int(idx_valid[-1]) + 1)
-        force_valid, t_valid = force[run], t[run]
-    else:
-        force_valid, t_valid = force[idx_valid], t[idx_valid]
-    return AlignedStreams(kin, native, t, step_s, note, timings, idx_valid, force_valid, t_valid)
+        run = slice(first, first + count)
+        return AlignedStreams(kin, native, t, step_s, note, timings, np.empty(0, dtype=np.intp), force[run], t[run],
+                              first)
+    idx_valid = np.flatnonzero(valid)
+    return AlignedStreams(kin, native, t, step_s, note, timings, idx_valid, force[idx_valid], t[idx_valid])
 
 
 def resample_stream(stream: Stream, t_src: np.ndarray, t_dst: np.ndarray, max_step: float, t0: int) -> Stream:

@@ -6,12 +6,13 @@ onset of the contact segment, ``zd = n^T pdot``.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from impact.errors import FitError
-from impact.identify.blocked import masked_mean, masked_std, row_norms
+from impact.identify.blocked import BLOCK_ROWS, masked_mean, masked_std, row_norms
 
 DEFAULT_THRESHOLD = 2.0  # N, as in the paper
 
@@ -96,6 +97,74 @@ def smooth(x: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
+def smoothed_blocks(signal: Callable[[int, int], np.ndarray], n: int, width: int, block: int = BLOCK_ROWS
+                    ) -> Iterator[tuple[int, int, np.ndarray]]:
+    """``(a, c, smooth(x, width)[a:c])`` over blocks of rows of a signal ``x`` of length ``n >= 2 width``
+    that is never whole: ``signal(lo, hi)`` makes ``x[lo:hi]``. Each block is smoothed with the
+    samples its windows reach on either side, so every sum adds the same samples in the same order
+    as the whole array's convolution, and is divided by the same count: the same bits as
+    :func:`smooth` (tests/test_identify_lean.py), with temporaries one block long."""
+    kernel = np.ones(width)
+    right = (width - 1) // 2  # np.convolve's "same" window of sample i: i - left .. i + right
+    left = width - 1 - right
+    ends = np.convolve(np.ones(2 * width), kernel, mode="same")
+    block = max(block, 2 * width)  # every block's samples at least as many as the kernel's
+    a = 0
+    while a < n:
+        c = n if n - (a + block) < 2 * width else a + block  # no block too short for "same" mode
+        lo, hi = max(0, a - left), min(n, c + right)
+        out = np.convolve(signal(lo, hi), kernel, mode="same")[a - lo:a - lo + (c - a)]
+        idx = np.arange(a, c)
+        head, tail = idx < width, idx >= n - width
+        out[head] /= ends[idx[head]]
+        out[tail] /= ends[idx[tail] - (n - 2 * width)]
+        middle = ~(head | tail)
+        out[middle] /= float(width)
+        yield a, c, out
+        a = c
+
+
+def smoothed_above(signals: Sequence[Callable[[int, int], np.ndarray]], n: int, width: int, level: float) -> np.ndarray:
+    """Where ``smooth(x, width) > level`` for one signal, ``sqrt(sum_i smooth(x_i, width)^2) > level`` for
+    several (``signals``: each ``x_i`` as ``signal(lo, hi)``), block by block: per element the same
+    operations as :func:`smoothed_above_plain`, so the same mask, without stream-long temporaries."""
+    if width <= 1 or n < 2 * width:
+        return smoothed_above_plain([sig(0, n) for sig in signals], width, level)
+    mask = np.empty(n, dtype=bool)
+    for parts in zip(*(smoothed_blocks(sig, n, width) for sig in signals)):
+        a, c = parts[0][0], parts[0][1]
+        mask[a:c] = _above([x for _, _, x in parts], level)
+    return mask
+
+
+def _above(smoothed: list[np.ndarray], level: float) -> np.ndarray:
+    if len(smoothed) == 1:
+        return np.asarray(smoothed[0] > level)
+    sq = np.zeros(len(smoothed[0]))
+    for axis in smoothed:  # sqrt((x^2 + y^2) + z^2): the sum np.linalg.norm makes of a row
+        sq += np.multiply(axis, axis, out=axis)
+    return np.asarray(np.sqrt(sq, out=sq) > level)
+
+
+def offset_norms(x: np.ndarray, offset: np.ndarray) -> Callable[[int, int], np.ndarray]:
+    """The signal ``row_norms(x, offset)`` as :func:`smoothed_above` reads it, block by block."""
+    def signal(lo: int, hi: int) -> np.ndarray:
+        return row_norms(x[lo:hi], offset)
+    return signal
+
+
+def offset_column(x: np.ndarray, offset: np.ndarray, column: int) -> Callable[[int, int], np.ndarray]:
+    """The signal ``x[:, column] - offset[column]`` as :func:`smoothed_above` reads it, block by block."""
+    def signal(lo: int, hi: int) -> np.ndarray:
+        return np.asarray(x[lo:hi, column] - offset[column])
+    return signal
+
+
+def smoothed_above_plain(xs: list[np.ndarray], width: int, level: float) -> np.ndarray:
+    """:func:`smoothed_above` over whole arrays (the reference, for the tests)."""
+    return _above([smooth(x, width) for x in xs], level)
+
+
 def smooth_plain(x: np.ndarray, width: int) -> np.ndarray:
     """:func:`smooth` with the counts as a whole array (the reference, for the tests)."""
     if width <= 1:
@@ -121,7 +190,8 @@ def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias
         b = np.median(force, axis=0)
     free = np.ones(n, dtype=bool)
     for _ in range(4):
-        contact = smooth(row_norms(force, b), 5) > quiet
+        # = smooth(row_norms(force, b), 5) > quiet, block by block
+        contact = smoothed_above([offset_norms(force, b)], n, 5, quiet)
         free = ~_dilate(contact, margin)
         if free.sum() < 10:
             break
@@ -138,13 +208,24 @@ def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias
     return Bias(b, masked_std(force, free), int(free.sum()))
 
 
+def run_edges(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and stops of the runs of Trues in ``mask``; the steps taken in one byte per sample
+    (-1, 0, 1: the same indices as :func:`run_edges_plain`'s int64 steps, an eighth of the memory)."""
+    edges = np.diff(mask.view(np.int8) if mask.dtype == bool else mask.astype(np.int8),
+                    prepend=np.int8(0), append=np.int8(0))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
+def run_edges_plain(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`run_edges` with the steps as int64 (the reference, for the tests)."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
 def segments(mask: np.ndarray, breaks: np.ndarray, merge: int) -> list[tuple[int, int]]:
     """Runs ``[start, stop)`` where ``mask`` holds, joining runs closer than ``merge`` samples,
     never across a time gap (``breaks``: indices where a gap ends)."""
-    m = mask.astype(np.int8)
-    edges = np.diff(np.concatenate([[0], m, [0]]))
-    starts = np.flatnonzero(edges == 1)
-    stops = np.flatnonzero(edges == -1)
+    starts, stops = run_edges(mask)
     if not len(starts):
         return []
     gaps = np.sort(np.asarray(breaks))
@@ -197,10 +278,16 @@ def estimate_normal(displacements: np.ndarray, force_magnitude: np.ndarray) -> t
             f"(rms {np.sqrt(max(w[-1], 0) / max(len(displacements), 1)) * 1e3:.3f} mm); give it with --normal"
         )
     n = v[:, -1]
-    depth = displacements @ n
-    if np.dot(depth - depth.mean(), force_magnitude - force_magnitude.mean()) < 0:
+    if _centred_dot(displacements @ n, force_magnitude.copy()) < 0:
         n = -n
     return n / np.linalg.norm(n), float(w[-1] / w.sum())
+
+
+def _centred_dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``np.dot(a - a.mean(), b - b.mean())``, each centred in place (``a`` and ``b`` are overwritten)."""
+    np.subtract(a, a.mean(), out=a)
+    np.subtract(b, b.mean(), out=b)
+    return float(np.dot(a, b))
 
 
 def normal_from_force(force: np.ndarray, displacements: np.ndarray) -> np.ndarray:
@@ -211,9 +298,7 @@ def normal_from_force(force: np.ndarray, displacements: np.ndarray) -> np.ndarra
     if norm <= 0:
         raise FitError("cannot estimate the contact normal: the mean contact force is zero; give it with --normal")
     n = mean / norm
-    mag = row_norms(force)
-    depth = displacements @ n
-    if np.dot(depth - depth.mean(), mag - mag.mean()) < 0:
+    if _centred_dot(displacements @ n, row_norms(force)) < 0:
         n = -n
     return np.asarray(n)
 

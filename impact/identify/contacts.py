@@ -9,7 +9,7 @@ import numpy as np
 from impact.errors import FitError
 from impact.identify.align import AlignedStreams
 from impact.identify.blocked import masked_std, row_norms
-from impact.identify.contact import Bias, estimate_bias, segments, smooth
+from impact.identify.contact import Bias, estimate_bias, offset_column, segments, smoothed_above
 from impact.identify.options import IdentifyOptions
 from impact.identify.timebase import GAP_FACTOR
 
@@ -82,14 +82,10 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
     breaks = contact_breaks(tv)
     merge = max(1, int(round(MERGE_S / dt_med)))
     # detect on the force averaged over a few samples, so that noise alone does not count as contact
-    # (each axis of F - b smoothed, then |.|: sqrt((x^2 + y^2) + z^2), the sum np.linalg.norm makes of a row)
-    sq = np.zeros(len(raw))
-    for i in range(3):
-        axis = smooth(raw[:, i] - b[i], SMOOTH_SAMPLES)
-        sq += np.multiply(axis, axis, out=axis)
-    mag_s = np.sqrt(sq, out=sq)
-    rough = [s for s in segments(mag_s > opt.threshold, breaks, merge) if s[1] - s[0] >= 2]
-    del sq, mag_s
+    # (each axis of F - b smoothed, then |.|), one block of rows at a time
+    axes = [offset_column(raw, b, i) for i in range(3)]
+    rough = [s for s in segments(smoothed_above(axes, len(raw), SMOOTH_SAMPLES, opt.threshold), breaks, merge)
+             if s[1] - s[0] >= 2]
     if not rough:
         raise _no_contact(raw, b, opt.threshold)
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))

@@ -162,6 +162,7 @@ def onset_corrections(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.n
     """
     X = np.stack([z, zd], axis=1)
     Xd, Xm = demean_by_group(X, groups, n_groups)
+    del X  # not read again: its memory back before the least squares
     fd, fm = demean_by_group(f, groups, n_groups)
     theta = np.linalg.lstsq(Xd, fd, rcond=None)[0]
     c = fm.ravel() - Xm @ theta

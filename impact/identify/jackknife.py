@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-BLOCK_BYTES = 8 << 20  # masked sums of one block of segments (bounds the scratch memory)
+BLOCK_BYTES = 2 << 20  # masked sums of one block of segments (bounds the scratch memory; any size, same bits)
 
 
 def rss_theta(A: np.ndarray, b: np.ndarray, c: float | np.ndarray) -> tuple[float, np.ndarray]:

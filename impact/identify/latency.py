@@ -107,13 +107,18 @@ class _Scan:
         self._blocks = _GroupBlocks.of(self.group, self.f, self.n_groups)
 
     def sums(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self._blocks is not None:
+            return self._blocks.sums_by_chunks(lambda a, b: self._shifted(tau, a, b))
         ts = self.t - tau
         z = np.interp(ts, self.d.t_w, self.d.zn_w)
         v = np.interp(ts, self.d.t_w, self.d.vn_w)
         del ts
-        if self._blocks is not None:
-            return self._blocks.sums(z, v, overwrite=True)  # z and v are this call's own
         return _segment_sums(z, v, self.f, self.group, self.n_groups)
+
+    def _shifted(self, tau: float, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """The kinematics along n ``tau`` earlier at the samples ``a .. b`` (every one its own interpolation)."""
+        ts = self.t[a:b] - tau
+        return np.interp(ts, self.d.t_w, self.d.zn_w), np.interp(ts, self.d.t_w, self.d.vn_w)
 
     def rss(self, tau: float, weights: np.ndarray | None = None) -> float:
         A, b, c = self.sums(tau)
@@ -160,6 +165,29 @@ class _GroupBlocks:
         x0 = np.subtract(z, np.repeat(np.add.reduceat(z, starts) / counts, counts), out=z if overwrite else None)
         x1 = np.subtract(v, np.repeat(np.add.reduceat(v, starts) / counts, counts), out=v if overwrite else None)
         per_run = [np.add.reduceat(a * b, starts) for a, b in ((x0, x0), (x0, x1), (x1, x1), (x0, fd), (x1, fd))]
+        return self._assemble(per_run)
+
+    def sums_by_chunks(self, shifted: Callable[[int, int], tuple[np.ndarray, np.ndarray]], chunk: int = 1 << 16
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``sums(*shifted(0, K))``, over chunks of whole runs of about ``chunk`` samples (``shifted(a, b)``:
+        z and v of the samples ``a .. b``, the caller's own arrays): each run's sums are its own
+        ``np.add.reduceat`` over the same values, so these are the same bits, with temporaries one
+        chunk long instead of the samples' length (tests/test_identify_lean.py)."""
+        starts, counts, total = self.starts, self.counts, len(self.fd)
+        edges = np.unique(np.concatenate([[0], np.searchsorted(starts, np.arange(chunk, total, chunk)), [len(starts)]]))
+        parts: list[list[np.ndarray]] = [[] for _ in range(5)]
+        for r0, r1 in zip(edges[:-1].tolist(), edges[1:].tolist()):
+            s0, s1 = int(starts[r0]), int(starts[r1]) if r1 < len(starts) else total
+            z, v = shifted(s0, s1)
+            loc, cnt, fd = starts[r0:r1] - s0, counts[r0:r1], self.fd[s0:s1]
+            x0 = np.subtract(z, np.repeat(np.add.reduceat(z, loc) / cnt, cnt), out=z)
+            x1 = np.subtract(v, np.repeat(np.add.reduceat(v, loc) / cnt, cnt), out=v)
+            for k, (a, b) in enumerate(((x0, x0), (x0, x1), (x1, x1), (x0, fd), (x1, fd))):
+                parts[k].append(np.add.reduceat(a * b, loc))
+        return self._assemble([np.concatenate(p) for p in parts])
+
+    def _assemble(self, per_run: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The per-segment (G, 2, 2), (G, 2) sums from the runs' five sums, and the force's (G,)."""
         A = np.zeros((self.n_groups, 2, 2))
         b = np.zeros((self.n_groups, 2))
         A[self.ids, 0, 0], A[self.ids, 0, 1], A[self.ids, 1, 1] = per_run[0], per_run[1], per_run[2]

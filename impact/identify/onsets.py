@@ -92,19 +92,23 @@ def _regions(segs: list[Segment], bounds: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarray, proj: Projection,
-             t_w: np.ndarray) -> ContactSamples:
+             t_w: np.ndarray, fitted_only: bool = False) -> ContactSamples:
     """The samples of ``spans``, each segment's written into its place (no per-segment parts kept
-    beside the whole: the same values as :func:`collect_plain`'s concatenation)."""
+    beside the whole: the same values as :func:`collect_plain`'s concatenation). ``fitted_only``:
+    only what the onset corrections read (z, zd, f, group; t and local left empty)."""
     n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
     total = sum(b - a for a, b in spans)
-    z, zd, ff, t = (np.empty(total) for _ in range(4))
-    group, local = np.empty(total, dtype=np.int_), np.empty(total, dtype=np.int_)
+    z, zd, ff = (np.empty(total) for _ in range(3))
+    t, local = (np.empty(0), np.empty(0, dtype=np.int_)) if fitted_only else (np.empty(total),
+                                                                               np.empty(total, dtype=np.int_))
+    group = np.empty(total, dtype=np.int_)
     at = 0
     for j, (a, b) in enumerate(spans):
         out = slice(at, at + b - a)
         z[out] = (pos[a:b] - segs[j].onset) @ n + shift[j]
-        zd[out], ff[out], t[out] = vel[a:b] @ n, f[a:b], t_w[a:b]
-        group[out], local[out] = j, np.arange(a, b)
+        zd[out], ff[out], group[out] = vel[a:b] @ n, f[a:b], j
+        if not fitted_only:
+            t[out], local[out] = t_w[a:b], np.arange(a, b)
         at += b - a
     return ContactSamples(z, zd, ff, t, group, local)
 
@@ -173,8 +177,9 @@ def refine_onsets(aligned: AlignedStreams, contacts: Contacts, proj: Projection,
     spans = [(s.start, s.stop) for s in segs]
     shift = np.zeros(len(segs))
     for rnd in range(ONSET_ROUNDS):
-        s = _collect(segs, spans, shift, proj, t_w)
+        s = _collect(segs, spans, shift, proj, t_w, fitted_only=True)
         theta0, c = onset_corrections(s.z, s.zd, s.f, s.group, len(segs))
+        del s  # not read again: its memory back before the next round's samples are made
         if not theta0[0] > 0:
             raise _non_positive_stiffness(theta0[0])
         shift = shift + c / theta0[0]  # each segment's reference moved to its estimated true onset

@@ -77,7 +77,7 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
     """Kinematics on the windows, the wrench read in ``reading``, normal and sign, normal force."""
     rows = contacts.window_rows
     kinematics = kinematics_for(prep.method, prep.robot, aligned.kin, prep.motion)
-    motion = kinematics.motion(aligned.valid_rows[rows], aligned.t, contacts.windows, report.notes, reading)
+    motion = kinematics.motion(aligned.rows_of(rows), aligned.t, contacts.windows, report.notes, reading)
     pos = motion.position
     force = contacts.window_force
     if motion.rotation is not None:
