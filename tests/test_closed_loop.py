@@ -234,8 +234,10 @@ def test_approach_arrives_in_the_node_configuration_with_no_self_motion(robot):
     posture = NodePosture()
     q_start, q_contact, path = planned_approach(robot, CONTACT, N, 0.25, posture)
     gaps = {}
-    for name, config, ref in (("held", ControllerConfig(f_des=30.0), path),
-                              ("free", ControllerConfig(f_des=30.0, null_feedforward=False, posture_gain=0.0), None)):
+    aim = 0.97  # the approach speed (0.97 x 0.6 m/s) this drift was measured at, before the default aim became 0.95
+    for name, config, ref in (("held", ControllerConfig(f_des=30.0, speed_factor=aim), path),
+                              ("free", ControllerConfig(f_des=30.0, null_feedforward=False, posture_gain=0.0,
+                                                        speed_factor=aim), None)):
         block = KelvinVoigtBlock(DICE.stiffness, DICE.damping, surface=CONTACT, normal=N)
         ctl = ImpactController(robot, N, FixedSpeedLimit(0.6), DICE, config, posture_path=ref)
         run = run_impact(robot, q_start, block, ctl, DICE.max_penetration, duration=1.2, settle_after_contact=0.05,

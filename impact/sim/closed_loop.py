@@ -89,7 +89,7 @@ class ControllerConfig:
     accel_fraction: float = 0.8  # approach acceleration: this fraction of the joint-limit-consistent maximum
     jerk_fraction: float = 0.5  # approach jerk: this fraction of the torque-rate-consistent maximum
     limit_margin: float = 1.0  # contact: zdd* kept where qdd* and tau stay within this fraction of the limits
-    speed_factor: float = 0.97  # approach at this fraction of the looked-up safe speed (torque-rate margin)
+    speed_factor: float = 0.95  # approach at this fraction of the looked-up safe speed (torque-rate margin)
     accel_margin_time: float = 0.03  # while accelerating at a, aim a times this (s) below the limit
     damping_ratio: float = 1.0  # admittance damping ratio on the planned stiffness
     penetration_soft: float = 0.8  # fraction of z_max where the force reference starts to yield
