@@ -1,31 +1,52 @@
-"""Commands resolved by name on first use: the one place where the CLI defers an import.
+"""Commands resolved by name on first use, and their work imported when they run.
 
-Every CLI module imports what it needs at its top and exposes ``register(parent: typer.Typer) -> None``,
-which adds its command (or its group) to ``parent``. A group (the application, ``tables``, ``simulate``,
-``robot``, ``logs``) lists its commands as :class:`Lazy` entries: a name, the module that registers it and
-the summary its ``--help`` lists. The module is imported when the command line names the command (to run
-it, to print its help or to complete its options), not before: ``impact --help`` and ``impact tables
---help`` import no command module, and so none of the heavy lower layers (pinocchio, casadi, scipy,
-matplotlib, dask, pylibfranka).
+Every command module exposes ``register(parent: typer.Typer) -> None``, which adds its command (or its group)
+to ``parent``. A group (the application, ``tables``, ``simulate``, ``robot``, ``logs``) lists its commands as
+:class:`Lazy` entries: a name, the module that registers it and the summary its ``--help`` lists. The module is
+imported when the command line names the command (to run it, to print its help or to complete its options),
+not before: ``impact --help`` and ``impact tables --help`` import no command module.
 
-Start-up, measured on the 2-core build machine against the start tree (06483f1: the application imported
-every command module at start-up, and the lower layers inside the command functions): median of 11 runs of
-``--help``, the two trees alternating, load average about 4 (other jobs running), CPU time (user + system)
-with the wall time in brackets:
+A command module declares the command's options and help and imports only light modules at its top (typer,
+rich, the CLI's option modules). The work, which needs the heavy lower layers (NumPy, Pinocchio, the planner
+and its solvers, SciPy, casadi, pandas, pyarrow, matplotlib, dask, pylibfranka), is in a ``*_run`` sibling
+(:mod:`impact.cli.plan_run` for :mod:`impact.cli.plan`), or a lower layer for the small commands, which the
+command's function imports when it runs, with a comment saying so. So ``--help`` of every command imports none
+of them (tests/test_cli_lazy.py checks each one), and a run imports what it did before. NumPy's
+floating-point warnings are off while a command runs (:func:`quiet_floating_point`).
 
-==============================  ===============  ===============
-command                          before           after
-==============================  ===============  ===============
-``impact --help``                0.42 s (0.82)    0.22 s (0.43)
-``impact tables --help``         0.53 s (1.00)    0.34 s (0.67)
-``impact tables lookup --help``  0.53 s (0.88)    0.52 s (0.81)
-``impact plan --help``           0.58 s (1.11)    1.16 s (2.10)
-==============================  ===============  ===============
+Start-up, measured on the 2-core build machine against 1d62647 (the command modules imported their work at
+their top): median of 11 runs of each ``--help``, the two trees alternating, CPU time (user + system) with the
+wall time in brackets; other jobs were running (load average 4.0 to 5.1; a first series at 2.6 to 4.9
+gave the same picture, plan 1.95 -> 0.61 s):
 
-``plan --help`` pays for the plan module's imports at its top (the planner: scipy.optimize, casadi; the robot
-presets: pinocchio, scipy.spatial), which a run of ``impact plan`` imports in both trees (``plan --q ... --json``,
-median of 5, each tree with its own lower layers: 1.54 s CPU before, 1.38 s after). Deferring them again would
-take a second, lazily imported module per command.
+===================================  ===============  ===============
+command                              before           after
+===================================  ===============  ===============
+``impact --help``                    0.25 s (0.50)    0.25 s (0.50)
+``impact identify --help``           1.20 s (1.73)    0.36 s (0.53)
+``impact plan --help``               1.29 s (1.91)    0.36 s (0.55)
+``impact tables --help``             0.35 s (0.51)    0.34 s (0.51)
+``impact tables build --help``       1.26 s (1.28)    0.34 s (0.34)
+``impact tables inspect --help``     0.51 s (0.52)    0.33 s (0.35)
+``impact tables lookup --help``      0.57 s (1.14)    0.42 s (0.85)
+``impact tables verify --help``      1.38 s (2.18)    0.41 s (0.60)
+``impact tables export --help``      0.88 s (1.29)    0.35 s (0.52)
+``impact tables plot --help``        1.10 s (2.18)    0.42 s (0.86)
+``impact simulate --help``           0.30 s (0.60)    0.31 s (0.61)
+``impact simulate logs --help``      1.45 s (2.66)    0.52 s (0.99)
+``impact simulate info --help``      0.69 s (1.07)    0.42 s (0.63)
+``impact simulate impact --help``    2.02 s (2.98)    0.45 s (0.65)
+``impact simulate campaign --help``  1.53 s (2.25)    0.42 s (0.62)
+``impact robot --help``              0.40 s (0.60)    0.39 s (0.58)
+``impact robot learn --help``        1.31 s (1.68)    0.36 s (0.47)
+``impact robot impact --help``       1.26 s (1.83)    0.37 s (0.54)
+``impact robot move --help``         1.22 s (1.78)    0.34 s (0.49)
+``impact logs --help``               0.34 s (0.51)    0.33 s (0.48)
+``impact logs info --help``          0.55 s (0.81)    0.32 s (0.47)
+===================================  ===============  ===============
+
+A command that runs imports what it did before: ``plan --q ... --json`` 1.19 s CPU before, 1.10 s after,
+``tables lookup`` 0.45 s and 0.46 s (median of 11 each, same series).
 """
 from __future__ import annotations
 
