@@ -175,3 +175,15 @@ def test_smoothed_magnitude_above_by_blocks_is_the_plain_one() -> None:
         assert _same(smoothed_above(axes, n, 5, 2.0), ref)
         norms = smoothed_above([lambda lo, hi: row_norms(raw[lo:hi], b)], n, 5, 2.0)
         assert _same(norms, smooth(row_norms(raw, b), 5) > 2.0)
+
+
+def test_demean_by_group_in_place_is_the_plain_one() -> None:
+    rng = np.random.default_rng(12)
+    groups = np.sort(rng.integers(0, 30, 5000))
+    for shape in ((5000,), (5000, 2), (5000, 3)):
+        values = rng.normal(0, 1, shape)
+        ref = demean_by_group_plain(values, groups, 30)
+        own = values.copy()
+        got = demean_by_group(own, groups, 30, in_place=True)
+        assert got[0] is own or got[0].base is own  # written over, not copied
+        assert _same(got[0], ref[0]) and _same(got[1], ref[1])

@@ -293,12 +293,16 @@ def _centred_dot(a: np.ndarray, b: np.ndarray) -> float:
 def normal_from_force(force: np.ndarray, displacements: np.ndarray) -> np.ndarray:
     """Unit normal along the mean contact force (frictionless contact), pointing into the
     material: the way the tool moves as the force grows."""
-    mean = force.mean(axis=0)
+    return normal_from_mean_force(force.mean(axis=0), row_norms(force), displacements)
+
+
+def normal_from_mean_force(mean: np.ndarray, magnitude: np.ndarray, displacements: np.ndarray) -> np.ndarray:
+    """:func:`normal_from_force` from the contact force's mean and its rows' norms (``magnitude``, read only)."""
     norm = float(np.linalg.norm(mean))
     if norm <= 0:
         raise FitError("cannot estimate the contact normal: the mean contact force is zero; give it with --normal")
     n = mean / norm
-    if _centred_dot(displacements @ n, row_norms(force)) < 0:
+    if _centred_dot(displacements @ n, magnitude.copy()) < 0:
         n = -n
     return np.asarray(n)
 

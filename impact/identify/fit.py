@@ -15,6 +15,7 @@ standard errors for the 95 % intervals.
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -29,6 +30,9 @@ def batch_fit(z: np.ndarray, zd: np.ndarray, f: np.ndarray, regularization: floa
     F = np.asarray(f, dtype=float)[None, :]  # 1 x K
     gram = S @ S.T + regularization * np.eye(2)
     return np.linalg.solve(gram.T, (F @ S.T).ravel())  # gram is symmetric: E = FS^T gram^-1
+
+
+_Sums = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # running a, b, c, p, q of eqs. 20, 21
 
 
 class RecursiveLeastSquares:
@@ -48,10 +52,11 @@ class RecursiveLeastSquares:
         self.count += 1
         return self.estimate
 
-    def update_many(self, z: np.ndarray, zd: np.ndarray, f: np.ndarray, chunk: int = 65536) -> np.ndarray:
-        """Add samples in order; ``(K, 2)`` estimates after each one (vectorised eqs. 20-22)."""
-        z, zd, f = (np.asarray(a, dtype=float) for a in (z, zd, f))
-        out = np.empty((len(z), 2))
+    def _running_sums(self, z: np.ndarray, zd: np.ndarray, f: np.ndarray, chunk: int
+                      ) -> Iterator[tuple[slice, _Sums]]:
+        """Eqs. 20, 21 chunk by chunk: each chunk's slice and its running sums (a, b, c, p, q), the
+        sums of the samples so far carried into ``SS`` and ``FS`` after each chunk."""
+        z, zd, f = (np.asarray(v, dtype=float) for v in (z, zd, f))
         for start in range(0, len(z), chunk):
             sl = slice(start, start + chunk)
             a = self.SS[0, 0] + np.cumsum(z[sl] * z[sl])
@@ -59,27 +64,26 @@ class RecursiveLeastSquares:
             c = self.SS[1, 1] + np.cumsum(zd[sl] * zd[sl])
             p = self.FS[0] + np.cumsum(f[sl] * z[sl])
             q = self.FS[1] + np.cumsum(f[sl] * zd[sl])
-            out[sl] = _solve2(a, b, c, p, q, self.regularization)
+            yield sl, (a, b, c, p, q)
             self.SS = np.array([[a[-1], b[-1]], [b[-1], c[-1]]])
             self.FS = np.array([p[-1], q[-1]])
             self.count += len(a)
+
+    def update_many(self, z: np.ndarray, zd: np.ndarray, f: np.ndarray, chunk: int = 65536) -> np.ndarray:
+        """Add samples in order; ``(K, 2)`` estimates after each one (vectorised eqs. 20-22)."""
+        out = np.empty((len(z), 2))
+        for sl, sums in self._running_sums(z, zd, f, chunk):
+            a, b, c, p, q = sums
+            out[sl] = _solve2(a, b, c, p, q, self.regularization)
         return out
 
     def update_last(self, z: np.ndarray, zd: np.ndarray, f: np.ndarray, chunk: int = 65536) -> np.ndarray:
-        """``update_many(z, zd, f, chunk)[-1]``: the same sums chunk by chunk, without the (K, 2) trace."""
-        z, zd, f = (np.asarray(a, dtype=float) for a in (z, zd, f))
+        """``update_many(z, zd, f, chunk)[-1]``: the same sums chunk by chunk, without the (K, 2) trace
+        (eq. 22 is elementwise: solved for the last sample alone, the same bits)."""
         last = self.estimate
-        for start in range(0, len(z), chunk):
-            sl = slice(start, start + chunk)
-            a = self.SS[0, 0] + np.cumsum(z[sl] * z[sl])
-            b = self.SS[0, 1] + np.cumsum(z[sl] * zd[sl])
-            c = self.SS[1, 1] + np.cumsum(zd[sl] * zd[sl])
-            p = self.FS[0] + np.cumsum(f[sl] * z[sl])
-            q = self.FS[1] + np.cumsum(f[sl] * zd[sl])
-            last = _solve2(a[-1:], b[-1:], c[-1:], p[-1:], q[-1:], self.regularization)[-1]  # elementwise
-            self.SS = np.array([[a[-1], b[-1]], [b[-1], c[-1]]])
-            self.FS = np.array([p[-1], q[-1]])
-            self.count += len(a)
+        for _, sums in self._running_sums(z, zd, f, chunk):
+            a, b, c, p, q = (x[-1:] for x in sums)
+            last = _solve2(a, b, c, p, q, self.regularization)[-1]
         return np.asarray(last)
 
     @property
@@ -130,15 +134,17 @@ def _newey_west(X: np.ndarray, u: np.ndarray, lags: int) -> np.ndarray:
     return np.asarray(S)
 
 
-def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int) -> tuple[np.ndarray, np.ndarray]:
-    """Values minus their group means, and the group means (``values`` may be 2-D, rows = samples)."""
+def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int, in_place: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Values minus their group means, and the group means (``values`` may be 2-D, rows = samples;
+    ``in_place``: ``values``, a C-ordered float array the caller owns, is overwritten and returned)."""
     counts = np.bincount(groups, minlength=n_groups).astype(float)
     v2 = values.reshape(len(values), -1)
     means: np.ndarray = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
     means /= np.maximum(counts, 1.0)[:, None]
     # column by column: one column of gathered means at a time (elementwise: the same bits as
-    # demean_by_group_plain's v2 - means[groups])
-    out = np.empty(v2.shape)
+    # demean_by_group_plain's v2 - means[groups]); the means are all taken before any value changes
+    out = v2 if in_place and values.flags.c_contiguous and values.dtype == np.float64 else np.empty(v2.shape)
     for j in range(v2.shape[1]):
         np.subtract(v2[:, j], means[groups, j], out=out[:, j])
     return out.reshape(values.shape), means.reshape((n_groups, *values.shape[1:]))
@@ -161,8 +167,8 @@ def onset_corrections(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.n
     segment's ``z`` by ``c_j / k`` moves its reference onto the true contact onset.
     """
     X = np.stack([z, zd], axis=1)
-    Xd, Xm = demean_by_group(X, groups, n_groups)
-    del X  # not read again: its memory back before the least squares
+    Xd, Xm = demean_by_group(X, groups, n_groups, in_place=True)  # X is not read again
+    del X
     fd, fm = demean_by_group(f, groups, n_groups)
     theta = np.linalg.lstsq(Xd, fd, rcond=None)[0]
     c = fm.ravel() - Xm @ theta
@@ -180,11 +186,11 @@ def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarr
     n_params = 2 + (n_groups if onset_estimated else 0)
     dof = max(K - n_params, 1)
     sigma2 = rss / dof
-    Xd = demean_by_group(X, groups, n_groups)[0] if onset_estimated else X
     raw = X.T @ X
-    del X  # each (K, .) array let go once the last expression that reads it is done (same values)
-    rd = demean_by_group(resid, groups, n_groups)[0] if onset_estimated else resid
-    del resid
+    # demeaned in place (the raw arrays are not read again): the same values as fresh copies
+    Xd = demean_by_group(X, groups, n_groups, in_place=True)[0] if onset_estimated else X
+    rd = demean_by_group(resid, groups, n_groups, in_place=True)[0] if onset_estimated else resid
+    del X, resid
     XtX = Xd.T @ Xd
     XtX_inv = np.linalg.pinv(XtX)
     cov_ols = sigma2 * XtX_inv
@@ -293,9 +299,7 @@ def depth_trend(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray
     """Tangent stiffness at a quarter and at nine tenths of the deepest penetration, from a quadratic fit."""
     if len(z) < 20 or not np.isfinite(z).all() or z.max() <= 0:
         return None
-    X = np.stack([z, z * z, zd], axis=1)
-    Xd = demean_by_group(X, groups, n_groups)[0]
-    del X  # not read again: its memory back before the least squares
+    Xd = demean_by_group(np.stack([z, z * z, zd], axis=1), groups, n_groups, in_place=True)[0]
     fd = demean_by_group(f, groups, n_groups)[0]
     theta, *_ = np.linalg.lstsq(Xd, fd, rcond=None)
     r = fd - Xd @ theta

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.identify.align import AlignedStreams, PreparedStreams
-from impact.identify.blocked import row_norms
-from impact.identify.contact import detect_sign, estimate_normal, normal_from_force
+from impact.identify.blocked import masked_mean, row_norms
+from impact.identify.contact import detect_sign, estimate_normal, normal_from_mean_force
 from impact.identify.contacts import Contacts
 from impact.identify.frames import Reading
 from impact.identify.messages import Diagnostics
@@ -31,16 +31,20 @@ class Projection:
     f: np.ndarray  # (W,) N, normal force on the material
 
 
-def _normal(force: np.ndarray, disp: np.ndarray, opt: IdentifyOptions,
+def _normal(force: np.ndarray, mean: np.ndarray, pos: np.ndarray, rough: list[tuple[int, int]], opt: IdentifyOptions,
             report: Diagnostics) -> tuple[np.ndarray, str, float]:
-    """The contact normal, where it comes from, and its angle to the motion (deg)."""
+    """The contact normal, where it comes from, and its angle to the motion (deg); ``force`` and ``pos``
+    on the window samples, ``rough`` the contact runs among them, ``mean`` the contact force's mean."""
     if opt.normal is not None:
         n = np.asarray(opt.normal, float)
         return n / np.linalg.norm(n), "given (--normal)", float("nan")
-    n_motion, share = estimate_normal(disp, row_norms(force))
+    disp = _displacements(pos, rough)
+    # = row_norms(force[in_contact]), run by run (each row's norm its own): no (R, 3) copy of the force
+    magnitude = np.concatenate([row_norms(force[a:b]) for a, b in rough])
+    n_motion, share = estimate_normal(disp, magnitude)
     if opt.normal_from == "motion":
         return n_motion, f"estimated from the motion during contact ({100 * share:.1f} % of it along n)", float("nan")
-    n = normal_from_force(force, disp)
+    n = normal_from_mean_force(mean, magnitude, disp)
     angle = float(np.degrees(np.arccos(np.clip(abs(n @ n_motion), -1.0, 1.0))))
     source = (f"estimated from the contact force direction, oriented by the motion into the material "
               f"(the motion's principal axis is {angle:.1f} deg away)")
@@ -83,12 +87,13 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
     if motion.rotation is not None:
         force = np.einsum("nij,nj->ni", motion.rotation, force)
     rough_local = contacts.rough_local
-    in_contact = np.concatenate([np.arange(a, b) for a, b in rough_local])
-    disp = _displacements(pos, rough_local)
-    n, normal_source, normal_angle = _normal(force[in_contact], disp, opt, report)
+    in_contact = np.zeros(len(force), dtype=bool)  # the rough runs: sorted, apart (force[mask] = force[indices])
+    for a, b in rough_local:
+        in_contact[a:b] = True
+    direction = masked_mean(force, in_contact)  # = force[in_contact].mean(axis=0), by blocks
+    n, normal_source, normal_angle = _normal(force, direction, pos, rough_local, opt, report)
     fn_raw = force @ n
     sign, sign_source = _sign(fn_raw[in_contact], opt, report)
-    direction = force[in_contact].mean(axis=0)
     if np.linalg.norm(direction) > 0:
         angle = np.degrees(np.arccos(np.clip(abs(direction @ n) / np.linalg.norm(direction), -1, 1)))
         if angle > 20:

@@ -33,22 +33,22 @@ LEFT, RIGHT = _edge_matrices()
 def smooth_pieces(x: np.ndarray, splits: np.ndarray) -> np.ndarray:
     """``x`` smoothed within each piece ``np.split(range(len(x)), splits)`` (pieces under 7 samples kept)."""
     x = np.asarray(x, dtype=float)
-    y = x.copy()
     bounds = np.concatenate([[0], np.asarray(splits, dtype=int), [len(x)]])
     starts, ends = bounds[:-1], bounds[1:]
     long_enough = ends - starts >= WINDOW
     starts, ends = starts[long_enough], ends[long_enough]
     if not len(starts):
-        return np.asarray(y)
-    # interior: the centred filter, used only where the whole window lies inside one piece
-    full = np.convolve(x, CENTRE, mode="same")
+        return np.asarray(x.copy())
+    # interior: the centred filter, used only where the whole window lies inside one piece; elsewhere
+    # the samples as they are (written into the filter's own output: no copy of x beside it)
+    y = np.convolve(x, CENTRE, mode="same")
     inside = np.zeros(len(x) + 1, dtype=np.int32)  # pieces do not overlap: counts are 0 or 1
     np.add.at(inside, starts + HALF, 1)
     np.add.at(inside, ends - HALF, -1)
-    interior = np.cumsum(inside[:-1], dtype=np.int32) > 0
+    outside = np.cumsum(inside[:-1], dtype=np.int32) == 0
     del inside
-    np.copyto(y, full, where=interior)  # = y[interior] = full[interior], without the gathered copy
-    del full, interior
+    np.copyto(y, x, where=outside)  # = x.copy() with y[interior] = full[interior]
+    del outside
     # edges: the quadratic through the piece's first or last seven samples
     offsets = np.arange(WINDOW)
     y[starts[:, None] + np.arange(HALF)] = x[starts[:, None] + offsets] @ LEFT.T
