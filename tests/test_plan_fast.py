@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from impact.errors import PlanError
+from impact.errors import ModelError, PlanError
 from impact.material import Material
 from impact.plan import PlanOptions, Planner, PlanStatus
 from impact.plan import fast
@@ -343,3 +343,30 @@ def test_core_ranking_of_the_binding_limits_is_the_references_on_the_same_multip
         ties += len(set(sens.values())) < len(sens)
     assert checked >= 150, checked
     print(f"ranking checked on {checked} certified cases ({ties} with equal sums)")
+
+
+def test_the_dual_clean_up_certifies_vertices_the_ratio_test_left_a_little_outside(robot):
+    """bench/plan.py's 1000 random configurations and materials: on 15 of them the primal simplex ends on an
+    optimal basis whose vertex passes a row by 6e-11 to 1e-5 (Harris's ratio test lets rows be passed by its
+    tolerance); dual simplex steps then take the violated rows in, keeping the multipliers >= 0, until the
+    certificate holds. Every case is certified by the core and agrees with the reference path (DAQP) to 1e-9."""
+    rng = np.random.default_rng(0)  # bench/plan.py's cases(robot, 1000): the same draws
+    lim = robot.limits
+    ref, quick = Planner(robot, PlanOptions()), Planner(robot, PlanOptions(core="fast"))
+    n = certified = 0
+    worst = 0.0
+    while n < 1000:
+        q = lim.q_min + (0.02 + 0.96 * rng.uniform(size=7)) * (lim.q_max - lim.q_min)
+        try:
+            robot.contact_terms(q, np.array([0.0, 0.0, -1.0]))
+        except ModelError:  # no contact direction there: bench/plan.py draws again
+            continue
+        mat = Material("bench", 10 ** rng.uniform(2, 4.5), rng.uniform(0, 60), 10 ** rng.uniform(-3, -1.2))
+        n += 1
+        b = quick.solve(q, mat)
+        certified += b.solver == fast.SOLVER_LABEL
+        a = ref.solve(q, mat)
+        worst = max(worst, abs(b.v_max - a.v_max) / max(abs(a.v_max), 1e-3))
+    print(f"dual clean-up: {certified} of {n} certified by the core; worst relative difference {worst:.1e}")
+    assert certified == n
+    assert worst <= 1e-9

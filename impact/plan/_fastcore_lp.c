@@ -53,6 +53,67 @@ static void multipliers(const double *BT, const double *basis, int m, int n, dou
     for (int i = 0; i < n; i++) if (basis[i] >= 0.0) lam[(int)basis[i]] = BT[(ptrdiff_t)i * n];
 }
 
+/* Basis position sel := the row whose representation in the basis rows is alpha (alpha_j = row . column j of
+ * B^-1): the product-form update of B^-1's columns. */
+static inline void replace_row(double *BT, const double *alpha, int sel, int n) {
+    double *cs = BT + (ptrdiff_t)sel * n, piv = alpha[sel];
+    for (int q = 0; q < n; q++) cs[q] /= piv;
+    for (int j = 0; j < n; j++) {
+        if (j == sel || alpha[j] == 0.0) continue;
+        double *cj = BT + (ptrdiff_t)j * n, a = alpha[j];
+        for (int q = 0; q < n; q++) cj[q] -= a * cs[q];
+    }
+}
+
+/* The basis's vertex B^-1 b afresh (b: hv on real rows, the current y_k on artificial ones; no drift of the
+ * steps' sums), into y via d. */
+static inline void vertex(const double *BT, const double *basis, const double *hv, int n, double *y, double *d) {
+    for (int q = 0; q < n; q++) {
+        double s2 = 0.0;
+        for (int j = 0; j < n; j++)
+            s2 += BT[(ptrdiff_t)j * n + q] * (basis[j] >= 0.0 ? hv[(int)basis[j]] : y[(int)(-1.0 - basis[j])]);
+        d[q] = s2;
+    }
+    memcpy(y, d, sizeof(double) * n);
+}
+
+/* Clean-up of an optimal basis whose vertex passes a row by more than feas_tol (the Harris ratio test lets a
+ * row be passed by its tolerance, and degenerate steps can add up): dual simplex steps, each taking the most
+ * violated row into the basis in place of the basic row whose multiplier reaches 0 first (a free variable's
+ * unit row first: its multiplier must stay 0), which keeps the multipliers >= 0. At most 2 n steps; y and lam
+ * are the last basis's. Returns 1 when no row is passed by more than feas_tol. */
+static int dual_cleanup(const double *G, const double *hv, int m, int n, double feas_tol, double *BT, double *basis,
+                        double *inb, double *y, double *lam, double *alpha, double *d) {
+    for (int k = 0; k < 2 * n; k++) {
+        int r = -1;
+        double worst = feas_tol;
+        for (int i = 0; i < m; i++) {
+            if (inb[i] != 0.0) continue;
+            double v = fc_dot(G + (ptrdiff_t)i * n, y, n) - hv[i];
+            if (v > worst) { worst = v; r = i; }
+        }
+        if (r < 0) return 1;
+        const double *gr = G + (ptrdiff_t)r * n;
+        for (int j = 0; j < n; j++) alpha[j] = fc_dot(gr, BT + (ptrdiff_t)j * n, n);
+        int sel = -1;
+        double best = INFINITY, size = 0.0;
+        for (int j = 0; j < n; j++) {
+            if (basis[j] < 0.0) { if (fabs(alpha[j]) > 1e-9) { sel = j; break; } continue; }
+            if (!(alpha[j] > 1e-9)) continue;
+            double ratio = POS(BT[(ptrdiff_t)j * n]) / alpha[j];
+            if (ratio < best - 1e-15 || (ratio <= best + 1e-15 && alpha[j] > size)) { best = ratio; size = alpha[j]; sel = j; }
+        }
+        if (sel < 0) return 0;
+        replace_row(BT, alpha, sel, n);
+        if (basis[sel] >= 0.0) inb[(int)basis[sel]] = 0.0;
+        basis[sel] = r;
+        inb[r] = sel + 1.0;
+        vertex(BT, basis, hv, n, y, d);
+        multipliers(BT, basis, m, n, lam);
+    }
+    return 0;
+}
+
 /* Primal feasibility (every row to feas_tol), dual feasibility (multipliers >= -CERTIFY_TOL), stationarity
  * G^T lam = e_0 and the duality gap hv . lam - y_0, both to CERTIFY_TOL: together they prove that y_0 is the
  * optimum of max y_0 s.t. G y <= hv. NaN fails every test. Returns 1 when certified. */
@@ -127,15 +188,11 @@ FC_WIDE int fc_lp(const double *G, const double *hv, int m, int n, const Structu
             } else if (sc > score) { sel = i; score = sc; }
         }
         if (sel < 0) { /* optimal on these factors: certified as they are, or confirmed on fresh ones */
-            for (int q = 0; q < n; q++) { /* the basis's vertex B^-1 b afresh (no drift of the steps' sums) */
-                double s2 = 0.0;
-                for (int j = 0; j < n; j++)
-                    s2 += BT[(ptrdiff_t)j * n + q] * (basis[j] >= 0.0 ? hv[(int)basis[j]] : y[(int)(-1.0 - basis[j])]);
-                d[q] = s2;
-            }
-            memcpy(y, d, sizeof(double) * n);
+            vertex(BT, basis, hv, n, y, d);
             multipliers(BT, basis, m, n, lam);
             if (fc_lp_certify(G, hv, m, n, y, lam, feas_tol)) return it;
+            if (dual_cleanup(G, hv, m, n, feas_tol, BT, basis, inb, y, lam, alpha, d) &&
+                fc_lp_certify(G, hv, m, n, y, lam, feas_tol)) return it;
             if (fresh || restarts > 3) return -15;
             since = 32; restarts++; it--;
             continue;
@@ -183,15 +240,8 @@ FC_WIDE int fc_lp(const double *G, const double *hv, int m, int n, const Structu
         /* basis row sel := G[enter]: alpha_j = G_enter . (column j of B^-1) */
         const double *ge = G + (ptrdiff_t)enter * n;
         for (int j = 0; j < n; j++) alpha[j] = fc_dot(ge, BT + (ptrdiff_t)j * n, n);
-        double piv = alpha[sel];
-        if (fabs(piv) < 1e-12) return -11;
-        double *cs = BT + (ptrdiff_t)sel * n;
-        for (int q = 0; q < n; q++) cs[q] /= piv;
-        for (int j = 0; j < n; j++) {
-            if (j == sel || alpha[j] == 0.0) continue;
-            double *cj = BT + (ptrdiff_t)j * n, a = alpha[j];
-            for (int q = 0; q < n; q++) cj[q] -= a * cs[q];
-        }
+        if (fabs(alpha[sel]) < 1e-12) return -11;
+        replace_row(BT, alpha, sel, n);
         basis[sel] = enter;
         inb[enter] = sel + 1.0;
         fresh = 0; since++;
