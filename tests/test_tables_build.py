@@ -302,9 +302,10 @@ def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
     import sys
     import time
 
-    # 45 one-point chunks with a longer horizon: a window of a second or two to interrupt in
+    # 45 one-point chunks with a long horizon: about 5 s of build left after the second chunk to interrupt in
+    # (horizon 80 left 1.4 s on the fast build path, and a CI run once lost that race to the machine's load)
     (folder / "long.toml").write_text(GRID.format(interior="all").replace("chunk_size = 3", "chunk_size = 1")
-                                      + "[planner]\nhorizon = 80\n")
+                                      + "[planner]\nhorizon = 200\n")
     spec = load_grid(folder / "long.toml")
     reference = folder / "long_ref.tbl"
     build_table(spec, reference, workers=1, progress=False)
