@@ -233,3 +233,65 @@ def test_table_mode_run_hits_below_the_robust_optimum_at_the_touch(robot, table,
     last = int(np.flatnonzero(np.isfinite(run.v_limit[:run.detection_index]))[-1])
     assert run.v_limit[last] == pytest.approx(robust_at(run.q[last]), rel=1e-9)  # ideal sensors: q measured = q
     assert result.posture_fallback_fraction is not None and result.posture_fallback_fraction > 0.5
+
+
+# -- MPC mode (`--mode mpc`): the same drawn cases, the nominal planner at the measured posture every cycle (the
+# Fig. 4 MPC run's limit, impact.sim.impact_experiment) with the table's planner settings
+MPC_CFG = dict(runs=2, seed=4, height_range=(0.06, 0.1), forces=(20.0, 40.0), settle_after_contact=0.3, duration=1.5,
+               sensor_noise=False)
+
+
+def test_mpc_mode_campaign_limits_are_the_planner_at_each_cycles_posture(robot, table, table_path):
+    from impact.plan import Planner
+    from impact.sim.campaign import CampaignConfig, SpeedMode, draw_cases, run_campaign, run_case
+    from impact.sim.experiment import table_plan_options
+
+    cfg = CampaignConfig(**MPC_CFG, mode=SpeedMode.MPC)
+    report = run_campaign({}, table_path, DICE, cfg, workers=1)
+    d = report.to_dict()
+    assert d["mode"] == "mpc" and d["runs"] == 2 and d["violations"] == 0, d["violating_runs"]
+    assert d["posture_fallback_fraction_mean"] is None  # no table lookups in MPC mode
+    # the same draws (points, heights, true materials, seeds) as table mode
+    table_cases, _ = draw_cases(robot, table, DICE, CampaignConfig(**MPC_CFG))
+    assert [o.case for o in report.outcomes] == table_cases
+    # the report's largest ratios are the maxima over the runs' own monitor records
+    for key, value in d["largest"].items():
+        assert value == max(o.report.largest()[key] for o in report.outcomes)
+    # one run again: the same monitor record; the limit of sampled approach cycles is the nominal (not robust)
+    # planner solved at that cycle's posture (ideal sensors: the measured q is q)
+    run, limit = run_case(robot, table, DICE, report.outcomes[0].case, cfg)
+    assert run.limits.largest() == report.outcomes[0].report.largest()
+    assert run.pre_impact_velocity <= run.v_limit_at_contact
+    planner = Planner(robot, table_plan_options(table))
+    approach = np.flatnonzero(np.isfinite(run.v_limit[:run.detection_index]))
+    assert limit.solves >= len(approach) > 100  # solved every cycle
+    for i in approach[[0, len(approach) // 3, len(approach) // 2, -1]]:
+        exact = float(planner.solve(run.q[i], DICE, NORMAL).v_max)
+        assert run.v_limit[i] == pytest.approx(exact, rel=1e-9)
+
+
+TABLE_MODE_KEYS = {  # table mode's report before `--mode` (it stays byte-identical: no `mode` field), besides
+    # the largest ratios' keys at its top level
+    "runs", "violations", "largest", "per_joint",
+    "saturation_samples", "runs_without_contact", "runs_failed", "runs_physical_acceleration_above_limit",
+    "pre_impact_over_limit_max", "posture_gap_max_rad", "self_motion_max_rad_s", "posture_fallback_fraction_mean",
+    "materials", "shift", "planned_material", "forces_n", "redraws", "strict_acceleration", "violating_runs"}
+
+
+def test_campaign_cli_mode_option(table_path, cli):
+    args = ("simulate", "campaign", "--table", str(table_path), "--n", "1", "--shift", "0.2", "--height-min", "0.06",
+            "--height-max", "0.08", "--workers", "1", "--seed", "2", "--json")
+    default, table, mpc = cli(*args), cli(*args, "--mode", "table"), cli(*args, "--mode", "mpc")
+    for res in (default, table, mpc):
+        assert res.exit_code == 0, res.stderr
+    assert table.stdout == default.stdout  # the default is table mode, byte for byte
+    d, m = json.loads(default.stdout), json.loads(mpc.stdout)
+    assert set(d) - {"shifted"} == TABLE_MODE_KEYS | set(d["largest"])
+    assert "mode" not in d and "mode" not in d["shifted"]
+    assert m["mode"] == m["shifted"]["mode"] == "mpc"
+    assert set(m) == set(d) | {"mode"}
+    assert m["posture_fallback_fraction_mean"] is None and d["posture_fallback_fraction_mean"] > 0
+    for key in ("redraws", "materials", "forces_n", "planned_material"):  # the same draws
+        assert m[key] == d[key] and m["shifted"][key] == d["shifted"][key]
+    bad = cli(*args, "--mode", "fast")
+    assert bad.exit_code == 2 and "mode 'fast'" in bad.stderr and "Traceback" not in bad.stderr

@@ -19,7 +19,11 @@ posture-checked lookup with the measured joint angles; where the table refuses
 the posture (most of the approach: the arm meets the node posture only near the
 contact), the planner at the measured posture answers, and it keeps answering
 once it has (:func:`~impact.sim.speed_limits.table_speed_limit`); each run reports
-the share of refused postures (``posture_fallback_fraction``). Every run
+the share of refused postures (``posture_fallback_fraction``). In MPC mode
+(``mode = SpeedMode.MPC``, :func:`campaign_speed_limit`) the same drawn cases
+run with the nominal planner at the measured posture every cycle as the limit
+(the Fig. 4 MPC run's, with the table's planner settings); the table then only
+decides the draws. Every run
 is simulated at 1 kHz with noisy sensors and watched by the limits monitor;
 the report holds the largest ratio to each limit over all runs and the number
 of runs with any violation. Runs are spread over a process pool.
@@ -30,6 +34,7 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -37,18 +42,35 @@ import numpy as np
 
 from impact.errors import ImpactError, InputError
 from impact.material import Material
+from impact.plan import Planner
 from impact.pools import ending
 from impact.robot.model import RobotModel
+from impact.robot.vectors import unit
 from impact.sim.closed_loop import ControllerConfig, ImpactController
 from impact.sim.contact import KelvinVoigtBlock
-from impact.sim.experiment import (NodePosture, approach_path, corridor_problem, planned_approach, posture_gap,
-                                   run_impact, self_motion)
+from impact.sim.experiment import (ImpactRun, NodePosture, approach_path, corridor_problem, planned_approach,
+                                   posture_gap, run_impact, self_motion)
 from impact.sim.limits_monitor import LimitReport, combine
 from impact.sim.sensors import SensorConfig
-from impact.sim.speed_limits import table_speed_limit
+from impact.sim.planned import table_plan_options
+from impact.sim.speed_limits import PlannerSpeedLimit, SpeedLimit, TableSpeedLimit, table_speed_limit
 from impact.tables import Table
 
 MATERIAL_MODES = ("interval", "nominal", "shifted")
+
+
+class SpeedMode(Enum):
+    """Where each run's safe speed comes from."""
+
+    TABLE = "table"  # table_speed_limit: the posture-checked table, the planner where it refuses the posture
+    MPC = "mpc"  # the planner at the measured posture every cycle (the Fig. 4 MPC run's limit)
+
+    @classmethod
+    def named(cls, name: str) -> SpeedMode:
+        try:
+            return cls(name)
+        except ValueError:
+            raise InputError(f"mode {name!r}: choose one of {', '.join(m.value for m in cls)}") from None
 
 
 @dataclass(frozen=True)
@@ -68,6 +90,7 @@ class CampaignConfig:
     sensor_noise: bool = True
     strict_acceleration: bool = False
     max_draws_per_run: int = 200  # draws in a row before giving up (about 1 in 4 is accepted in a narrow box)
+    mode: SpeedMode = SpeedMode.TABLE  # the runs' speed limit (the draws are the same in both modes)
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -191,6 +214,8 @@ class CampaignReport:
             "redraws": self.redraws,
             "strict_acceleration": self.config.strict_acceleration,
             "violating_runs": [o.to_dict() for o in self.outcomes if o.violated][:20],
+            # table mode's report is as before the MPC mode (no `mode` field: absent means table)
+            **({} if self.config.mode is SpeedMode.TABLE else {"mode": self.config.mode.value}),
             **self.extra,
         }
 
@@ -273,32 +298,50 @@ def _run_case(case: Case) -> RunOutcome:
     return simulate_case(w["robot"], w["table"], w["planned"], case, w["cfg"], w["label"])
 
 
-def simulate_case(robot: RobotModel, table: Table, planned: Material, case: Case, cfg: CampaignConfig,
-                  label: str | None = None) -> RunOutcome:
-    """Simulate one drawn case with the table's speed limit."""
+def campaign_speed_limit(table: Table, robot: RobotModel, planned: Material, normal: np.ndarray, mode: SpeedMode,
+                         label: str | None = None) -> SpeedLimit:
+    """A run's speed limit: the closed loop's table rule, or in MPC mode the limit of the Fig. 4 MPC run
+    (:mod:`impact.sim.impact_experiment`: the nominal planner, not the robust one, solved at the measured
+    posture every cycle, eq. 15) with the planner settings the table was built with."""
+    if mode is SpeedMode.MPC:
+        return PlannerSpeedLimit(Planner(robot, table_plan_options(table)), planned, unit(normal))
+    return table_speed_limit(table, robot, planned, normal, label)
+
+
+def run_case(robot: RobotModel, table: Table, planned: Material, case: Case, cfg: CampaignConfig,
+             label: str | None = None) -> tuple[ImpactRun, SpeedLimit]:
+    """Simulate one drawn case with ``cfg.mode``'s speed limit: the run and the limit it used."""
     normal = np.asarray(cfg.normal, dtype=float)
     posture = NodePosture.of_table(table)
+    q_start, _, path = planned_approach(robot, np.asarray(case.contact_position), normal, case.height, posture)
+    limit = campaign_speed_limit(table, robot, planned, normal, cfg.mode, label)
+    controller = ImpactController(robot, normal, limit, planned, ControllerConfig(f_des=case.f_des),
+                                  posture_path=path)
+    block = KelvinVoigtBlock(case.stiffness, case.damping, surface=np.asarray(case.contact_position), normal=normal)
+    sensing = SensorConfig.for_run(cfg.sensor_noise, case.seed)
+    run = run_impact(robot, q_start, block, controller, planned.max_penetration, duration=cfg.duration,
+                     settle_after_contact=cfg.settle_after_contact, sensing=sensing,
+                     strict_acceleration=cfg.strict_acceleration)
+    return run, limit
+
+
+def simulate_case(robot: RobotModel, table: Table, planned: Material, case: Case, cfg: CampaignConfig,
+                  label: str | None = None) -> RunOutcome:
+    """Simulate one drawn case with ``cfg.mode``'s speed limit (:func:`run_case`) and sum it up."""
+    normal = np.asarray(cfg.normal, dtype=float)
     try:
-        q_start, _, path = planned_approach(robot, np.asarray(case.contact_position), normal, case.height, posture)
-        limit = table_speed_limit(table, robot, planned, normal, label)
-        controller = ImpactController(robot, normal, limit, planned, ControllerConfig(f_des=case.f_des),
-                                      posture_path=path)
-        block = KelvinVoigtBlock(case.stiffness, case.damping, surface=np.asarray(case.contact_position),
-                                 normal=normal)
-        sensing = SensorConfig.for_run(cfg.sensor_noise, case.seed)
-        run = run_impact(robot, q_start, block, controller, planned.max_penetration, duration=cfg.duration,
-                         settle_after_contact=cfg.settle_after_contact, sensing=sensing,
-                         strict_acceleration=cfg.strict_acceleration)
+        run, limit = run_case(robot, table, planned, case, cfg, label)
     except ImpactError as exc:
         return RunOutcome(case, None, error=str(exc))
     gap = motion = None
     i = run.touch_index
     if i is not None:
-        gap = posture_gap(robot, run.q[i], normal, posture).get("joint_distance_rad")
+        gap = posture_gap(robot, run.q[i], normal, NodePosture.of_table(table)).get("joint_distance_rad")
         motion = self_motion(robot, run.q[i], run.qd[i], normal)
+    fallback = limit.fallbacks / max(1, limit.lookups) if isinstance(limit, TableSpeedLimit) else None
     return RunOutcome(case, run.limits, run.contact_time, run.pre_impact_velocity, run.v_limit_at_contact,
                       float(np.max(run.z, initial=0.0)), posture_gap_rad=gap, self_motion_rad_s=motion,
-                      posture_fallback_fraction=limit.fallbacks / max(1, limit.lookups))
+                      posture_fallback_fraction=fallback)
 
 
 def run_campaign(robot_args: dict[str, Any], table_path: Path | str, planned: Material, cfg: CampaignConfig,
