@@ -302,18 +302,20 @@ def test_ctrl_c_keeps_finished_chunks_and_the_rerun_resumes(folder):
     import sys
     import time
 
-    # 45 one-point chunks with a long horizon: about 5 s of build left after the second chunk to interrupt in
-    # (horizon 80 left 1.4 s on the fast build path, and a CI run once lost that race to the machine's load)
+    # 45 one-point chunks with a longer horizon: a window of a second or two to interrupt in
     (folder / "long.toml").write_text(GRID.format(interior="all").replace("chunk_size = 3", "chunk_size = 1")
-                                      + "[planner]\nhorizon = 200\n")
+                                      + "[planner]\nhorizon = 80\n")
     spec = load_grid(folder / "long.toml")
     reference = folder / "long_ref.tbl"
     build_table(spec, reference, workers=1, progress=False)
     out = folder / "long.tbl"
     parts = Path(str(out) + ".parts")
     impact = Path(sys.executable).with_name("impact")
+    # Ctrl-C as a terminal delivers it: a test run started in the background of a non-interactive shell (`cmd &`)
+    # inherits SIGINT ignored, and a Python started with it ignored never raises KeyboardInterrupt
     proc = subprocess.Popen([str(impact), "tables", "build", str(folder / "long.toml"), "-o", str(out),
-                             "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 2:
         time.sleep(0.005)
