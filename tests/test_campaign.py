@@ -270,9 +270,9 @@ def test_mpc_mode_campaign_limits_are_the_planner_at_each_cycles_posture(robot, 
         assert run.v_limit[i] == pytest.approx(exact, rel=1e-9)
 
 
-TABLE_MODE_KEYS = {  # table mode's report before `--mode` (it stays byte-identical: no `mode` field), besides
-    # the largest ratios' keys at its top level
-    "runs", "violations", "largest", "per_joint",
+TABLE_MODE_KEYS = {  # table mode's report: the keys before `--mode` and `mode`, besides the largest ratios' keys
+    # at its top level
+    "mode", "runs", "violations", "largest", "per_joint",
     "saturation_samples", "runs_without_contact", "runs_failed", "runs_physical_acceleration_above_limit",
     "pre_impact_over_limit_max", "posture_gap_max_rad", "self_motion_max_rad_s", "posture_fallback_fraction_mean",
     "materials", "shift", "planned_material", "forces_n", "redraws", "strict_acceleration", "violating_runs"}
@@ -287,9 +287,9 @@ def test_campaign_cli_mode_option(table_path, cli):
     assert table.stdout == default.stdout  # the default is table mode, byte for byte
     d, m = json.loads(default.stdout), json.loads(mpc.stdout)
     assert set(d) - {"shifted"} == TABLE_MODE_KEYS | set(d["largest"])
-    assert "mode" not in d and "mode" not in d["shifted"]
+    assert d["mode"] == d["shifted"]["mode"] == "table"
     assert m["mode"] == m["shifted"]["mode"] == "mpc"
-    assert set(m) == set(d) | {"mode"}
+    assert set(m) == set(d)
     assert m["posture_fallback_fraction_mean"] is None and d["posture_fallback_fraction_mean"] > 0
     for key in ("redraws", "materials", "forces_n", "planned_material"):  # the same draws
         assert m[key] == d[key] and m["shifted"][key] == d["shifted"][key]

@@ -31,7 +31,7 @@ ModeOption = Annotated[str, typer.Option(
     "--mode", help="Speed limit of every run: 'table' (the table where it accepts the measured posture, the planner "
     "at the measured posture where it refuses it) or 'mpc' (the nominal planner at the measured posture every 1 ms "
     "cycle, as `simulate impact` without a table; the same drawn cases and seeds, the table only decides the "
-    "draws). The report says `mode` (JSON: a `mode` field in MPC mode only; absent means table).")]
+    "draws). The report says which (JSON: `mode`, \"table\" or \"mpc\").")]
 ForcesOption = Annotated[str, typer.Option(
     "--f-des", help="Desired contact forces f_des to cycle through, N (comma-separated).")]
 HeightMinOption = Annotated[float, typer.Option("--height-min", help="Lowest start height above the contact, m.",
@@ -44,7 +44,7 @@ WorkersOption = Annotated[int | None, typer.Option("--workers", help=f"Processes
 OutputOption = Annotated[Path | None, typer.Option("-o", "--output", help="Also write the full JSON report here.",
                                                    show_default=False)]
 ForceOption = Annotated[bool, typer.Option("--force", help="Overwrite an existing --output.")]
-JsonOption = Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout: `runs`, "
+JsonOption = Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout: `mode`, `runs`, "
                                           "`violations` and the largest ratio to each limit at its top level.")]
 
 

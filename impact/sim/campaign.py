@@ -214,8 +214,7 @@ class CampaignReport:
             "redraws": self.redraws,
             "strict_acceleration": self.config.strict_acceleration,
             "violating_runs": [o.to_dict() for o in self.outcomes if o.violated][:20],
-            # table mode's report is as before the MPC mode (no `mode` field: absent means table)
-            **({} if self.config.mode is SpeedMode.TABLE else {"mode": self.config.mode.value}),
+            "mode": self.config.mode.value,  # the runs' speed limit: "table" or "mpc"
             **self.extra,
         }
 
