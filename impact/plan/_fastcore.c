@@ -61,9 +61,11 @@ FC_WIDE static void trajectory_of(double *out, const Layout *L, int h, double dt
 
 /* the LP, certified with rows kept to LP_FEAS_TOL (or feas_tol if smaller): by steepest edge (fewer steps),
  * else along Dantzig's path; iterations or the negative code of the last attempt */
+static double lp_tolerance(double feas_tol) { return LP_FEAS_TOL < feas_tol ? LP_FEAS_TOL : feas_tol; }
+
 static int certified_lp(const double *G, const double *hv, int m, int n, const Structure *S, double feas_tol,
                         double *y, double *lam, double *W, ptrdiff_t wlen) {
-    double tol = LP_FEAS_TOL < feas_tol ? LP_FEAS_TOL : feas_tol;
+    double tol = lp_tolerance(feas_tol);
     int it = fc_lp(G, hv, m, n, S, 1, tol, y, lam, W, wlen);
     return it >= 0 ? it : fc_lp(G, hv, m, n, S, 0, tol, y, lam, W, wlen);
 }
@@ -89,7 +91,7 @@ static int plan(const double *q, const double *nrm, const double *J6, const doub
     fc_structure(out, codes, h, rows, &st);
     int it = certified_lp(G, hv, rows, h, &st, feas_tol, y, lam, W, wlen);
     if (it < 0) return it;
-    if (perturb != 0.0) { y[0] += perturb; if (!fc_lp_certify(G, hv, rows, h, y, lam, LP_FEAS_TOL < feas_tol ? LP_FEAS_TOL : feas_tol)) return -16; }
+    if (perturb != 0.0) { y[0] += perturb; if (!fc_lp_certify(G, hv, rows, h, y, lam, lp_tolerance(feas_tol))) return -16; }
     S[S_LPIT] = it;
     S[S_NBIND] = fc_binding(codes, lam, rows, out + L.bind, out + L.bind + L.rows_max);
     double t2 = seconds();

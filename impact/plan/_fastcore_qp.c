@@ -70,6 +70,12 @@ static inline void eqp(const double *J, const double *R, const double *res, cons
 }
 #undef JX
 
+/* The slack hv_i - G_i x of row i by the structure from the states s of x (fc_states); the last row is the
+ * floor -zd_1 <= -v_floor, whose product is -x_0. */
+static inline double slack_at(const Structure *S, const double *s, const double *hv, const double *x, int i, int m) {
+    return hv[i] - (i == m - 1 ? -x[0] : fc_row_at(S, s, i));
+}
+
 /* fc_qp -> iterations (>= 0) or a negative code (-20 H not positive definite,
  * -21 infeasible, -22 iteration limit, -23 work buffer too small).
  * min 1/2 x'Hx + g'x s.t. G x <= hv by the dual active-set method of Goldfarb & Idnani (1983): from the
@@ -138,10 +144,10 @@ FC_WIDE int fc_qp(const double *H, const double *g, const double *G, const doubl
             for (int c = 0; c < (pass == 0 ? n_marked : m) && q < n; c++) {
                 int i = pass == 0 ? (int)Gz[c] : c;
                 if (inA[i] != 0.0 || (pass == 1 && first && first[i] > 0.0)) continue;
-                double si = hv[i] - (i == m - 1 ? -x[0] : fc_row_at(S, scratch, i));
+                double si = slack_at(S, scratch, hv, x, i, m);
                 if (!(si < -viol_tol)) continue;
                 const double *gp = G + (size_t)i * n;
-                for (int j = 0; j < n; j++) d[j] = -fc_dot(&J[(size_t)j * n], gp, n);
+                for (int j = 0; j < n; j++) d[j] = -fc_dot(&JX(0, j), gp, n);
                 if (add_factors(J, R, d, q, n) < 1e-10) continue; /* dependent on the rows already in */
                 act[q] = i; res[q] = -si; inA[i] = 1.0; q++;
             }
@@ -167,12 +173,12 @@ FC_WIDE int fc_qp(const double *H, const double *g, const double *G, const doubl
             for (int c = 0; p < 0 && c < n_marked; c++) {
                 int i = (int)Gz[c];
                 if (inA[i] != 0.0) continue;
-                slack[i] = hv[i] - (i == m - 1 ? -x[0] : fc_row_at(S, scratch, i));
+                slack[i] = slack_at(S, scratch, hv, x, i, m);
                 if (slack[i] < -viol_tol) p = i;
             }
             for (int i = 0; p < 0 && i < m; i++) {
                 if (inA[i] != 0.0) continue;
-                slack[i] = hv[i] - (i == m - 1 ? -x[0] : fc_row_at(S, scratch, i));
+                slack[i] = slack_at(S, scratch, hv, x, i, m);
                 if (slack[i] < -viol_tol) p = i;
             }
         }

@@ -150,23 +150,17 @@ class FastPath:
         q = np.asarray(q, dtype=float)
         if q.shape != self._zeros.shape:
             return None  # the reference words the error
-        self._refresh_limits()
         model, data = robot.model, robot.data
         pin.computeAllTerms(model, data, q, self._zeros)  # CRBA (upper triangle), nle, joint Jacobians
         pin.updateFramePlacements(model, data)
         J6 = pin.getFrameJacobian(model, data, robot.tool_id, pin.LOCAL_WORLD_ALIGNED)
         t1 = clock()
-        num = self._num
-        num[0], num[1], num[2] = material.stiffness, material.damping, material.max_penetration
-        rows = self._core.solve(q, np.asarray(normal, dtype=float), J6, data.M, data.nle, self._lims, num,
-                                self._secondary, o.horizon, self._out, self._codes, self._work)
+        rows = self._run(q, material, normal, J6, data.M, data.nle)
         if rows <= 0:
             return None  # not handled, or not certified: the reference path answers
         t2 = clock()
         sc = self._scal.tolist()  # the core's scalars as Python floats, read once (slots: _S)
-        v = float(self._y[0])
-        if v <= 1e-12:  # zd_1 = 0 is the optimum (round-off may leave -1e-15)
-            v = 0.0
+        v = self._v_max()
         binding, detail, sens = self._binding(int(sc[_S["n_bind"]])) if o.binding else (Binding.NONE, "", {})
         t3 = clock()
         traj = self._trajectory(rows, sc[_S["qp_ok"]] != 0.0)
@@ -190,19 +184,28 @@ class FastPath:
         q = np.asarray(q, dtype=float)
         if q.shape != self._zeros.shape:
             return None
-        self._refresh_limits()
-        J6, M, nle = self._terms_at(q)
-        num = self._num
-        num[0], num[1], num[2] = material.stiffness, material.damping, material.max_penetration
-        rows = self._core.solve(q, np.asarray(normal, dtype=float), J6, M, nle, self._lims, num,
-                                self._secondary, self.options.horizon, self._out, self._codes, self._work)
-        if rows <= 0:
+        if self._run(q, material, normal, *self._terms_at(q)) <= 0:
             return None
-        v = float(self._y[0])
         binding = Binding.NONE
         if self.options.binding and self._scal[_S["n_bind"]] > 0:
             binding = self._word(float(self._bind[0]))[0]  # the core ranks the limits, largest first
-        return SampleValue(0.0 if v <= 1e-12 else v, float(self._scal[_S["mass"]]), binding)
+        return SampleValue(self._v_max(), float(self._scal[_S["mass"]]), binding)
+
+    def _run(self, q: np.ndarray, material: Material, normal: np.ndarray, J6: np.ndarray, M: np.ndarray,
+             nle: np.ndarray) -> int:
+        """The one core call of :meth:`solve` and :meth:`sample` (the limits packed again for a robot given new
+        ones): the LP's rows (> 0), or <= 0 where the core does not handle or certify the case."""
+        self._refresh_limits()
+        num = self._num
+        num[0], num[1], num[2] = material.stiffness, material.damping, material.max_penetration
+        rows: int = self._core.solve(q, np.asarray(normal, dtype=float), J6, M, nle, self._lims, num,
+                                     self._secondary, self.options.horizon, self._out, self._codes, self._work)
+        return rows
+
+    def _v_max(self) -> float:
+        """zd_1 of the certified LP vertex, m/s (0 where it is the optimum: round-off may leave -1e-15)."""
+        v = float(self._y[0])
+        return 0.0 if v <= 1e-12 else v
 
     def _terms_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The tool Jacobian, mass matrix and nonlinear effects at ``q`` (qd = 0), as copies: a build solves
