@@ -370,3 +370,23 @@ def test_the_dual_clean_up_certifies_vertices_the_ratio_test_left_a_little_outsi
     print(f"dual clean-up: {certified} of {n} certified by the core; worst relative difference {worst:.1e}")
     assert certified == n
     assert worst <= 1e-9
+
+
+def test_bad_inputs_never_get_an_answer_from_the_core(robot):
+    """NaN or out-of-range joint angles and a normal without direction: the core answers nothing (None), and the
+    planner then raises the reference path's error; no speed comes out of the fast path for them."""
+    quick = Planner(robot, PlanOptions(core="fast"))
+    normal = np.array([0.0, 0.0, -1.0])
+    assert quick._fast.solve(READY_POSE, DICE, normal).solver == fast.SOLVER_LABEL  # the good case is the core's
+    nan_q = READY_POSE.copy()
+    nan_q[1] = np.nan
+    high_q = READY_POSE.copy()
+    high_q[0] = robot.limits.q_max[0] + 0.01
+    for q, message in ((nan_q, "not finite"), (high_q, "outside the joint limits")):
+        assert quick._fast.solve(q, DICE, normal) is None
+        assert quick._fast.sample(q, DICE, normal) is None
+        with pytest.raises(ModelError, match=message):
+            quick.solve(q, DICE, normal=normal)
+    for bad_normal in (np.zeros(3), np.array([np.nan, 0.0, 1.0])):
+        assert quick._fast.solve(READY_POSE, DICE, bad_normal) is None
+        assert quick._fast.sample(READY_POSE, DICE, bad_normal) is None
