@@ -81,8 +81,8 @@ def test_help_of_the_application_and_of_a_group_imports_no_command_module_and_no
         loaded = imported_by(*args)
         assert not any(loaded[name] for name in HEAVY), (args, loaded)
         commands = [m for m, v in loaded.items() if m.startswith("impact.cli.") and v]
-        assert set(commands) <= {"impact.cli.app", "impact.cli.lazy", "impact.cli.streams", "impact.cli.tables",
-                                 "impact.cli.simulate", "impact.cli.robot"}, (args, commands)
+        assert set(commands) <= {"impact.cli.app", "impact.cli.lazy", "impact.cli.finite_options", "impact.cli.streams",
+                                 "impact.cli.tables", "impact.cli.simulate", "impact.cli.robot"}, (args, commands)
 
 
 def test_the_listed_commands_are_all_the_commands():

@@ -56,7 +56,8 @@ ForceBiasOption = Annotated[str | None, typer.Option(
 TimeOption = Annotated[str, typer.Option(
     "--time", help="auto (header stamps; clocks of separate streams aligned with the log times), header, log.")]
 ClockOffsetOption = Annotated[float | None, typer.Option(
-    "--clock-offset", help="Seconds the force stream's stamps run ahead of the kinematics' (overrides auto).")]
+    "--clock-offset", help="Seconds the force stream's stamps run ahead of the kinematics' (overrides auto; at most "
+    "4e9 s either way, which covers an epoch clock against a boot clock).", min=-4e9, max=4e9)]
 MaxLatencyOption = Annotated[float, typer.Option(
     "--max-latency", help="Search range +- this, s, for the force stream's delay behind the motion, estimated "
     "from the data when the stamps cannot reveal it (0: no search; --clock-offset overrides).", min=0.0, max=1.0)]

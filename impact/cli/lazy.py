@@ -60,6 +60,8 @@ import typer
 import typer.main
 from typer.core import TyperCommand, TyperGroup
 
+from impact.cli.finite_options import refuse_non_finite
+
 if TYPE_CHECKING:  # the types of typer's own (vendored) click, as TyperGroup's signatures name them
     from typer._click import Command, Context
 
@@ -105,7 +107,8 @@ class LazyGroup(TyperGroup):
         register(holder)
         built = typer.main.get_group(holder).commands[name]
         if built.callback is not None and not isinstance(built, TyperGroup):  # a group's callback runs before its
-            built.callback = quiet_floating_point(built.callback)  # command's --help: only commands compute
+            # command's --help: only commands compute; a NaN or infinite number option never reaches them
+            built.callback = quiet_floating_point(refuse_non_finite(built.callback, built.params))
         self.commands[name] = built
         return built
 

@@ -31,7 +31,7 @@ LimitsOption = Annotated[
                  "default: the robot's own.", show_default=False),
 ]
 PayloadOption = Annotated[
-    float, typer.Option("--payload-mass", help="Extra mass fixed at the tool frame, kg.", min=0.0)
+    float, typer.Option("--payload-mass", help="Extra mass fixed at the tool frame, kg (at most 20).", min=0.0, max=20.0)
 ]
 RobotOption = Annotated[
     str, typer.Option("--robot", help="Robot: 'panda' (Franka Emika Panda, example-robot-data) or 'fr3' (Franka "

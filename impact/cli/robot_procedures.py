@@ -20,15 +20,19 @@ YesOption = Annotated[bool, typer.Option("--yes-move", help="Confirm that the ro
 DryOption = Annotated[bool, typer.Option("--dry-run", help="Only read the state and check start pose, limits and coverage; nothing moves.")]
 ScaleOption = Annotated[float, typer.Option("--speed-scale", help="Factor on every speed, in (0, 1].", min=0.01, max=1.0)]
 OutOption = Annotated[Path | None, typer.Option("-o", "--output", help="rosbag2/MCAP log folder to write.")]
-MaxForceOption = Annotated[float, typer.Option("--max-force", help="Software limit on the contact force, N.", min=1.0)]
-MaxDurationOption = Annotated[float, typer.Option("--max-duration", help="Software limit on the run time, s.", min=1.0)]
+MaxForceOption = Annotated[float, typer.Option("--max-force", help="Software limit on the contact force, N (1-200).", min=1.0,
+                                                        max=200.0)]
+MaxDurationOption = Annotated[float, typer.Option("--max-duration", help="Software limit on the run time, s (1-3600).", min=1.0,
+                                                           max=3600.0)]
 LogForceOption = Annotated[bool, typer.Option("--force", help="Overwrite the log.")]
 JsonSummaryOption = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
 SurfaceOption = Annotated[str, typer.Option("--surface", help="X,Y,Z m: a point of the material's undeformed surface (base frame).")]
 NormalOption = Annotated[str, typer.Option("--normal", help="Contact normal into the material.")]
 SpeedsOption = Annotated[str, typer.Option("--speeds", help="Impact speeds, m/s (paper: 0.15-0.35).")]
-AboveOption = Annotated[float, typer.Option("--above", help="Start height above the surface, m.", min=0.01)]
-LearnPenetrationOption = Annotated[float, typer.Option("--max-penetration", help="Software limit on the penetration, m.", min=0.001)]
+AboveOption = Annotated[float, typer.Option("--above", help="Start height above the surface, m (0.01-0.5).", min=0.01,
+                                                    max=0.5)]
+LearnPenetrationOption = Annotated[float, typer.Option("--max-penetration", help="Software limit on the penetration, m (0.001-0.2).",
+                                                               min=0.001, max=0.2)]
 LearnBoxOption = Annotated[str | None, typer.Option("--box", help="Workspace box xmin,ymin,zmin,xmax,ymax,zmax, m (default: 0.3 m around the surface point, 0.6 m above).")]
 TableOption = Annotated[Path, typer.Option("--table", help="Table file (built for --robot fr3 and this tool).")]
 ContactOption = Annotated[str, typer.Option("--contact", help="X,Y,Z m: the point of the surface the tool is to touch.")]

@@ -35,10 +35,11 @@ ModeOption = Annotated[str, typer.Option(
 ForcesOption = Annotated[str, typer.Option(
     "--f-des", help="Desired contact forces f_des to cycle through, N (comma-separated).")]
 HeightMinOption = Annotated[float, typer.Option("--height-min", help="Lowest start height above the contact, m.",
-                                                min=0.01)]
+                                                min=0.01, max=2.0)]
 HeightMaxOption = Annotated[float, typer.Option("--height-max", help="Highest start height above the contact, m.",
-                                                min=0.01)]
-SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the draws (and of each run's sensor noise).")]
+                                                min=0.01, max=2.0)]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the draws (and of each run's sensor noise), >= 0.",
+                                         min=0)]
 WorkersOption = Annotated[int | None, typer.Option("--workers", help=f"Processes (default: all cores; at most "
                                                    f"{MAX_WORKERS}).", show_default=False, min=1)]
 OutputOption = Annotated[Path | None, typer.Option("-o", "--output", help="Also write the full JSON report here.",

@@ -25,7 +25,7 @@ MaterialOption = Annotated[Path | None, typer.Option("--material", help=MATERIAL
 ContactOption = Annotated[str, typer.Option("--contact", help="Point of the undeformed surface the tool hits, x,y,z "
                                             "in m, base frame; the contact pose is IK there.")]
 HeightOption = Annotated[float, typer.Option("--height", help="Start this far above the contact along -n, m "
-                                             "(paper: 0.46).", min=0.0)]
+                                             "(paper: 0.46; at most 2).", min=0.0, max=2.0)]
 FDesOption = Annotated[float, typer.Option("--f-des", help="Desired final contact force f_des, N (capped where the "
                                            "material would need more than 80 % of z_max).", min=0.0)]
 TrueStiffnessOption = Annotated[float | None, typer.Option(
@@ -39,7 +39,7 @@ BaselineOption = Annotated[bool, typer.Option("--baseline/--no-baseline", help="
 BaselineSpeedOption = Annotated[float | None, typer.Option(
     "--baseline-speed", help="The baseline's fixed approach speed, m/s (default: the smallest safe speed over "
     "the table's materials, or over the planned material and the contact-pair presets, at the contact).",
-    show_default=False)]
+    min=0.001, max=5.0, show_default=False)]
 AccelFractionOption = Annotated[float, typer.Option(
     "--accel-fraction", help="Approach acceleration as a fraction of the largest one the joint acceleration and "
     "torque limits allow along n (jerk limited by the torque rate).", min=0.01, max=1.0)]
@@ -49,7 +49,7 @@ DurationOption = Annotated[float, typer.Option("--duration", help=f"Longest simu
                                                f"{MAX_SIM_DURATION:g}).", min=0.01)]
 SettleOption = Annotated[float, typer.Option("--settle", help="Simulate this long after contact detection, s (at "
                                              f"most {MAX_SIM_DURATION:g}).", min=0.0)]
-SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the sensor noise.")]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the sensor noise, >= 0.", min=0)]
 NoNoiseOption = Annotated[bool, typer.Option("--no-noise", help="Ideal sensors.")]
 LogOption = Annotated[Path | None, typer.Option("--log", help="Record the run as a log here (format: --log-format).",
                                                 show_default=False)]

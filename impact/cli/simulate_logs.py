@@ -29,20 +29,25 @@ DampingOption = Annotated[float | None, typer.Option("--damping", help="d of a c
 MaxPenetrationOption = Annotated[float | None, typer.Option(
     "--max-penetration", help="Suggested allowed deformation z_max of a custom pair, m (recorded only).",
     show_default=False)]
-SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the sensor noise generator (same seed, same log).")]
-ForceNoiseOption = Annotated[float, typer.Option("--force-noise", help="Force noise standard deviation per axis, N.",
-                                                 min=0.0)]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the sensor noise generator, >= 0 (same seed, same log).",
+                                         min=0)]
+ForceNoiseOption = Annotated[float, typer.Option("--force-noise", help="Force noise standard deviation per axis, N "
+                                                 "(at most 100).", min=0.0, max=100.0)]
 ForceBiasOption = Annotated[str, typer.Option("--force-bias",
                                               help="Constant force bias fx,fy,fz in the wrench frame, N.")]
 ClockOffsetOption = Annotated[float, typer.Option(
-    "--clock-offset", help="Header stamps of the force stream (wrench, or FrankaState) minus log time, s.")]
-EncoderNoiseOption = Annotated[float, typer.Option("--encoder-noise", help="Joint angle noise std, rad.", min=0.0)]
+    "--clock-offset", help="Header stamps of the force stream (wrench, or FrankaState) minus log time, s (at most "
+    "an hour either way).", min=-3600.0, max=3600.0)]
+EncoderNoiseOption = Annotated[float, typer.Option("--encoder-noise", help="Joint angle noise std, rad (at most 0.1).",
+                                                   min=0.0, max=0.1)]
 VelocityNoiseOption = Annotated[float, typer.Option("--velocity-noise",
-                                                    help="Reported joint velocity noise std, rad/s.", min=0.0)]
-TorqueNoiseOption = Annotated[float, typer.Option("--torque-noise", help="Measured joint torque noise std, N m.",
-                                                  min=0.0)]
+                                                    help="Reported joint velocity noise std, rad/s (at most 10).",
+                                                    min=0.0, max=10.0)]
+TorqueNoiseOption = Annotated[float, typer.Option("--torque-noise", help="Measured joint torque noise std, N m "
+                                                  "(at most 100).", min=0.0, max=100.0)]
 ExternalTorqueNoiseOption = Annotated[float, typer.Option(
-    "--external-torque-noise", help="External joint torque (tau_ext) noise std, N m.", min=0.0)]
+    "--external-torque-noise", help="External joint torque (tau_ext) noise std, N m (at most 100).", min=0.0,
+    max=100.0)]
 JointRateOption = Annotated[float, typer.Option("--joint-rate",
                                                 help="Joint (and FrankaState) rate, Hz; divides 1000.")]
 ForceRateOption = Annotated[float, typer.Option("--force-rate", help="Force sensor rate, Hz; divides 1000.")]
@@ -57,7 +62,8 @@ RepetitionsOption = Annotated[int, typer.Option("--repetitions", help="Number of
 SurfaceOption = Annotated[str, typer.Option("--surface",
                                             help="A point of the material surface x,y,z, m, base frame.")]
 TargetForceOption = Annotated[float, typer.Option("--target-force",
-                                                  help="Quasi-static force at the deepest reference, N.", min=0.1)]
+                                                  help="Quasi-static force at the deepest reference, N.", min=0.1,
+                                                  max=1000.0)]
 CsvDigitsOption = Annotated[int, typer.Option("--csv-digits", help="Significant digits of CSV floats (17: exact).",
                                               min=6, max=17)]
 NoPoseOption = Annotated[bool, typer.Option("--no-pose", help="Leave the tool pose stream out.")]

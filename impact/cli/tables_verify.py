@@ -14,7 +14,7 @@ from impact.cli.options import JsonTextOption, TableArg
 
 SamplesOption = Annotated[int, typer.Option("--samples", help="Random off-grid points to check with the exact MPC "
                                             f"(at most {MAX_VERIFY_SAMPLES}).", min=1)]
-SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the random points.")]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the random points, >= 0.", min=0)]
 ToleranceOption = Annotated[float, typer.Option(
     "--tolerance", help="m/s: a lookup above the optimum by more than this is a violation (solver accuracy).")]
 CertifyOption = Annotated[bool, typer.Option(

@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from impact.errors import InputError
@@ -43,12 +44,16 @@ def contact_pair(name: str, stiffness: float | None = None, damping: float | Non
     if name == "custom":
         if stiffness is None or damping is None:
             raise InputError("--pair custom needs --stiffness K (N/m) and --damping D (N s/m)")
-        return ContactPair("custom", float(stiffness), float(damping),
-                           0.03 if max_penetration is None else float(max_penetration), "custom material")
+        z_max = 0.03 if max_penetration is None else float(max_penetration)
+        if not (math.isfinite(stiffness) and stiffness > 0 and math.isfinite(damping) and damping >= 0
+                and math.isfinite(z_max) and z_max > 0):
+            raise InputError(f"--pair custom: k = {stiffness} N/m and z_max = {z_max} m must be positive and d = "
+                             f"{damping} N s/m zero or positive, all finite")
+        return ContactPair("custom", float(stiffness), float(damping), z_max, "custom material")
     if name not in PAIRS:
         raise InputError(f"unknown contact pair {name!r}; choose one of {', '.join([*PAIRS, 'custom'])}")
     pair = PAIRS[name]
-    if stiffness is not None or damping is not None:
-        raise InputError(f"--stiffness and --damping are for --pair custom; {name!r} has k = {pair.stiffness} N/m, "
-                         f"d = {pair.damping} N s/m")
+    if stiffness is not None or damping is not None or max_penetration is not None:
+        raise InputError(f"--stiffness, --damping and --max-penetration are for --pair custom; {name!r} has "
+                         f"k = {pair.stiffness} N/m, d = {pair.damping} N s/m, z_max = {pair.max_penetration} m")
     return pair
