@@ -10,9 +10,9 @@ value replaces the option's value in an otherwise valid invocation, run through 
 
 Found by this probe before the fixes: ``--seed -1`` (four commands), ``identify --clock-offset inf``,
 ``simulate logs --clock-offset 1e308`` / ``--target-force inf``, ``simulate impact --height inf``,
-``simulate campaign --height-max inf`` and ``--payload-mass 1e308`` gave internal errors;
+``simulate campaign --height-max inf`` and ``--payload-mass 1e308``, ``tables build --scheduler nan`` gave internal errors;
 ``simulate impact --baseline-speed nan`` ran a baseline at a NaN speed with exit 0, ``simulate logs
---force-noise 1e308`` wrote a log with infinite forces, ``simulate logs --max-penetration nan`` was accepted
+--force-noise 1e308`` (or ``--force-bias 1e308,0,0``) wrote a log with infinite forces, ``simulate logs --max-penetration nan`` was accepted
 and dropped; ``robot learn --max-force 1e308`` (a force limit that never stops) reached the robot's checks.
 """
 from __future__ import annotations
@@ -48,11 +48,12 @@ def base_invocations(w: Path) -> dict[str, list[str]]:
         "robot impact": ["robot", "impact", "--host", NO_ROBOT, "--contact", "0.45,0,0.2", "--table",
                          f"{w}/t.table", "--dry-run"],
         "robot move": ["robot", "move", "--host", NO_ROBOT, "--q", Q, "--dry-run"],
+        "tables plot": ["tables", "plot", f"{w}/t.table", "-o", f"{out}/map.png", "--force"],
     }
 
 
-def number_options() -> list[tuple[str, str, type]]:
-    """(command path, flag, float or int) of every number option in the real command tree."""
+def number_options(kinds: tuple[type, ...] = (float, int)) -> list[tuple[str, str, type]]:
+    """(command path, flag, its type) of every option of one of ``kinds`` in the real command tree."""
     from impact.cli.app import app
 
     found: list[tuple[str, str, type]] = []
@@ -67,7 +68,7 @@ def number_options() -> list[tuple[str, str, type]]:
                 continue
             kind = getattr(getattr(p, "type_descriptor", None), "annotation", None)
             args = getattr(kind, "__args__", (kind,))  # float | None -> float
-            for t in (float, int):
+            for t in kinds:
                 if t in args:
                     found.append((" ".join(path), p.opts[0], t))
                     break
@@ -77,6 +78,7 @@ def number_options() -> list[tuple[str, str, type]]:
 
 
 OPTIONS = number_options()
+TEXTS = [(c, f) for c, f, _ in number_options((str,))]
 
 
 @pytest.fixture(scope="module")
@@ -89,8 +91,8 @@ def work(tmp_path_factory) -> Path:
 
 
 def test_the_probe_knows_every_command_with_number_options(work):
-    commands = {c for c, _, _ in OPTIONS}
-    assert len(OPTIONS) >= 75
+    commands = {c for c, _, _ in OPTIONS} | {c for c, _ in TEXTS}
+    assert len(OPTIONS) >= 75 and len(TEXTS) >= 60
     assert commands <= set(base_invocations(work)), commands - set(base_invocations(work))
 
 
@@ -140,3 +142,11 @@ def test_negative_and_huge_numbers_end_cleanly(work, command, flag, kind):
                     except ValueError:
                         continue
                     assert math.isfinite(x), (command, flag, value, row[:120])
+
+
+@pytest.mark.parametrize(("command", "flag"), TEXTS, ids=[f"{c} {f}" for c, f in TEXTS])
+def test_text_options_with_non_finite_or_huge_numbers_end_cleanly(work, command, flag):
+    """Vectors (--position, --q, --f-t-ee, --box, --f-des lists), names and addresses given NaN, inf or 1e308
+    in some place: exit 0 or 2, never an internal error (``tables build --scheduler nan`` was one)."""
+    for value in ("nan", "nan,0,0", "0,nan,0,0,0,0,0", "1e308,0,0", "inf,0,0,0,0,0,0", "20,nan"):
+        clean(invoke(work, command, flag, value))

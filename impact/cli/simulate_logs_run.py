@@ -40,11 +40,13 @@ def run_logs(
     model = robot.build()
     if wrench_frame not in ("base", "tool"):
         raise InputError(f"--wrench-frame must be 'base' or 'tool', not {wrench_frame!r}")
+    bias = parse_vector(force_bias, 3, "--force-bias")
+    at_most("--force-bias", float(abs(bias).max()), 1000.0, "N", "per axis")
     sensors = SensorConfig(
         joint_rate_hz=joint_rate, force_rate_hz=force_rate, pose_rate_hz=pose_rate,
         encoder_noise_rad=encoder_noise, velocity_noise_rad_s=velocity_noise, joint_torque_noise_nm=torque_noise,
         external_torque_noise_nm=external_torque_noise, force_noise_n=force_noise,
-        force_bias_n=tuple(parse_vector(force_bias, 3, "--force-bias")), clock_offset_s=clock_offset,
+        force_bias_n=tuple(bias), clock_offset_s=clock_offset,
         wrench_frame=BASE_FRAME if wrench_frame == "base" else model.tool_frame, seed=seed,
     )
     procedure = ProcedureConfig(

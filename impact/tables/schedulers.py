@@ -55,6 +55,9 @@ def _dask(spec_json: str, todo: list[int], address: str, core: str) -> Generator
                          "cluster extra: pip install 'impact[cluster]' (or build without --scheduler)") from None
     try:
         client = Client(address, timeout="10s")  # type: ignore[no-untyped-call]  # distributed is untyped
+    except ValueError as exc:  # distributed's parse of the address: no port, unknown protocol
+        raise TableError(f"--scheduler {address!r} is not a Dask scheduler address ({exc}); give it as "
+                         "tcp://HOST:PORT, as `dask scheduler` prints it") from None
     except (OSError, TimeoutError) as exc:
         raise TableError(f"cannot reach the Dask scheduler at {address}: {exc}; start one with "
                          "`dask scheduler` and workers with `dask worker ADDRESS`") from None
