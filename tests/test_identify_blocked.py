@@ -83,9 +83,10 @@ def test_collected_samples_and_displacements_are_the_concatenations():
     rng = np.random.default_rng(2)
     w = 50_000
     pos, vel = rng.normal(size=(w, 3)), rng.normal(size=(w, 3))
-    proj = Projection(pos, vel, np.array([0.0, 0.6, -0.8]), "", float("nan"), 1, "", rng.normal(size=w))
+    n = np.array([0.0, 0.6, -0.8])
+    proj = Projection(pos @ n, vel @ n, n, "", float("nan"), 1, "", rng.normal(size=w))
     spans = [(10, 900), (1000, 1001), (2000, 30_000), (30_500, 49_999)]
-    segs = [onsets.Segment(a, b, 0, rng.normal(size=3)) for a, b in spans]
+    segs = [onsets.Segment(a, b, 0, float(rng.normal())) for a, b in spans]
     shift = rng.normal(size=len(spans)) * 1e-3
     t_w = np.cumsum(np.full(w, 1e-3))
     got, want = onsets._collect(segs, spans, shift, proj, t_w), onsets.collect_plain(segs, spans, shift, proj, t_w)

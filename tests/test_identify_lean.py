@@ -115,10 +115,10 @@ def test_samples_for_the_onset_rounds_are_the_full_ones() -> None:
 
     rng = np.random.default_rng(8)
     w = 20_000
-    proj = Projection(rng.normal(size=(w, 3)), rng.normal(size=(w, 3)), np.array([0.0, 0.6, -0.8]), "", float("nan"),
+    proj = Projection(rng.normal(size=w), rng.normal(size=w), np.array([0.0, 0.6, -0.8]), "", float("nan"),
                       1, "", rng.normal(size=w))
     spans = [(10, 900), (1000, 1001), (2000, 15_000), (15_500, 19_999)]
-    segs = [onsets.Segment(a, b, 0, rng.normal(size=3)) for a, b in spans]
+    segs = [onsets.Segment(a, b, 0, float(rng.normal())) for a, b in spans]
     shift = rng.normal(size=len(spans)) * 1e-3
     t_w = np.cumsum(np.full(w, 1e-3))
     part = onsets._collect(segs, spans, shift, proj, t_w, fitted_only=True)
@@ -187,3 +187,39 @@ def test_demean_by_group_in_place_is_the_plain_one() -> None:
         got = demean_by_group(own, groups, 30, in_place=True)
         assert got[0] is own or got[0].base is own  # written over, not copied
         assert _same(got[0], ref[0]) and _same(got[1], ref[1])
+
+
+@pytest.mark.parametrize("log, options", [
+    ("foam_rosbag2_mcap", {}), ("foam_rosbag2_mcap", {"normal_from": "motion"}),
+    ("foam_rosbag2_mcap", {"normal": (0.0, 0.0, -1.0)}), ("suction_franka_state.bag", {}),
+    ("soft_soft.mcap", {"wrench_frame": "base"}),
+])
+def test_projection_by_blocks_is_the_whole_motion_s(log: str, options: dict, robot) -> None:
+    """project_on_normal's motion straight onto n by blocks (positions only for the contact runs)
+    against the whole (W, 3) motion projected: the same bits on sample logs of the joints method."""
+    from pathlib import Path
+
+    from impact.identify.align import align_streams, prepare_streams
+    from impact.identify.contacts import detect_contacts
+    from impact.identify.frame_choice import frame_readings
+    from impact.identify.messages import Diagnostics
+    from impact.identify.options import IdentifyOptions
+    from impact.identify.methods import kinematics_for
+    from impact.identify.projection import _lean, project_on_normal
+    from impact.identify.readers import read_log
+
+    opt = IdentifyOptions(**options)
+    prep = prepare_streams(read_log([Path(__file__).resolve().parent.parent / "sample_logs" / log]), lambda: robot, opt)
+    prep, readings = frame_readings(prep, opt)
+    assert prep.method.uses_joints
+    aligned = align_streams(prep, prep.offset_ns)
+    assert _lean(kinematics_for(prep.method, prep.robot, aligned.kin), readings[0]) is not None  # the blocks are taken
+    contacts = detect_contacts(aligned, opt)
+    plain_report, lean_report = Diagnostics(notes=[]), Diagnostics(notes=[])
+    plain = project_on_normal(prep, aligned, contacts, readings[0], opt, plain_report, lean=False)
+    lean = project_on_normal(prep, aligned, contacts, readings[0], opt, lean_report, lean=True)
+    assert len(lean.zn) == len(contacts.window_rows) > 100
+    for name in ("zn", "vn", "normal", "f"):
+        assert _same(getattr(lean, name), getattr(plain, name)), name
+    assert (lean.sign, lean.sign_source, lean.normal_source) == (plain.sign, plain.sign_source, plain.normal_source)
+    assert lean_report == plain_report

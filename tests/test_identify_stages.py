@@ -10,8 +10,7 @@ from impact.identify.align import AlignedStreams
 from impact.identify.contacts import WINDOW_MARGIN_S, detect_contacts
 from impact.identify.frames import Reading
 from impact.identify.kinds import FrameKind, Method
-from impact.identify.methods import JointKinematics, PoseKinematics, choose_method, kinematics_for
-from impact.identify.motion_memo import MotionMemo
+from impact.identify.methods import PoseKinematics, choose_method, kinematics_for
 from impact.identify.options import IdentifyOptions
 from impact.identify.streams import JointStream, PoseStream
 
@@ -49,8 +48,7 @@ def test_pose_kinematics_against_the_closed_form() -> None:
 
 
 def test_joint_kinematics_against_pinocchio(robot) -> None:
-    """Position, rotation of a model frame and J_p qd against the robot model one sample at a time;
-    the memo of the delay scan gives the same bits."""
+    """Position, rotation of a model frame and J_p qd against the robot model one sample at a time."""
     rng = np.random.default_rng(3)
     q0 = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
     q = q0 + rng.normal(0, 0.1, (40, 7))
@@ -66,9 +64,6 @@ def test_joint_kinematics_against_pinocchio(robot) -> None:
         assert np.allclose(plain.position[i], pose.translation, atol=1e-12)
         assert plain.rotation is not None and np.allclose(plain.rotation[i], pose.rotation, atol=1e-12)
         assert np.allclose(plain.velocity[i], robot.tool_jacobian(q[r])[:3] @ qd[r], atol=1e-12)
-    memo = JointKinematics(robot, joints, MotionMemo(robot, q, qd)).motion(rows, t, [(5, 35)], [], frame)
-    for x, y in zip((plain.position, plain.velocity, plain.rotation), (memo.position, memo.velocity, memo.rotation)):
-        assert np.array_equal(x, y)
     assert kinematics_for(Method.TORQUES, robot, joints).motion(rows, t, [(5, 35)], []).rotation is None
 
 

@@ -16,9 +16,8 @@ from impact.errors import LogError
 from impact.identify.kinematics import force_from_torques
 from impact.identify.kinds import Method, OffsetSource
 from impact.identify.methods import check_units, choose_method, map_joints
-from impact.identify.motion_memo import MotionMemo
 from impact.identify.options import IdentifyOptions
-from impact.identify.streams import JointStream, LogData, PoseStream, Stream, WrenchStream
+from impact.identify.streams import LogData, PoseStream, Stream, WrenchStream
 from impact.identify.timebase import (ALIGN_TOLERANCE_S, GAP_FACTOR, StreamTiming, choose_clock, clean,
                                       clock_offset_ns, resample, times_of)
 from impact.robot import RobotModel
@@ -40,7 +39,6 @@ class PreparedStreams:
     offset_source: OffsetSource
     notes: tuple[str, ...]
     pose: PoseStream | None
-    motion: MotionMemo | None = None  # forward kinematics of ``kin``, shared by the fits of the delay scan
 
 
 def _load_robot(log: LogData, robot_factory: Callable[[], RobotModel] | None
@@ -94,10 +92,8 @@ def prepare_streams(log: LogData, robot_factory: Callable[[], RobotModel] | None
         timings.append(f_timing)
         offset_ns, source = _clock_offset(kin, force_stream, clock, opt, notes)
     pose = kin if method is Method.POSE else log.pose
-    motion = (MotionMemo(robot, kin.position, kin.velocity)
-              if method.uses_joints and isinstance(kin, JointStream) and robot is not None else None)
     return PreparedStreams(method, robot, kin, force_stream, separate, clock, clock_reason, tuple(timings),
-                           offset_ns, source, tuple(notes), pose, motion)  # type: ignore[arg-type]  # pose: a PoseStream
+                           offset_ns, source, tuple(notes), pose)  # type: ignore[arg-type]  # pose: a PoseStream
 
 
 @dataclass(frozen=True)

@@ -6,10 +6,16 @@ the external joint torques, ``F = pinv(J_p^T) tau_ext`` (paper Sec. V-A).
 For a serial chain of revolute joints, :class:`BatchKinematics` evaluates the
 forward kinematics of many samples at once with numpy, from the placements
 and axes of the Pinocchio model (``T = prod_i M_i Rot(a_i, q_i)``,
-``J_p qd = sum_i qd_i a_i x (p - o_i)``, axes and origins in the base frame);
-other models fall back to Pinocchio sample by sample.
+``J_p qd = sum_i qd_i a_i x (p - o_i)``, axes and origins in the base frame):
+:func:`tool_motion` by one array per matrix entry (:func:`column_motion`), the stacked
+products (:meth:`BatchKinematics.motion`, :func:`tool_motion_stacked`) and Pinocchio
+(:func:`tool_motion_pinocchio`) kept as its references; other models go through Pinocchio
+sample by sample.
 """
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TypeAlias
 
 import numpy as np
 import pinocchio as pin
@@ -96,6 +102,99 @@ class BatchKinematics:
         return p_tool, vel, R_tool
 
 
+# The column form: one 1-D array per entry of a rotation or a vector (a number while it is the same for
+# every sample), explicit multiply-adds instead of stacked 3x3 products and np.cross: about four times
+# faster on long streams. A placement's zero entries add no term. The sums run in another order than the
+# stacked products', so the two agree to rounding, not bit for bit (tests/test_identify_kinematics_columns.py).
+Entry: TypeAlias = "np.ndarray | float"
+Vec: TypeAlias = "list[Entry]"  # 3 entries
+Mat: TypeAlias = "list[list[Entry]]"  # 3 rows of 3 entries
+
+
+def _dot(row: Vec, v: np.ndarray) -> Entry:
+    """``sum_m row[m] v[m]`` with ``v`` constant; a zero of ``v`` adds no term."""
+    acc: Entry = 0.0
+    for x, c in zip(row, v):
+        if c == 0.0:
+            continue
+        term = x if c == 1.0 else x * c
+        acc = term if isinstance(acc, float) and acc == 0.0 else acc + term
+    return acc
+
+
+def _times_const(R: Mat, M: np.ndarray) -> Mat:
+    """``R @ M`` with ``M`` a constant 3x3 matrix."""
+    return [[_dot(R[i], M[:, j]) for j in range(3)] for i in range(3)]
+
+
+def _apply(R: Mat, v: np.ndarray) -> Vec:
+    """``R @ v`` with ``v`` a constant 3-vector."""
+    return [_dot(R[i], v) for i in range(3)]
+
+
+def _turn(R: Mat, axis: np.ndarray, angle: np.ndarray) -> Mat:
+    """``R @ Rot(axis, angle)``: two columns mixed when the axis is x, y or z, else Rodrigues' 3x3."""
+    s, c = np.sin(angle), np.cos(angle)
+    k = int(np.argmax(np.abs(axis)))
+    if abs(axis[k]) == 1.0:
+        i, j = [(1, 2), (2, 0), (0, 1)][k]  # Rot_k mixes columns i and j
+        if axis[k] < 0:
+            s = -s
+        out = [list(row) for row in R]
+        for r in range(3):
+            out[r][i] = c * R[r][i] + s * R[r][j]
+            out[r][j] = c * R[r][j] - s * R[r][i]
+        return out
+    x, y, z = axis
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    KK = K @ K
+    one_c = 1.0 - c
+    rot = [[(1.0 if m == j else 0.0) + s * K[m, j] + one_c * KK[m, j] for j in range(3)] for m in range(3)]
+    return [[R[i][0] * rot[0][j] + R[i][1] * rot[1][j] + R[i][2] * rot[2][j] for j in range(3)] for i in range(3)]
+
+
+def _full(x: Entry, n: int) -> np.ndarray:
+    return x if isinstance(x, np.ndarray) else np.full(n, float(x))
+
+
+def column_motion(batch: BatchKinematics, q: np.ndarray, qd: np.ndarray | None, with_rotation: bool,
+                  pos: np.ndarray, vel: np.ndarray | None, rot: np.ndarray | None) -> None:
+    """The tool's positions (N, 3) and velocities ``J_p qd`` (N, 3) of the joint samples ``q`` and ``qd``
+    (N, nq), and its rotations (N, 3, 3) when ``with_rotation``, written into ``pos``, ``vel``, ``rot``."""
+    n = len(q)
+    R: Mat = [[1.0 if i == j else 0.0 for j in range(3)] for i in range(3)]
+    p: Vec = [0.0, 0.0, 0.0]
+    axes, origins = [], []
+    for (Mr, Mt), axis, iq in zip(batch.placements, batch.axes, batch.idx_q):
+        d = _apply(R, Mt)
+        p = [p[i] + d[i] for i in range(3)]  # joint origin
+        R = _times_const(R, Mr)
+        axes.append(_apply(R, axis))
+        origins.append(p)
+        R = _turn(R, axis, q[:, iq])
+    Tr, Tt = batch.tool
+    d = _apply(R, Tt)
+    tip = [p[i] + d[i] for i in range(3)]
+    for i in range(3):
+        pos[:, i] = tip[i]
+    if rot is not None and with_rotation:
+        Rt = _times_const(R, Tr)
+        for i in range(3):
+            for j in range(3):
+                rot[:, i, j] = Rt[i][j]
+    if vel is None or qd is None:
+        return
+    v: Vec = [0.0, 0.0, 0.0]
+    for a, o, iq in zip(axes, origins, batch.idx_q):
+        w = [tip[i] - o[i] for i in range(3)]
+        rate = qd[:, iq]
+        v = [v[0] + rate * (a[1] * w[2] - a[2] * w[1]),
+             v[1] + rate * (a[2] * w[0] - a[0] * w[2]),
+             v[2] + rate * (a[0] * w[1] - a[1] * w[0])]
+    for i in range(3):
+        vel[:, i] = _full(v[i], n)
+
+
 def _batch(robot: RobotModel) -> BatchKinematics | None:
     try:
         return BatchKinematics(robot)
@@ -103,12 +202,30 @@ def _batch(robot: RobotModel) -> BatchKinematics | None:
         return None
 
 
+Motion = tuple[np.ndarray, "np.ndarray | None", "np.ndarray | None"]
+_Fill = Callable[[BatchKinematics, np.ndarray, "np.ndarray | None", bool, np.ndarray, "np.ndarray | None",
+                  "np.ndarray | None"], None]
+
+
+def _stacked(batch: BatchKinematics, q: np.ndarray, qd: np.ndarray | None, with_rotation: bool,
+             pos: np.ndarray, vel: np.ndarray | None, rot: np.ndarray | None) -> None:
+    """:meth:`BatchKinematics.motion` written into the given arrays (the reference of ``column_motion``)."""
+    p, v, R = batch.motion(q, qd)
+    pos[:] = p
+    if vel is not None:
+        vel[:] = v
+    if rot is not None and with_rotation:
+        rot[:] = R
+
+
 def tool_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,
-                rotation_frame: int | None = None, chunk: int = 20000, rows: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+                rotation_frame: int | None = None, chunk: int = 8192, rows: np.ndarray | None = None,
+                fill: _Fill = column_motion) -> Motion:
     """Tool positions (N, 3) m, velocities ``J_p qd`` (N, 3) m/s, and rotations (N, 3, 3)
     of the frame ``rotation_frame`` (a model frame id), all in the base frame; at the samples
-    ``rows`` of ``q`` and ``qd`` when given (taken chunk by chunk: no full copies)."""
+    ``rows`` of ``q`` and ``qd`` when given (taken chunk by chunk: no full copies). A revolute
+    chain's samples go through ``fill`` (:func:`column_motion`; :func:`tool_motion_stacked`: the
+    stacked products), any other model through Pinocchio."""
     batch = _batch(robot) if rotation_frame in (None, robot.tool_id) else None
     if batch is None and rows is not None:
         return tool_motion_pinocchio(robot, q[rows], None if qd is None else qd[rows], rotation_frame)
@@ -120,14 +237,18 @@ def tool_motion(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,
         for s in range(0, n, chunk):  # bounded temporaries
             sl = slice(s, s + chunk)
             src = sl if rows is None else rows[sl]
-            p, v, R = batch.motion(q[src], None if qd is None else qd[src])
-            pos[sl] = p
-            if vel is not None:
-                vel[sl] = v
-            if rot is not None:
-                rot[sl] = R
+            fill(batch, q[src], None if qd is None else qd[src], rot is not None, pos[sl],
+                 None if vel is None else vel[sl], None if rot is None else rot[sl])
         return pos, vel, rot
     return tool_motion_pinocchio(robot, q, qd, rotation_frame)
+
+
+def tool_motion_stacked(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,
+                        rotation_frame: int | None = None, chunk: int = 20000, rows: np.ndarray | None = None
+                        ) -> Motion:
+    """:func:`tool_motion` through the stacked 3x3 products of :meth:`BatchKinematics.motion` (the
+    reference of the column form: the same values to rounding)."""
+    return tool_motion(robot, q, qd, rotation_frame, chunk, rows, fill=_stacked)
 
 
 def tool_motion_pinocchio(robot: RobotModel, q: np.ndarray, qd: np.ndarray | None,

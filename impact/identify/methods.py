@@ -17,7 +17,6 @@ from impact.identify.frames import Reading
 from impact.identify.kinds import FrameKind, Method
 from impact.identify.blocked import largest_finite_abs
 from impact.identify.kinematics import tool_motion
-from impact.identify.motion_memo import MotionMemo
 from impact.identify.streams import JointStream, LogData, PoseStream, Stream
 from impact.identify.timebase import gap_breaks
 from impact.robot import RobotModel
@@ -171,21 +170,32 @@ class JointKinematics:
 
     robot: RobotModel
     joints: JointStream
-    memo: MotionMemo | None = None  # shared by the fits of the delay scan (used when it holds these joints)
 
     def motion(self, rows: np.ndarray, t: np.ndarray, windows: list[tuple[int, int]], notes: list[str],
                frame: Reading | None = None) -> ToolMotion:
         rot_frame = None
         if frame is not None and frame.kind is FrameKind.MODEL_FRAME:
             rot_frame = self.robot.model.getFrameId(frame.frame_name)
-        if self.memo is not None and self.memo.q is self.joints.position:
-            pos, vel, rot = self.memo.at(rows, rot_frame)
-        else:
-            pos, vel, rot = tool_motion(self.robot, self.joints.position, self.joints.velocity, rot_frame, rows=rows)
+        pos, vel, rot = tool_motion(self.robot, self.joints.position, self.joints.velocity, rot_frame, rows=rows)
         if vel is None:
             notes.append(f"{self.joints.topic} has no velocities: tool velocity from differentiated positions")
             vel = differentiate(pos, t[rows], window_pieces(windows, t[rows]))
         return ToolMotion(pos, vel, rot)
+
+    def positions(self, rows: np.ndarray) -> np.ndarray:
+        """The tool's positions (len(rows), 3) m at ``rows`` (base frame), without velocities."""
+        return tool_motion(self.robot, self.joints.position, None, rows=rows)[0]
+
+    def along(self, rows: np.ndarray, n: np.ndarray, block: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
+        """``(position @ n, velocity @ n)`` at ``rows`` (logged velocities), one block of rows at a time: the
+        same values as :meth:`motion`'s arrays projected, without them (each sample's motion its own)."""
+        zn, vn = np.empty(len(rows)), np.empty(len(rows))
+        for i in range(0, len(rows), block):
+            pos, vel, _ = tool_motion(self.robot, self.joints.position, self.joints.velocity, rows=rows[i:i + block])
+            assert vel is not None  # the caller checks the stream has velocities
+            zn[i:i + block] = pos @ n
+            vn[i:i + block] = vel @ n
+        return zn, vn
 
 
 @dataclass(frozen=True)
@@ -207,10 +217,10 @@ class PoseKinematics:
         return ToolMotion(pos, vel, rot)
 
 
-def kinematics_for(method: Method, robot: RobotModel | None, stream: Stream, memo: MotionMemo | None = None) -> Kinematics:
+def kinematics_for(method: Method, robot: RobotModel | None, stream: Stream) -> Kinematics:
     """The kinematics strategy of ``method`` over ``stream``."""
     if method.uses_joints:
         assert isinstance(stream, JointStream) and robot is not None
-        return JointKinematics(robot, stream, memo)
+        return JointKinematics(robot, stream)
     assert isinstance(stream, PoseStream)
     return PoseKinematics(stream)

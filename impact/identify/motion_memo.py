@@ -1,5 +1,9 @@
 """Tool motion of a joint stream, computed once per sample for every fit of one identification.
 
+Not used by ``identify_log`` any more: since the forward kinematics went by columns (about four
+times faster), each fit computes its windows' motion again rather than hold 16 MiB across the
+delay refits (the bench log). Kept, tested, for a caller that would rather spend memory than time.
+
 The delay scan refits the log several times (the first fit, one or two refinements,
 the final fit) over contact windows that differ by a sample or two; each fit needs the
 forward kinematics of the same joint samples. The plain way calls

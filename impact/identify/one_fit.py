@@ -69,8 +69,8 @@ def _scan_kinematics(prep: PreparedStreams, aligned: AlignedStreams, contacts: C
 
 def along_normal(aligned: AlignedStreams, proj: Projection) -> tuple[np.ndarray, np.ndarray] | None:
     """The window samples' position and velocity along n, for the delay scan (None: it uses the
-    kinematics at their own rate)."""
-    return (proj.position @ proj.normal, proj.velocity @ proj.normal) if aligned.native is None else None
+    kinematics at their own rate): the projection's own arrays."""
+    return (proj.zn, proj.vn) if aligned.native is None else None
 
 
 def scan_data(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, proj: Projection,
@@ -104,9 +104,9 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     onsets = refine_onsets(aligned, contacts, proj, opt)
     along_n = along_normal(aligned, proj)
     largest_force = float(np.max(proj.f))
-    # (W, 3) each: kept as along_n; the normal force and the window rows are not read again either, nor
-    # are the valid samples' times unless the scan takes the kinematics at their own rate
-    proj = replace(proj, position=np.empty((0, 3)), velocity=np.empty((0, 3)), f=np.empty(0))
+    # kept as along_n when the scan reads them; the normal force and the window rows are not read again either,
+    # nor are the valid samples' times unless the scan takes the kinematics at their own rate
+    proj = replace(proj, zn=np.empty(0), vn=np.empty(0), f=np.empty(0))
     contacts = replace(contacts, window_rows=np.empty(0, dtype=np.intp))
     if aligned.native is None:
         aligned = replace(aligned, t_valid=np.empty(0))
@@ -122,6 +122,8 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
         clock_reason=prep.clock_reason, clock_offset_s=offset_ns * 1e-9, timings=aligned.timings,
         topics=dict(topics), report=report, data=Dataset(s.t, s.z, s.zd, s.f, s.group, fitted.depth),
         largest_force=largest_force, reading=reading, frame_choice=reading.label,
-        scan=scan_data(prep, aligned, contacts, proj, onsets, fitted, opt.max_latency, along_n), noise_n=contacts.noise_n,
+        # a delay scan follows only a fit that is not final: a final fit's result holds no scan data
+        scan=None if final else scan_data(prep, aligned, contacts, proj, onsets, fitted, opt.max_latency, along_n),
+        noise_n=contacts.noise_n,
         normal_angle_deg=proj.normal_angle_deg,
     )

@@ -40,7 +40,7 @@ class Segment:
     start: int  # window sample
     stop: int
     block: int  # contiguous block of window samples holding it
-    onset: np.ndarray  # (3,) m, tool position where the force leaves its free-motion level
+    onset: float  # m, tool position along n where the force leaves its free-motion level
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class Onsets:
         return len(self.spans)
 
 
-def _fine_segments(f: np.ndarray, pos: np.ndarray, local_breaks: np.ndarray, bounds: np.ndarray, merge: int,
+def _fine_segments(f: np.ndarray, zn: np.ndarray, local_breaks: np.ndarray, bounds: np.ndarray, merge: int,
                    level: float, opt: IdentifyOptions) -> list[Segment]:
     """Segments where ``f`` exceeds the threshold, grown to ``level`` within their blocks."""
     f_smooth = smooth(f, SMOOTH_SAMPLES)
@@ -73,11 +73,11 @@ def _fine_segments(f: np.ndarray, pos: np.ndarray, local_breaks: np.ndarray, bou
             continue
         if a > lo:
             frac = onset_fraction(f[a - 1], f[a], level)
-            p_c = pos[a - 1] + frac * (pos[a] - pos[a - 1])
+            z_c = float(zn[a - 1] + frac * (zn[a] - zn[a - 1]))
         else:
-            p_c = pos[a]
+            z_c = float(zn[a])
         last_stop = b
-        out.append(Segment(a, b, blk, p_c))
+        out.append(Segment(a, b, blk, z_c))
     return out
 
 
@@ -96,7 +96,7 @@ def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarra
     """The samples of ``spans``, each segment's written into its place (no per-segment parts kept
     beside the whole: the same values as :func:`collect_plain`'s concatenation). ``fitted_only``:
     only what the onset corrections read (z, zd, f, group; t and local left empty)."""
-    n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
+    zn, vn, f = proj.zn, proj.vn, proj.f
     total = sum(b - a for a, b in spans)
     z, zd, ff = (np.empty(total) for _ in range(3))
     t, local = (np.empty(0), np.empty(0, dtype=np.int_)) if fitted_only else (np.empty(total),
@@ -105,8 +105,8 @@ def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarra
     at = 0
     for j, (a, b) in enumerate(spans):
         out = slice(at, at + b - a)
-        z[out] = (pos[a:b] - segs[j].onset) @ n + shift[j]
-        zd[out], ff[out], group[out] = vel[a:b] @ n, f[a:b], j
+        z[out] = zn[a:b] - segs[j].onset + shift[j]
+        zd[out], ff[out], group[out] = vn[a:b], f[a:b], j
         if not fitted_only:
             t[out], local[out] = t_w[a:b], np.arange(a, b)
         at += b - a
@@ -116,8 +116,8 @@ def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarra
 def collect_plain(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarray, proj: Projection,
                   t_w: np.ndarray) -> ContactSamples:
     """:func:`_collect` by concatenating each segment's arrays (the reference, for the tests)."""
-    n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
-    parts = [((pos[a:b] - segs[j].onset) @ n + shift[j], vel[a:b] @ n, f[a:b], t_w[a:b], np.full(b - a, j),
+    zn, vn, f = proj.zn, proj.vn, proj.f
+    parts = [(zn[a:b] - segs[j].onset + shift[j], vn[a:b], f[a:b], t_w[a:b], np.full(b - a, j),
               np.arange(a, b)) for j, (a, b) in enumerate(spans)]
     return ContactSamples(*(np.concatenate([p[i] for p in parts]) for i in range(6)))
 
@@ -126,11 +126,11 @@ def _pushing_spans(segs: list[Segment], spans: list[tuple[int, int]], regions: l
                    shift: np.ndarray, theta0: np.ndarray, proj: Projection) -> list[tuple[int, int]]:
     """Each segment's samples chosen by the model's state (z > 0 and a pushing force k z + d zd > 0),
     not by the noisy measured force: selecting on the measured force would truncate its noise."""
-    n, pos, vel, f = proj.normal, proj.position, proj.velocity, proj.f
+    zn, vn, f = proj.zn, proj.vn, proj.f
     new_spans = []
     for j, ((a, b), (r0, r1)) in enumerate(zip(spans, regions)):
-        zz = (pos[r0:r1] - segs[j].onset) @ n + shift[j]
-        pushing = (zz > 0) & (theta0[0] * zz + theta0[1] * (vel[r0:r1] @ n) > 0)
+        zz = zn[r0:r1] - segs[j].onset + shift[j]
+        pushing = (zz > 0) & (theta0[0] * zz + theta0[1] * vn[r0:r1] > 0)
         peak = a + int(np.argmax(f[a:b])) - r0
         if not pushing[peak]:
             new_spans.append((a, b))
@@ -169,7 +169,7 @@ def refine_onsets(aligned: AlignedStreams, contacts: Contacts, proj: Projection,
     local_breaks = np.flatnonzero(np.diff(rows) != 1) + 1
     local_breaks = np.union1d(local_breaks, contact_breaks(t_w)) if len(t_w) > 2 else local_breaks
     bounds = np.concatenate([[0], local_breaks, [len(rows)]]).astype(int)
-    segs = _fine_segments(proj.f, proj.position, local_breaks, bounds, contacts.merge, level, opt)
+    segs = _fine_segments(proj.f, proj.zn, local_breaks, bounds, contacts.merge, level, opt)
     total = int(sum(s.stop - s.start for s in segs))
     if total < opt.min_samples:
         raise _too_few(segs, total, proj, opt)

@@ -37,6 +37,7 @@ def identify_log(log: LogData, robot_factory: Callable[[], RobotModel] | None, o
     search = delay_search_wanted(streams, opt)
     result = fit_frames(streams, opt, readings, log.topics, final=not search)  # contacts, fit
     result = settle_delay(streams, opt, result, log.topics, search)  # time base: the force's delay
-    del streams  # no fit follows: the kinematics memo's memory back before the final findings
+    del streams  # no fit follows
+    result.scan = None  # nor a delay scan (a skipped search keeps its first fit): its data's memory back
     add_final_findings(result, opt)  # planning with a material that is not Kelvin-Voigt
     return result

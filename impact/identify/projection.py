@@ -3,6 +3,7 @@ base frame, the contact normal ``n`` and the force's sign, and the normal force 
 (docs/identify.md, "Contacts")."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,8 +13,9 @@ from impact.identify.blocked import masked_mean, row_norms
 from impact.identify.contact import detect_sign, estimate_normal, normal_from_mean_force
 from impact.identify.contacts import Contacts
 from impact.identify.frames import Reading
+from impact.identify.kinds import FrameKind
 from impact.identify.messages import Diagnostics
-from impact.identify.methods import kinematics_for
+from impact.identify.methods import JointKinematics, Kinematics, kinematics_for
 from impact.identify.options import IdentifyOptions
 
 
@@ -21,8 +23,8 @@ from impact.identify.options import IdentifyOptions
 class Projection:
     """The window samples along the contact normal."""
 
-    position: np.ndarray  # (W, 3) m, tool position (base frame)
-    velocity: np.ndarray  # (W, 3) m/s
+    zn: np.ndarray  # (W,) m, tool position along n (base frame: n . p)
+    vn: np.ndarray  # (W,) m/s, tool velocity along n
     normal: np.ndarray  # (3,) unit, into the material
     normal_source: str
     normal_angle_deg: float  # between the force direction and the motion's principal axis (NaN: not compared)
@@ -31,14 +33,15 @@ class Projection:
     f: np.ndarray  # (W,) N, normal force on the material
 
 
-def _normal(force: np.ndarray, mean: np.ndarray, pos: np.ndarray, rough: list[tuple[int, int]], opt: IdentifyOptions,
-            report: Diagnostics) -> tuple[np.ndarray, str, float]:
-    """The contact normal, where it comes from, and its angle to the motion (deg); ``force`` and ``pos``
-    on the window samples, ``rough`` the contact runs among them, ``mean`` the contact force's mean."""
+def _normal(force: np.ndarray, mean: np.ndarray, displacements: Callable[[], np.ndarray], rough: list[tuple[int, int]],
+            opt: IdentifyOptions, report: Diagnostics) -> tuple[np.ndarray, str, float]:
+    """The contact normal, where it comes from, and its angle to the motion (deg); ``force`` on the window
+    samples, ``rough`` the contact runs among them, ``mean`` the contact force's mean, ``displacements``
+    the tool's from each run's start (:func:`_displacements`; called only when the normal is estimated)."""
     if opt.normal is not None:
         n = np.asarray(opt.normal, float)
         return n / np.linalg.norm(n), "given (--normal)", float("nan")
-    disp = _displacements(pos, rough)
+    disp = displacements()
     # = row_norms(force[in_contact]), run by run (each row's norm its own): no (R, 3) copy of the force
     magnitude = np.concatenate([row_norms(force[a:b]) for a, b in rough])
     n_motion, share = estimate_normal(disp, magnitude)
@@ -76,26 +79,69 @@ def _displacements(pos: np.ndarray, spans: list[tuple[int, int]]) -> np.ndarray:
     return out
 
 
+def _displacements_at(kinematics: JointKinematics, rows: np.ndarray, spans: list[tuple[int, int]]) -> np.ndarray:
+    """:func:`_displacements` of the tool positions at ``rows``, computed for the samples of ``spans`` only
+    and turned into displacements in place (each sample's position its own: the same values)."""
+    out = kinematics.positions(np.concatenate([rows[a:b] for a, b in spans]))
+    at = 0
+    for a, b in spans:
+        run = out[at:at + b - a]
+        np.subtract(run, run[0].copy(), out=run)
+        at += b - a
+    return out
+
+
+def _lean(kinematics: Kinematics, reading: Reading) -> JointKinematics | None:
+    """The joint kinematics when the window motion can go by blocks, straight onto n: logged velocities,
+    the wrench not turned by a model frame (else None: the whole (W, 3) motion is made first)."""
+    if (isinstance(kinematics, JointKinematics) and kinematics.joints.velocity is not None
+            and (reading is None or reading.kind is not FrameKind.MODEL_FRAME)):
+        return kinematics
+    return None
+
+
 def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, reading: Reading,
-                      opt: IdentifyOptions, report: Diagnostics) -> Projection:
-    """Kinematics on the windows, the wrench read in ``reading``, normal and sign, normal force."""
-    rows = contacts.window_rows
-    kinematics = kinematics_for(prep.method, prep.robot, aligned.kin, prep.motion)
-    motion = kinematics.motion(aligned.rows_of(rows), aligned.t, contacts.windows, report.notes, reading)
-    pos = motion.position
-    force = contacts.window_force
-    if motion.rotation is not None:
-        force = np.einsum("nij,nj->ni", motion.rotation, force)
+                      opt: IdentifyOptions, report: Diagnostics, lean: bool = True) -> Projection:
+    """Kinematics on the windows, the wrench read in ``reading``, normal and sign, normal force. ``lean``
+    (the default): with joint velocities and no model frame to turn the wrench, the tool's motion is
+    computed by blocks straight onto n, and positions in full only for the contact runs' displacements;
+    else (the reference) the whole (W, 3) motion first. Either way the same values."""
+    rows = aligned.rows_of(contacts.window_rows)
+    kinematics = kinematics_for(prep.method, prep.robot, aligned.kin)
     rough_local = contacts.rough_local
+    joints = _lean(kinematics, reading) if lean else None
+    force = contacts.window_force
+    if joints is not None:
+        def disp() -> np.ndarray:
+            return _displacements_at(joints, rows, rough_local)
+    else:
+        motion = kinematics.motion(rows, aligned.t, contacts.windows, report.notes, reading)
+        pos, vel, rot = motion.position, motion.velocity, motion.rotation
+        del motion  # its (W, 3) arrays go once they are projected on n
+        if rot is not None:
+            force = np.einsum("nij,nj->ni", rot, force)
+            del rot
+
+        def disp() -> np.ndarray:
+            return _displacements(pos, rough_local)
     in_contact = np.zeros(len(force), dtype=bool)  # the rough runs: sorted, apart (force[mask] = force[indices])
     for a, b in rough_local:
         in_contact[a:b] = True
     direction = masked_mean(force, in_contact)  # = force[in_contact].mean(axis=0), by blocks
-    n, normal_source, normal_angle = _normal(force, direction, pos, rough_local, opt, report)
+    n, normal_source, normal_angle = _normal(force, direction, disp, rough_local, opt, report)
+    del disp
+    # only the components along n are read from here on: (W,) instead of (W, 3)
+    if joints is not None:
+        zn, vn = joints.along(rows, n)
+    else:
+        zn = pos @ n
+        del pos
+        vn = vel @ n
+        del vel
     fn_raw = force @ n
     sign, sign_source = _sign(fn_raw[in_contact], opt, report)
     if np.linalg.norm(direction) > 0:
         angle = np.degrees(np.arccos(np.clip(abs(direction @ n) / np.linalg.norm(direction), -1, 1)))
         if angle > 20:
             report.warn(f"the mean contact force is {angle:.0f} deg away from the normal: friction or a wrong normal")
-    return Projection(pos, motion.velocity, n, normal_source, normal_angle, sign, sign_source, sign * fn_raw)
+    return Projection(zn, vn, n, normal_source, normal_angle, sign, sign_source, sign * fn_raw)

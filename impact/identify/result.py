@@ -53,7 +53,7 @@ class IdentifyResult:
     largest_force: float
     reading: Reading
     frame_choice: str = ""
-    scan: ScanData | None = None
+    scan: ScanData | None = None  # what a delay scan needs (None for a final fit: none follows it)
     noise_n: float = 0.0  # N, free-motion noise of the force along n (per-axis RMS)
     normal_angle_deg: float = float("nan")
     latency: LatencyEstimate | None = None
