@@ -221,6 +221,10 @@ def test_bad_table_and_start_move_nothing(fr3_table, tmp_path):
     r = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(table), "--contact", "0.50,0,0.3",
                 "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "c"))
     assert r.returncode == 2 and "start pose" in r.stderr
+    # the dry run reports the mass the robot carries beyond its flange against the table's
+    r = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(table), "--contact", SURFACE,
+                "--f-t-ee", TOOL, "--dry-run")
+    assert r.returncode == 0 and "tool mass 0.000 kg, the table's 0.000 kg" in r.stdout, (r.stdout, r.stderr)
     assert not any((tmp_path / x).exists() for x in "abc")
     assert max(abs(a - b) for a, b in zip(_q_now(), q0)) < 1e-3  # nothing moved
 
@@ -236,6 +240,37 @@ def test_protocol_mismatch_is_one_clear_message(sim_server, tmp_path):
         _stop_server(proc)
     assert r.returncode == 2 and "another protocol" in r.stderr and "server version: 5" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "log").exists()
+
+
+def test_a_tool_mass_other_than_the_tables_is_refused(fr3_table, tmp_path):
+    """A robot whose end effector is set in Desk to 0.73 kg (the robot state's m_ee; the Franka Hand's order of
+    mass) and a table built for payload_mass 0: its speeds were planned for another tool, so the robot does not
+    move, nothing is written, and the message says the mass to build with. A table built for that mass is
+    accepted by the same robot, and refused by the robot that carries nothing."""
+    folder, table = fr3_table
+    proc = _start_server(_sim_python(), tmp_path, "--host", "127.0.0.2", "--end-effector-mass", "0.73")
+    try:
+        _wait_port(proc, tmp_path, "127.0.0.2")
+        r = _impact("robot", "impact", "--host", "127.0.0.2", "--table", str(table), "--contact", SURFACE,
+                    "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "log"))
+        heavy = folder / "heavy_grid.toml"
+        heavy.write_text(GRID.replace('f_t_ee = [0.0, 0.0, 0.1]\n', 'f_t_ee = [0.0, 0.0, 0.1]\npayload_mass = 0.73\n'))
+        built = _impact("tables", "build", str(heavy), "-o", str(folder / "heavy.table"))
+        assert built.returncode == 0, built.stderr
+        moved = _impact("robot", "move", "--host", "127.0.0.2", "--table", str(folder / "heavy.table"), "--position",
+                        "0.45,0,0.55", "--f-t-ee", TOOL, "--yes-move")
+        assert moved.returncode == 0, moved.stderr
+        ok = _impact("robot", "impact", "--host", "127.0.0.2", "--table", str(folder / "heavy.table"), "--contact",
+                     SURFACE, "--f-t-ee", TOOL, "--dry-run")
+    finally:
+        _stop_server(proc)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "0.730 kg" in r.stderr and "payload_mass = 0.730" in r.stderr and "planned for 0.000 kg" in r.stderr
+    assert not (tmp_path / "log").exists()
+    light = _impact("robot", "impact", "--host", "127.0.0.1", "--table", str(folder / "heavy.table"), "--contact",
+                    SURFACE, "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "log"))
+    assert light.returncode == 2 and "payload_mass = 0.000" in light.stderr and not (tmp_path / "log").exists()
+    assert ok.returncode == 0 and "tool mass 0.730 kg, the table's 0.730 kg" in ok.stdout, (ok.stdout, ok.stderr)
 
 
 def test_abnormal_end_stops_the_robot_and_keeps_the_log(fr3_table, tmp_path):

@@ -79,6 +79,8 @@ def run_impact(
     p_c = parse_vector(contact, 3, "--contact")
     n = rt.normal
     link, s, controller, start = _connect(host, robot)
+    carried = link.tool_load().total
+    rt.check_load(carried)
     rt.check_start(start.position, s.q, p_c)
     lo, hi = _box(p_c, box)
     v_top = rt.path_speed_max(start.position, p_c)
@@ -87,7 +89,7 @@ def run_impact(
     if dry_run:
         result_line(f"dry run: tool at {np.round(start.position, 4).tolist()} m, {np.linalg.norm(start.position - p_c):.3f} m "
             f"above the contact; posture and the table's coverage of the path ok (largest safe speed on it "
-            f"{v_top:.3f} m/s); nothing moved")
+            f"{v_top:.3f} m/s); tool mass {carried:.3f} kg, the table's {rt.spec.payload_mass:.3f} kg; nothing moved")
         return
     assert output is not None  # a run that moves has its log (checked first)
     cfg = ImpactConfig(normal=tuple(n), contact=tuple(p_c), force=f_des, speed_scale=speed_scale)
@@ -109,7 +111,8 @@ def run_impact(
                            if task.pre_impact_speed and task.table_speed_at_contact else None),
         "limits": mon.report().to_dict(), "duration_s": outcome.duration, "samples": len(rec),
     }
-    meta = {"procedure": "impact", "host": host, "table": str(table), **{k: summary[k] for k in (
+    summary["tool_mass_kg"] = carried  # m_ee + m_load, checked against the table's payload_mass
+    meta = {"procedure": "impact", "host": host, "table": str(table), "tool_mass_kg": carried, **{k: summary[k] for k in (
         "completed", "reason", "contact_time_s", "pre_impact_speed", "table_speed_at_contact")}}
     path = rec.write(output, meta, force)
     summary["log"] = str(path)

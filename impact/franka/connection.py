@@ -6,6 +6,7 @@ logs keep that sign (``identify --force-sign on-material``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +26,32 @@ class StateSample:
     wrench: np.ndarray  # (6,) O_F_ext_hat_K: force (N) and torque (N m) the robot exerts on the environment
     robot_mode: str
     errors: tuple[str, ...]  # names of the active libfranka errors (current_errors)
+
+
+@dataclass(frozen=True)
+class ToolLoad:
+    """The mass the robot is configured to carry beyond its flange (RobotState ``m_ee`` and ``m_load``).
+
+    ``m_ee`` is the end effector set in Desk (the Franka Hand, or a custom one), ``m_load`` the load given with
+    ``set_load``; libfranka compensates the gravity of both, and a plan must carry both.
+    """
+
+    end_effector: float  # kg, m_ee
+    load: float  # kg, m_load
+
+    @property
+    def total(self) -> float:
+        """kg beyond the flange."""
+        return self.end_effector + self.load
+
+
+def tool_load(state: Any) -> ToolLoad:
+    """The configured mass beyond the flange, from a pylibfranka RobotState (RobotError if it is not finite)."""
+    load = ToolLoad(float(state.m_ee), float(state.m_load))
+    if not (math.isfinite(load.end_effector) and math.isfinite(load.load)):
+        raise RobotError(f"the robot reports a tool mass that is not a number (m_ee = {load.end_effector}, "
+                         f"m_load = {load.load} kg); check the end-effector settings in Desk")
+    return load
 
 
 def _lib() -> Any:
@@ -98,6 +125,14 @@ class RobotLink:
             return sample(self.robot.read_once())
         except Exception as exc:  # noqa: BLE001
             raise RobotError(describe_exception(exc)) from None
+
+    def tool_load(self) -> ToolLoad:
+        """The mass the robot is configured to carry beyond its flange (nothing moves)."""
+        try:
+            state = self.robot.read_once()
+        except Exception as exc:  # noqa: BLE001
+            raise RobotError(describe_exception(exc)) from None
+        return tool_load(state)
 
     def set_collision_thresholds(self, torque: float, force: float) -> None:
         """The robot's own reflex thresholds (N m per joint, N / N m Cartesian), lower = upper."""

@@ -16,6 +16,9 @@ from impact.tables.query import lookup_point
 from impact.tables.reader import Table
 
 
+LOAD_TOLERANCE = 0.005  # kg: the table's payload_mass and the robot's m_ee + m_load may differ by 5 g
+
+
 class RobotTable:
     """A table opened for the robot: its spec, and the material coordinates every lookup uses."""
 
@@ -110,6 +113,21 @@ class RobotTable:
                                  f"({r.status.name}); choose a start pose and contact inside its grid")
             best = max(best, float(r.value))
         return best
+
+    def check_load(self, carried: float) -> None:
+        """The robot carries the mass beyond its flange (kg, its m_ee + m_load) that the table was planned for.
+
+        Both ways matter: the mass changes the effective mass along n and the gravity torques, and a heavier
+        payload can *raise* v_max (its weight leaves more torque for the contact force to lift the arm: on the
+        FR3 at 0.45, 0, 0.3 m with the foam, 0.7413 m/s at 0 kg, 0.7418 at 0.73 kg, 0.7423 at 2 kg), so a table
+        planned for more mass than the robot carries is not on the safe side either."""
+        built_for = float(self.spec.payload_mass)
+        if abs(carried - built_for) > LOAD_TOLERANCE:
+            raise InputError(
+                f"the robot is configured to carry {carried:.3f} kg beyond its flange (end effector and load, "
+                f"RobotState m_ee + m_load), but the table was planned for {built_for:.3f} kg: its speeds hold the "
+                f"limits only for that mass; rebuild it with [robot] payload_mass = {carried:.3f} (or fix the "
+                "end-effector settings in Desk if they are wrong)")
 
     def check_start(self, position: np.ndarray, q: np.ndarray, contact: np.ndarray) -> None:
         """The tool is above the contact along n, and its posture is the table's there."""
