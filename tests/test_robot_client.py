@@ -62,6 +62,14 @@ def test_safety_monitor_stops_at_each_limit():
     assert mon.largest["penetration"] == pytest.approx(0.021)
     with pytest.raises(InputError):
         SafetyLimits((0, 0, 0), (1, 1, -1), 1, 1, 1, 1)
+    # a box past the arm's reach limits nothing: refused (a corner at 1.5 m is the farthest accepted)
+    SafetyLimits((-1.5, -1.5, -1.5), (1.5, 1.5, 1.5), 1, 1, 1, 1)
+    for far in ((-1e308, -1.0, 0.0), (-1.0, -1.0, -1.6)):
+        with pytest.raises(InputError, match="reaches past 1.5 m"):
+            SafetyLimits(far, (1.0, 1.0, 1.0), 1, 1, 1, 1)
+    for bad in (float("nan"), float("inf"), 0.0, -1.0):  # every other limit: positive and finite
+        with pytest.raises(InputError, match="positive and finite"):
+            SafetyLimits((0, 0, 0), (1, 1, 1), 1, bad, 1, 1)
 
 
 def test_limiter_keeps_rate_torque_and_commanded_acceleration(fr3):

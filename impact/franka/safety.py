@@ -8,6 +8,9 @@ import numpy as np
 from impact.errors import InputError
 
 
+WORKSPACE_REACH = 1.5  # m: a box corner farther from the base than this is no workspace limit
+
+
 @dataclass(frozen=True)
 class SafetyLimits:
     """Every run stops (robot stopped, log kept) the first cycle one of these is exceeded."""
@@ -22,8 +25,12 @@ class SafetyLimits:
     def __post_init__(self) -> None:
         lo, hi = np.asarray(self.box_min, float), np.asarray(self.box_max, float)
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
-            raise InputError(f"workspace box {list(self.box_min)} .. {list(self.box_max)} m: every min must be "
+            raise InputError(f"workspace box {lo.tolist()} .. {hi.tolist()} m: every min must be "
                              "below its max")
+        if not (np.all(np.abs(lo) <= WORKSPACE_REACH) and np.all(np.abs(hi) <= WORKSPACE_REACH)):
+            raise InputError(f"workspace box {lo.tolist()} .. {hi.tolist()} m reaches past "
+                             f"{WORKSPACE_REACH} m from the base, where it limits nothing (the FR3 reaches 0.855 m); "
+                             "give a box around the task")
         for name in ("max_speed", "max_force", "max_penetration", "max_duration"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0:
