@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from impact.errors import InputError, ModelError
+from impact.robot.limit_bounds import within_robot_limits
 from impact.robot.limits import FR3_LIMITS, PANDA_LIMITS, JointLimits, load_limits, preset_limits
 from impact.robot.model import DEFAULT_TOOL_FRAME, Payload, RobotModel
 
@@ -110,24 +111,25 @@ def resolve_limits(limits: str) -> JointLimits:
 
 
 def robot_limits(robot: str, limits: str | None = None, urdf: Path | str | None = None) -> JointLimits:
-    """The limits ``robot`` runs with: a preset applied by joint order to the robot's own joints (the FR3's
-    are fr3_joint1..7 even with ``limits = 'panda'``), or a limits file as written."""
+    """The limits ``robot`` runs with: its own, another preset applied by joint order to its joints, or a
+    limits file as written; for the named robots (no ``urdf``) never looser than their own
+    (:mod:`impact.robot.limit_bounds`)."""
     name = robot.lower()
     if name == "fr3" and urdf is None:
-        return _limits(limits, FR3_LIMITS, FR3_JOINTS)
+        return _limits(limits, FR3_LIMITS, FR3_JOINTS, "FR3")
     if urdf is not None:
         return _file_robot_limits(limits)
-    return _limits(limits, PANDA_LIMITS, tuple(PANDA_LIMITS.joint_names))
+    return _limits(limits, PANDA_LIMITS, tuple(PANDA_LIMITS.joint_names), "Panda")
 
 
-def _limits(spec: str | None, default: JointLimits, joint_names: tuple[str, ...]) -> JointLimits:
+def _limits(spec: str | None, default: JointLimits, joint_names: tuple[str, ...], robot: str) -> JointLimits:
     """A preset applies by joint order to the chosen robot; a limits file must name the robot's joints."""
     if spec is None:
         lim = default
     elif is_limits_file(spec):
-        return load_limits(spec)
+        return within_robot_limits(load_limits(spec), default, robot, f"limits file {spec}")
     else:
-        lim = preset_limits(spec)
+        lim = within_robot_limits(preset_limits(spec), default, robot, f"limits preset {spec!r}")
     return lim if lim.joint_names == joint_names else replace(lim, joint_names=joint_names)
 
 
@@ -141,13 +143,12 @@ def choose_robot(robot: str = "panda", limits: str | None = None, *, urdf: Path 
     if name == "panda":
         if f_t_ee is not None:
             raise InputError("--f-t-ee applies to --robot fr3 (the Panda model's tool is --tool-frame)")
-        joints = tuple(PANDA_LIMITS.joint_names)
-        lim = _limits(limits, PANDA_LIMITS, joints) if urdf is None else _file_robot_limits(limits)
+        lim = robot_limits("panda", limits, urdf)
         return RobotChoice("panda", Path(urdf) if urdf else None, tool_frame or DEFAULT_TOOL_FRAME, lim,
                            None, None, None, payload_mass)
     if urdf is not None:
         raise InputError("--robot fr3 brings its own model file; give --urdf only with the default --robot panda")
-    lim = _limits(limits, FR3_LIMITS, FR3_JOINTS)
+    lim = robot_limits("fr3", limits)
     if tool_frame is not None and tool_frame not in (FR3_TOOL_FRAME,):
         if f_t_ee is not None:
             raise InputError(f"--f-t-ee places {FR3_TOOL_FRAME} on the flange; it cannot be combined with "
