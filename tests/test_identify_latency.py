@@ -118,8 +118,8 @@ def test_scan_finds_a_known_shift_on_synthetic_data():
     v_late = np.interp(t - tau, t_w, vn)
     f = k * z_late + d * v_late + 1.5 + rng.normal(0.0, 0.2, t.size)
     group = (t > 1.0).astype(int)
-    data = L.ScanData(t_w=t_w, zn_w=zn, vn_w=vn, block_start_s=np.full(t.size, 0.0), block_end_s=np.full(t.size, 2.0),
-                      t=t, f=f, group=group, n_groups=2, step_s=1e-3)
+    data = L.ScanData(t_w=t_w, zn_w=zn, vn_w=vn, block_start_s=np.array([0.0]), block_end_s=np.array([2.0]),
+                      t=t, f=f, group=group, n_groups=2, step_s=1e-3, block=np.zeros(t.size, dtype=np.int32))
     est = L.estimate_latency(data, 0.02)
     assert est.latency_s == pytest.approx(tau, abs=3 * est.se_s + 1e-5)
     assert est.ci95[0] <= tau <= est.ci95[1]

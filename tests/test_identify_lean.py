@@ -216,10 +216,22 @@ def test_projection_by_blocks_is_the_whole_motion_s(log: str, options: dict, rob
     assert _lean(kinematics_for(prep.method, prep.robot, aligned.kin), readings[0]) is not None  # the blocks are taken
     contacts = detect_contacts(aligned, opt)
     plain_report, lean_report = Diagnostics(notes=[]), Diagnostics(notes=[])
-    plain = project_on_normal(prep, aligned, contacts, readings[0], opt, plain_report, lean=False)
-    lean = project_on_normal(prep, aligned, contacts, readings[0], opt, lean_report, lean=True)
+    t_w = aligned.t_valid[contacts.window_rows]
+    plain = project_on_normal(prep, aligned, contacts, t_w, readings[0], opt, plain_report, lean=False)
+    lean = project_on_normal(prep, aligned, contacts, t_w, readings[0], opt, lean_report, lean=True)
     assert len(lean.zn) == len(contacts.window_rows) > 100
     for name in ("zn", "vn", "normal", "f"):
         assert _same(getattr(lean, name), getattr(plain, name)), name
     assert (lean.sign, lean.sign_source, lean.normal_source) == (plain.sign, plain.sign_source, plain.normal_source)
     assert lean_report == plain_report
+
+
+def test_newey_west_in_place_is_the_copying_one() -> None:
+    from impact.identify.fit import _newey_west
+
+    rng = np.random.default_rng(11)
+    X, u = rng.normal(size=(5000, 2)), rng.normal(size=5000)
+    want = _newey_west(X, u, 7)
+    mine = X.copy()
+    assert _same(_newey_west(mine, u, 7, overwrite=True), want)
+    assert _same(mine, X * u[:, None])  # what it leaves in X: the products

@@ -35,7 +35,7 @@ def test_pose_kinematics_against_the_closed_form() -> None:
     rows = np.concatenate([np.arange(x, y) for x, y in windows])
     notes: list[str] = []
     tool = Reading(FrameKind.POSE, "the tool frame", True, "")
-    m = kinematics_for(Method.POSE, None, pose).motion(rows, t, windows, notes, tool)
+    m = kinematics_for(Method.POSE, None, pose).motion(rows, t[rows], windows, notes, tool)
     assert np.array_equal(m.position, p[rows])
     assert np.max(np.abs(m.velocity - v[rows])) < 2e-5  # m/s, quadratic Savitzky-Golay at 1 kHz
     rz = np.zeros((len(rows), 3, 3))
@@ -43,7 +43,7 @@ def test_pose_kinematics_against_the_closed_form() -> None:
     rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
     assert m.rotation is not None and np.allclose(m.rotation, rz, atol=1e-12)
     assert notes == ["tool velocity differentiated from the positions of /pose"]
-    base = PoseKinematics(pose).motion(rows, t, windows, [], Reading(FrameKind.BASE, "the base frame", True, ""))
+    base = PoseKinematics(pose).motion(rows, t[rows], windows, [], Reading(FrameKind.BASE, "the base frame", True, ""))
     assert base.rotation is None and np.array_equal(base.velocity, m.velocity)
 
 
@@ -58,13 +58,13 @@ def test_joint_kinematics_against_pinocchio(robot) -> None:
                          names=tuple(robot.joint_names), position=q, velocity=qd)
     frame = Reading(FrameKind.MODEL_FRAME, "tool", True, "", robot.tool_frame)
     rows = np.arange(5, 35)
-    plain = kinematics_for(Method.JOINTS, robot, joints).motion(rows, t, [(5, 35)], [], frame)
+    plain = kinematics_for(Method.JOINTS, robot, joints).motion(rows, t[rows], [(5, 35)], [], frame)
     for i, r in enumerate(rows):
         pose = robot.forward_kinematics(q[r])
         assert np.allclose(plain.position[i], pose.translation, atol=1e-12)
         assert plain.rotation is not None and np.allclose(plain.rotation[i], pose.rotation, atol=1e-12)
         assert np.allclose(plain.velocity[i], robot.tool_jacobian(q[r])[:3] @ qd[r], atol=1e-12)
-    assert kinematics_for(Method.TORQUES, robot, joints).motion(rows, t, [(5, 35)], []).rotation is None
+    assert kinematics_for(Method.TORQUES, robot, joints).motion(rows, t[rows], [(5, 35)], []).rotation is None
 
 
 def test_detect_contacts_finds_the_constructed_contacts() -> None:

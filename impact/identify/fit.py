@@ -123,9 +123,10 @@ class FitStatistics:
     warnings: list[str] = field(default_factory=list)
 
 
-def _newey_west(X: np.ndarray, u: np.ndarray, lags: int) -> np.ndarray:
-    """HAC estimate of ``sum_t sum_s x_t u_t u_s x_s^T`` with Bartlett weights."""
-    g = X * u[:, None]
+def _newey_west(X: np.ndarray, u: np.ndarray, lags: int, overwrite: bool = False) -> np.ndarray:
+    """HAC estimate of ``sum_t sum_s x_t u_t u_s x_s^T`` with Bartlett weights (``overwrite``: ``X``, the
+    caller's own and not read again, holds the products ``x_t u_t``: the same values, no (K, 2) beside it)."""
+    g = np.multiply(X, u[:, None], out=X if overwrite else None)
     S = g.T @ g
     for lag in range(1, lags + 1):
         w = 1.0 - lag / (lags + 1.0)
@@ -195,7 +196,7 @@ def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarr
     XtX_inv = np.linalg.pinv(XtX)
     cov_ols = sigma2 * XtX_inv
     lags = int(np.ceil(4.0 * (K / 100.0) ** (2.0 / 9.0)))
-    cov_hac = XtX_inv @ _newey_west(Xd, rd, lags) @ XtX_inv * (K / dof)
+    cov_hac = XtX_inv @ _newey_west(Xd, rd, lags, overwrite=True) @ XtX_inv * (K / dof)  # Xd not read again
     del Xd, rd
     se_ols = np.sqrt(np.maximum(np.diag(cov_ols), 0.0))
     se_hac = np.sqrt(np.maximum(np.diag(cov_hac), 0.0))

@@ -45,13 +45,14 @@ class ScanData:
     t_w: np.ndarray  # (M,) s, times of the window samples (increasing)
     zn_w: np.ndarray  # (M,) m, tool position along n at t_w
     vn_w: np.ndarray  # (M,) m/s, tool velocity along n at t_w
-    block_start_s: np.ndarray  # (K,) s, start time of the contiguous block holding each fit sample
-    block_end_s: np.ndarray  # (K,) s, its end time
+    block_start_s: np.ndarray  # (B,) s, start time of each contiguous block of window samples
+    block_end_s: np.ndarray  # (B,) s, its end time
     t: np.ndarray  # (K,) s, times of the fit samples
     f: np.ndarray  # (K,) N, normal force of the fit samples
     group: np.ndarray  # (K,) int, segment of each fit sample
     n_groups: int
     step_s: float  # median sample step of the time base
+    block: np.ndarray  # (K,) int, block of each fit sample
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,8 @@ class _Scan:
     """Residual of the onset-corrected fit as a function of the delay ``tau``."""
 
     def __init__(self, data: ScanData, max_latency: float) -> None:
-        keep = (data.t - max_latency >= data.block_start_s) & (data.t + max_latency <= data.block_end_s)
+        keep = ((data.t - max_latency >= data.block_start_s[data.block])
+                & (data.t + max_latency <= data.block_end_s[data.block]))
         if keep.sum() < 10:
             keep = np.ones(len(data.t), dtype=bool)  # too little margin: np.interp clamps at the ends
         self.d = data
@@ -104,7 +106,11 @@ class _Scan:
         else:
             self.t, self.f, self.group = data.t[keep], data.f[keep], data.group[keep]
         self.n_groups = data.n_groups
+        self.present = np.bincount(self.group, minlength=self.n_groups) > 0  # segments with a sample
         self._blocks = _GroupBlocks.of(self.group, self.f, self.n_groups)
+        if self._blocks is not None and not keep.all():
+            # the runs' sums read only the blocks' own arrays and the times: the kept copies' memory back
+            self.f, self.group = np.empty(0), np.empty(0, dtype=self.group.dtype)
 
     def sums(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._blocks is not None:
@@ -243,8 +249,7 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
     curv = (r_p - 2.0 * rss_best + r_m) / h**2
     se_curv = float(np.sqrt(2.0 * sigma2 / curv)) if curv > 0 else float("inf")
     # leave-one-segment-out jackknife on the grid (then refined the same way)
-    G = scan.n_groups
-    present = np.bincount(scan.group, minlength=G) > 0
+    present = scan.present
     A_g = np.stack([s[0] for s in sums])  # (grid, G, 2, 2)
     b_g = np.stack([s[1] for s in sums])
     c_g = np.stack([s[2] for s in sums])

@@ -157,9 +157,9 @@ class ToolMotion:
 
 
 class Kinematics(Protocol):
-    def motion(self, rows: np.ndarray, t: np.ndarray, windows: list[tuple[int, int]], notes: list[str],
+    def motion(self, rows: np.ndarray, t_rows: np.ndarray, windows: list[tuple[int, int]], notes: list[str],
                frame: Reading | None = None) -> ToolMotion:
-        """The tool's motion at ``rows`` of the stream (``t``: its times, s; ``windows``: the pieces
+        """The tool's motion at ``rows`` of the stream (``t_rows``: their times, s; ``windows``: the pieces
         ``rows`` is made of; ``frame``: how the wrench is read, None for the base frame)."""
         ...
 
@@ -171,7 +171,7 @@ class JointKinematics:
     robot: RobotModel
     joints: JointStream
 
-    def motion(self, rows: np.ndarray, t: np.ndarray, windows: list[tuple[int, int]], notes: list[str],
+    def motion(self, rows: np.ndarray, t_rows: np.ndarray, windows: list[tuple[int, int]], notes: list[str],
                frame: Reading | None = None) -> ToolMotion:
         rot_frame = None
         if frame is not None and frame.kind is FrameKind.MODEL_FRAME:
@@ -179,7 +179,7 @@ class JointKinematics:
         pos, vel, rot = tool_motion(self.robot, self.joints.position, self.joints.velocity, rot_frame, rows=rows)
         if vel is None:
             notes.append(f"{self.joints.topic} has no velocities: tool velocity from differentiated positions")
-            vel = differentiate(pos, t[rows], window_pieces(windows, t[rows]))
+            vel = differentiate(pos, t_rows, window_pieces(windows, t_rows))
         return ToolMotion(pos, vel, rot)
 
     def positions(self, rows: np.ndarray) -> np.ndarray:
@@ -204,10 +204,10 @@ class PoseKinematics:
 
     pose: PoseStream
 
-    def motion(self, rows: np.ndarray, t: np.ndarray, windows: list[tuple[int, int]], notes: list[str],
+    def motion(self, rows: np.ndarray, t_rows: np.ndarray, windows: list[tuple[int, int]], notes: list[str],
                frame: Reading | None = None) -> ToolMotion:
         pos = self.pose.position[rows]
-        vel = differentiate(pos, t[rows], window_pieces(windows, t[rows]))
+        vel = differentiate(pos, t_rows, window_pieces(windows, t_rows))
         notes.append(f"tool velocity differentiated from the positions of {self.pose.topic}")
         rot = None
         if frame is not None and frame.kind is FrameKind.POSE:

@@ -61,8 +61,9 @@ def _scan_kinematics(prep: PreparedStreams, aligned: AlignedStreams, contacts: C
         runs = np.flatnonzero(np.diff(rows) != 1) + 1
         win = [(int(r[0]), int(r[-1]) + 1) for r in np.split(rows, runs)] if len(rows) else []
         scratch: list[str] = []
-        motion = kinematics_for(prep.method, prep.robot, kin).motion(rows, tk, win or [(0, 0)], scratch)
-        t_s, zn, vn = tk[rows], motion.position @ n, motion.velocity @ n
+        t_s = tk[rows]
+        motion = kinematics_for(prep.method, prep.robot, kin).motion(rows, t_s, win or [(0, 0)], scratch)
+        zn, vn = motion.position @ n, motion.velocity @ n
         splits = window_pieces(win, t_s) if win else np.array([], dtype=int)
     return t_s, smooth_pieces(zn, splits), smooth_pieces(vn, splits)  # = savgol_filter(., 7, 2) per piece
 
@@ -79,12 +80,13 @@ def scan_data(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts
     """What a delay scan needs: the kinematics along n on the windows, and each fit sample's block
     (``along_n``: :func:`along_normal`)."""
     s, bounds, t_w = fitted.samples, onsets.bounds, onsets.t_w
-    blk_of = np.searchsorted(bounds, s.local, side="right") - 1
+    # the block of each sample, in the smallest index type that holds the blocks (a quarter of int64's memory)
+    blk_of = (np.searchsorted(bounds, s.local, side="right") - 1).astype(np.int32 if len(bounds) < 2**31 else np.intp)
     starts = t_w[bounds[:-1]]
     ends = t_w[np.maximum(bounds[1:] - 1, 0)]
     t_s, zn_s, vn_s = _scan_kinematics(prep, aligned, contacts, proj, t_w, max_latency, along_n)
-    return ScanData(t_w=t_s, zn_w=zn_s, vn_w=vn_s, block_start_s=starts[blk_of], block_end_s=ends[blk_of],
-                    t=s.t, f=s.f, group=s.group, n_groups=onsets.n_segments, step_s=aligned.step_s)
+    return ScanData(t_w=t_s, zn_w=zn_s, vn_w=vn_s, block_start_s=starts, block_end_s=ends,
+                    t=s.t, f=s.f, group=s.group, n_groups=onsets.n_segments, step_s=aligned.step_s, block=blk_of)
 
 
 def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offset_ns: int,
@@ -95,21 +97,22 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     aligned = align_streams(prep, offset_ns)
     report.note(aligned.note)
     contacts = detect_contacts(aligned, opt)
-    aligned = replace(aligned, force=np.empty((0, 3)))  # the whole stream's force is not read again: its memory back
-    proj = project_on_normal(prep, aligned, contacts, reading, opt, report)
-    # what no later stage reads, its memory back: the windows' force in the sensor frame, the time base
-    # before the force's validity (the valid samples' times stay)
+    t_w = aligned.t_valid[contacts.window_rows]  # s, the window samples' times
+    # the whole stream's force and time base are not read again, nor are the valid samples' times unless the
+    # scan takes the kinematics at their own rate: their memory back
+    aligned = replace(aligned, force=np.empty((0, 3)), t=np.empty(0),
+                      t_valid=aligned.t_valid if aligned.native is not None else np.empty(0))
+    proj = project_on_normal(prep, aligned, contacts, t_w, reading, opt, report)
+    # nor the windows' force in the sensor frame, nor the valid rows
     contacts = replace(contacts, window_force=np.empty((0, 3)))
-    aligned = replace(aligned, t=np.empty(0), valid_rows=np.empty(0, dtype=np.intp))
-    onsets = refine_onsets(aligned, contacts, proj, opt)
+    aligned = replace(aligned, valid_rows=np.empty(0, dtype=np.intp))
+    onsets = refine_onsets(t_w, contacts, proj, opt)
     along_n = along_normal(aligned, proj)
     largest_force = float(np.max(proj.f))
     # kept as along_n when the scan reads them; the normal force and the window rows are not read again either,
     # nor are the valid samples' times unless the scan takes the kinematics at their own rate
     proj = replace(proj, zn=np.empty(0), vn=np.empty(0), f=np.empty(0))
     contacts = replace(contacts, window_rows=np.empty(0, dtype=np.intp))
-    if aligned.native is None:
-        aligned = replace(aligned, t_valid=np.empty(0))
     fitted = fit_material(onsets, opt, final, report)
     report.notes.extend(timing_notes(aligned.timings))
     s = fitted.samples

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.errors import FitError
-from impact.identify.align import AlignedStreams
 from impact.identify.contact import extend_to_level, onset_fraction, segments, smooth
 from impact.identify.contacts import SMOOTH_SAMPLES, Contacts, contact_breaks
 from impact.identify.fit import onset_corrections
@@ -161,11 +160,11 @@ def _non_positive_stiffness(k: float) -> FitError:
     )
 
 
-def refine_onsets(aligned: AlignedStreams, contacts: Contacts, proj: Projection, opt: IdentifyOptions) -> Onsets:
-    """Fine segments and their onsets; the onset corrections of the fit, the samples chosen again."""
+def refine_onsets(t_w: np.ndarray, contacts: Contacts, proj: Projection, opt: IdentifyOptions) -> Onsets:
+    """Fine segments and their onsets; the onset corrections of the fit, the samples chosen again
+    (``t_w``: the window samples' times, s)."""
     rows = contacts.window_rows
     level = max(3.0 * contacts.noise_n, 0.05 * opt.threshold)
-    t_w = aligned.t_valid[rows]
     local_breaks = np.flatnonzero(np.diff(rows) != 1) + 1
     local_breaks = np.union1d(local_breaks, contact_breaks(t_w)) if len(t_w) > 2 else local_breaks
     bounds = np.concatenate([[0], local_breaks, [len(rows)]]).astype(int)

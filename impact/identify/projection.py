@@ -100,9 +100,10 @@ def _lean(kinematics: Kinematics, reading: Reading) -> JointKinematics | None:
     return None
 
 
-def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, reading: Reading,
-                      opt: IdentifyOptions, report: Diagnostics, lean: bool = True) -> Projection:
-    """Kinematics on the windows, the wrench read in ``reading``, normal and sign, normal force. ``lean``
+def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, t_w: np.ndarray,
+                      reading: Reading, opt: IdentifyOptions, report: Diagnostics, lean: bool = True) -> Projection:
+    """Kinematics on the windows (``t_w``: their samples' times, s), the wrench read in ``reading``, normal
+    and sign, normal force. ``lean``
     (the default): with joint velocities and no model frame to turn the wrench, the tool's motion is
     computed by blocks straight onto n, and positions in full only for the contact runs' displacements;
     else (the reference) the whole (W, 3) motion first. Either way the same values."""
@@ -115,7 +116,7 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
         def disp() -> np.ndarray:
             return _displacements_at(joints, rows, rough_local)
     else:
-        motion = kinematics.motion(rows, aligned.t, contacts.windows, report.notes, reading)
+        motion = kinematics.motion(rows, t_w, contacts.windows, report.notes, reading)
         pos, vel, rot = motion.position, motion.velocity, motion.rotation
         del motion  # its (W, 3) arrays go once they are projected on n
         if rot is not None:
