@@ -235,3 +235,21 @@ def test_newey_west_in_place_is_the_copying_one() -> None:
     mine = X.copy()
     assert _same(_newey_west(mine, u, 7, overwrite=True), want)
     assert _same(mine, X * u[:, None])  # what it leaves in X: the products
+
+
+def test_segment_fits_without_the_sort_are_the_sorted_ones() -> None:
+    from impact.identify import material_fit, onsets
+
+    rng = np.random.default_rng(12)
+    spans = [(0, 40), (50, 51), (60, 400), (500, 900)]
+    group = np.concatenate([np.full(b - a, j) for j, (a, b) in enumerate(spans)])
+    k = len(group)
+    s = onsets.ContactSamples(rng.uniform(0, 3e-3, k), rng.normal(0, 0.01, k), rng.normal(2, 1, k),
+                              np.arange(k) * 1e-3, group, np.arange(k))
+    on = onsets.Onsets(s, spans, rng.normal(0, 1e-4, len(spans)), np.arange(1000) * 1e-3, np.array([0, 1000]))
+    assert material_fit._non_decreasing(group, block=7) and not material_fit._non_decreasing(group[::-1], block=7)
+    want = repr(material_fit._segment_fits(s, on, 1e-9, lean=False))  # repr: NaN (a one-sample fit) equals itself
+    assert repr(material_fit._segment_fits(s, on, 1e-9)) == want
+    shuffled = s.take(rng.permutation(k))  # out of order: sorted either way
+    assert (repr(material_fit._segment_fits(shuffled, on, 1e-9))
+            == repr(material_fit._segment_fits(shuffled, on, 1e-9, lean=False)))

@@ -66,11 +66,25 @@ def _without_negative_damping(s: ContactSamples, n_groups: int, theta: np.ndarra
     return theta, fit_statistics(s.z, s.zd, s.f, theta, s.group, n_groups)
 
 
-def _segment_fits(s: ContactSamples, onsets: Onsets, reg: float) -> list[SegmentFit]:
+def _non_decreasing(a: np.ndarray, block: int = 1 << 16) -> bool:
+    """``bool(np.all(np.diff(a) >= 0))``, one block at a time."""
+    for i in range(0, max(len(a) - 1, 0), block):
+        part = a[i:i + block + 1]  # the block and the next one's first value
+        if not bool(np.all(part[1:] >= part[:-1])):
+            return False
+    return True
+
+
+def _segment_fits(s: ContactSamples, onsets: Onsets, reg: float, lean: bool = True) -> list[SegmentFit]:
+    """Each segment's own fit and extremes. ``lean``: samples already in segment order (as the onsets
+    collect them) are read as they are, not sorted into copies (a stable sort of them is the identity)."""
     per = per_segment(s.z, s.zd, s.f, s.group, onsets.n_segments, reg)
-    order = np.argsort(s.group, kind="stable")  # each segment's samples one slice (a max needs no order)
-    z, f = s.z[order], s.f[order]
-    edges = np.searchsorted(s.group[order], np.arange(onsets.n_segments + 1))
+    if lean and _non_decreasing(s.group):
+        z, f, g = s.z, s.f, s.group
+    else:
+        order = np.argsort(s.group, kind="stable")  # each segment's samples one slice (a max needs no order)
+        z, f, g = s.z[order], s.f[order], s.group[order]
+    edges = np.searchsorted(g, np.arange(onsets.n_segments + 1))
     segs = []
     for j, ((a, _), (m, kj, dj)) in enumerate(zip(onsets.spans, per)):
         lo, hi = int(edges[j]), int(edges[j + 1])

@@ -97,11 +97,11 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     aligned = align_streams(prep, offset_ns)
     report.note(aligned.note)
     contacts = detect_contacts(aligned, opt)
+    # the whole stream's force and time base are not read again, nor are the valid samples' times (once the
+    # windows' are taken) unless the scan takes the kinematics at their own rate: their memory back
+    aligned = replace(aligned, force=np.empty((0, 3)))
     t_w = aligned.t_valid[contacts.window_rows]  # s, the window samples' times
-    # the whole stream's force and time base are not read again, nor are the valid samples' times unless the
-    # scan takes the kinematics at their own rate: their memory back
-    aligned = replace(aligned, force=np.empty((0, 3)), t=np.empty(0),
-                      t_valid=aligned.t_valid if aligned.native is not None else np.empty(0))
+    aligned = replace(aligned, t=np.empty(0), t_valid=aligned.t_valid if aligned.native is not None else np.empty(0))
     proj = project_on_normal(prep, aligned, contacts, t_w, reading, opt, report)
     # nor the windows' force in the sensor frame, nor the valid rows
     contacts = replace(contacts, window_force=np.empty((0, 3)))
