@@ -16,6 +16,7 @@ from impact.cli.streams import say
 from impact.robot.presets import is_limits_file
 from impact.tables.build import BuildInterrupted, BuildReport, RichProgress, build_table, lattice
 from impact.tables.grid import GridSpec, load_grid
+from impact.tables.schedulers import check_scheduler_address
 
 
 def run_build(
@@ -24,6 +25,8 @@ def run_build(
 ) -> None:
     """`impact tables build` with the values of its options (declared in :mod:`impact.cli.tables_build`)."""
     at_most("--workers", workers, MAX_WORKERS, "processes")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)  # the one error line, before the grid's summary
     spec = load_grid(grid)
     if robust is not None:
         spec = spec.with_robust(robust)

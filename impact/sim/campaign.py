@@ -55,6 +55,7 @@ from impact.sim.sensors import SensorConfig
 from impact.sim.planned import table_plan_options
 from impact.sim.speed_limits import PlannerSpeedLimit, SpeedLimit, TableSpeedLimit, table_speed_limit
 from impact.tables import Table
+from impact.tables.robot_match import check_table_robot
 
 MATERIAL_MODES = ("interval", "nominal", "shifted")
 
@@ -349,6 +350,7 @@ def run_campaign(robot_args: dict[str, Any], table_path: Path | str, planned: Ma
     """Draw and simulate ``cfg.runs`` cases; ``robot_args`` are RobotModel's keyword arguments."""
     robot = RobotModel(**robot_args)
     table = Table.open(table_path)
+    check_table_robot(table, robot, str(table_path))
     cases, redraws = draw_cases(robot, table, planned, cfg, label)
     workers = max(1, min(workers or os.cpu_count() or 1, len(cases)))
     outcomes: list[RunOutcome] = []

@@ -30,6 +30,7 @@ from impact.sim.pairs import PAIRS
 from impact.sim.planned import PlannedMaterial
 from impact.sim.sensors import SensorConfig
 from impact.sim.speed_limits import PlannerSpeedLimit, SpeedLimit, TableSpeedLimit, table_speed_limit
+from impact.tables.robot_match import check_table_robot
 
 Status = Callable[[str], AbstractContextManager[Any]]  # shows "simulating ..." while a run lasts
 
@@ -181,6 +182,8 @@ def prepare_impact(robot: RobotModel, planned: PlannedMaterial, setup: ImpactSet
     """Place the robot and the block, choose the speed limit (table mode: the table's node placement and
     planner settings, as its nodes were computed)."""
     table, material = planned.table, planned.material
+    if table is not None:
+        check_table_robot(table, robot, "the table")
     n = np.asarray(setup.normal, dtype=float)
     p_contact = np.asarray(setup.contact, dtype=float)
     posture = NodePosture.of_table(table) if table is not None else NodePosture()

@@ -36,7 +36,7 @@ from impact.tables.grid_spec import GridSpec
 from impact.tables.inputs import as_metadata
 from impact.tables.lattice import Lattice, lattice
 from impact.tables.progress import BuildProgress, RichProgress, reporting
-from impact.tables.schedulers import default_workers, run_chunks, scheduler_name
+from impact.tables.schedulers import check_scheduler_address, default_workers, run_chunks, scheduler_name
 from impact.tables.sidecar import Sidecar
 
 __all__ = ["CONSERVATIVE_RULE", "BuildInterrupted", "BuildProgress", "BuildReport", "ChunkResult", "Lattice",
@@ -80,6 +80,8 @@ def build_table(spec: GridSpec, out: Path | str, *, workers: int | None = None, 
     out = Path(out)
     check_writable(out, force)
     planner_options(spec, core)  # a bad solver or setting fails here, before any work
+    if scheduler is not None:
+        check_scheduler_address(scheduler)  # before the sidecar opens and the progress starts
     lat = lattice(spec)
     sidecar = Sidecar(out, spec)
     results = sidecar.open(discard_other=force)

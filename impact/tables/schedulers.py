@@ -46,6 +46,25 @@ def _pool(spec_json: str, todo: list[int], workers: int, core: str) -> Generator
             end_workers(pool)
 
 
+def check_scheduler_address(address: str) -> None:
+    """TableError unless ``address`` is a Dask scheduler's (tcp:// or tls://, host and port), checked without
+    connecting: a distributed Client made from a bad address still closes itself at exit, for 20 s."""
+    try:
+        from distributed.comm.addressing import parse_address, parse_host_port
+    except ImportError:  # the optional `cluster` extra
+        raise TableError("--scheduler needs Dask's distributed package, which is not installed; install the "
+                         "cluster extra: pip install 'impact[cluster]' (or build without --scheduler)") from None
+    try:
+        scheme, location = parse_address(address)
+        _, port = parse_host_port(location)
+    except ValueError as exc:
+        raise TableError(f"--scheduler {address!r} is not a Dask scheduler address ({exc}); give it as "
+                         "tcp://HOST:PORT, as `dask scheduler` prints it") from None
+    if scheme not in ("tcp", "tls") or not 0 < int(port) < 65536:
+        raise TableError(f"--scheduler {address!r}: give tcp://HOST:PORT (or tls://), with a port 1-65535, as "
+                         "`dask scheduler` prints it")
+
+
 def _dask(spec_json: str, todo: list[int], address: str, core: str) -> Generator[bytes, None, None]:
     try:
         from distributed import Client
@@ -55,9 +74,6 @@ def _dask(spec_json: str, todo: list[int], address: str, core: str) -> Generator
                          "cluster extra: pip install 'impact[cluster]' (or build without --scheduler)") from None
     try:
         client = Client(address, timeout="10s")  # type: ignore[no-untyped-call]  # distributed is untyped
-    except ValueError as exc:  # distributed's parse of the address: no port, unknown protocol
-        raise TableError(f"--scheduler {address!r} is not a Dask scheduler address ({exc}); give it as "
-                         "tcp://HOST:PORT, as `dask scheduler` prints it") from None
     except (OSError, TimeoutError) as exc:
         raise TableError(f"cannot reach the Dask scheduler at {address}: {exc}; start one with "
                          "`dask scheduler` and workers with `dask worker ADDRESS`") from None
