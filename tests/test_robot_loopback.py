@@ -293,3 +293,32 @@ def test_abnormal_end_stops_the_robot_and_keeps_the_log(fr3_table, tmp_path):
     q1 = _q_now()
     time.sleep(0.5)
     assert max(abs(a - b) for a, b in zip(_q_now(), q1)) < 1e-3  # at rest
+
+
+def test_sigterm_stops_the_robot_and_keeps_the_log(fr3_table, tmp_path):
+    """A process manager's SIGTERM in the middle of a learning run (ROS launch, systemd, a CI timeout): the run
+    ends like Ctrl-C, the robot is stopped and at rest, and the log of every cycle read is written (before,
+    SIGTERM's default action ended the process: no stop command, no log)."""
+    import re
+
+    folder, table = fr3_table
+    r = _impact("robot", "move", "--host", "127.0.0.1", "--table", str(table), "--position", "0.45,0,0.4",
+                "--f-t-ee", TOOL, "--yes-move")
+    assert r.returncode == 0, r.stderr
+    q0 = _q_now()
+    log = tmp_path / "terminated"
+    proc = subprocess.Popen([*IMPACT, "robot", "learn", "--host", "127.0.0.1", "--surface", SURFACE, "--f-t-ee", TOOL,
+                             "--yes-move", "-o", str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT)
+    time.sleep(6.0)  # start-up (imports, connection) and a few seconds of the procedure
+    assert proc.poll() is None, proc.communicate()[1][-2000:]
+    os.kill(proc.pid, signal.SIGTERM)  # stopped by its process id
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, (proc.returncode, err)
+    assert "SIGTERM" in err and "robot is stopped" in err, err
+    cycles = int(re.search(r"holds (\d+) cycles", err).group(1))
+    assert cycles > 500 and len(_read_tool_z(log)) == cycles
+    q1 = _q_now()
+    time.sleep(0.5)
+    assert max(abs(a - b) for a, b in zip(_q_now(), q1)) < 1e-3  # at rest
+    assert max(abs(a - b) for a, b in zip(q1, q0)) > 1e-3  # it had moved: the signal came mid-run

@@ -18,6 +18,7 @@ from impact.franka.connection import RobotLink, StateSample, describe_exception,
 from impact.franka.control import CartesianImpedance, JointImpedance, ToolState
 from impact.franka.recorder import Recorder
 from impact.franka.safety import SafetyMonitor
+from impact.pools import SignalInterrupt, stop_on_signals
 
 OnCycle = Callable[[StateSample, ToolState, np.ndarray, CartesianImpedance], None]  # called after each command
 
@@ -57,49 +58,50 @@ def run(link: RobotLink, controller: CartesianImpedance, task: Task, monitor: Sa
     reason, completed, t, cycles = "", False, 0.0, 0
     ctrl = None
     joint = JointImpedance(controller)
-    try:
-        ctrl = link.robot.start_torque_control()
-        state, _ = ctrl.readOnce()
-        t0 = float(state.time.to_sec())
-        while True:
-            s = sample(state, t0)
-            t = s.time
-            tool = controller.tool_state(s.q, s.dq)
-            quat = Rotation.from_matrix(tool.rotation).as_quat()
-            if s.errors:
-                recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
-                reason = f"the robot reports {', '.join(s.errors)}"
-                break
-            why = monitor.check(t, tool.position, tool.velocity, s.wrench[:3])
-            if why is not None:
-                recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
-                reason = f"software limit: {why}"
-                break
-            ref = task.reference(t, tool, s.wrench[:3], s.q)
-            if ref is None:
-                recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
-                completed, reason = True, "completed"
-                break
-            if ref.qdd is not None:
-                tau = controller.joint_acceleration(s.q, s.dq, ref.qdd, s.wrench[:3])
-            elif ref.q_joint is not None:
-                tau = joint.torque(s.q, s.dq, *ref.q_joint)
-            else:
-                tau = controller.torque(s.q, s.dq, tool, ref.x_d, ref.v_d, ref.a_d, task.R_d, ref.f_ff, ref.q_null,
-                                         ref.free_axis, s.wrench[:3])
-            recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, tau)
-            if on_cycle is not None:
-                on_cycle(s, tool, tau, controller)
-            ctrl.writeOnce(lib.Torques(tau.tolist()))
-            cycles += 1
+    with stop_on_signals():  # SIGTERM ends the motion like Ctrl-C: the robot stopped, every cycle logged
+        try:
+            ctrl = link.robot.start_torque_control()
             state, _ = ctrl.readOnce()
-    except KeyboardInterrupt:
-        reason = "interrupted (Ctrl-C)"
-    except Exception as exc:  # noqa: BLE001 - libfranka's exceptions and anything else end the motion
-        reason = describe_exception(exc)
-    finally:
-        _finish(ctrl, lib, controller)
-        link.stop()
+            t0 = float(state.time.to_sec())
+            while True:
+                s = sample(state, t0)
+                t = s.time
+                tool = controller.tool_state(s.q, s.dq)
+                quat = Rotation.from_matrix(tool.rotation).as_quat()
+                if s.errors:
+                    recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
+                    reason = f"the robot reports {', '.join(s.errors)}"
+                    break
+                why = monitor.check(t, tool.position, tool.velocity, s.wrench[:3])
+                if why is not None:
+                    recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
+                    reason = f"software limit: {why}"
+                    break
+                ref = task.reference(t, tool, s.wrench[:3], s.q)
+                if ref is None:
+                    recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, np.zeros(7))
+                    completed, reason = True, "completed"
+                    break
+                if ref.qdd is not None:
+                    tau = controller.joint_acceleration(s.q, s.dq, ref.qdd, s.wrench[:3])
+                elif ref.q_joint is not None:
+                    tau = joint.torque(s.q, s.dq, *ref.q_joint)
+                else:
+                    tau = controller.torque(s.q, s.dq, tool, ref.x_d, ref.v_d, ref.a_d, task.R_d, ref.f_ff, ref.q_null,
+                                             ref.free_axis, s.wrench[:3])
+                recorder.add(t, s.q, s.dq, s.tau_J, s.wrench, tool.position, quat, tau)
+                if on_cycle is not None:
+                    on_cycle(s, tool, tau, controller)
+                ctrl.writeOnce(lib.Torques(tau.tolist()))
+                cycles += 1
+                state, _ = ctrl.readOnce()
+        except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM/SIGHUP (a process manager): stopped, log kept
+            reason = f"stopped by {stop.signal_name}" if isinstance(stop, SignalInterrupt) else "interrupted (Ctrl-C)"
+        except Exception as exc:  # noqa: BLE001 - libfranka's exceptions and anything else end the motion
+            reason = describe_exception(exc)
+        finally:
+            _finish(ctrl, lib, controller)
+            link.stop()
     return RunOutcome(completed, reason, t, cycles, dict(monitor.largest))
 
 
