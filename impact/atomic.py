@@ -39,6 +39,7 @@ from impact.output_checks import check_output as check_output
 from impact.output_checks import check_writable as check_writable
 from impact.output_checks import folder_problem as folder_problem
 from impact.output_checks import same_place
+from impact.pools import held_signals, stop_on_signals
 
 
 def check_outputs(outputs: Mapping[str, Path | str | None], force: bool, *,
@@ -113,16 +114,18 @@ class Outputs:
     def staged(self) -> Iterator["Stage"]:
         stage = Stage(list(self.targets.values()), self.force, self.flag)
         try:
-            yield stage
+            with stop_on_signals():  # SIGTERM/SIGHUP while writing: the staged files go, like on Ctrl-C
+                yield stage
         except BaseException as exc:
             stage.discard()
             _raise_as_output_error(exc, stage)
             raise
-        try:
-            stage.commit()
-        except OSError as exc:  # already rolled back: nothing of this command's outputs is in place
-            _raise_as_output_error(exc, stage)
-            raise
+        with held_signals():  # a signal during the renames acts once they are all done (or all undone)
+            try:
+                stage.commit()
+            except OSError as exc:  # already rolled back: nothing of this command's outputs is in place
+                _raise_as_output_error(exc, stage)
+                raise
 
 
 def _raise_as_output_error(exc: BaseException, stage: "Stage") -> None:

@@ -200,3 +200,64 @@ def test_a_rename_that_fails_half_way_puts_every_output_back(tmp_path, monkeypat
     monkeypatch.setattr(os, "replace", real_replace)
     assert [p.read_text() for p in paths[:2]] == ["old a", "old b"] and not paths[2].exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
+
+
+WRITER = """
+import os, signal, sys, time
+from pathlib import Path
+from impact.atomic import check_outputs
+folder = Path(sys.argv[1])
+outputs = check_outputs({"-o": folder / "a.csv", "--plot": folder / "b.csv"}, False)
+with outputs.staged() as stage:
+    stage[folder / "a.csv"].write_text("x" * 100000)
+    stage[folder / "b.csv"].write_text("half")
+    print("staged", flush=True)
+    os.kill(os.getpid(), signal.SIG{name})
+    time.sleep(30)  # the signal ends the block before this returns
+"""
+
+
+@pytest.mark.parametrize("name", ["TERM", "HUP", "INT"])
+def test_a_signal_while_writing_leaves_no_staged_file(tmp_path, name):
+    """SIGTERM or SIGHUP (a process manager) in the middle of writing used to end the process at once and leave
+    the staged files (.impact-stage-*) behind; now they go, as on Ctrl-C, and no output is in place."""
+    import subprocess
+    import sys
+
+    (tmp_path / "keep.txt").write_text("a user's file")
+    proc = subprocess.run([sys.executable, "-c", WRITER.replace("{name}", name), str(tmp_path)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.stdout.strip() == "staged" and proc.returncode != 0
+    assert "KeyboardInterrupt" in proc.stderr or "SignalInterrupt" in proc.stderr, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
+
+
+COMMITTER = """
+import os, signal, sys
+from pathlib import Path
+import impact.atomic as atomic
+folder = Path(sys.argv[1])
+real = os.replace
+def replace_then_signal(src, dst):  # the real rename, with a SIGTERM sent just before it
+    os.kill(os.getpid(), signal.SIGTERM)
+    real(src, dst)
+atomic.os.replace = replace_then_signal
+outputs = atomic.check_outputs({"-o": folder / "a.csv", "--plot": folder / "b.csv"}, False)
+with outputs.staged() as stage:
+    stage[folder / "a.csv"].write_text("all of a")
+    stage[folder / "b.csv"].write_text("all of b")
+print("not reached: the held SIGTERM ends the process once the renames are done", flush=True)
+"""
+
+
+def test_a_signal_during_the_renames_waits_for_them(tmp_path):
+    """SIGTERM arriving between the two renames of a commit acts after both: every output in place, whole."""
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", COMMITTER, str(tmp_path)], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == -signal.SIGTERM, (proc.returncode, proc.stderr)
+    assert (tmp_path / "a.csv").read_text() == "all of a" and (tmp_path / "b.csv").read_text() == "all of b"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.csv"]
