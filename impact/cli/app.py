@@ -20,6 +20,7 @@ from impact import __version__
 from impact.cli.lazy import Lazy, lazy_group
 from impact.cli.streams import say
 from impact.errors import ImpactError
+from impact.pools import SignalInterrupt
 
 if TYPE_CHECKING:
     from typer._click import ClickException  # typer's own (vendored) click
@@ -108,6 +109,9 @@ def main(argv: list[str] | None = None) -> None:
                 sys.exit(usage.exit_code)
             say(f"error: {_usage_line(usage) if getattr(usage, 'ctx', None) is not None else usage.format_message()}")
             sys.exit(getattr(usage, "exit_code", 2))
+        except SignalInterrupt as stop:  # SIGTERM/SIGHUP while outputs were staged: discarded
+            say(f"stopped by {stop.signal_name}: no output was written")
+            sys.exit(128 + stop.signum)
         except (typer.Abort, KeyboardInterrupt):
             say("interrupted: no output was written")
             sys.exit(130)
