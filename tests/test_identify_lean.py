@@ -43,6 +43,14 @@ def test_resample_by_blocks_is_the_plain_one() -> None:
     t_dst = np.sort(np.concatenate([rng.uniform(t_src[0] - 0.01, t_src[-1] + 0.01, 7000), t_src[::13]]))
     for block in (1, 7, 1000, 1 << 16):
         assert _same(resample(t_src, values, t_dst, 5e-3, block=block), resample_plain(t_src, values, t_dst, 5e-3))
+    # each block against the source samples its points fall between: unsorted points too, and a strided source
+    shuffled = rng.permutation(t_dst)
+    wide = rng.normal(0, 1, (5000, 5))
+    for block in (1, 7, 1000, 1 << 16):
+        assert _same(resample(t_src, values, shuffled, 5e-3, block=block),
+                     resample_plain(t_src, values, shuffled, 5e-3))
+        assert _same(resample(t_src, wide[:, 1:4], t_dst, 5e-3, block=block),
+                     resample_plain(t_src, wide[:, 1:4], t_dst, 5e-3))
 
 
 def test_seconds_since_by_blocks_is_the_plain_one() -> None:
@@ -123,9 +131,41 @@ def test_samples_for_the_onset_rounds_are_the_full_ones() -> None:
     t_w = np.cumsum(np.full(w, 1e-3))
     part = onsets._collect(segs, spans, shift, proj, t_w, fitted_only=True)
     full = onsets.collect_plain(segs, spans, shift, proj, t_w)
-    for name in ("z", "zd", "f", "group"):
+    for name in ("z", "zd", "f"):
         assert _same(getattr(part, name), getattr(full, name))
+    # the segment index in int32 there (half the memory): the same values
+    assert part.group.dtype == np.int32 and _same(part.group.astype(full.group.dtype), full.group)
+    # z and zd are the columns of one (K, 2) array: the stack onset_corrections would make of them
+    assert part.z.base is part.zd.base and _same(part.z.base, np.stack([full.z, full.zd], axis=1))
     assert len(part.t) == 0 and len(part.local) == 0
+    # the final samples without their times: the rest as collected, the times as t_w[local]
+    lean = onsets._collect(segs, spans, shift, proj, t_w, times=False)
+    for name in ("z", "zd", "f", "group", "local"):
+        assert _same(getattr(lean, name), getattr(full, name))
+    assert len(lean.t) == 0 and _same(t_w[lean.local], full.t)
+    assert full.local.dtype == np.int32
+
+
+def test_onset_corrections_on_the_caller_s_stack_are_the_stacked_ones() -> None:
+    from impact.identify.fit import onset_corrections
+
+    rng = np.random.default_rng(12)
+    k = 30_000
+    g = np.sort(rng.integers(0, 7, k))
+    z, zd = rng.normal(size=k), rng.normal(size=k)
+    f = 900.0 * z + 20.0 * zd + rng.normal(size=k) + g
+    X = np.stack([z, zd], axis=1)
+    want = onset_corrections(z, zd, f, g, 7)
+    got = onset_corrections(X[:, 0], X[:, 1], f, g.astype(np.int32), 7, stacked=X)
+    assert all(_same(a, b) for a, b in zip(got, want))
+
+
+def test_window_breaks_from_their_lengths_are_the_rows_jumps() -> None:
+    from impact.identify.onsets import window_breaks, window_breaks_plain
+
+    for windows in ([(0, 10)], [(3, 10), (12, 40)], [(0, 5), (6, 7), (100, 1000), (1001, 1002)]):
+        rows = np.concatenate([np.arange(a, b, dtype=np.int32) for a, b in windows])
+        assert _same(window_breaks(windows), window_breaks_plain(rows))
 
 
 @pytest.mark.parametrize("chunk", [1, 37, 1000, 1 << 16])

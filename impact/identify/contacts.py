@@ -90,7 +90,9 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
         raise _no_contact(raw, b, opt.threshold)
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
     windows = _grow(rough, margin, len(tv))
-    rows = np.concatenate([np.arange(lo, hi) for lo, hi in windows])
+    # in the smallest index type that holds them (half of int64's memory below 2**31 rows)
+    idx = np.int32 if len(tv) < 2**31 else np.intp
+    rows = np.concatenate([np.arange(lo, hi, dtype=idx) for lo, hi in windows])
     # each rough segment as a range of rows (sorted, holding every sample of the segment)
     first = np.searchsorted(rows, [lo for lo, _ in rough])
     last = np.searchsorted(rows, [hi - 1 for _, hi in rough])

@@ -161,13 +161,15 @@ def demean_by_group_plain(values: np.ndarray, groups: np.ndarray, n_groups: int)
 
 
 def onset_corrections(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray,
-                      n_groups: int) -> tuple[np.ndarray, np.ndarray]:
+                      n_groups: int, stacked: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``[k, d]`` with one intercept per segment, and each segment's intercept ``c_j`` (N).
 
     ``f = k z + d zd + c_j``: the force at ``z = 0`` of segment ``j``; shifting that
     segment's ``z`` by ``c_j / k`` moves its reference onto the true contact onset.
+    ``stacked``: a C-ordered (K, 2) float array whose columns are ``z`` and ``zd`` (the caller's,
+    overwritten): used as the stack, not copied (the same values as ``np.stack([z, zd], axis=1)``).
     """
-    X = np.stack([z, zd], axis=1)
+    X = stacked if stacked is not None else np.stack([z, zd], axis=1)
     Xd, Xm = demean_by_group(X, groups, n_groups, in_place=True)  # X is not read again
     del X
     fd, fm = demean_by_group(f, groups, n_groups)

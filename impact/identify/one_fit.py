@@ -13,7 +13,7 @@ from impact.identify.latency import ScanData
 from impact.identify.material_fit import MaterialFit, fit_material
 from impact.identify.messages import Diagnostics
 from impact.identify.methods import kinematics_for, window_pieces
-from impact.identify.onsets import Onsets, refine_onsets
+from impact.identify.onsets import Onsets, index_type, refine_onsets
 from impact.identify.options import IdentifyOptions
 from impact.identify.projection import Projection, project_on_normal
 from impact.identify.result import Dataset, IdentifyResult
@@ -48,23 +48,21 @@ def _scan_kinematics(prep: PreparedStreams, aligned: AlignedStreams, contacts: C
     n, windows = proj.normal, contacts.windows
     if aligned.native is None:
         assert along_n is not None
-        t_s, (zn, vn) = t_w, along_n
-        splits = window_pieces(windows, t_w)
-    else:
-        kin, tk = aligned.native
-        tv = aligned.t_valid
-        pad = max_latency + WINDOW_MARGIN_S
-        mask = np.zeros(len(tk), dtype=bool)
-        for a, b in windows:
-            mask |= (tk >= tv[a] - pad) & (tk <= tv[b - 1] + pad)
-        rows = np.flatnonzero(mask)
-        runs = np.flatnonzero(np.diff(rows) != 1) + 1
-        win = [(int(r[0]), int(r[-1]) + 1) for r in np.split(rows, runs)] if len(rows) else []
-        scratch: list[str] = []
-        t_s = tk[rows]
-        motion = kinematics_for(prep.method, prep.robot, kin).motion(rows, t_s, win or [(0, 0)], scratch)
-        zn, vn = motion.position @ n, motion.velocity @ n
-        splits = window_pieces(win, t_s) if win else np.array([], dtype=int)
+        return t_w, along_n[0], along_n[1]  # smoothed in place by smooth_along_normal
+    kin, tk = aligned.native
+    tv = aligned.t_valid
+    pad = max_latency + WINDOW_MARGIN_S
+    mask = np.zeros(len(tk), dtype=bool)
+    for a, b in windows:
+        mask |= (tk >= tv[a] - pad) & (tk <= tv[b - 1] + pad)
+    rows = np.flatnonzero(mask)
+    runs = np.flatnonzero(np.diff(rows) != 1) + 1
+    win = [(int(r[0]), int(r[-1]) + 1) for r in np.split(rows, runs)] if len(rows) else []
+    scratch: list[str] = []
+    t_s = tk[rows]
+    motion = kinematics_for(prep.method, prep.robot, kin).motion(rows, t_s, win or [(0, 0)], scratch)
+    zn, vn = motion.position @ n, motion.velocity @ n
+    splits = window_pieces(win, t_s) if win else np.array([], dtype=int)
     return t_s, smooth_pieces(zn, splits), smooth_pieces(vn, splits)  # = savgol_filter(., 7, 2) per piece
 
 
@@ -74,6 +72,14 @@ def along_normal(aligned: AlignedStreams, proj: Projection) -> tuple[np.ndarray,
     return (proj.zn, proj.vn) if aligned.native is None else None
 
 
+def smooth_along_normal(along_n: tuple[np.ndarray, np.ndarray], contacts: Contacts, t_w: np.ndarray) -> None:
+    """The delay scan's ``along_n`` smoothed in place, piece by piece (``x[:] = smooth_pieces(x, splits)``:
+    the same values), once the onsets no longer read them raw and before the fit's own temporaries."""
+    splits = window_pieces(contacts.windows, t_w)
+    for x in along_n:
+        np.copyto(x, smooth_pieces(x, splits))  # = savgol_filter(., 7, 2) per piece
+
+
 def scan_data(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, proj: Projection,
               onsets: Onsets, fitted: MaterialFit, max_latency: float,
               along_n: tuple[np.ndarray, np.ndarray] | None) -> ScanData:
@@ -81,7 +87,7 @@ def scan_data(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts
     (``along_n``: :func:`along_normal`)."""
     s, bounds, t_w = fitted.samples, onsets.bounds, onsets.t_w
     # the block of each sample, in the smallest index type that holds the blocks (a quarter of int64's memory)
-    blk_of = (np.searchsorted(bounds, s.local, side="right") - 1).astype(np.int32 if len(bounds) < 2**31 else np.intp)
+    blk_of = (np.searchsorted(bounds, s.local, side="right") - 1).astype(index_type(len(bounds)))
     starts = t_w[bounds[:-1]]
     ends = t_w[np.maximum(bounds[1:] - 1, 0)]
     t_s, zn_s, vn_s = _scan_kinematics(prep, aligned, contacts, proj, t_w, max_latency, along_n)
@@ -103,18 +109,22 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     t_w = aligned.t_valid[contacts.window_rows]  # s, the window samples' times
     aligned = replace(aligned, t=np.empty(0), t_valid=aligned.t_valid if aligned.native is not None else np.empty(0))
     proj = project_on_normal(prep, aligned, contacts, t_w, reading, opt, report)
-    # nor the windows' force in the sensor frame, nor the valid rows
-    contacts = replace(contacts, window_force=np.empty((0, 3)))
+    # nor the windows' force in the sensor frame, nor the valid rows, nor the window rows (the onsets take
+    # the windows' breaks from their lengths)
+    contacts = replace(contacts, window_force=np.empty((0, 3)), window_rows=np.empty(0, dtype=np.intp))
     aligned = replace(aligned, valid_rows=np.empty(0, dtype=np.intp))
-    onsets = refine_onsets(t_w, contacts, proj, opt)
+    onsets = refine_onsets(t_w, contacts, proj, opt, times=False)
     along_n = along_normal(aligned, proj)
     largest_force = float(np.max(proj.f))
-    # kept as along_n when the scan reads them; the normal force and the window rows are not read again either,
-    # nor are the valid samples' times unless the scan takes the kinematics at their own rate
+    # kept as along_n when the scan reads them (smoothed now, before the fit's temporaries); the normal force is
+    # not read again either, nor are the valid samples' times unless the scan takes the kinematics at their rate
     proj = replace(proj, zn=np.empty(0), vn=np.empty(0), f=np.empty(0))
-    contacts = replace(contacts, window_rows=np.empty(0, dtype=np.intp))
+    if along_n is not None and not final:
+        smooth_along_normal(along_n, contacts, t_w)
     fitted = fit_material(onsets, opt, final, report)
     report.notes.extend(timing_notes(aligned.timings))
+    # the fitted samples' times, taken now that the fit's temporaries are gone (the same values as collected)
+    fitted = replace(fitted, samples=replace(fitted.samples, t=t_w[fitted.samples.local]))
     s = fitted.samples
     return IdentifyResult(
         stiffness=fitted.stiffness, damping=fitted.damping, max_penetration=fitted.max_penetration,

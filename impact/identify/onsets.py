@@ -25,13 +25,13 @@ class ContactSamples:
     z: np.ndarray  # m, penetration along n from the segment's (corrected) onset
     zd: np.ndarray  # m/s
     f: np.ndarray  # N, normal force
-    t: np.ndarray  # s
+    t: np.ndarray  # s (empty when left to the caller: it is t_w[local])
     group: np.ndarray  # segment index
     local: np.ndarray  # index among the window samples
 
     def take(self, keep: np.ndarray) -> ContactSamples:
-        return ContactSamples(self.z[keep], self.zd[keep], self.f[keep], self.t[keep], self.group[keep],
-                              self.local[keep])
+        return ContactSamples(self.z[keep], self.zd[keep], self.f[keep], self.t[keep] if len(self.t) else self.t,
+                              self.group[keep], self.local[keep])
 
 
 @dataclass(frozen=True)
@@ -90,24 +90,39 @@ def _regions(segs: list[Segment], bounds: np.ndarray) -> list[tuple[int, int]]:
     return regions
 
 
+def index_type(n: int) -> type[np.signedinteger]:
+    """The smallest index type that holds ``0 .. n`` (int32 below 2**31: half of int64's memory)."""
+    return np.int32 if n < 2**31 else np.intp
+
+
 def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarray, proj: Projection,
-             t_w: np.ndarray, fitted_only: bool = False) -> ContactSamples:
+             t_w: np.ndarray, fitted_only: bool = False, times: bool = True) -> ContactSamples:
     """The samples of ``spans``, each segment's written into its place (no per-segment parts kept
-    beside the whole: the same values as :func:`collect_plain`'s concatenation). ``fitted_only``:
-    only what the onset corrections read (z, zd, f, group; t and local left empty)."""
+    beside the whole: the same values as :func:`collect_plain`'s concatenation; ``local`` in
+    :func:`index_type`). ``fitted_only``: only what the onset corrections read (z and zd as the columns
+    of one (K, 2) array, f, group in :func:`index_type`; t and local left empty). ``times=False``: t left
+    empty (it is ``t_w[local]``, taken once the fit no longer holds its temporaries)."""
     zn, vn, f = proj.zn, proj.vn, proj.f
     total = sum(b - a for a, b in spans)
-    z, zd, ff = (np.empty(total) for _ in range(3))
-    t, local = (np.empty(0), np.empty(0, dtype=np.int_)) if fitted_only else (np.empty(total),
-                                                                               np.empty(total, dtype=np.int_))
-    group = np.empty(total, dtype=np.int_)
+    if fitted_only:
+        X = np.empty((total, 2))
+        z, zd = X[:, 0], X[:, 1]
+    else:
+        z, zd = np.empty(total), np.empty(total)
+    ff = np.empty(total)
+    idx = index_type(len(t_w))
+    t = np.empty(total if times and not fitted_only else 0)
+    local = np.empty(0 if fitted_only else total, dtype=idx)
+    group = np.empty(total, dtype=index_type(len(spans)) if fitted_only else np.int_)
     at = 0
     for j, (a, b) in enumerate(spans):
         out = slice(at, at + b - a)
         z[out] = zn[a:b] - segs[j].onset + shift[j]
         zd[out], ff[out], group[out] = vn[a:b], f[a:b], j
-        if not fitted_only:
-            t[out], local[out] = t_w[a:b], np.arange(a, b)
+        if len(t):
+            t[out] = t_w[a:b]
+        if len(local):
+            local[out] = np.arange(a, b, dtype=idx)
         at += b - a
     return ContactSamples(z, zd, ff, t, group, local)
 
@@ -117,7 +132,7 @@ def collect_plain(segs: list[Segment], spans: list[tuple[int, int]], shift: np.n
     """:func:`_collect` by concatenating each segment's arrays (the reference, for the tests)."""
     zn, vn, f = proj.zn, proj.vn, proj.f
     parts = [(zn[a:b] - segs[j].onset + shift[j], vn[a:b], f[a:b], t_w[a:b], np.full(b - a, j),
-              np.arange(a, b)) for j, (a, b) in enumerate(spans)]
+              np.arange(a, b, dtype=index_type(len(t_w)))) for j, (a, b) in enumerate(spans)]
     return ContactSamples(*(np.concatenate([p[i] for p in parts]) for i in range(6)))
 
 
@@ -160,14 +175,15 @@ def _non_positive_stiffness(k: float) -> FitError:
     )
 
 
-def refine_onsets(t_w: np.ndarray, contacts: Contacts, proj: Projection, opt: IdentifyOptions) -> Onsets:
+def refine_onsets(t_w: np.ndarray, contacts: Contacts, proj: Projection, opt: IdentifyOptions,
+                  times: bool = True) -> Onsets:
     """Fine segments and their onsets; the onset corrections of the fit, the samples chosen again
-    (``t_w``: the window samples' times, s)."""
-    rows = contacts.window_rows
+    (``t_w``: the window samples' times, s; ``times=False``: the samples' times left empty, for the
+    caller to take as ``t_w[local]``)."""
     level = max(3.0 * contacts.noise_n, 0.05 * opt.threshold)
-    local_breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+    local_breaks = window_breaks(contacts.windows)
     local_breaks = np.union1d(local_breaks, contact_breaks(t_w)) if len(t_w) > 2 else local_breaks
-    bounds = np.concatenate([[0], local_breaks, [len(rows)]]).astype(int)
+    bounds = np.concatenate([[0], local_breaks, [len(t_w)]]).astype(int)
     segs = _fine_segments(proj.f, proj.zn, local_breaks, bounds, contacts.merge, level, opt)
     total = int(sum(s.stop - s.start for s in segs))
     if total < opt.min_samples:
@@ -177,7 +193,8 @@ def refine_onsets(t_w: np.ndarray, contacts: Contacts, proj: Projection, opt: Id
     shift = np.zeros(len(segs))
     for rnd in range(ONSET_ROUNDS):
         s = _collect(segs, spans, shift, proj, t_w, fitted_only=True)
-        theta0, c = onset_corrections(s.z, s.zd, s.f, s.group, len(segs))
+        # z and zd are the columns of one (K, 2) array: the stack onset_corrections makes of them, as it is
+        theta0, c = onset_corrections(s.z, s.zd, s.f, s.group, len(segs), stacked=s.z.base)
         del s  # not read again: its memory back before the next round's samples are made
         if not theta0[0] > 0:
             raise _non_positive_stiffness(theta0[0])
@@ -185,4 +202,15 @@ def refine_onsets(t_w: np.ndarray, contacts: Contacts, proj: Projection, opt: Id
         if rnd == ONSET_ROUNDS - 1:
             break
         spans = _pushing_spans(segs, spans, regions, shift, theta0, proj)
-    return Onsets(_collect(segs, spans, shift, proj, t_w), spans, shift, t_w, bounds)
+    return Onsets(_collect(segs, spans, shift, proj, t_w, times=times), spans, shift, t_w, bounds)
+
+
+def window_breaks(windows: list[tuple[int, int]]) -> np.ndarray:
+    """Where the window samples jump from one window to the next (``flatnonzero(diff(rows) != 1) + 1`` of
+    their rows: windows apart, each a run of rows), from the windows' lengths (:func:`window_breaks_plain`)."""
+    return np.cumsum(np.array([hi - lo for lo, hi in windows], dtype=np.intp))[:-1]
+
+
+def window_breaks_plain(rows: np.ndarray) -> np.ndarray:
+    """:func:`window_breaks` from the window samples' rows (the reference, for the tests)."""
+    return np.flatnonzero(np.diff(rows) != 1) + 1

@@ -126,14 +126,17 @@ def clock_offset_ns(reference: Stream, other: Stream) -> int:
 def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step: float,
              block: int = 1 << 16) -> np.ndarray:
     """Linear interpolation of ``values`` (rows at ``t_src``) at ``t_dst``; NaN outside or across gaps.
-    Column by column, one block of ``t_dst`` at a time (np.interp finds each point's interval on its
-    own: the same bits as :func:`resample_plain`, with one column's copy as the only long temporary)."""
+    One block of ``t_dst`` at a time, each against the source samples its points fall between (np.interp
+    finds each point's interval on its own and takes the end values outside: the same bits as
+    :func:`resample_plain`, without a copy of a whole source column)."""
     out = np.empty((len(t_dst), values.shape[1]))
-    for j in range(values.shape[1]):
-        column = np.ascontiguousarray(values[:, j])
-        for i in range(0, len(t_dst), block):
-            out[i:i + block, j] = np.interp(t_dst[i:i + block], t_src, column)
-        del column
+    last = len(t_src)
+    for i in range(0, len(t_dst), block):
+        td = t_dst[i:i + block]
+        lo = max(int(np.searchsorted(t_src, td.min(), side="right")) - 1, 0)
+        hi = min(int(np.searchsorted(t_src, td.max(), side="right")) + 1, last)
+        for j in range(values.shape[1]):
+            out[i:i + block, j] = np.interp(td, t_src[lo:hi], values[lo:hi, j])
     out[_outside(t_src, t_dst, max_step)] = np.nan
     return out
 
