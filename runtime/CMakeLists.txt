@@ -77,7 +77,7 @@ if(IMPACT_BUILD_TESTS)
   # scripts/test_cpp.sh does it before running ctest.
   set(IMPACT_TEST_VECTORS "${CMAKE_CURRENT_BINARY_DIR}/vectors" CACHE PATH "Folder of the Python-written test vectors")
   find_package(GTest QUIET)
-  foreach(name test_table test_rls test_table_robustness test_safe_speed)
+  foreach(name test_table test_rls test_table_robustness test_safe_speed test_built_for)
     add_executable(${name} tests/${name}.cpp)
     target_link_libraries(${name} PRIVATE impact::table)
     target_compile_options(${name} PRIVATE ${IMPACT_WARNINGS})

@@ -3,7 +3,8 @@
 Usage: ``python runtime/tests/write_vectors.py OUTDIR``. Writes table files,
 query/answer vectors computed by the Python reader (``impact.tables.Table``),
 damaged files with the status the C++ reader must refuse them with, and
-recursive-least-squares checkpoints computed by batch least squares, plus
+recursive-least-squares checkpoints computed by batch least squares, tables
+built by ``impact tables build`` for three robots (built_for_vectors.py), plus
 ``manifest.txt`` listing them. Doubles are written as exact hex floats
 (``float.hex``), float32 answers as their 8-hex-digit bit patterns.
 """
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from built_for_vectors import write_built_for  # beside this file
 from impact.tables import Axis, Status, Table, encode_table
 
 
@@ -232,6 +234,7 @@ def main(out: Path) -> None:
     manifest.append("refuse no_such_file.imptab io_error")
     write_rls_vectors(out / "rls.vectors", rng)
     manifest.append("rls rls.vectors")
+    manifest += write_built_for(out)  # tables of three robots by the real builder (test_built_for.cpp)
     (out / "manifest.txt").write_text("\n".join(manifest) + "\n")
     print(f"wrote {len(manifest)} test vector sets to {out}")
 
