@@ -10,7 +10,10 @@
 // and nodes, just outside, at NaN/inf, at coordinates taken from the input's last bytes, with and without
 // joint angles, over boxes (lookup_min) and over the material axes. Any crash, sanitizer report,
 // exception (open_bytes is noexcept) or a lookup breaking its contract (value != 0 with a status that is
-// not ok, a NaN or negative v_safe) is a finding.
+// not ok, a NaN or negative v_safe) is a finding. The robot fields of the grid spec (impact/built_for.hpp)
+// are read from every table that opens and from the raw input as metadata text, and checked against a robot
+// report made of the input's bytes: a read or a check that breaks its contract is a finding too.
+#include <impact/built_for.hpp>
 #include <impact/franka_force.hpp>
 #include <impact/table.hpp>
 
@@ -20,6 +23,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <string>
+#include <string_view>
 #include <vector>
 
 namespace {
@@ -36,8 +41,31 @@ void check_result(const impact::Table& t, const impact::Result& r, int channel) 
   if (channel < 0 || channel == t.channel_index("v_safe")) require(std::isfinite(r.value) && r.value >= 0.0f);
 }
 
+// Reads the robot fields of `metadata` and checks them against a report made of the input's first bytes.
+void built_for(std::string_view metadata, const std::uint8_t* data, std::size_t size) {
+  impact::BuiltFor b;
+  const impact::BuiltForResult read = impact::read_built_for(metadata, &b);
+  require(read.ok() || !read.message.empty());
+  if (!read.ok()) return;
+  impact::RobotReport report{b.robot, b.payload_mass, 0.0, impact::kFrankaHandF_T_EE};
+  std::array<double, 16> T{};
+  const bool known = impact::tool_transform(b, &T);
+  if (known) report.F_T_EE = T;
+  const impact::BuiltForResult same = impact::check_built_for(b, report);
+  require(same.ok() == known && !same.message.empty());
+  if (size >= 16) {  // another robot: arbitrary doubles (NaN, inf, huge) for the masses and one element
+    std::memcpy(&report.m_ee, data, 8);
+    std::memcpy(&report.m_load, data + 8, 8);
+    report.F_T_EE[data[0] % 16] = report.m_load;
+    const impact::BuiltForResult other = impact::check_built_for(b, report);
+    require(!other.message.empty());
+    if (other.ok()) require(std::fabs(report.m_ee + report.m_load - b.payload_mass) <= impact::kPayloadTolerance);
+  }
+}
+
 void exercise(const impact::Table& t, const std::uint8_t* data, std::size_t size) {
   if (!t.is_open()) return;
+  built_for(t.metadata_json(), data, size);
   const std::size_t d = t.dims();
   require(d >= 1 && d <= impact::Table::kMaxAxes);
   double lo[impact::Table::kMaxAxes], hi[impact::Table::kMaxAxes], mid[impact::Table::kMaxAxes];
@@ -108,6 +136,7 @@ void exercise(const impact::Table& t, const std::uint8_t* data, std::size_t size
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  built_for(std::string_view(reinterpret_cast<const char*>(data), size), data, size);  // the input as metadata
   {
     impact::Table t;
     std::string why;

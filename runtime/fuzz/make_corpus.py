@@ -1,6 +1,7 @@
 """Write the fuzzer's seed corpus: a few small valid tables and broken ones (runtime/fuzz/corpus/).
 
 Usage: ``python runtime/fuzz/make_corpus.py [OUTDIR]`` (default: the corpus folder beside this file).
+Also one metadata text with a grid spec's robot fields (the harness reads every input as metadata too).
 Deterministic: the same files every run, so the committed corpus can be regenerated and compared.
 """
 from __future__ import annotations
@@ -48,6 +49,11 @@ def valid_tables() -> dict[str, bytes]:
     for i in range(7):
         chans[f"q_node_{i}"] = np.full(shape, 0.1 * i, np.float32)
     chans["q_node_1"] = np.repeat(np.linspace(-0.5, 0.5, 3, dtype=np.float32)[:, None], 2, axis=1)
+    tool = [0.8, -0.6, 0.0, 0.0, 0.6, 0.8, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.01, -0.02, 0.11, 1.0]
+    out["built_for"] = encode_table(one, {"v_safe": np.array([0.5, 0.25, 0.75], np.float32),
+                                          "status": np.zeros(3, np.uint8)},
+                                    {"spec": {"robot": "fr3", "payload_mass": 0.73, "tool_frame": "fr3_ee",
+                                              "f_t_ee": tool, "mode": "position"}, "provenance": {"robot": "x"}})
     out["joint_posture"] = encode_table(joints, chans, {"spec": {"mode": "joint"}},
                                         units={f"q_node_{i}": "rad" for i in range(7)} | {"posture_tolerance": "rad"})
     return out
@@ -74,6 +80,9 @@ def main(out: Path) -> None:
     valid = valid_tables()
     files = {f"valid_{k}.imptab": v for k, v in valid.items()}
     files |= {f"broken_{k}.imptab": v for k, v in broken_tables(valid).items()}
+    # the robot fields as metadata text alone (impact/built_for.hpp reads every input as such too)
+    files["text_spec_hand.json"] = (b'{"spec":{"f_t_ee":null,"payload_mass":0.0,"robot":"fr3",'
+                                    b'"tool_frame":"fr3_\\u0065e"},"z":[[1e-400]]}')
     for name, data in sorted(files.items()):
         (out / name).write_bytes(data)
     print(f"wrote {len(files)} seed files to {out}")
