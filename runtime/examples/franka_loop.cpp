@@ -12,7 +12,9 @@
 // Without --move nothing moves: the state is read once and the start pose is checked (dry run).
 // The table must hold node postures (a table built before posture certification is refused), its tool
 // point must be the EE frame of O_T_EE (set F_T_EE / the end effector in Desk to the table's tool), and
-// the start pose must be inside the table with the table's posture. Keep a hand on the user stop.
+// the start pose must be inside the table with the table's posture. The table must be built for this robot:
+// robot 'fr3', this F_T_EE and payload_mass = m_ee + m_load within 5 g (impact/built_for.hpp; checked from
+// the first state read, before anything moves). Keep a hand on the user stop.
 #include "approach_controller.hpp"
 
 #include <franka/duration.h>
@@ -20,6 +22,7 @@
 #include <franka/robot.h>
 #include <franka/robot_state.h>
 
+#include <impact/built_for.hpp>
 #include <impact/table.hpp>
 
 #include <algorithm>
@@ -87,6 +90,12 @@ int main(int argc, char** argv) {
     franka::Robot robot(opt.host, opt.ignore_realtime ? franka::RealtimeConfig::kIgnore
                                                       : franka::RealtimeConfig::kEnforce);
     const franka::RobotState start = robot.readOnce();
+    const impact::BuiltForResult built = impact::check_built_for(
+        table, impact::RobotReport{impact::kFr3Robot, start.m_ee, start.m_load, start.F_T_EE});
+    if (!built.ok()) {  // another robot's, tool's or payload's table: its speeds do not hold here
+      std::fprintf(stderr, "refusing the table: %s\n", built.message.c_str());
+      return 2;
+    }
     {  // start pose check with a throw-away controller: the table must answer ok here
       impact_example::ApproachController<franka::RobotState> probe(table, config);
       const impact_example::CycleOutput first = probe.cycle(start, 1e-3);

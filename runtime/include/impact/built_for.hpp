@@ -1,5 +1,5 @@
 // impact/built_for.hpp: the robot a table was built for, read from its grid spec, and the check that the
-// robot at hand is that robot (docs/table-format.md, "The robot a table was built for").
+// robot at hand is that robot (docs/table-format.md, "Using it").
 //
 // A table's speeds hold only for the robot, tool and payload its grid spec names (`impact tables build`
 // stores the spec in the metadata under "spec"). `impact robot impact` refuses another robot's table;
