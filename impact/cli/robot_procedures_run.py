@@ -76,6 +76,8 @@ def run_impact(
     _check_log_output(dry_run, yes_move, output, force, [table])  # never the table
     robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee))
     rt = RobotTable.open(table, robot, label, stiffness, damping, max_penetration)
+    if rt.spec.payload_mass > 0:  # the controller's model carries what the table (and, checked below, the robot) does
+        robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee), payload_mass=rt.spec.payload_mass)
     p_c = parse_vector(contact, 3, "--contact")
     n = rt.normal
     link, s, controller, start = _connect(host, robot)
