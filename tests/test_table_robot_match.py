@@ -87,3 +87,17 @@ def test_simulate_refuses_a_table_of_another_robot(tables, args, table, words):
         assert r.exit_code == 2 and lines[-1].startswith("error: ") and "built for another robot" in lines[-1], r.stderr
         assert words in lines[-1] and "Traceback" not in r.stderr
         assert not (tables / "c.json").exists()
+
+
+def test_a_grid_spec_payload_past_any_tool_of_these_arms_is_refused(tmp_path):
+    from impact.errors import TableError
+
+    (tmp_path / "dice.toml").write_text('[material]\nname = "dice"\nstiffness = 1000.0\ndamping = 20.0\n'
+                                        'max_penetration = 0.05\n')
+    for mass, ok in ((20.0, True), (20.5, False), (1e308, False)):
+        (tmp_path / "g.toml").write_text(f"[robot]\npayload_mass = {mass!r}\n" + DICE_GRID)
+        if ok:
+            assert load_grid(tmp_path / "g.toml").payload_mass == mass
+        else:
+            with pytest.raises(TableError, match="more than 20 kg"):
+                load_grid(tmp_path / "g.toml")

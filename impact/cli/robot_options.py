@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from impact.bounds import MAX_PAYLOAD_MASS
+
 if TYPE_CHECKING:  # the robot layer (NumPy, Pinocchio) is imported by the methods that build: --help needs none
     from impact.robot.model import RobotModel
 
@@ -31,7 +33,8 @@ LimitsOption = Annotated[
                  "default: the robot's own.", show_default=False),
 ]
 PayloadOption = Annotated[
-    float, typer.Option("--payload-mass", help="Extra mass fixed at the tool frame, kg (at most 20).", min=0.0, max=20.0)
+    float, typer.Option("--payload-mass", help=f"Extra mass fixed at the tool frame, kg (at most {MAX_PAYLOAD_MASS:g}).", min=0.0,
+                 max=MAX_PAYLOAD_MASS)
 ]
 RobotOption = Annotated[
     str, typer.Option("--robot", help="Robot: 'panda' (Franka Emika Panda, example-robot-data) or 'fr3' (Franka "

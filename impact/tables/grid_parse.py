@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from impact.bounds import MAX_PAYLOAD_MASS
 from impact.errors import ImpactError, TableError
 from impact.material import read_material
 from impact.robot import READY_POSE
@@ -156,6 +157,9 @@ def _robot_section(robot: dict[str, Any], base: Path) -> tuple[dict[str, Any], A
     except ImpactError as exc:
         raise TableError(f"grid spec: robot.limits: {exc}") from None
     payload_mass = _number("robot.payload_mass", robot.get("payload_mass", 0.0), non_negative=True)
+    if payload_mass > MAX_PAYLOAD_MASS:
+        raise TableError(f"grid spec: robot.payload_mass = {payload_mass:g} kg is more than {MAX_PAYLOAD_MASS:g} kg, "
+                         "more than any tool of these arms; give the tool's mass in kg")
     return {"urdf": urdf, "tool_frame": tool_frame, "limits": limits, "payload_mass": payload_mass,
             "robot": robot_name, "f_t_ee": f_t_ee}, lim
 
