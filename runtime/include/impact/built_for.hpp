@@ -24,6 +24,7 @@
 #include <cstdio>
 #include <string>
 #include <string_view>
+#include <utility>
 
 namespace impact {
 
@@ -166,21 +167,30 @@ inline BuiltForResult read_spec_member(JsonWalk& w, const std::string& key, unsi
   return {};
 }
 
-inline BuiltForResult read_spec(JsonWalk& w, BuiltFor* out) {
-  if (!w.enter('{')) return {BuiltForStatus::NoSpec, "the table's metadata \"spec\" is not an object"};
-  unsigned seen = 0;
+// Calls on_member(key) for each member of the object at the cursor (its '{' already consumed), with the
+// walk just past the member's ':'; stops at the first result that is not ok. `where` names the object.
+template <class OnMember>
+BuiltForResult for_each_member(JsonWalk& w, const char* where, OnMember&& on_member) {
   bool first = true;
   std::string key;
   while (true) {
     std::string_view raw;
     const JsonWalk::Step s = w.next_member(&first, &raw);
-    if (s == JsonWalk::Step::Close) break;
+    if (s == JsonWalk::Step::Close) return {};
     key.clear();
     if (s == JsonWalk::Step::Error || !decode_json_string(raw, &key))
-      return {BuiltForStatus::NotJson, "the table's grid spec could not be walked"};
-    BuiltForResult r = read_spec_member(w, key, &seen, out);
+      return {BuiltForStatus::NotJson, std::string(where) + " could not be walked"};
+    BuiltForResult r = on_member(key);
     if (!r.ok()) return r;
   }
+}
+
+inline BuiltForResult read_spec(JsonWalk& w, BuiltFor* out) {
+  if (!w.enter('{')) return {BuiltForStatus::NoSpec, "the table's metadata \"spec\" is not an object"};
+  unsigned seen = 0;
+  BuiltForResult r = for_each_member(w, "the table's grid spec",
+                                     [&](const std::string& key) { return read_spec_member(w, key, &seen, out); });
+  if (!r.ok()) return r;
   const char* names[] = {"robot", "payload_mass", "tool_frame", "f_t_ee"};
   for (unsigned i = 0; i < 4; ++i)
     if (!(seen & (1u << i)))
@@ -196,25 +206,18 @@ inline BuiltForResult read_built_for_text(std::string_view text, BuiltFor* out) 
     return {BuiltForStatus::NotJson, std::string("the table's metadata is ") + to_string(e)};
   JsonWalk w(text);
   if (!w.enter('{')) return {BuiltForStatus::NotJson, "the table's metadata is not a JSON object"};
-  bool first = true, found = false;
-  std::string key;
+  bool found = false;
   BuiltFor spec;
-  while (true) {
-    std::string_view raw;
-    const JsonWalk::Step s = w.next_member(&first, &raw);
-    if (s == JsonWalk::Step::Close) break;
-    key.clear();
-    if (s == JsonWalk::Step::Error || !decode_json_string(raw, &key))
-      return {BuiltForStatus::NotJson, "the table's metadata could not be walked"};
+  BuiltForResult r = for_each_member(w, "the table's metadata", [&](const std::string& key) -> BuiltForResult {
     if (key != "spec") {
       if (!w.skip()) return {BuiltForStatus::NotJson, "the table's metadata could not be walked past " + key};
-      continue;
+      return {};
     }
     if (found) return {BuiltForStatus::DuplicateField, "the table's metadata gives \"spec\" twice"};
     found = true;
-    BuiltForResult r = read_spec(w, &spec);
-    if (!r.ok()) return r;
-  }
+    return read_spec(w, &spec);
+  });
+  if (!r.ok()) return r;
   if (!found)
     return {BuiltForStatus::NoSpec, "the table holds no grid spec (not built by `impact tables build`), so the "
                                     "robot it was built for is unknown"};
