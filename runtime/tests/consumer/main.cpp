@@ -1,4 +1,6 @@
-// Opens a table through the installed header and prints one lookup at the centre of its grid.
+// Opens a table through the installed header and prints one lookup at the centre of its grid, and
+// whether the table names the robot it was built for (impact/built_for.hpp).
+#include <impact/built_for.hpp>
 #include <impact/rls.hpp>
 #include <impact/table.hpp>
 
@@ -19,6 +21,9 @@ int main(int argc, char** argv) {
   const impact::Result r = t.lookup(x.data());
   impact::RecursiveLeastSquares rls;
   rls.add(0.001, 0.0, 2.0);
-  std::printf("consumer: v_safe %.6f m/s, status %s\n", static_cast<double>(r.value), impact::to_string(r.status));
+  impact::BuiltFor built;
+  const impact::BuiltForResult spec = impact::read_built_for(t, &built);
+  std::printf("consumer: v_safe %.6f m/s, status %s; built for: %s\n", static_cast<double>(r.value),
+              impact::to_string(r.status), spec.ok() ? built.robot.c_str() : impact::to_string(spec.status));
   return r.ok() ? 0 : 1;
 }
