@@ -320,6 +320,13 @@ TEST(BuiltFor, ReaderDecodesAsPythonDoes) {
   EXPECT_EQ(read_text(spec_text(R"("f_t_ee":null,"payload_mass":7.3e-1,"robot":"fr3","tool_frame":"fr3_ee")"), &b),
             S::Ok);
   EXPECT_EQ(b.payload_mass, 0.73);
+  // a name with a line break reads as it is, and the message shows it on one line
+  EXPECT_EQ(read_text(spec_text(R"("f_t_ee":null,"payload_mass":0,"robot":"fr3\nx","tool_frame":"fr3_ee")"), &b),
+            S::Ok);
+  EXPECT_EQ(b.robot, "fr3\nx");
+  const impact::BuiltForResult r = impact::check_built_for(b, impact::RobotReport{"fr3", 0.0, 0.0, {}});
+  EXPECT_EQ(r.status, S::OtherRobot);
+  EXPECT_TRUE(r.message.find("robot 'fr3?x'") != std::string::npos);
 }
 
 #ifndef IMPACT_MINI_TEST

@@ -117,7 +117,15 @@ inline std::string format_translation(const std::array<double, 16>& T) {
          format_number("%.4f", T[14]) + "] m";
 }
 
-enum Field : unsigned { kRobot = 1u, kPayload = 2u, kToolFrame = 4u, kFTEE = 8u };
+// A name from the table, for a message: control characters shown as '?'.
+inline std::string printable(const std::string& name) {
+  std::string out = name;
+  for (char& c : out)
+    if (static_cast<unsigned char>(c) < 0x20u || c == 0x7f) c = '?';
+  return out;
+}
+
+enum Field : unsigned { kFieldRobot = 1u, kFieldPayload = 2u, kFieldToolFrame = 4u, kFieldFTEE = 8u };
 
 // spec.f_t_ee: null or exactly 16 numbers.
 inline bool read_f_t_ee(JsonWalk& w, BuiltFor* out) {
@@ -142,8 +150,8 @@ inline bool read_f_t_ee(JsonWalk& w, BuiltFor* out) {
 
 // One member of the spec (the walk is just past its ':'); `seen` collects the fields read.
 inline BuiltForResult read_spec_member(JsonWalk& w, const std::string& key, unsigned* seen, BuiltFor* out) {
-  const unsigned field = key == "robot" ? kRobot : key == "payload_mass" ? kPayload
-                         : key == "tool_frame" ? kToolFrame : key == "f_t_ee" ? kFTEE : 0u;
+  const unsigned field = key == "robot" ? kFieldRobot : key == "payload_mass" ? kFieldPayload
+                         : key == "tool_frame" ? kFieldToolFrame : key == "f_t_ee" ? kFieldFTEE : 0u;
   if (field == 0u) {
     if (!w.skip()) return {BuiltForStatus::NotJson, "the metadata could not be walked past spec." + key};
     return {};
@@ -152,16 +160,18 @@ inline BuiltForResult read_spec_member(JsonWalk& w, const std::string& key, unsi
   *seen |= field;
   bool good = false;
   std::string_view raw;
-  if (field == kRobot || field == kToolFrame) {
-    std::string& dest = field == kRobot ? out->robot : out->tool_frame;
+  if (field == kFieldRobot || field == kFieldToolFrame) {
+    std::string& dest = field == kFieldRobot ? out->robot : out->tool_frame;
     good = w.peek() == JsonWalk::Kind::String && w.string(&raw) && decode_json_string(raw, &dest);
-  } else if (field == kPayload) {
+  } else if (field == kFieldPayload) {
     good = w.peek() == JsonWalk::Kind::Number && w.number(&out->payload_mass) && out->payload_mass >= 0.0;
   } else {
     good = read_f_t_ee(w, out);
   }
   if (!good) {
-    const char* want = field == kPayload ? "a mass >= 0 (kg)" : field == kFTEE ? "null or 16 numbers" : "a string";
+    const char* want = field == kFieldPayload ? "a mass >= 0 (kg)"
+                       : field == kFieldFTEE  ? "null or 16 numbers"
+                                              : "a string";
     return {BuiltForStatus::BadField, "the table's grid spec has a " + key + " that is not " + want};
   }
   return {};
@@ -252,12 +262,12 @@ inline BuiltForResult check_built_for_fields(const BuiltFor& t, const RobotRepor
                                                " kg) or an F_T_EE that is not a number; check the end-effector "
                                                "settings in Desk"};
   if (t.robot != r.robot)
-    return {BuiltForStatus::OtherRobot, "the table was built for robot '" + t.robot + "', this robot is '" +
+    return {BuiltForStatus::OtherRobot, "the table was built for robot '" + printable(t.robot) + "', this robot is '" +
                                             std::string(r.robot) + "': build a table for it ([robot] robot = '" +
                                             std::string(r.robot) + "' and this tool's f_t_ee)"};
   std::array<double, 16> T{};
   if (!tool_transform(t, &T))
-    return {BuiltForStatus::UnknownTool, "the table's tool is the frame '" + t.tool_frame +
+    return {BuiltForStatus::UnknownTool, "the table's tool is the frame '" + printable(t.tool_frame) +
                                              "' of its robot model, not an F_T_EE on the flange, so it cannot be "
                                              "compared with the robot's F_T_EE; build the table with [robot] "
                                              "f_t_ee = this tool's F_T_EE"};
@@ -278,7 +288,7 @@ inline BuiltForResult check_built_for_fields(const BuiltFor& t, const RobotRepor
                 "planned for " + format_number("%.3f", t.payload_mass) +
                 " kg: its speeds hold the limits only for that mass; rebuild it with [robot] payload_mass = " +
                 format_number("%.3f", carried) + " (or fix the end-effector settings in Desk if they are wrong)"};
-  return {BuiltForStatus::Ok, "the table was built for this robot ('" + t.robot + "', F_T_EE translation " +
+  return {BuiltForStatus::Ok, "the table was built for this robot ('" + printable(t.robot) + "', F_T_EE translation " +
                                   format_translation(T) + ", " + format_number("%.3f", t.payload_mass) +
                                   " kg beyond the flange; the robot carries " + format_number("%.3f", carried) +
                                   " kg)"};
