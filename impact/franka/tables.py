@@ -50,7 +50,7 @@ class RobotTable:
         parent = robot.model.frames[robot.model.frames[robot.tool_id].parentFrame].placement
         F_T_EE = (parent.inverse() * T_robot).homogeneous
         T_table = FRANKA_HAND_F_T_EE if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
-        if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, atol=1e-6):
+        if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, rtol=0.0, atol=1e-6):
             raise InputError(f"{path} was built for another tool (F_T_EE translation "
                              f"{np.round(T_table[:3, 3], 4).tolist()} m, frame {spec.tool_frame}); this robot's tool is "
                              f"{np.round(F_T_EE[:3, 3], 4).tolist()} m: give the table's --f-t-ee or rebuild the table")
