@@ -293,3 +293,56 @@ def test_segment_fits_without_the_sort_are_the_sorted_ones() -> None:
     shuffled = s.take(rng.permutation(k))  # out of order: sorted either way
     assert (repr(material_fit._segment_fits(shuffled, on, 1e-9))
             == repr(material_fit._segment_fits(shuffled, on, 1e-9, lean=False)))
+
+
+def test_demean_by_group_by_blocks_is_the_plain_one() -> None:
+    rng = np.random.default_rng(21)
+    groups = np.sort(rng.integers(0, 12, 3000))
+    for values in (rng.normal(0, 1, 3000), rng.normal(0, 1, (3000, 2))):
+        ref = demean_by_group_plain(values, groups, 12)
+        for block in (1, 7, 1000, 1 << 16):
+            got = demean_by_group(values, groups, 12, block=block)
+            assert _same(got[0], ref[0]) and _same(got[1], ref[1])
+            own = values.copy()
+            got = demean_by_group(own, groups.astype(np.int32), 12, in_place=True, block=block)
+            assert _same(got[0], ref[0]) and _same(got[1], ref[1])
+
+
+@pytest.mark.parametrize("n", [2, 3, 1000, 70001])
+def test_median_step_and_breaks_from_one_array_are_the_plain_ones(n: int) -> None:
+    from impact.identify.contacts import contact_breaks, median_step_and_breaks
+
+    rng = np.random.default_rng(n)
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, n))
+    t[n // 3:] += 0.05  # gaps long enough to split a contact
+    t[2 * n // 3:] += 0.01  # and one too short to
+    for block in (1, 2, 999, 1 << 16):
+        med, breaks = median_step_and_breaks(t, block=block)
+        assert med == float(np.median(np.diff(t))) and _same(breaks, contact_breaks(t))
+
+
+def test_penetrations_written_into_the_gathered_shifts_are_the_difference() -> None:
+    from impact.identify.material_fit import _depth
+    from impact.identify.onsets import ContactSamples, Onsets
+
+    rng = np.random.default_rng(22)
+    k = 5000
+    group = np.sort(rng.integers(0, 9, k))
+    s = ContactSamples(rng.normal(size=k), rng.normal(size=k), rng.normal(size=k), np.empty(0), group,
+                       np.arange(k, dtype=np.int32))
+    onsets = Onsets(s, [(0, 1)] * 9, rng.normal(size=9) * 1e-3, np.arange(k) * 1e-3, np.array([0, k]))
+    assert _same(_depth(s, onsets), s.z - onsets.shift[s.group])
+
+
+def test_window_force_and_gathers_by_blocks_are_the_indexed_ones() -> None:
+    from impact.identify.contacts import window_force_of
+    from impact.identify.one_fit import gather
+
+    rng = np.random.default_rng(23)
+    raw, b = rng.normal(size=(9000, 3)), rng.normal(size=3)
+    windows = [(0, 10), (12, 4000), (4001, 4002), (5000, 9000)]
+    rows = np.concatenate([np.arange(lo, hi, dtype=np.int32) for lo, hi in windows])
+    assert _same(window_force_of(raw, b, windows), (raw - b)[rows])
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 9000))
+    for block in (1, 7, 1 << 16):
+        assert _same(gather(t, rows, block), t[rows])

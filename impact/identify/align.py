@@ -113,6 +113,8 @@ class AlignedStreams:
 
     def rows_of(self, valid: np.ndarray) -> np.ndarray:
         """The rows of the time base of the valid samples ``valid`` (= ``valid_rows[valid]``)."""
+        if self.valid_from == 0:
+            return valid  # the same values as valid + 0, without a copy
         return valid + self.valid_from if self.valid_from is not None else self.valid_rows[valid]
 
 

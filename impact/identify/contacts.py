@@ -40,6 +40,18 @@ def contact_breaks(t: np.ndarray) -> np.ndarray:
     return np.flatnonzero((dt > GAP_FACTOR * med) & (dt > CONTACT_GAP_S)) + 1
 
 
+def median_step_and_breaks(t: np.ndarray, block: int = 1 << 16) -> tuple[float, np.ndarray]:
+    """``float(np.median(np.diff(t)))`` and :func:`contact_breaks` (``len(t) >= 2``) from one array of steps:
+    the median taken in it (an order statistic: the same value), the steps of the breaks again by blocks
+    (elementwise: the same steps)."""
+    med = float(np.median(np.diff(t), overwrite_input=True))
+    parts = []
+    for i in range(0, len(t) - 1, block):
+        dt = np.diff(t[i:i + block + 1])  # steps i .. i + block - 1
+        parts.append(np.flatnonzero((dt > GAP_FACTOR * med) & (dt > CONTACT_GAP_S)) + (i + 1))
+    return med, np.concatenate(parts) if parts else np.empty(0, dtype=np.intp)
+
+
 def _grow(rough: list[tuple[int, int]], margin: int, n: int) -> list[tuple[int, int]]:
     """Rough segments grown by ``margin`` samples, merged where they overlap."""
     out: list[list[int]] = []
@@ -78,8 +90,7 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
     raw, tv = aligned.force, aligned.t_valid
     bias = _bias(raw, opt)
     b = bias.force
-    dt_med = float(np.median(np.diff(tv)))
-    breaks = contact_breaks(tv)
+    dt_med, breaks = median_step_and_breaks(tv)  # = np.median(np.diff(tv)), contact_breaks(tv)
     merge = max(1, int(round(MERGE_S / dt_med)))
     # detect on the force averaged over a few samples, so that noise alone does not count as contact
     # (each axis of F - b smoothed, then |.|), one block of rows at a time
@@ -98,8 +109,16 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
     last = np.searchsorted(rows, [hi - 1 for _, hi in rough])
     rough_local = [(int(i), int(j) + 1) for i, j in zip(first, last)]
     noise_n = float(np.sqrt(np.mean(bias.noise_std**2))) if bias.noise_std.size else 0.0
-    # only the windows' force is kept (= (raw - b)[rows]): the whole stream's is as large as the log's force;
-    # the bias taken off the gathered rows in place (elementwise: the same bits as raw[rows] - b)
-    window_force = raw[rows]
-    np.subtract(window_force, b, out=window_force)
-    return Contacts(bias, window_force, merge, rough, windows, rows, rough_local, noise_n)
+    # only the windows' force is kept (= (raw - b)[rows]): the whole stream's is as large as the log's force
+    return Contacts(bias, window_force_of(raw, b, windows), merge, rough, windows, rows, rough_local, noise_n)
+
+
+def window_force_of(raw: np.ndarray, b: np.ndarray, windows: list[tuple[int, int]]) -> np.ndarray:
+    """``(raw - b)[rows]`` over the windows' rows, window by window into one array (elementwise: the same
+    bits; no (W,) index array cast to intp for the gather)."""
+    out = np.empty((sum(hi - lo for lo, hi in windows), raw.shape[1]))
+    at = 0
+    for lo, hi in windows:
+        np.subtract(raw[lo:hi], b, out=out[at:at + hi - lo])
+        at += hi - lo
+    return out

@@ -135,19 +135,22 @@ def _newey_west(X: np.ndarray, u: np.ndarray, lags: int, overwrite: bool = False
     return np.asarray(S)
 
 
-def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int, in_place: bool = False
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int, in_place: bool = False,
+                    block: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
     """Values minus their group means, and the group means (``values`` may be 2-D, rows = samples;
-    ``in_place``: ``values``, a C-ordered float array the caller owns, is overwritten and returned)."""
+    ``in_place``: ``values``, a C-ordered float array the caller owns, is overwritten and returned;
+    the means gathered ``block`` rows at a time)."""
     counts = np.bincount(groups, minlength=n_groups).astype(float)
     v2 = values.reshape(len(values), -1)
     means: np.ndarray = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
     means /= np.maximum(counts, 1.0)[:, None]
-    # column by column: one column of gathered means at a time (elementwise: the same bits as
+    # column by column, one block of gathered means at a time (elementwise: the same bits as
     # demean_by_group_plain's v2 - means[groups]); the means are all taken before any value changes
     out = v2 if in_place and values.flags.c_contiguous and values.dtype == np.float64 else np.empty(v2.shape)
     for j in range(v2.shape[1]):
-        np.subtract(v2[:, j], means[groups, j], out=out[:, j])
+        for i in range(0, len(v2), block):
+            rows = slice(i, i + block)
+            np.subtract(v2[rows, j], means[groups[rows], j], out=out[rows, j])
     return out.reshape(values.shape), means.reshape((n_groups, *values.shape[1:]))
 
 

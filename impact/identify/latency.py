@@ -156,7 +156,8 @@ class _GroupBlocks:
         if len(np.unique(ids)) != len(ids):
             return None  # a segment in several runs: the plain version
         counts = np.diff(np.concatenate([starts, [len(group)]]))
-        fd = f - np.repeat(np.add.reduceat(f, starts) / counts, counts)
+        fd = np.repeat(np.add.reduceat(f, starts) / counts, counts)
+        np.subtract(f, fd, out=fd)  # = f - the repeated means, written into them (elementwise: the same bits)
         c = np.zeros(n_groups)
         c[ids] = np.add.reduceat(fd * fd, starts)
         return _GroupBlocks(starts, counts, ids, n_groups, fd, c)
@@ -223,8 +224,14 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
     span = max_latency if local is None else min(local, max_latency)
     n_grid = int(np.ceil(span / step))
     grid = np.linspace(-span, span, 2 * n_grid + 1)
-    sums = [scan.sums(float(tau)) for tau in grid]
-    rss = np.array([rss_theta(A.sum(0), b.sum(0), c.sum())[0] for A, b, c in sums])
+    # each grid point's sums written into the stacks the jackknife reads (no list of them beside the stacks;
+    # a point's (G, 2, 2) slice is C-ordered like a fresh array: the same sums over it)
+    A_g = np.empty((len(grid), scan.n_groups, 2, 2))  # (grid, G, 2, 2)
+    b_g = np.empty((len(grid), scan.n_groups, 2))
+    c_g = np.empty((len(grid), scan.n_groups))
+    for i, tau in enumerate(grid):
+        A_g[i], b_g[i], c_g[i] = scan.sums(float(tau))
+    rss = np.array([rss_theta(A_g[i].sum(0), b_g[i].sum(0), c_g[i].sum())[0] for i in range(len(grid))])
     K = len(scan.t)
     i_best = int(np.argmin(rss))
     dof = max(K - 2 - scan.n_groups, 1)
@@ -250,9 +257,6 @@ def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
     se_curv = float(np.sqrt(2.0 * sigma2 / curv)) if curv > 0 else float("inf")
     # leave-one-segment-out jackknife on the grid (then refined the same way)
     present = scan.present
-    A_g = np.stack([s[0] for s in sums])  # (grid, G, 2, 2)
-    b_g = np.stack([s[1] for s in sums])
-    c_g = np.stack([s[2] for s in sums])
     jack: list[float] = []
     # the jackknife looks near the estimate only (a leave-one-out curve can be flat far from it)
     near = np.abs(grid - best) <= max(4.0 * step, 5.0 * se_curv if np.isfinite(se_curv) else 0.0, 1e-3)

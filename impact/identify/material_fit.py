@@ -98,10 +98,10 @@ def _segment_fits(s: ContactSamples, onsets: Onsets, reg: float, lean: bool = Tr
 def fit_material(onsets: Onsets, opt: IdentifyOptions, final: bool, report: Diagnostics) -> MaterialFit:
     """The fit (``final``: a negative damping is an error or refitted with d = 0; else kept)."""
     s = onsets.samples
-    depth = s.z - onsets.shift[s.group]  # m, from the onset where the force left its free-motion level
+    depth: np.ndarray | None = None
     d_whole = None
     if opt.depth_range is not None:
-        s, depth, d_whole = _restrict_depth(s, depth, opt, report)
+        s, depth, d_whole = _restrict_depth(s, _depth(s, onsets), opt, report)
     G = onsets.n_segments
     theta = batch_fit(s.z, s.zd, s.f, opt.regularization)  # eq. 18
     rls_last = RecursiveLeastSquares(opt.regularization).update_last(s.z, s.zd, s.f)  # eqs. 20-22, the last step
@@ -128,5 +128,14 @@ def fit_material(onsets: Onsets, opt: IdentifyOptions, final: bool, report: Diag
         zmax, given = observed, False
         report.warn(f"max_penetration set to the largest observed penetration {observed * 1e3:.2f} mm; "
                     "give the allowed deformation with --max-penetration")
+    # without --depth-range the penetrations are taken now, not held through the fit's temporaries
     return MaterialFit(float(theta[0]), float(theta[1]), stats, rls_last, rls_diff, segs, zmax, given, observed,
-                       s, depth)
+                       s, _depth(s, onsets) if depth is None else depth)
+
+
+def _depth(s: ContactSamples, onsets: Onsets) -> np.ndarray:
+    """``s.z - onsets.shift[s.group]`` (m, from the onset where the force left its free-motion level), the
+    difference written into the gathered shifts (elementwise: the same values)."""
+    depth: np.ndarray = onsets.shift[s.group]
+    np.subtract(s.z, depth, out=depth)
+    return depth

@@ -186,7 +186,7 @@ class JointKinematics:
         """The tool's positions (len(rows), 3) m at ``rows`` (base frame), without velocities."""
         return tool_motion(self.robot, self.joints.position, None, rows=rows)[0]
 
-    def along(self, rows: np.ndarray, n: np.ndarray, block: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
+    def along(self, rows: np.ndarray, n: np.ndarray, block: int = 1 << 14) -> tuple[np.ndarray, np.ndarray]:
         """``(position @ n, velocity @ n)`` at ``rows`` (logged velocities), one block of rows at a time: the
         same values as :meth:`motion`'s arrays projected, without them (each sample's motion its own)."""
         zn, vn = np.empty(len(rows)), np.empty(len(rows))

@@ -37,6 +37,15 @@ def timing_notes(timings: list[StreamTiming]) -> list[str]:
     return notes
 
 
+def gather(x: np.ndarray, rows: np.ndarray, block: int = 1 << 16) -> np.ndarray:
+    """``x[rows]`` one block of rows at a time (each element its own: the same values, without an intp copy
+    of a whole int32 ``rows``)."""
+    out = np.empty(len(rows), dtype=x.dtype)
+    for i in range(0, len(rows), block):
+        out[i:i + block] = x[rows[i:i + block]]
+    return out
+
+
 def _scan_kinematics(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, proj: Projection,
                      t_w: np.ndarray, max_latency: float, along_n: tuple[np.ndarray, np.ndarray] | None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -87,7 +96,9 @@ def scan_data(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts
     (``along_n``: :func:`along_normal`)."""
     s, bounds, t_w = fitted.samples, onsets.bounds, onsets.t_w
     # the block of each sample, in the smallest index type that holds the blocks (a quarter of int64's memory)
-    blk_of = (np.searchsorted(bounds, s.local, side="right") - 1).astype(index_type(len(bounds)))
+    blk_of = np.empty(len(s.local), dtype=index_type(len(bounds)))  # = searchsorted(bounds, local, "right") - 1
+    for i in range(0, len(s.local), 1 << 16):  # by blocks: each sample's block its own
+        blk_of[i:i + (1 << 16)] = np.searchsorted(bounds, s.local[i:i + (1 << 16)], side="right") - 1
     starts = t_w[bounds[:-1]]
     ends = t_w[np.maximum(bounds[1:] - 1, 0)]
     t_s, zn_s, vn_s = _scan_kinematics(prep, aligned, contacts, proj, t_w, max_latency, along_n)
@@ -106,7 +117,7 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     # the whole stream's force and time base are not read again, nor are the valid samples' times (once the
     # windows' are taken) unless the scan takes the kinematics at their own rate: their memory back
     aligned = replace(aligned, force=np.empty((0, 3)))
-    t_w = aligned.t_valid[contacts.window_rows]  # s, the window samples' times
+    t_w = gather(aligned.t_valid, contacts.window_rows)  # s, the window samples' times
     aligned = replace(aligned, t=np.empty(0), t_valid=aligned.t_valid if aligned.native is not None else np.empty(0))
     proj = project_on_normal(prep, aligned, contacts, t_w, reading, opt, report)
     # nor the windows' force in the sensor frame, nor the valid rows, nor the window rows (the onsets take
@@ -124,7 +135,7 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     fitted = fit_material(onsets, opt, final, report)
     report.notes.extend(timing_notes(aligned.timings))
     # the fitted samples' times, taken now that the fit's temporaries are gone (the same values as collected)
-    fitted = replace(fitted, samples=replace(fitted.samples, t=t_w[fitted.samples.local]))
+    fitted = replace(fitted, samples=replace(fitted.samples, t=gather(t_w, fitted.samples.local)))
     s = fitted.samples
     return IdentifyResult(
         stiffness=fitted.stiffness, damping=fitted.damping, max_penetration=fitted.max_penetration,

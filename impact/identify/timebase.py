@@ -124,7 +124,7 @@ def clock_offset_ns(reference: Stream, other: Stream) -> int:
 
 
 def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step: float,
-             block: int = 1 << 16) -> np.ndarray:
+             block: int = 1 << 14) -> np.ndarray:
     """Linear interpolation of ``values`` (rows at ``t_src``) at ``t_dst``; NaN outside or across gaps.
     One block of ``t_dst`` at a time, each against the source samples its points fall between (np.interp
     finds each point's interval on its own and takes the end values outside: the same bits as
@@ -137,7 +137,7 @@ def resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max_step:
         hi = min(int(np.searchsorted(t_src, td.max(), side="right")) + 1, last)
         for j in range(values.shape[1]):
             out[i:i + block, j] = np.interp(td, t_src[lo:hi], values[lo:hi, j])
-    out[_outside(t_src, t_dst, max_step)] = np.nan
+    out[_outside(t_src, t_dst, max_step, block)] = np.nan
     return out
 
 
@@ -150,7 +150,7 @@ def resample_plain(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, max
     return out
 
 
-def _outside(t_src: np.ndarray, t_dst: np.ndarray, max_step: float, block: int = 1 << 16) -> np.ndarray:
+def _outside(t_src: np.ndarray, t_dst: np.ndarray, max_step: float, block: int = 1 << 14) -> np.ndarray:
     """Where ``t_dst`` is outside ``t_src`` or inside a gap longer than ``max_step`` (and not on a
     sample of ``t_src``), one block of ``t_dst`` at a time (every element is its own)."""
     bad = np.empty(len(t_dst), dtype=bool)
