@@ -256,10 +256,10 @@ def test_projection_by_blocks_is_the_whole_motion_s(log: str, options: dict, rob
     assert _lean(kinematics_for(prep.method, prep.robot, aligned.kin), readings[0]) is not None  # the blocks are taken
     contacts = detect_contacts(aligned, opt)
     plain_report, lean_report = Diagnostics(notes=[]), Diagnostics(notes=[])
-    t_w = aligned.t_valid[contacts.window_rows]
+    t_w = aligned.t_valid[contacts.window_rows()]
     plain = project_on_normal(prep, aligned, contacts, t_w, readings[0], opt, plain_report, lean=False)
     lean = project_on_normal(prep, aligned, contacts, t_w, readings[0], opt, lean_report, lean=True)
-    assert len(lean.zn) == len(contacts.window_rows) > 100
+    assert len(lean.zn) == len(contacts.window_rows()) > 100
     for name in ("zn", "vn", "normal", "f"):
         assert _same(getattr(lean, name), getattr(plain, name)), name
     assert (lean.sign, lean.sign_source, lean.normal_source) == (plain.sign, plain.sign_source, plain.normal_source)
@@ -346,3 +346,15 @@ def test_window_force_and_gathers_by_blocks_are_the_indexed_ones() -> None:
     t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 9000))
     for block in (1, 7, 1 << 16):
         assert _same(gather(t, rows, block), t[rows])
+
+
+def test_rough_segments_placed_by_the_windows_lengths_are_the_searched_ones() -> None:
+    from impact.identify.contacts import local_ranges, local_ranges_plain, rows_of_windows
+
+    windows = [(0, 40), (50, 400), (401, 402), (900, 5000)]
+    rough = [(0, 3), (10, 40), (60, 70), (71, 399), (401, 402), (900, 901), (1000, 4999), (4999, 5000)]
+    assert local_ranges(rough, windows) == local_ranges_plain(rough, windows)
+    rows = rows_of_windows(windows)
+    assert rows.dtype == np.int32 and _same(rows.astype(np.intp), np.concatenate([np.arange(a, b) for a, b in windows]))
+    t = np.cumsum(np.full(5000, 1e-3))
+    assert _same(np.concatenate([t[lo:hi] for lo, hi in windows]), t[rows])

@@ -91,9 +91,9 @@ def test_detect_contacts_finds_the_constructed_contacts() -> None:
         assert abs(t[start] - (a + u)) <= 3 / rate and abs(t[stop - 1] - (b - u)) <= 3 / rate
     margin = round(WINDOW_MARGIN_S * rate)
     assert c.windows == [(s - margin, e + margin) for s, e in c.rough]
-    assert np.array_equal(c.window_rows, np.concatenate([np.arange(s, e) for s, e in c.windows]))
-    assert np.array_equal(c.window_force, (force - c.bias.force)[c.window_rows])
-    assert c.rough_local == [(int(np.flatnonzero(c.window_rows == s)[0]), int(np.flatnonzero(c.window_rows == e - 1)[0]) + 1)
+    assert np.array_equal(c.window_rows(), np.concatenate([np.arange(s, e) for s, e in c.windows]))
+    assert np.array_equal(c.window_force, (force - c.bias.force)[c.window_rows()])
+    assert c.rough_local == [(int(np.flatnonzero(c.window_rows() == s)[0]), int(np.flatnonzero(c.window_rows() == e - 1)[0]) + 1)
                              for s, e in c.rough]
 
 

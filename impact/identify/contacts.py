@@ -28,9 +28,38 @@ class Contacts:
     merge: int  # samples: contact runs closer than this are one segment
     rough: list[tuple[int, int]]  # rough contact segments
     windows: list[tuple[int, int]]  # the segments grown by WINDOW_MARGIN_S, merged
-    window_rows: np.ndarray  # the samples of the windows, in order
-    rough_local: list[tuple[int, int]]  # the rough segments as ranges of window_rows
+    rough_local: list[tuple[int, int]]  # the rough segments as ranges of window_rows()
     noise_n: float  # N, free-motion noise of the force (per-axis RMS)
+
+    def window_rows(self) -> np.ndarray:
+        """The samples of the windows, in order (made when asked: not held beside the whole stream's force)."""
+        return rows_of_windows(self.windows)
+
+
+def rows_of_windows(windows: list[tuple[int, int]]) -> np.ndarray:
+    """``concatenate([arange(lo, hi) ...])`` in the smallest index type that holds them (int32 below 2**31)."""
+    idx = np.int32 if (windows[-1][1] if windows else 0) < 2**31 else np.intp
+    return np.concatenate([np.arange(lo, hi, dtype=idx) for lo, hi in windows]) if windows else np.empty(0, idx)
+
+
+def local_ranges(rough: list[tuple[int, int]], windows: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Each rough segment as a range of :func:`rows_of_windows` (each lies inside one window: its place there
+    plus the lengths of the windows before; ``local_ranges_plain`` searches the rows)."""
+    starts = np.array([lo for lo, _ in windows])
+    before = np.concatenate([[0], np.cumsum([hi - lo for lo, hi in windows])])
+    out = []
+    for lo, hi in rough:
+        w = int(np.searchsorted(starts, lo, side="right")) - 1
+        out.append((int(before[w]) + lo - int(starts[w]), int(before[w]) + hi - int(starts[w])))
+    return out
+
+
+def local_ranges_plain(rough: list[tuple[int, int]], windows: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """:func:`local_ranges` by searching the rows (the reference, for the tests)."""
+    rows = rows_of_windows(windows)
+    first = np.searchsorted(rows, [lo for lo, _ in rough])
+    last = np.searchsorted(rows, [hi - 1 for _, hi in rough])
+    return [(int(i), int(j) + 1) for i, j in zip(first, last)]
 
 
 def contact_breaks(t: np.ndarray) -> np.ndarray:
@@ -101,16 +130,10 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
         raise _no_contact(raw, b, opt.threshold)
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
     windows = _grow(rough, margin, len(tv))
-    # in the smallest index type that holds them (half of int64's memory below 2**31 rows)
-    idx = np.int32 if len(tv) < 2**31 else np.intp
-    rows = np.concatenate([np.arange(lo, hi, dtype=idx) for lo, hi in windows])
-    # each rough segment as a range of rows (sorted, holding every sample of the segment)
-    first = np.searchsorted(rows, [lo for lo, _ in rough])
-    last = np.searchsorted(rows, [hi - 1 for _, hi in rough])
-    rough_local = [(int(i), int(j) + 1) for i, j in zip(first, last)]
     noise_n = float(np.sqrt(np.mean(bias.noise_std**2))) if bias.noise_std.size else 0.0
     # only the windows' force is kept (= (raw - b)[rows]): the whole stream's is as large as the log's force
-    return Contacts(bias, window_force_of(raw, b, windows), merge, rough, windows, rows, rough_local, noise_n)
+    return Contacts(bias, window_force_of(raw, b, windows), merge, rough, windows, local_ranges(rough, windows),
+                    noise_n)
 
 
 def window_force_of(raw: np.ndarray, b: np.ndarray, windows: list[tuple[int, int]]) -> np.ndarray:

@@ -117,12 +117,13 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     # the whole stream's force and time base are not read again, nor are the valid samples' times (once the
     # windows' are taken) unless the scan takes the kinematics at their own rate: their memory back
     aligned = replace(aligned, force=np.empty((0, 3)))
-    t_w = gather(aligned.t_valid, contacts.window_rows)  # s, the window samples' times
+    # s, the window samples' times (= t_valid[window_rows()], window by window: no rows made for it)
+    t_w = np.concatenate([aligned.t_valid[lo:hi] for lo, hi in contacts.windows])
     aligned = replace(aligned, t=np.empty(0), t_valid=aligned.t_valid if aligned.native is not None else np.empty(0))
     proj = project_on_normal(prep, aligned, contacts, t_w, reading, opt, report)
-    # nor the windows' force in the sensor frame, nor the valid rows, nor the window rows (the onsets take
-    # the windows' breaks from their lengths)
-    contacts = replace(contacts, window_force=np.empty((0, 3)), window_rows=np.empty(0, dtype=np.intp))
+    # nor the windows' force in the sensor frame, nor the valid rows (the window rows were made by the projection
+    # and went with it; the onsets take the windows' breaks from their lengths)
+    contacts = replace(contacts, window_force=np.empty((0, 3)))
     aligned = replace(aligned, valid_rows=np.empty(0, dtype=np.intp))
     onsets = refine_onsets(t_w, contacts, proj, opt, times=False)
     along_n = along_normal(aligned, proj)

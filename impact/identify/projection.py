@@ -107,7 +107,7 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
     (the default): with joint velocities and no model frame to turn the wrench, the tool's motion is
     computed by blocks straight onto n, and positions in full only for the contact runs' displacements;
     else (the reference) the whole (W, 3) motion first. Either way the same values."""
-    rows = aligned.rows_of(contacts.window_rows)
+    rows = aligned.rows_of(contacts.window_rows())
     kinematics = kinematics_for(prep.method, prep.robot, aligned.kin)
     rough_local = contacts.rough_local
     joints = _lean(kinematics, reading) if lean else None
