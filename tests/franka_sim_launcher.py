@@ -10,8 +10,9 @@ FR3_MJCF, and starts franka-sim's server on 127.0.0.1 without the gripper. Two h
   as joint torques J^T f, and publishes O_F_ext_hat_K = +f n, the force the robot exerts on the block
   (libfranka's sign: pressing down gives O_F_ext_hat_K[2] < 0), K_F_ext_hat_K and tau_ext_hat_filtered.
 With --protocol-version other than 10 it answers Connect as a robot of that version does (incompatible
-library version), for the test of a protocol mismatch. With --end-effector-mass M every connection's robot
-state reports m_ee = M kg, as a robot whose end effector is set in Desk does (the physics is unchanged).
+library version), for the test of a protocol mismatch. Every connection's robot state reports the end
+effector as Desk sets it: F_T_NE a translation of --desk-tool m along the flange's z (default: the tool tip, so
+F_T_EE is the tool; 0: none) and m_ee = --end-effector-mass kg (default 0). The physics is unchanged.
 """
 from __future__ import annotations
 
@@ -34,16 +35,21 @@ def write_scene(source: Path, folder: Path, tool: float) -> Path:
     return out
 
 
-def report_end_effector_mass(mass: float) -> None:
-    """Every RobotState the server makes (one per connection) reports ``m_ee = mass``, like Desk's setting."""
+def report_end_effector(mass: float, length: float) -> None:
+    """Every RobotState the server makes (one per connection) reports the end effector Desk sets: ``m_ee = mass``
+    and ``F_T_NE`` = a translation of ``length`` along the flange's z (column-major); the server derives F_T_EE."""
     import franka_sim.franka_sim_server as server_module
     import franka_sim.server.lifecycle as lifecycle
     from franka_sim.robot_state import RobotState
+
+    f_t_ne = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, float(length), 1.0]
 
     class ConfiguredState(RobotState):
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
             self.state["m_ee"] = mass
+            self.state["F_T_NE"] = list(f_t_ne)
+            self.state["F_T_EE"] = list(f_t_ne)  # NE_T_EE starts as the identity
 
     lifecycle.RobotState = ConfiguredState
     server_module.RobotState = ConfiguredState
@@ -61,6 +67,7 @@ def main() -> None:
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--protocol-version", type=int, default=10, help="10: FR3 (libfranka >= 0.18); 5: a Panda")
     ap.add_argument("--end-effector-mass", type=float, default=0.0, help="m_ee the robot state reports, kg")
+    ap.add_argument("--desk-tool", type=float, default=None, help="F_T_NE's z translation, m (default --tool)")
     a = ap.parse_args()
     scene = write_scene(Path(a.bodies), Path(a.scene), a.tool)
     os.environ["FR3_MJCF"] = str(scene)
@@ -127,8 +134,7 @@ def main() -> None:
                     self._read_and_publish_state()
                 time.sleep(self.dt)
 
-    if a.end_effector_mass:
-        report_end_effector_mass(a.end_effector_mass)
+    report_end_effector(a.end_effector_mass, a.tool if a.desk_tool is None else a.desk_tool)
     sim = BlockSim(model_path=scene)
     server = FrankaSimServer(host=a.host, physics_sim=sim, enable_gripper=False, protocol_version=a.protocol_version)
     if a.protocol_version != 10:  # another robot's server: it answers Connect as a real one of that version does

@@ -273,6 +273,22 @@ def test_a_tool_mass_other_than_the_tables_is_refused(fr3_table, tmp_path):
     assert ok.returncode == 0 and "tool mass 0.730 kg, the table's 0.730 kg" in ok.stdout, (ok.stdout, ok.stderr)
 
 
+def test_a_robot_set_up_for_another_tool_is_refused(fr3_table, tmp_path):
+    """The robot's own end-effector frame (RobotState F_T_EE: Desk's end effector, here none, so the flange)
+    against the table and --f-t-ee (a tip 0.1 m beyond the flange): another tool is on, nothing moves."""
+    folder, table = fr3_table
+    proc = _start_server(_sim_python(), tmp_path, "--host", "127.0.0.2", "--desk-tool", "0")
+    try:
+        _wait_port(proc, tmp_path, "127.0.0.2")
+        r = _impact("robot", "impact", "--host", "127.0.0.2", "--table", str(table), "--contact", SURFACE,
+                    "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "log"))
+    finally:
+        _stop_server(proc)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "F_T_EE translation [0.0, 0.0, 0.0] m" in r.stderr and "[0.0, 0.0, 0.1] m" in r.stderr, r.stderr
+    assert not (tmp_path / "log").exists()
+
+
 def test_abnormal_end_stops_the_robot_and_keeps_the_log(fr3_table, tmp_path):
     """A software limit (penetration 4 mm, below the procedure's depth) ends the learning run: exit 2, the robot
     stopped and answering, and the log holds every cycle read."""

@@ -81,7 +81,9 @@ def run_impact(
     p_c = parse_vector(contact, 3, "--contact")
     n = rt.normal
     link, s, controller, start = _connect(host, robot)
-    carried = link.tool_load().total
+    configured = link.end_effector()
+    carried = configured.total
+    rt.check_tool(configured.F_T_EE)
     rt.check_load(carried)
     rt.check_start(start.position, s.q, p_c)
     lo, hi = _box(p_c, box)

@@ -29,29 +29,32 @@ class StateSample:
 
 
 @dataclass(frozen=True)
-class ToolLoad:
-    """The mass the robot is configured to carry beyond its flange (RobotState ``m_ee`` and ``m_load``).
+class EndEffector:
+    """What the robot is configured to carry beyond its flange (RobotState ``m_ee``, ``m_load``, ``F_T_EE``).
 
-    ``m_ee`` is the end effector set in Desk (the Franka Hand, or a custom one), ``m_load`` the load given with
-    ``set_load``; libfranka compensates the gravity of both, and a plan must carry both.
+    ``m_ee`` and ``F_T_EE``'s nominal part are the end effector set in Desk (the Franka Hand, or a custom one),
+    ``m_load`` the load given with ``set_load``, ``F_T_EE = F_T_NE NE_T_EE`` with ``NE_T_EE`` from ``set_EE``;
+    libfranka compensates the gravity of both masses, and a plan must carry both at that tool.
     """
 
-    end_effector: float  # kg, m_ee
+    mass: float  # kg, m_ee
     load: float  # kg, m_load
+    F_T_EE: np.ndarray  # (4, 4) flange -> end effector
 
     @property
     def total(self) -> float:
         """kg beyond the flange."""
-        return self.end_effector + self.load
+        return self.mass + self.load
 
 
-def tool_load(state: Any) -> ToolLoad:
-    """The configured mass beyond the flange, from a pylibfranka RobotState (RobotError if it is not finite)."""
-    load = ToolLoad(float(state.m_ee), float(state.m_load))
-    if not (math.isfinite(load.end_effector) and math.isfinite(load.load)):
-        raise RobotError(f"the robot reports a tool mass that is not a number (m_ee = {load.end_effector}, "
-                         f"m_load = {load.load} kg); check the end-effector settings in Desk")
-    return load
+def end_effector(state: Any) -> EndEffector:
+    """The configured end effector, from a pylibfranka RobotState (RobotError if a number is not finite)."""
+    T = np.array(state.F_T_EE, dtype=float).reshape(4, 4).T  # column-major, libfranka's layout
+    ee = EndEffector(float(state.m_ee), float(state.m_load), T)
+    if not (math.isfinite(ee.mass) and math.isfinite(ee.load) and np.all(np.isfinite(T))):
+        raise RobotError(f"the robot reports an end effector that is not a number (m_ee = {ee.mass}, m_load = "
+                         f"{ee.load} kg, F_T_EE {T.round(4).tolist()}); check the end-effector settings in Desk")
+    return ee
 
 
 def _lib() -> Any:
@@ -126,13 +129,13 @@ class RobotLink:
         except Exception as exc:  # noqa: BLE001
             raise RobotError(describe_exception(exc)) from None
 
-    def tool_load(self) -> ToolLoad:
-        """The mass the robot is configured to carry beyond its flange (nothing moves)."""
+    def end_effector(self) -> EndEffector:
+        """What the robot is configured to carry beyond its flange (nothing moves)."""
         try:
             state = self.robot.read_once()
         except Exception as exc:  # noqa: BLE001
             raise RobotError(describe_exception(exc)) from None
-        return tool_load(state)
+        return end_effector(state)
 
     def set_collision_thresholds(self, torque: float, force: float) -> None:
         """The robot's own reflex thresholds (N m per joint, N / N m Cartesian), lower = upper."""

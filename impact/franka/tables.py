@@ -17,13 +17,15 @@ from impact.tables.reader import Table
 
 
 LOAD_TOLERANCE = 0.005  # kg: the table's payload_mass and the robot's m_ee + m_load may differ by 5 g
+F_T_EE_TOLERANCE = 1e-6  # per element of the 4 x 4 flange -> tool transform (m, and rotation entries)
 
 
 class RobotTable:
     """A table opened for the robot: its spec, and the material coordinates every lookup uses."""
 
     def __init__(self, table: Table, spec: GridSpec, robot: RobotModel, coords: dict[str, float],
-                 z_max: float) -> None:
+                 z_max: float, f_t_ee: np.ndarray) -> None:
+        self.f_t_ee = f_t_ee  # (4, 4) the tool the table was built for, flange -> tool
         self.table = table
         self.spec = spec
         self.coords = coords
@@ -50,7 +52,7 @@ class RobotTable:
         parent = robot.model.frames[robot.model.frames[robot.tool_id].parentFrame].placement
         F_T_EE = (parent.inverse() * T_robot).homogeneous
         T_table = FRANKA_HAND_F_T_EE if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
-        if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, rtol=0.0, atol=1e-6):
+        if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, rtol=0.0, atol=F_T_EE_TOLERANCE):
             raise InputError(f"{path} was built for another tool (F_T_EE translation "
                              f"{np.round(T_table[:3, 3], 4).tolist()} m, frame {spec.tool_frame}); this robot's tool is "
                              f"{np.round(F_T_EE[:3, 3], 4).tolist()} m: give the table's --f-t-ee or rebuild the table")
@@ -73,7 +75,7 @@ class RobotTable:
         if not table.posture_checked:
             raise InputError(f"{path} holds no posture data (built before posture certification); rebuild it so "
                              "that the posture of the robot can be checked against it")
-        return cls(table, spec, robot, coords, z_max)
+        return cls(table, spec, robot, coords, z_max, T_table)
 
     def _point(self, position: np.ndarray) -> list[float]:
         """The query at a tool position (m): the table's one query builder, with this material's coordinates."""
@@ -128,6 +130,16 @@ class RobotTable:
                 f"RobotState m_ee + m_load), but the table was planned for {built_for:.3f} kg: its speeds hold the "
                 f"limits only for that mass; rebuild it with [robot] payload_mass = {carried:.3f} (or fix the "
                 "end-effector settings in Desk if they are wrong)")
+
+    def check_tool(self, configured: np.ndarray) -> None:
+        """The robot's own end-effector frame (RobotState F_T_EE: Desk's end effector and set_EE) is the tool the
+        table was built for (and ``--f-t-ee`` gives): a robot set up for another tool has another tool on."""
+        if not np.allclose(configured, self.f_t_ee, rtol=0.0, atol=F_T_EE_TOLERANCE):
+            raise InputError(
+                f"the robot is configured with the end effector F_T_EE translation {np.round(configured[:3, 3], 4).tolist()} "
+                f"m (Desk's end effector and set_EE), but the table and --f-t-ee are for "
+                f"{np.round(self.f_t_ee[:3, 3], 4).tolist()} m (or a rotation differs): set the robot's end effector "
+                "to the tool that is on it, or build the table for that tool")
 
     def check_start(self, position: np.ndarray, q: np.ndarray, contact: np.ndarray) -> None:
         """The tool is above the contact along n, and its posture is the table's there."""

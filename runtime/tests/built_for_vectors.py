@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from impact.errors import InputError
-from impact.franka.connection import ToolLoad
+from impact.franka.connection import EndEffector
 from impact.franka.tables import LOAD_TOLERANCE, RobotTable
 from impact.robot.presets import FRANKA_HAND_F_T_EE
 from impact.tables.build import build_table
@@ -80,7 +80,7 @@ def _mass_cases(payload: float) -> list[tuple[float, float]]:
 
 def _mass_verdict(robot_table: RobotTable, m_ee: float, m_load: float) -> int:
     try:
-        robot_table.check_load(ToolLoad(m_ee, m_load).total)
+        robot_table.check_load(EndEffector(m_ee, m_load, np.eye(4)).total)
     except InputError:
         return 0
     return 1
@@ -101,8 +101,9 @@ def write_one(folder: Path, name: str) -> list[str]:
         resolved = FRANKA_HAND_F_T_EE if stored is None else np.array(stored).reshape(4, 4).T
         lines += [f"resolved {_hex(resolved.T.reshape(-1))}", f"model {_hex(_model_f_t_ee(table))}"]
     else:
+        resolved = np.eye(4)  # not compared: only the mass verdicts are read from this RobotTable
         lines += ["resolved none", "model none"]
-    robot_table = RobotTable(table, _spec(table), spec_robot(_spec(table)), {}, 0.0)
+    robot_table = RobotTable(table, _spec(table), spec_robot(_spec(table)), {}, 0.0, resolved)
     for m_ee, m_load in _mass_cases(float(spec["payload_mass"])):
         lines.append(f"mass {m_ee.hex()} {m_load.hex()} {_mass_verdict(robot_table, m_ee, m_load)}")
     expected = folder / f"built_for_{name}.expected"

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-from built_for_vectors import write_built_for  # beside this file
 from impact.tables import Axis, Status, Table, encode_table
 
 
@@ -234,6 +233,8 @@ def main(out: Path) -> None:
     manifest.append("refuse no_such_file.imptab io_error")
     write_rls_vectors(out / "rls.vectors", rng)
     manifest.append("rls rls.vectors")
+    from built_for_vectors import write_built_for  # beside this file: here, so tests can import this module
+
     manifest += write_built_for(out)  # tables of three robots by the real builder (test_built_for.cpp)
     (out / "manifest.txt").write_text("\n".join(manifest) + "\n")
     print(f"wrote {len(manifest)} test vector sets to {out}")
