@@ -1,11 +1,25 @@
 """The options of one identification (``impact identify``'s flags, SI units)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
+from impact.errors import InputError
 from impact.identify.contact import DEFAULT_THRESHOLD
 from impact.identify.fit import DEFAULT_REGULARIZATION
 from impact.identify.latency import DEFAULT_MAX_LATENCY_S
+
+MAX_CLOCK_OFFSET_S = 4e9  # s: an epoch clock against a boot clock, with room; the stamps stay inside int64 ns
+
+
+def _check(name: str, value: float | None, unit: str, low: float = -math.inf, high: float = math.inf) -> None:
+    """InputError unless ``value`` (when given) is a finite number inside [low, high]."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not low <= value <= high:
+        shown = f" {unit}" if unit else ""
+        raise InputError(f"{name} = {value!r}{shown} must be a finite number in [{low:g}, {high:g}]")
 
 
 @dataclass(frozen=True)
@@ -28,6 +42,27 @@ class IdentifyOptions:
     pose_frames: str = "auto"  # auto | as-labelled | swapped
     depth_range: tuple[float, float] | None = None  # m, fit only penetrations in this range
     upper_bound: bool = False  # the material is the upper-bounding one, not the least-squares fit
+
+    def __post_init__(self) -> None:
+        """Every number finite and in its range (InputError naming the option): a NaN compares false with every
+        bound, so a NaN clock offset or threshold would otherwise reach the fit (the CLI checks its flags; this
+        is the same rule for a script)."""
+        _check("threshold", self.threshold, "N", low=0.0)
+        _check("regularization", self.regularization, "", low=0.0)
+        _check("max_penetration", self.max_penetration, "m", low=0.0)
+        _check("max_bad_fraction", self.max_bad_fraction, "", low=0.0, high=1.0)
+        _check("clock_offset", self.clock_offset, "s", low=-MAX_CLOCK_OFFSET_S, high=MAX_CLOCK_OFFSET_S)
+        _check("max_latency", self.max_latency, "s", low=0.0, high=1.0)
+        if isinstance(self.min_samples, bool) or not isinstance(self.min_samples, int) or self.min_samples < 3:
+            raise InputError(f"min_samples = {self.min_samples!r} must be an integer of at least 3")
+        for name, vector in (("normal", self.normal), ("force_bias", self.force_bias),
+                             ("depth_range", self.depth_range)):
+            if vector is not None and not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vector):
+                raise InputError(f"{name} = {list(vector)} must hold finite numbers")
+        if self.normal is not None and not any(self.normal):
+            raise InputError("normal = [0, 0, 0] has no direction; give a non-zero 3-vector")
+        if self.depth_range is not None and not 0.0 <= self.depth_range[0] < self.depth_range[1]:
+            raise InputError(f"depth_range = {list(self.depth_range)} m must satisfy 0 <= low < high")
 
     @property
     def searches_delay(self) -> bool:
