@@ -11,6 +11,7 @@ If franka-sim or pylibfranka cannot be installed these tests FAIL with the reaso
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -18,6 +19,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -91,6 +93,17 @@ def sim_server(tmp_path_factory):
     _wait_port(proc, folder)
     yield folder
     _stop_server(proc)
+
+
+@contextlib.contextmanager
+def _second_server(folder: Path, *extra: str) -> Iterator[None]:
+    """Another franka-sim on 127.0.0.2 (a second robot with other settings), stopped by its process id."""
+    proc = _start_server(_sim_python(), folder, "--host", "127.0.0.2", *extra)
+    try:
+        _wait_port(proc, folder, "127.0.0.2")
+        yield
+    finally:
+        _stop_server(proc)
 
 
 def _impact(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
@@ -231,13 +244,9 @@ def test_bad_table_and_start_move_nothing(fr3_table, tmp_path):
 
 def test_protocol_mismatch_is_one_clear_message(sim_server, tmp_path):
     """A server of protocol 5 (a Panda's) on 127.0.0.2: refused at connect, nothing written."""
-    proc = _start_server(_sim_python(), tmp_path, "--host", "127.0.0.2", "--protocol-version", "5")
-    try:
-        _wait_port(proc, tmp_path, "127.0.0.2")
+    with _second_server(tmp_path, "--protocol-version", "5"):
         r = _impact("robot", "learn", "--host", "127.0.0.2", "--surface", SURFACE, "--yes-move",
                     "-o", str(tmp_path / "log"))
-    finally:
-        _stop_server(proc)
     assert r.returncode == 2 and "another protocol" in r.stderr and "server version: 5" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "log").exists()
 
@@ -248,9 +257,7 @@ def test_a_tool_mass_other_than_the_tables_is_refused(fr3_table, tmp_path):
     move, nothing is written, and the message says the mass to build with. A table built for that mass is
     accepted by the same robot, and refused by the robot that carries nothing."""
     folder, table = fr3_table
-    proc = _start_server(_sim_python(), tmp_path, "--host", "127.0.0.2", "--end-effector-mass", "0.73")
-    try:
-        _wait_port(proc, tmp_path, "127.0.0.2")
+    with _second_server(tmp_path, "--end-effector-mass", "0.73"):
         r = _impact("robot", "impact", "--host", "127.0.0.2", "--table", str(table), "--contact", SURFACE,
                     "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "log"))
         heavy = folder / "heavy_grid.toml"
@@ -262,8 +269,6 @@ def test_a_tool_mass_other_than_the_tables_is_refused(fr3_table, tmp_path):
         assert moved.returncode == 0, moved.stderr
         ok = _impact("robot", "impact", "--host", "127.0.0.2", "--table", str(folder / "heavy.table"), "--contact",
                      SURFACE, "--f-t-ee", TOOL, "--dry-run")
-    finally:
-        _stop_server(proc)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "0.730 kg" in r.stderr and "payload_mass = 0.730" in r.stderr and "planned for 0.000 kg" in r.stderr
     assert not (tmp_path / "log").exists()
@@ -277,13 +282,9 @@ def test_a_robot_set_up_for_another_tool_is_refused(fr3_table, tmp_path):
     """The robot's own end-effector frame (RobotState F_T_EE: Desk's end effector, here none, so the flange)
     against the table and --f-t-ee (a tip 0.1 m beyond the flange): another tool is on, nothing moves."""
     folder, table = fr3_table
-    proc = _start_server(_sim_python(), tmp_path, "--host", "127.0.0.2", "--desk-tool", "0")
-    try:
-        _wait_port(proc, tmp_path, "127.0.0.2")
+    with _second_server(tmp_path, "--desk-tool", "0"):
         r = _impact("robot", "impact", "--host", "127.0.0.2", "--table", str(table), "--contact", SURFACE,
                     "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "log"))
-    finally:
-        _stop_server(proc)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "F_T_EE translation [0.0, 0.0, 0.0] m" in r.stderr and "[0.0, 0.0, 0.1] m" in r.stderr, r.stderr
     assert not (tmp_path / "log").exists()
