@@ -280,14 +280,20 @@ def test_a_tool_mass_other_than_the_tables_is_refused(fr3_table, tmp_path):
 
 def test_a_robot_set_up_for_another_tool_is_refused(fr3_table, tmp_path):
     """The robot's own end-effector frame (RobotState F_T_EE: Desk's end effector, here none, so the flange)
-    against the table and --f-t-ee (a tip 0.1 m beyond the flange): another tool is on, nothing moves."""
+    against the table and --f-t-ee (a tip 0.1 m beyond the flange): another tool is on, nothing moves, in
+    `robot impact` and in `robot learn`."""
     folder, table = fr3_table
     with _second_server(tmp_path, "--desk-tool", "0"):
         r = _impact("robot", "impact", "--host", "127.0.0.2", "--table", str(table), "--contact", SURFACE,
                     "--f-t-ee", TOOL, "--yes-move", "-o", str(tmp_path / "log"))
+        learn = _impact("robot", "learn", "--host", "127.0.0.2", "--surface", SURFACE, "--f-t-ee", TOOL, "--yes-move",
+                        "-o", str(tmp_path / "learn"))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "F_T_EE translation [0.0, 0.0, 0.0] m" in r.stderr and "[0.0, 0.0, 0.1] m" in r.stderr, r.stderr
     assert not (tmp_path / "log").exists()
+    # learning checks its penetration limit at the model's tool point: refused as well, before anything moves
+    assert learn.returncode == 2 and "--f-t-ee gives [0.0, 0.0, 0.1] m" in learn.stderr, learn.stderr
+    assert not (tmp_path / "learn").exists()
 
 
 def test_abnormal_end_stops_the_robot_and_keeps_the_log(fr3_table, tmp_path):

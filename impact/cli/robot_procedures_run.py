@@ -25,6 +25,7 @@ from impact.franka.tables import RobotTable
 from impact.robot.model import RobotModel
 from impact.robot.presets import parse_f_t_ee, resolve_robot
 from impact.sim.limits_monitor import LimitsMonitor
+from impact.franka.tool_frame import check_configured_tool, model_f_t_ee
 
 Point = tuple[float, float, float]
 
@@ -47,6 +48,8 @@ def run_learn(
                           max_penetration=max_penetration, max_duration=max_duration)
     robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee))
     link, s, controller, start = _connect(host, robot)
+    # the penetration limit is checked at the model's tool point: it must be the robot's tool
+    check_configured_tool(link.end_effector().F_T_EE, model_f_t_ee(robot), "--f-t-ee gives")
     if np.any(start.position < lo) or np.any(start.position > hi):
         raise InputError(f"the tool at {np.round(start.position, 4).tolist()} m is outside the workspace box {lo} .. {hi}")
     cfg = LearnConfig(surface=tuple(p_s), normal=tuple(n), above=above, impact_speeds=v_imp, speed_scale=speed_scale)

@@ -14,10 +14,10 @@ from impact.tables.format import POSTURE_CHANNEL_PREFIX
 from impact.tables.grid import GridSpec
 from impact.tables.query import lookup_point
 from impact.tables.reader import Table
+from impact.franka.tool_frame import F_T_EE_TOLERANCE, check_configured_tool, model_f_t_ee
 
 
 LOAD_TOLERANCE = 0.005  # kg: the table's payload_mass and the robot's m_ee + m_load may differ by 5 g
-F_T_EE_TOLERANCE = 1e-6  # per element of the 4 x 4 flange -> tool transform (m, and rotation entries)
 
 
 class RobotTable:
@@ -48,9 +48,7 @@ class RobotTable:
                              "[robot] robot = 'fr3' and this tool's f_t_ee")
         if spec.mode != "position":
             raise InputError(f"{path} is a table over joint angles; the robot needs one over tool positions")
-        T_robot = robot.model.frames[robot.tool_id].placement
-        parent = robot.model.frames[robot.model.frames[robot.tool_id].parentFrame].placement
-        F_T_EE = (parent.inverse() * T_robot).homogeneous
+        F_T_EE = model_f_t_ee(robot)
         T_table = FRANKA_HAND_F_T_EE if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
         if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, rtol=0.0, atol=F_T_EE_TOLERANCE):
             raise InputError(f"{path} was built for another tool (F_T_EE translation "
@@ -132,14 +130,9 @@ class RobotTable:
                 "end-effector settings in Desk if they are wrong)")
 
     def check_tool(self, configured: np.ndarray) -> None:
-        """The robot's own end-effector frame (RobotState F_T_EE: Desk's end effector and set_EE) is the tool the
-        table was built for (and ``--f-t-ee`` gives): a robot set up for another tool has another tool on."""
-        if not np.allclose(configured, self.f_t_ee, rtol=0.0, atol=F_T_EE_TOLERANCE):
-            raise InputError(
-                f"the robot is configured with the end effector F_T_EE translation {np.round(configured[:3, 3], 4).tolist()} "
-                f"m (Desk's end effector and set_EE), but the table and --f-t-ee are for "
-                f"{np.round(self.f_t_ee[:3, 3], 4).tolist()} m (or a rotation differs): set the robot's end effector "
-                "to the tool that is on it, or build the table for that tool")
+        """The robot's own end-effector frame (RobotState F_T_EE) is the tool the table was built for (and
+        ``--f-t-ee`` gives): :func:`impact.franka.tool_frame.check_configured_tool`."""
+        check_configured_tool(configured, self.f_t_ee, "the table and --f-t-ee are for")
 
     def check_start(self, position: np.ndarray, q: np.ndarray, contact: np.ndarray) -> None:
         """The tool is above the contact along n, and its posture is the table's there."""
