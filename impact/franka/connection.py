@@ -122,20 +122,20 @@ class RobotLink:
             raise RobotError(describe_exception(exc)) from None
         self.lib = lib
 
-    def read(self) -> StateSample:
-        """One state outside a motion (nothing moves)."""
+    def _read_once(self) -> Any:
+        """One pylibfranka RobotState outside a motion (nothing moves); RobotError on any libfranka failure."""
         try:
-            return sample(self.robot.read_once())
+            return self.robot.read_once()
         except Exception as exc:  # noqa: BLE001
             raise RobotError(describe_exception(exc)) from None
 
+    def read(self) -> StateSample:
+        """One state outside a motion (nothing moves)."""
+        return sample(self._read_once())
+
     def end_effector(self) -> EndEffector:
         """What the robot is configured to carry beyond its flange (nothing moves)."""
-        try:
-            state = self.robot.read_once()
-        except Exception as exc:  # noqa: BLE001
-            raise RobotError(describe_exception(exc)) from None
-        return end_effector(state)
+        return end_effector(self._read_once())
 
     def set_collision_thresholds(self, torque: float, force: float) -> None:
         """The robot's own reflex thresholds (N m per joint, N / N m Cartesian), lower = upper."""

@@ -2,7 +2,6 @@
 measured posture (the posture-checked lookup), and checked along the approach before anything moves."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +10,10 @@ from impact.errors import InputError
 from impact.robot.model import RobotModel
 from impact.robot.presets import FRANKA_HAND_F_T_EE
 from impact.tables.format import POSTURE_CHANNEL_PREFIX
-from impact.tables.grid import GridSpec
+from impact.tables.grid import GridSpec, table_spec
 from impact.tables.query import lookup_point
 from impact.tables.reader import Table
-from impact.franka.tool_frame import F_T_EE_TOLERANCE, check_configured_tool, model_f_t_ee
+from impact.franka.tool_frame import check_configured_tool, model_f_t_ee, same_tool
 
 
 LOAD_TOLERANCE = 0.005  # kg: the table's payload_mass and the robot's m_ee + m_load may differ by 5 g
@@ -36,13 +35,9 @@ class RobotTable:
     def open(cls, path: Path, robot: RobotModel, label: str | None, stiffness: float | None,
              damping: float | None, max_penetration: float | None) -> RobotTable:
         table = Table.open(path)
-        stored = table.metadata.get("spec")
-        if not isinstance(stored, dict):
+        spec = table_spec(table)
+        if spec is None:
             raise InputError(f"{path} holds no grid spec (not built by `impact tables build`); the robot needs one")
-        try:
-            spec = GridSpec.from_json(json.dumps(stored))
-        except (TypeError, KeyError, ValueError) as exc:
-            raise InputError(f"{path} was written by another version of impact ({exc}); rebuild it") from None
         if spec.robot != "fr3":
             raise InputError(f"{path} was built for robot {spec.robot!r}, not the FR3; build it with "
                              "[robot] robot = 'fr3' and this tool's f_t_ee")
@@ -50,7 +45,7 @@ class RobotTable:
             raise InputError(f"{path} is a table over joint angles; the robot needs one over tool positions")
         F_T_EE = model_f_t_ee(robot)
         T_table = FRANKA_HAND_F_T_EE if spec.f_t_ee is None else np.array(spec.f_t_ee).reshape(4, 4).T
-        if spec.tool_frame != robot.tool_frame or not np.allclose(T_table, F_T_EE, rtol=0.0, atol=F_T_EE_TOLERANCE):
+        if spec.tool_frame != robot.tool_frame or not same_tool(T_table, F_T_EE):
             raise InputError(f"{path} was built for another tool (F_T_EE translation "
                              f"{np.round(T_table[:3, 3], 4).tolist()} m, frame {spec.tool_frame}); this robot's tool is "
                              f"{np.round(F_T_EE[:3, 3], 4).tolist()} m: give the table's --f-t-ee or rebuild the table")

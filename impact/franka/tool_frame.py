@@ -22,9 +22,14 @@ def model_f_t_ee(robot: RobotModel) -> np.ndarray:
     return np.asarray((parent.inverse() * T_tool).homogeneous)
 
 
+def same_tool(a: np.ndarray, b: np.ndarray) -> bool:
+    """Two flange -> tool transforms are the same tool: every element within F_T_EE_TOLERANCE, no relative slack."""
+    return bool(np.allclose(a, b, rtol=0.0, atol=F_T_EE_TOLERANCE))
+
+
 def check_configured_tool(configured: np.ndarray, expected: np.ndarray, what: str) -> None:
     """InputError unless the robot's F_T_EE is ``expected`` (``what``: where that comes from, for the message)."""
-    if not np.allclose(configured, expected, rtol=0.0, atol=F_T_EE_TOLERANCE):
+    if not same_tool(configured, expected):
         raise InputError(
             f"the robot is configured with the end effector F_T_EE translation {np.round(configured[:3, 3], 4).tolist()} "
             f"m (Desk's end effector and set_EE), but {what} {np.round(expected[:3, 3], 4).tolist()} m (or a rotation "

@@ -15,17 +15,16 @@ from dataclasses import fields, replace
 import numpy as np
 
 from impact.errors import InputError
-from impact.robot.limits import JointLimits
+from impact.robot.limits import JOINT_KEYS, UNITS, JointLimits
 
-_UNITS = {"q_min": "rad", "q_max": "rad", "qd_max": "rad/s", "qdd_max": "rad/s^2", "jerk_max": "rad/s^3",
-          "tau_max": "N m"}
 _RELATIVE_SLACK = 1e-9  # a limit written with more digits than the published table is the same limit
 
 
 def looser_limits(lim: JointLimits, own: JointLimits) -> list[str]:
     """Every limit of ``lim`` past the robot's own ``own`` (by joint order), as readable phrases."""
     out: list[str] = []
-    for key, unit in _UNITS.items():
+    for key in JOINT_KEYS:
+        unit = UNITS[key]
         mine, theirs = np.asarray(getattr(lim, key)), np.asarray(getattr(own, key))
         slack = _RELATIVE_SLACK * np.maximum(1.0, np.abs(theirs))
         past = mine < theirs - slack if key == "q_min" else mine > theirs + slack

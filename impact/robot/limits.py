@@ -78,8 +78,8 @@ def preset_limits(name: str) -> JointLimits:
         raise InputError(f"unknown limits preset {name!r}; choose one of {', '.join(PRESETS)}") from None
 
 
-_JOINT_KEYS = ("q_min", "q_max", "qd_max", "qdd_max", "jerk_max", "tau_max")
-_UNIT = {"q_min": "rad", "q_max": "rad", "qd_max": "rad/s", "qdd_max": "rad/s^2", "jerk_max": "rad/s^3",
+JOINT_KEYS = ("q_min", "q_max", "qd_max", "qdd_max", "jerk_max", "tau_max")
+UNITS = {"q_min": "rad", "q_max": "rad", "qd_max": "rad/s", "qdd_max": "rad/s^2", "jerk_max": "rad/s^3",
          "tau_max": "N m", "tau_rate_max": "N m/s"}
 _CARTESIAN_UNIT = {"velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3", "angular_velocity": "rad/s",
                    "angular_acceleration": "rad/s^2", "angular_jerk": "rad/s^3"}
@@ -105,7 +105,7 @@ def _joint_array(path: Path, key: str, values: object, names: tuple[str, ...]) -
     if not isinstance(values, list) or len(values) != len(names):
         raise InputError(f"limits file {path}: {key} must list {len(names)} numbers, one per joint")
     check = _finite_number if key in ("q_min", "q_max") else _positive
-    return _arr([check(path, f"{key}[{i}] (joint {names[i]})", v, _UNIT[key]) for i, v in enumerate(values)])
+    return _arr([check(path, f"{key}[{i}] (joint {names[i]})", v, UNITS[key]) for i, v in enumerate(values)])
 
 
 def load_limits(path: Path | str) -> JointLimits:
@@ -126,11 +126,11 @@ def load_limits(path: Path | str) -> JointLimits:
         raise InputError(f"limits file {path} not found") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise InputError(f"limits file {path} is not valid TOML: {exc}") from None
-    known = {"name", "joint_names", "tau_rate_max", "cartesian", *_JOINT_KEYS}
+    known = {"name", "joint_names", "tau_rate_max", "cartesian", *JOINT_KEYS}
     unknown = sorted(set(data) - known)
     if unknown:
         raise InputError(f"limits file {path}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-    missing = [k for k in ("joint_names", "tau_rate_max", *_JOINT_KEYS) if k not in data]
+    missing = [k for k in ("joint_names", "tau_rate_max", *JOINT_KEYS) if k not in data]
     if missing:
         raise InputError(f"limits file {path}: missing key(s) {', '.join(missing)}")
     raw_names = data["joint_names"]
@@ -138,12 +138,12 @@ def load_limits(path: Path | str) -> JointLimits:
             or len(set(raw_names)) != len(raw_names)):
         raise InputError(f"limits file {path}: joint_names must be a non-empty list of distinct joint names")
     names = tuple(raw_names)
-    arrays = {key: _joint_array(path, key, data[key], names) for key in _JOINT_KEYS}
+    arrays = {key: _joint_array(path, key, data[key], names) for key in JOINT_KEYS}
     for i, (lo, hi) in enumerate(zip(arrays["q_min"], arrays["q_max"], strict=True)):
         if not lo < hi:
             raise InputError(f"limits file {path}: q_min[{i}] = {lo} rad must be below q_max[{i}] = {hi} rad "
                              f"(joint {names[i]}); fix the file")
-    tau_rate_max = _positive(path, "tau_rate_max", data["tau_rate_max"], _UNIT["tau_rate_max"])
+    tau_rate_max = _positive(path, "tau_rate_max", data["tau_rate_max"], UNITS["tau_rate_max"])
     cart = data.get("cartesian")
     cartesian = None
     if cart is not None and cart != {}:  # an empty [cartesian] table means none

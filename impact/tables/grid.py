@@ -17,9 +17,10 @@ The spec itself is :mod:`impact.tables.grid_spec`, the TOML sections
 """
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from impact.errors import TableError
 from impact.tables.axis import Axis
@@ -38,6 +39,9 @@ from impact.tables.grid_spec import (
     MaterialEntry,
     check_robust,
 )
+
+if TYPE_CHECKING:  # the reader only as a type: a grid spec is read without opening a table
+    from impact.tables.reader import Table
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -85,3 +89,16 @@ def load_grid(path: Path | str) -> GridSpec:
 def parse_grid(data: dict[str, Any], base: Path = Path(".")) -> GridSpec:
     """Validate a grid spec already read from TOML (see :func:`load_grid`; the sections: :mod:`.grid_parse`)."""
     return _parse_sections(data, base)
+
+
+def table_spec(table: "Table") -> GridSpec | None:
+    """The grid spec a table was built from (its metadata's ``spec``); None for a table without one.
+    TableError naming the table when the stored spec is from another version of impact."""
+    stored = table.metadata.get("spec")
+    if not isinstance(stored, dict):
+        return None
+    try:
+        return GridSpec.from_json(json.dumps(stored))
+    except (TypeError, KeyError, ValueError) as exc:
+        raise TableError(f"{table.source}: its grid spec was written by another version of impact ({exc}); "
+                         "rebuild the table") from None

@@ -8,28 +8,15 @@ uses, at three configurations inside the limits: the tool pose, the mass matrix 
 """
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 from impact.errors import TableError
-from impact.robot.limits import JointLimits
+from impact.robot.limits import JOINT_KEYS, JointLimits
 from impact.robot.model import RobotModel
-from impact.tables.grid import GridSpec
+from impact.tables.grid import table_spec
 from impact.tables.reader import Table
 
 _RELATIVE = 1e-9  # the same model evaluated twice agrees to round-off
-
-
-def table_spec(table: Table) -> GridSpec | None:
-    """The grid spec a table was built from (None for a table without one)."""
-    stored = table.metadata.get("spec")
-    if not isinstance(stored, dict):
-        return None
-    try:
-        return GridSpec.from_json(json.dumps(stored))
-    except (TypeError, KeyError, ValueError) as exc:
-        raise TableError(f"the table's grid spec is from another version of impact ({exc}); rebuild it") from None
 
 
 def _probe_configurations(limits: JointLimits) -> list[np.ndarray]:
@@ -39,7 +26,7 @@ def _probe_configurations(limits: JointLimits) -> list[np.ndarray]:
 
 
 def _limit_differences(a: JointLimits, b: JointLimits) -> list[str]:
-    out = [k for k in ("q_min", "q_max", "qd_max", "qdd_max", "jerk_max", "tau_max")
+    out = [k for k in JOINT_KEYS
            if not np.allclose(getattr(a, k), getattr(b, k), rtol=_RELATIVE, atol=0.0)]
     if not np.isclose(a.tau_rate_max, b.tau_rate_max, rtol=_RELATIVE, atol=0.0):
         out.append("tau_rate_max")

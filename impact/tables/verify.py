@@ -31,7 +31,6 @@ overshoots count in the certified margin too (``posture_*`` in the report).
 """
 from __future__ import annotations
 
-import json
 import math
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
@@ -44,6 +43,7 @@ import numpy as np
 from impact.errors import TableError, UnreachableError
 from impact.pools import ending
 from impact.tables.evaluate import Evaluator
+from impact.tables.grid import table_spec
 from impact.tables.grid_spec import GridSpec
 from impact.tables.inputs import changes, from_mapping, input_digests
 from impact.tables.schedulers import pool_worker_init
@@ -112,15 +112,11 @@ class PostureComparison:
 
 
 def _spec_of(table: Table) -> GridSpec:
-    spec = table.metadata.get("spec")
-    if not isinstance(spec, dict):
+    spec = table_spec(table)
+    if spec is None:
         raise TableError(f"{table.source}: the metadata holds no grid spec; only tables built by "
                          "`impact tables build` can be verified")
-    try:
-        return GridSpec.from_json(json.dumps(spec))
-    except (TypeError, KeyError, ValueError) as exc:
-        raise TableError(f"{table.source}: its grid spec was written by another version of impact ({exc}); "
-                         "rebuild the table to verify it") from None
+    return spec
 
 
 def check_robot_inputs(table: Table, spec: GridSpec) -> None:
