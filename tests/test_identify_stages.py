@@ -102,7 +102,7 @@ def test_choose_method_gives_the_enum(robot) -> None:
 
     log = read_log([SAMPLES / "foam_rosbag2_mcap"], TopicRequest(None, None, None, None))
     names = tuple(robot.joint_names)
-    assert choose_method(log, "auto", {}, names)[0] is Method.JOINTS
-    assert choose_method(log, "auto", {}, None)[0] is Method.POSE  # no robot model: the tool pose
-    method, why = choose_method(log, "torques", {}, names)
+    assert choose_method(log, None, {}, names)[0] is Method.JOINTS
+    assert choose_method(log, None, {}, None)[0] is Method.POSE  # no robot model: the tool pose
+    method, why = choose_method(log, Method.TORQUES, {}, names)
     assert method is Method.TORQUES and why == ["method torques (given)"] and f"{method}" == "torques"

@@ -25,6 +25,7 @@ from impact.cli.robot_options import RobotOptions
 from impact.cli.streams import result_line, say
 from impact.errors import InputError
 from impact.figure_files import figure_format
+from impact.identify.kinds import ForceSign, Method, NormalFrom, PoseFrames, TimeChoice
 from impact.identify.pipeline import IdentifyOptions, IdentifyResult, identify_log
 from impact.identify.plot import draw
 from impact.identify.readers import TopicRequest, read_log
@@ -52,11 +53,11 @@ def run_identify(
             raise InputError(f"{flag} {value!r}: choose one of {', '.join(CHOICES[flag])}")
     normal_vec, normal_from = _normal(normal)
     opt = IdentifyOptions(
-        threshold=threshold, normal=normal_vec, normal_from=normal_from, force_sign=force_sign, time=time,
-        method=method, regularization=regularization, max_penetration=max_penetration,
+        threshold=threshold, normal=normal_vec, normal_from=normal_from, force_sign=ForceSign(force_sign),
+        time=TimeChoice(time), method=None if method == "auto" else Method(method), regularization=regularization, max_penetration=max_penetration,
         joint_map=_joint_map(joint_map), max_bad_fraction=max_bad_fraction, min_samples=min_samples,
         force_bias=tuple(parse_vector(force_bias, 3, "--force-bias")) if force_bias else None,
-        clock_offset=clock_offset, max_latency=max_latency, wrench_frame=wrench_frame, pose_frames=pose_frames,
+        clock_offset=clock_offset, max_latency=max_latency, wrench_frame=wrench_frame, pose_frames=PoseFrames(pose_frames),
         depth_range=_depth_range(depth_range), upper_bound=upper_bound,
     )
     # every output checked before any work (nothing is written on a failure), none may be an input
@@ -83,15 +84,15 @@ def run_identify(
         say("(no -o given: nothing written; use -o FILE.toml or --json)")
 
 
-def _normal(text: str) -> tuple[tuple[float, float, float] | None, str]:
+def _normal(text: str) -> tuple[tuple[float, float, float] | None, NormalFrom]:
     """--normal as (the given normal or None, what estimates it: force or motion)."""
     if text in ("auto", "force"):
-        return None, "force"
+        return None, NormalFrom.FORCE
     if text == "motion":
-        return None, "motion"
+        return None, NormalFrom.MOTION
     x, y, z = parse_vector(text, 3, "--normal")
     unit(np.array([x, y, z]), "--normal")  # a zero vector is refused now, not after reading the log
-    return (x, y, z), "force"
+    return (x, y, z), NormalFrom.FORCE
 
 
 def _joint_map(text: str | None) -> dict[str, str]:

@@ -14,7 +14,7 @@ import numpy as np
 
 from impact.errors import LogError
 from impact.identify.kinematics import force_from_torques
-from impact.identify.kinds import Method, OffsetSource
+from impact.identify.kinds import Clock, Method, OffsetSource, TimeChoice
 from impact.identify.methods import check_units, choose_method, map_joints
 from impact.identify.options import IdentifyOptions
 from impact.identify.streams import LogData, PoseStream, Stream, WrenchStream
@@ -32,7 +32,7 @@ class PreparedStreams:
     kin: Stream
     force_stream: Stream
     separate: bool  # force and kinematics are different streams (each with its own clock)
-    clock: str
+    clock: Clock
     clock_reason: str
     timings: tuple[StreamTiming, ...]
     offset_ns: int  # from --clock-offset or the stamps
@@ -49,13 +49,13 @@ def _load_robot(log: LogData, robot_factory: Callable[[], RobotModel] | None
     return robot, tuple(robot.joint_names)
 
 
-def _clock_offset(kin: Stream, force_stream: Stream, clock: str, opt: IdentifyOptions,
+def _clock_offset(kin: Stream, force_stream: Stream, clock: Clock, opt: IdentifyOptions,
                   notes: list[str]) -> tuple[int, OffsetSource]:
     """The force stream's clock offset (ns) to remove, and where it comes from."""
     if opt.clock_offset is not None:
         notes.append(f"clock offset {opt.clock_offset * 1e3:.3f} ms of the force stream removed (given)")
         return int(round(opt.clock_offset * 1e9)), OffsetSource.GIVEN
-    if clock == "header" and opt.time == "auto":
+    if clock is Clock.HEADER and opt.time is TimeChoice.AUTO:
         off = clock_offset_ns(kin, force_stream)
         if abs(off) > ALIGN_TOLERANCE_S * 1e9:
             notes.append(

@@ -8,7 +8,7 @@ import numpy as np
 from impact.errors import FitError
 from impact.identify.align import PreparedStreams
 from impact.identify.fit import widen
-from impact.identify.kinds import OffsetSource
+from impact.identify.kinds import OffsetSource, TimeChoice
 from impact.identify.latency import LatencyEstimate, estimate_latency, other_minima, replace_latency
 from impact.identify.one_fit import fit_once
 from impact.identify.options import IdentifyOptions
@@ -36,7 +36,7 @@ def settle_delay(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResul
         return fit_once(prep, opt, res.reading, prep.offset_ns, topics, final=True) if res.damping < 0 else res
     if search:
         return _with_latency(prep, opt, res, topics)
-    if prep.separate and opt.clock_offset is None and opt.time == "auto":
+    if prep.separate and opt.clock_offset is None and opt.time is TimeChoice.AUTO:
         res.report.note("latency search off (--max-latency 0)")
     return res
 

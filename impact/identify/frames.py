@@ -25,12 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.errors import InputError, LogError
-from impact.identify.kinds import FrameKind, Method
+from impact.identify.kinds import FrameKind, Method, PoseFrames
 from impact.identify.streams import PoseStream, Stream, WrenchStream
 from impact.robot import RobotModel
 
 WRENCH_FRAMES = ("auto", "base", "tool")
-POSE_FRAMES = ("auto", "as-labelled", "swapped")
 _BASE_PATTERN = re.compile(r"(^|[_/])(base|world|map|odom)([_/]|$)|link_?0$|^O \(base\)$", re.IGNORECASE)
 
 
@@ -50,20 +49,18 @@ def looks_like_base(name: str, base_names: set[str] | frozenset[str] = frozenset
     return name in base_names or bool(_BASE_PATTERN.search(name or ""))
 
 
-def pose_frame_names(pose: PoseStream, mode: str, base_names: set[str]) -> tuple[str, str, list[str]]:
+def pose_frame_names(pose: PoseStream, mode: PoseFrames, base_names: set[str]) -> tuple[str, str, list[str]]:
     """(base frame name, tool frame name, notes) of a pose stream read as ``mode``."""
     parent, child = pose.frame_id, pose.child_frame_id
-    if mode not in POSE_FRAMES:
-        raise InputError(f"--pose-frames {mode!r}: choose one of {', '.join(POSE_FRAMES)}")
     if parent and child and parent == child:
         raise LogError(
             f"{pose.topic}: contradictory frame labels: header.frame_id and child_frame_id are both {parent!r} "
             "(a frame's pose in itself). Say how to read the pose with --pose-frames as-labelled|swapped and the "
             "wrench's frame with --wrench-frame base|tool"
         )
-    if mode == "as-labelled":
+    if mode is PoseFrames.AS_LABELLED:
         return parent, child, [f"{pose.topic}: frame ids as labelled (base {parent or '(none)'}, tool {child or '(none)'})"]
-    if mode == "swapped":
+    if mode is PoseFrames.SWAPPED:
         return child, parent, [f"{pose.topic}: frame ids read as swapped (--pose-frames swapped): base "
                                f"{child or '(none)'}, tool {parent or '(none)'}"]
     if child and looks_like_base(child, base_names) and not looks_like_base(parent, base_names):
@@ -75,7 +72,7 @@ def pose_frame_names(pose: PoseStream, mode: str, base_names: set[str]) -> tuple
 
 
 def candidate_readings(method: Method, robot: RobotModel | None, wrench: Stream, pose: PoseStream | None, wrench_frame: str,
-                       pose_frames: str, base_names: set[str]) -> tuple[list[Reading], list[str]]:
+                       pose_frames: PoseFrames, base_names: set[str]) -> tuple[list[Reading], list[str]]:
     """The readings of the wrench's frame to fit (one when given or unambiguous), and notes."""
     base = Reading(FrameKind.BASE, "the base frame", True, "force in the base frame (no rotation)")
     if method is Method.TORQUES:

@@ -79,9 +79,9 @@ def _given_method(log: LogData, method: Method) -> tuple[Method, list[str]]:
     return method, [f"method {method} (given)"]
 
 
-def choose_method(log: LogData, method: str, joint_map: dict[str, str],
+def choose_method(log: LogData, method: Method | None, joint_map: dict[str, str],
                   model_names: tuple[str, ...] | None) -> tuple[Method, list[str]]:
-    """The method (``method``: 'auto' or one of :class:`Method`'s values), and why."""
+    """The method (``method``, or chosen from the log's streams when None), and why."""
     notes: list[str] = []
     joints, wrench, pose = log.joints, log.wrench, log.pose
     if joints is None and pose is None:
@@ -89,8 +89,8 @@ def choose_method(log: LogData, method: str, joint_map: dict[str, str],
             "no robot topics with kinematics: identify needs joint states (sensor_msgs/JointState or FrankaState) "
             f"or a tool pose (PoseStamped/TransformStamped); topics there: {log.describe_available()}"
         )
-    if method != "auto":
-        return _given_method(log, Method(method))
+    if method is not None:
+        return _given_method(log, method)
     names_ok = False
     if joints is not None and model_names is not None:
         mapped = [joint_map.get(n, n) for n in joints.names]

@@ -3,10 +3,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
 
 from impact.errors import InputError
 from impact.identify.contact import DEFAULT_THRESHOLD
 from impact.identify.fit import DEFAULT_REGULARIZATION
+from impact.identify.kinds import ForceSign, Method, NormalFrom, PoseFrames, TimeChoice
 from impact.identify.latency import DEFAULT_MAX_LATENCY_S
 
 MAX_CLOCK_OFFSET_S = 4e9  # s: an epoch clock against a boot clock, with room; the stamps stay inside int64 ns
@@ -22,14 +25,25 @@ def _check(name: str, value: float | None, unit: str, low: float = -math.inf, hi
         raise InputError(f"{name} = {value!r}{shown} must be a finite number in [{low:g}, {high:g}]")
 
 
+def _member(name: str, value: Any, kind: type[Enum]) -> Any:
+    """``value`` as a member of ``kind`` (given as one or as its value), or InputError listing the choices."""
+    if isinstance(value, kind):
+        return value
+    try:
+        return kind(value)
+    except ValueError:
+        choices = ", ".join(str(m.value) for m in kind)
+        raise InputError(f"{name} = {value!r}: choose one of {choices}") from None
+
+
 @dataclass(frozen=True)
 class IdentifyOptions:
     threshold: float = DEFAULT_THRESHOLD  # N
     normal: tuple[float, float, float] | None = None  # into the material; None: estimate
-    normal_from: str = "force"  # force (mean contact force direction) | motion (principal axis of the motion)
-    force_sign: str = "auto"  # auto | on-material (logged force is the robot's on the material) | on-robot
-    time: str = "auto"  # auto | header | log
-    method: str = "auto"  # auto | pose | joints | torques (impact.identify.kinds.Method)
+    normal_from: NormalFrom = NormalFrom.FORCE  # what estimates the normal when none is given
+    force_sign: ForceSign = ForceSign.AUTO
+    time: TimeChoice = TimeChoice.AUTO
+    method: Method | None = None  # None: chosen from the log's streams
     regularization: float = DEFAULT_REGULARIZATION
     max_penetration: float | None = None  # m
     joint_map: dict[str, str] = field(default_factory=dict)
@@ -39,14 +53,21 @@ class IdentifyOptions:
     clock_offset: float | None = None  # s, force stamps minus kinematic stamps; None: from the log times and the data
     max_latency: float = DEFAULT_MAX_LATENCY_S  # s, latency search range +-; 0: no search
     wrench_frame: str = "auto"  # auto | base | tool | a frame name
-    pose_frames: str = "auto"  # auto | as-labelled | swapped
+    pose_frames: PoseFrames = PoseFrames.AUTO
     depth_range: tuple[float, float] | None = None  # m, fit only penetrations in this range
     upper_bound: bool = False  # the material is the upper-bounding one, not the least-squares fit
 
     def __post_init__(self) -> None:
         """Every number finite and in its range (InputError naming the option): a NaN compares false with every
         bound, so a NaN clock offset or threshold would otherwise reach the fit (the CLI checks its flags; this
-        is the same rule for a script)."""
+        is the same rule for a script). A mode may be given as its enum or as the flag's spelling ("on-robot");
+        it is held as the enum."""
+        for name, kind in (("normal_from", NormalFrom), ("force_sign", ForceSign), ("time", TimeChoice),
+                           ("pose_frames", PoseFrames)):
+            object.__setattr__(self, name, _member(name, getattr(self, name), kind))
+        if self.method is not None:
+            method = None if self.method == "auto" else _member("method", self.method, Method)
+            object.__setattr__(self, "method", method)
         _check("threshold", self.threshold, "N", low=0.0)
         _check("regularization", self.regularization, "", low=0.0)
         _check("max_penetration", self.max_penetration, "m", low=0.0)
@@ -67,4 +88,4 @@ class IdentifyOptions:
     @property
     def searches_delay(self) -> bool:
         """Nothing given about the force's delay: estimate it from the data (for separate streams)."""
-        return self.clock_offset is None and self.time == "auto" and self.max_latency > 0
+        return self.clock_offset is None and self.time is TimeChoice.AUTO and self.max_latency > 0

@@ -13,7 +13,7 @@ from impact.identify.blocked import masked_mean, row_norms
 from impact.identify.contact import detect_sign, estimate_normal, normal_from_mean_force
 from impact.identify.contacts import Contacts
 from impact.identify.frames import Reading
-from impact.identify.kinds import FrameKind
+from impact.identify.kinds import ForceSign, FrameKind, NormalFrom
 from impact.identify.messages import Diagnostics
 from impact.identify.methods import JointKinematics, Kinematics, kinematics_for
 from impact.identify.options import IdentifyOptions
@@ -45,7 +45,7 @@ def _normal(force: np.ndarray, mean: np.ndarray, displacements: Callable[[], np.
     # = row_norms(force[in_contact]), run by run (each row's norm its own): no (R, 3) copy of the force
     magnitude = np.concatenate([row_norms(force[a:b]) for a, b in rough])
     n_motion, share = estimate_normal(disp, magnitude)
-    if opt.normal_from == "motion":
+    if opt.normal_from is NormalFrom.MOTION:
         return n_motion, f"estimated from the motion during contact ({100 * share:.1f} % of it along n)", float("nan")
     n = normal_from_mean_force(mean, magnitude, disp)
     angle = float(np.degrees(np.arccos(np.clip(abs(n @ n_motion), -1.0, 1.0))))
@@ -59,11 +59,11 @@ def _normal(force: np.ndarray, mean: np.ndarray, displacements: Callable[[], np.
 
 def _sign(fn_contact: np.ndarray, opt: IdentifyOptions, report: Diagnostics) -> tuple[int, str]:
     """Whether the logged force is the force on the material (+1) or on the robot (-1), and why."""
-    if opt.force_sign == "auto":
+    if opt.force_sign is ForceSign.AUTO:
         sign = detect_sign(fn_contact)
         return sign, ("detected: the logged force is the force on the material (f = n.F)" if sign > 0 else
                       "detected: the logged force is the force on the robot (f = -n.F)")
-    sign = 1 if opt.force_sign == "on-material" else -1
+    sign = 1 if opt.force_sign is ForceSign.ON_MATERIAL else -1
     if np.sum(sign * fn_contact) < 0:
         report.warn("with the given --force-sign the contact force is mostly negative; the sign is likely wrong")
     return sign, f"given (--force-sign {opt.force_sign})"

@@ -45,7 +45,7 @@ def fit_table(res: IdentifyResult, opt: IdentifyOptions) -> dict[str, Any]:
         "force_sign_source": res.sign_source,
         "force_bias_N": [_f(v) for v in res.bias.force],
         "force_noise_N": [_f(v) for v in res.bias.noise_std],
-        "clock": res.clock,
+        "clock": res.clock.value,
         "clock_reason": res.clock_reason,
         "clock_offset_removed_s": _f(res.clock_offset_s),
         "observed_max_penetration_m": _f(res.observed_max_penetration),
@@ -76,7 +76,7 @@ def fit_table(res: IdentifyResult, opt: IdentifyOptions) -> dict[str, Any]:
             for g in res.segments
         ],
         "time_base": [
-            {"topic": t.topic, "clock": t.clock, "samples": t.samples, "rate_hz": _f(t.rate_hz),
+            {"topic": t.topic, "clock": t.clock.value, "samples": t.samples, "rate_hz": _f(t.rate_hz),
              "nonfinite_dropped": t.nonfinite_dropped, "backwards": t.backwards, "duplicates": t.duplicates,
              "gaps": t.gaps, "largest_gap_s": _f(t.largest_gap_s), "offset_removed_s": _f(t.offset_removed_s)}
             for t in res.timings
@@ -101,7 +101,7 @@ def provenance_table(log: LogData, res: IdentifyResult) -> dict[str, Any]:
         "inputs": [{"path": str(s.path), "sha256": s.sha256} for s in log.sources],
         "topics": dict(res.topics),
         "time_ranges": {
-            t.topic: {"clock": t.clock, "start_ns": int(t.start_ns), "end_ns": int(t.end_ns),
+            t.topic: {"clock": t.clock.value, "start_ns": int(t.start_ns), "end_ns": int(t.end_ns),
                       "duration_s": (t.end_ns - t.start_ns) * 1e-9}
             for t in res.timings
         },

@@ -8,7 +8,7 @@ import numpy as np
 from impact.identify.contact import Bias
 from impact.identify.fit import DepthTrend, FitStatistics, PhaseFit, SegmentFit, UpperBound
 from impact.identify.frames import Reading
-from impact.identify.kinds import Method
+from impact.identify.kinds import Clock, Method
 from impact.identify.latency import LatencyEstimate, ScanData
 from impact.identify.messages import Diagnostics
 from impact.identify.timebase import StreamTiming
@@ -43,7 +43,7 @@ class IdentifyResult:
     force_sign: int
     sign_source: str
     bias: Bias
-    clock: str
+    clock: Clock
     clock_reason: str
     clock_offset_s: float
     timings: list[StreamTiming]

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from impact.errors import LogError
+from impact.identify.kinds import Clock, TimeChoice
 from impact.identify.streams import Stream
 
 ALIGN_TOLERANCE_S = 0.5e-3
@@ -27,7 +28,7 @@ class StreamTiming:
     """What cleaning one stream's times found and did."""
 
     topic: str
-    clock: str  # "header" or "log"
+    clock: Clock
     samples: int  # after cleaning
     nonfinite_dropped: int
     backwards: int  # steps where the time went backwards (the samples were sorted)
@@ -50,19 +51,19 @@ def header_usable(stream: Stream) -> bool:
     return bool(np.count_nonzero(stream.stamp_ns) > 0.5 * len(stream))
 
 
-def choose_clock(streams: list[Stream], mode: str) -> tuple[str, str]:
-    """('header' | 'log', why) for ``mode`` in auto, header, log."""
-    if mode == "log":
-        return "log", "log (recording) times, as asked"
+def choose_clock(streams: list[Stream], mode: TimeChoice) -> tuple[Clock, str]:
+    """The clock to read (and why) for ``mode``."""
+    if mode is TimeChoice.LOG:
+        return Clock.LOG, "log (recording) times, as asked"
     usable = all(header_usable(s) for s in streams)
-    if mode == "header":
+    if mode is TimeChoice.HEADER:
         if not usable:
             bad = [s.topic for s in streams if not header_usable(s)]
             raise LogError(f"--time header: the header stamps of {', '.join(bad)} are missing or zero; use --time log")
-        return "header", "header stamps, as asked"
+        return Clock.HEADER, "header stamps, as asked"
     if usable:
-        return "header", "header stamps (default: the instant of measurement)"
-    return "log", "log times (the header stamps are missing or zero)"
+        return Clock.HEADER, "header stamps (default: the instant of measurement)"
+    return Clock.LOG, "log times (the header stamps are missing or zero)"
 
 
 def finite_rows(*arrays: np.ndarray | None) -> np.ndarray:
@@ -77,7 +78,7 @@ def finite_rows(*arrays: np.ndarray | None) -> np.ndarray:
     return ok
 
 
-def clean(stream: Stream, clock: str, fields: list[str], max_bad_fraction: float) -> tuple[Stream, StreamTiming]:
+def clean(stream: Stream, clock: Clock, fields: list[str], max_bad_fraction: float) -> tuple[Stream, StreamTiming]:
     """Drop non-finite samples of ``fields``, sort by time, drop duplicate stamps, count gaps."""
     n0 = len(stream)
     ok = finite_rows(*(getattr(stream, f) for f in fields))
@@ -88,7 +89,7 @@ def clean(stream: Stream, clock: str, fields: list[str], max_bad_fraction: float
             f"in {', '.join(fields)}; more than the {100 * max_bad_fraction:.0f} % allowed (--max-bad-fraction)"
         )
     s = stream.take(ok) if dropped else stream
-    t = s.stamp_ns if clock == "header" else s.log_ns
+    t = s.stamp_ns if clock is Clock.HEADER else s.log_ns
     backwards = int(np.count_nonzero(np.diff(t) < 0))
     if backwards:
         order = np.argsort(t, kind="stable")
@@ -112,8 +113,8 @@ def clean(stream: Stream, clock: str, fields: list[str], max_bad_fraction: float
     return s, timing
 
 
-def times_of(stream: Stream, clock: str) -> np.ndarray:
-    return stream.stamp_ns if clock == "header" else stream.log_ns
+def times_of(stream: Stream, clock: Clock) -> np.ndarray:
+    return stream.stamp_ns if clock is Clock.HEADER else stream.log_ns
 
 
 def clock_offset_ns(reference: Stream, other: Stream) -> int:
