@@ -145,14 +145,15 @@ def read_material(path: Path | str) -> Material:
     fit = data.get("fit", {})
     if not isinstance(fit, dict):
         raise InputError(f"material file {path}: fit = {_show(fit)} must be a [fit] table")
+    stiffness_ci95, damping_ci95 = _interval(fit, "stiffness_ci95", path), _interval(fit, "damping_ci95", path)
     try:
         return Material(
             name=str(table.get("name", path.stem)),
             stiffness=table["stiffness"],
             damping=table["damping"],
             max_penetration=table["max_penetration"],
-            stiffness_ci95=_interval(fit, "stiffness_ci95", path),
-            damping_ci95=_interval(fit, "damping_ci95", path),
+            stiffness_ci95=stiffness_ci95,
+            damping_ci95=damping_ci95,
         )
     except InputError as exc:
         raise InputError(f"material file {path}: {exc}") from None

@@ -61,6 +61,8 @@ def work(tmp_path_factory) -> Path:
     (w / "nan_material.toml").write_text("[material]\nname = 'n'\nstiffness = nan\ndamping = 20.0\n"
                                          "max_penetration = 0.05\n")
     (w / "no_config.toml").write_text('[material]\nfiles = ["dice.toml"]\n')
+    (w / "swapped_ci.toml").write_text("[material]\nname = 's'\nstiffness = 1000.0\ndamping = 20.0\n"
+                                       "max_penetration = 0.05\n[fit]\nstiffness_ci95 = [1010.0, 990.0]\n")
     (w / "glass_grid.toml").write_text(GRID.replace('"dice.toml"', '"glass.toml"'))
     (w / "zero_normal.toml").write_text(GRID + "[contact]\nnormal = [0.0, 0.0, 0.0]\n")
     (w / "nan_grid.toml").write_text(GRID.replace("max = 0.50", "max = nan"))
@@ -155,6 +157,8 @@ CASES: list[tuple[str, list[str], list[str]]] = [
                                   "{w}/foam.csv"], ["foam.csv"]),
     ("plan-nan-material", ["plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--material",
                            "{w}/nan_material.toml"], ["stiffness"]),
+    ("plan-swapped-interval", ["plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--material",
+                               "{w}/swapped_ci.toml"], ["stiffness_ci95", "swapped"]),
     ("plan-negative-stiffness", ["plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--stiffness", "-1",
                                  "--damping", "20", "--max-penetration", "0.05"], ["stiffness"]),
     ("plan-infinite-stiffness", ["plan", "--q", "0,-0.785,0,-2.356,0,1.571,0.785", "--stiffness", "inf",
@@ -301,6 +305,8 @@ def test_bad_input_gives_one_clean_line_and_leaves_nothing(work, case, args, wor
     assert r.exit_code == 2, (case, r.exit_code, r.stderr)
     assert len(lines) == 1 and lines[0].startswith("error: "), (case, r.stderr)
     assert "Traceback" not in r.stderr and "internal error" not in r.stderr
+    parts = lines[0].split(": ")
+    assert all(a != b for a, b in zip(parts, parts[1:])), (case, "a prefix said twice", lines[0])
     for word in words:
         assert word in lines[0], (case, word, lines[0])
     assert snapshot(work) == before, (case, set(snapshot(work).items()) ^ set(before.items()))
