@@ -27,6 +27,7 @@ from typing import Any
 import tomli_w
 
 from impact.atomic import write_text_atomic
+from impact.bounds import MAX_PENETRATION
 from impact.errors import InputError
 
 if sys.version_info >= (3, 11):
@@ -79,6 +80,9 @@ def check_physical(stiffness: float, damping: float, max_penetration: float, nam
         raise InputError(f"{name}: damping must be zero or positive (N s/m), got {damping}")
     if max_penetration < 0:
         raise InputError(f"{name}: max_penetration must be zero or positive (m), got {max_penetration}")
+    if max_penetration > MAX_PENETRATION:
+        raise InputError(f"{name}: max_penetration = {max_penetration:g} m is past {MAX_PENETRATION:g} m, more than "
+                         "any soft material deforms under a robot tool (a depth in millimetres read as metres? 20 mm is 0.02)")
 
 
 _UNITS = {"stiffness": "N/m", "damping": "N s/m", "max_penetration": "m"}

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+from impact.bounds import MAX_PENETRATION
 from impact.errors import InputError
 from impact.identify.contact import DEFAULT_THRESHOLD
 from impact.identify.fit import DEFAULT_REGULARIZATION
@@ -70,7 +71,7 @@ class IdentifyOptions:
             object.__setattr__(self, "method", method)
         _check("threshold", self.threshold, "N", low=0.0)
         _check("regularization", self.regularization, "", low=0.0)
-        _check("max_penetration", self.max_penetration, "m", low=0.0)
+        _check("max_penetration", self.max_penetration, "m", low=0.0, high=MAX_PENETRATION)
         _check("max_bad_fraction", self.max_bad_fraction, "", low=0.0, high=1.0)
         _check("clock_offset", self.clock_offset, "s", low=-MAX_CLOCK_OFFSET_S, high=MAX_CLOCK_OFFSET_S)
         _check("max_latency", self.max_latency, "s", low=0.0, high=1.0)

@@ -10,7 +10,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from impact.bounds import MAX_PAYLOAD_MASS
+from impact.bounds import MAX_PAYLOAD_MASS, MAX_PENETRATION
 from impact.errors import ImpactError, TableError
 from impact.material import read_material
 from impact.robot import READY_POSE
@@ -222,7 +222,7 @@ def _material_section(mat: dict[str, Any], base: Path) -> dict[str, Any]:
             raise TableError(f"grid spec: material.{others[0]} cannot be combined with material.files")
         materials = _read_materials(mat["files"], base)
     else:
-        limits_of = {"stiffness": (1e-12, math.inf), "damping": (0.0, math.inf), "max_penetration": (0.0, math.inf)}
+        limits_of = {"stiffness": (1e-12, math.inf), "damping": (0.0, math.inf), "max_penetration": (0.0, MAX_PENETRATION)}
         missing = [k for k in MATERIAL_PARAMETERS if k not in mat]
         if missing:
             raise TableError(
@@ -240,6 +240,9 @@ def _material_section(mat: dict[str, Any], base: Path) -> dict[str, Any]:
                 axes.append(axis)
             else:
                 v = _number(f"material.{key}", value, positive=key == "stiffness", non_negative=True)
+                if v > high:
+                    raise TableError(f"grid spec: material.{key} = {v:g} {AXIS_UNITS[key]} is past {high:g} "
+                                     f"{AXIS_UNITS[key]} (give metres)")
                 fixed[key] = v
         material_axes = tuple(axes)
         if not material_axes:
