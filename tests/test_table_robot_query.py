@@ -48,9 +48,9 @@ def fr3():
     return resolve_robot("fr3", f_t_ee=parse_f_t_ee("0,0,0.1"))
 
 
-@pytest.mark.parametrize("label, material", [(None, BLOCK), ("foam", FOAM)])
+@pytest.mark.parametrize("label, material", [("block", BLOCK), ("foam", FOAM)])
 def test_robot_and_closed_loop_look_up_the_same_point(fr3_table, fr3, label, material):
-    rt = RobotTable.open(fr3_table, fr3, label, None, None, None)
+    rt = RobotTable.open(fr3_table, fr3, label, {})
     assert rt.z_max == material.max_penetration
     limit = TableSpeedLimit(rt.table, material)
     rng = np.random.default_rng(4)
@@ -69,4 +69,74 @@ def test_robot_and_closed_loop_look_up_the_same_point(fr3_table, fr3, label, mat
 
 def test_robot_table_refuses_an_unknown_label(fr3_table, fr3):
     with pytest.raises(InputError, match="no material 'cup'"):
-        RobotTable.open(fr3_table, fr3, "cup", None, None, None)
+        RobotTable.open(fr3_table, fr3, "cup", {})
+
+
+CONTINUOUS_GRID = GRID.replace('files = ["block.toml", "foam.toml"]',
+                               "stiffness = { min = 500.0, max = 1500.0, count = 2 }\ndamping = 20.0\n"
+                               "max_penetration = 0.02")
+
+
+@pytest.fixture(scope="module")
+def continuous_table(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("fr3_continuous")
+    (folder / "grid.toml").write_text(CONTINUOUS_GRID)
+    out = folder / "fr3_k.tbl"
+    build_table(load_grid(folder / "grid.toml"), out, workers=1, progress=False)
+    return out
+
+
+def test_a_table_of_two_materials_needs_the_label(fr3_table, fr3):
+    """Without --label the first material answered for both: the block's speed and 1 cm for the foam's 4 cm
+    (and the reverse order would give the foam's speed to the block)."""
+    with pytest.raises(InputError, match="holds 2 materials: give --label NAME, one of block, foam"):
+        RobotTable.open(fr3_table, fr3, None, {})
+
+
+@pytest.mark.parametrize("given", [{"max_penetration": 0.005}, {"stiffness": 1000.0}, {"damping": 20.0}])
+def test_material_values_for_a_table_of_labels_are_refused_not_ignored(fr3_table, fr3, given):
+    """A --max-penetration 0.005 on the block's table would plan and guard the block's 1 cm, silently."""
+    with pytest.raises(InputError, match="discrete material axis; give --label NAME"):
+        RobotTable.open(fr3_table, fr3, "block", given)
+
+
+def test_a_continuous_table_takes_its_axes_and_refuses_other_fixed_values(continuous_table, fr3):
+    rt = RobotTable.open(continuous_table, fr3, None, {"stiffness": 800.0})
+    assert rt.coords == {"stiffness": 800.0} and rt.z_max == 0.02  # z_max: the spec's fixed value
+    same = RobotTable.open(continuous_table, fr3, None, {"stiffness": 800.0, "damping": 20.0, "max_penetration": 0.02})
+    assert same.coords == rt.coords and same.z_max == rt.z_max
+    with pytest.raises(InputError, match=r"max_penetration = 0.01 \(the table holds only 0.02\)"):
+        RobotTable.open(continuous_table, fr3, None, {"stiffness": 800.0, "max_penetration": 0.01})
+    with pytest.raises(InputError, match="has a stiffness axis; give --stiffness"):
+        RobotTable.open(continuous_table, fr3, None, {})
+    with pytest.raises(InputError, match="continuous material axes; give --stiffness.*instead of --label"):
+        RobotTable.open(continuous_table, fr3, "block", {"stiffness": 800.0})
+
+
+@pytest.mark.parametrize("which", ["labels", "continuous"])
+def test_the_posture_for_a_move_is_every_materials_posture(fr3_table, continuous_table, fr3, which):
+    """`robot move --table` asks the table's posture without a material: the same joint angles as each of them."""
+    table, opened = ((fr3_table, [RobotTable.open(fr3_table, fr3, m, {}) for m in ("block", "foam")])
+                     if which == "labels" else
+                     (continuous_table, [RobotTable.open(continuous_table, fr3, None, {"stiffness": k})
+                                         for k in (500.0, 1100.0, 1500.0)]))
+    moving = RobotTable.for_posture(table, fr3)
+    for p in (np.array([0.45, 0.0, 0.3]), np.array([0.44, 0.01, 0.5])):
+        q = moving.posture(p, np.zeros(7))
+        assert np.any(q != 0.0)
+        for rt in opened:
+            assert np.array_equal(rt.posture(p, np.zeros(7)), q)
+
+
+def test_tables_lookup_follows_the_same_rule(fr3_table, tmp_path):
+    from conftest import build_dice_table, run_cli
+
+    build_dice_table(tmp_path)  # one material, dice
+    one = [run_cli("tables", "lookup", str(tmp_path / "t.table"), "--position", "0.45,0,0.25", *extra, "--json")
+           for extra in ([], ["--material", "dice"])]
+    assert one[0].exit_code == one[1].exit_code == 0 and one[0].stdout == one[1].stdout  # the only label
+    two = run_cli("tables", "lookup", str(fr3_table), "--position", "0.45,0,0.3", "--json")
+    assert two.exit_code == 2 and "holds 2 materials: give --material NAME, one of block, foam" in two.stderr
+    given = run_cli("tables", "lookup", str(fr3_table), "--position", "0.45,0,0.3", "--material", "foam",
+                    "--max-penetration", "0.01", "--json")
+    assert given.exit_code == 2 and "discrete material axis" in given.stderr

@@ -78,7 +78,8 @@ def run_impact(
     """`impact robot impact` with the values of its options (declared in :mod:`impact.cli.robot_procedures`)."""
     _check_log_output(dry_run, yes_move, output, force, [table])  # never the table
     robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee))
-    rt = RobotTable.open(table, robot, label, stiffness, damping, max_penetration)
+    rt = RobotTable.open(table, robot, label, {"stiffness": stiffness, "damping": damping,
+                                                "max_penetration": max_penetration})
     if rt.spec.payload_mass > 0:  # the controller's model carries what the table (and, checked below, the robot) does
         robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee), payload_mass=rt.spec.payload_mass)
     p_c = parse_vector(contact, 3, "--contact")
@@ -196,7 +197,7 @@ def _goal(robot: RobotModel, table: Path | None, position: str | None, q: str | 
     if table is not None:
         if position is None:
             raise InputError("--table needs --position X,Y,Z (the tool position to move to)")
-        rt = RobotTable.open(table, robot, None, 1.0, 1.0, 1.0)
+        rt = RobotTable.for_posture(table, robot)
         goal: np.ndarray = rt.start_configuration(robot, parse_vector(position, 3, "--position"))
         return goal
     assert q is not None  # given: checked above

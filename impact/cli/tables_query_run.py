@@ -5,7 +5,6 @@ The options and help are declared in :mod:`impact.cli.tables_query`, whose comma
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from impact.cli.common import parse_vector, print_json
 from impact.cli.streams import result_line
 from impact.errors import InputError
 from impact.tables.format import AxisKind, Status
+from impact.tables.material_query import material_query
 from impact.tables.reader import Table
 
 MATERIAL_AXES = ("stiffness", "damping", "max_penetration")
@@ -43,7 +43,9 @@ def run_lookup(
     measured = None if q is None else _joint_angles(table, q)
     coords = _configuration(table_file, table, position, measured)
     given = {"stiffness": stiffness, "damping": damping, "max_penetration": max_penetration}
-    out_of_range = _material(table_file, table, material, given, coords)
+    chosen = material_query(table, str(table_file), material, given)
+    coords.update(chosen.coords)
+    out_of_range = list(chosen.outside)
     answer = _answer(table, coords, measured, out_of_range)
     if json_out:
         print_json(answer)
@@ -145,35 +147,6 @@ def _configuration(table_file: Path, table: Table, position: str | None,
     if missing:
         raise InputError(f"--q gives {len(measured)} angles; the table needs {', '.join(missing)}")
     return {n: by_name[n] for n in joint_axes}
-
-
-def _material(table_file: Path, table: Table, material: str | None, given: Mapping[str, float | None],
-              coords: dict[str, float]) -> list[str]:
-    """The material coordinates added to ``coords``; what lies outside a table's fixed material (none: [])."""
-    names = [a.name for a in table.axes]
-    if "material" in names:
-        labels = table.axes[names.index("material")].labels
-        if any(v is not None for v in given.values()):
-            raise InputError(f"{table_file} has a discrete material axis; give --material NAME "
-                             f"(one of {', '.join(labels)}) instead of --stiffness/--damping/--max-penetration")
-        if material is None:
-            raise InputError(f"give --material NAME, one of {', '.join(labels)}")
-        coords["material"] = float(table.label_index("material", material))
-        return []
-    if material is not None:
-        raise InputError(f"{table_file} has continuous material axes; give --stiffness, --damping and "
-                         "--max-penetration instead of --material")
-    spec = table.metadata.get("spec", {}) if isinstance(table.metadata.get("spec"), dict) else {}
-    fixed = spec.get("material_fixed", {}) if isinstance(spec.get("material_fixed"), dict) else {}
-    out_of_range = []
-    for key, value in given.items():
-        if key in names:
-            if value is None:
-                raise InputError(f"{table_file} has a {key} axis; give --{key.replace('_', '-')}")
-            coords[key] = value
-        elif value is not None and key in fixed and not math.isclose(value, fixed[key], rel_tol=1e-9):
-            out_of_range.append(f"{key} = {value} (the table holds only {fixed[key]})")
-    return out_of_range
 
 
 def _answer(table: Table, coords: Mapping[str, float], measured: list[float] | None,

@@ -2,6 +2,8 @@
 measured posture (the posture-checked lookup), and checked along the approach before anything moves."""
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +13,8 @@ from impact.robot.model import RobotModel
 from impact.robot.presets import FRANKA_HAND_F_T_EE
 from impact.tables.format import POSTURE_CHANNEL_PREFIX
 from impact.tables.grid import GridSpec, table_spec
-from impact.tables.query import lookup_point
+from impact.tables.material_query import material_query
+from impact.tables.query import MATERIAL_PARAMETERS, lookup_point
 from impact.tables.reader import Table
 from impact.franka.tool_frame import check_configured_tool, model_f_t_ee, same_tool
 
@@ -32,8 +35,11 @@ class RobotTable:
         self.normal = np.asarray(spec.normal, float) / np.linalg.norm(spec.normal)
 
     @classmethod
-    def open(cls, path: Path, robot: RobotModel, label: str | None, stiffness: float | None,
-             damping: float | None, max_penetration: float | None) -> RobotTable:
+    def open(cls, path: Path, robot: RobotModel, label: str | None,
+             given: Mapping[str, float | None]) -> RobotTable:
+        """The table at ``path`` for ``robot``, with the material of ``label`` or of the parameters ``given``
+        (``stiffness``, ``damping``, ``max_penetration``: :func:`impact.tables.material_query.material_query`,
+        which refuses a value the table would ignore)."""
         table = Table.open(path)
         spec = table_spec(table)
         if spec is None:
@@ -49,26 +55,27 @@ class RobotTable:
             raise InputError(f"{path} was built for another tool (F_T_EE translation "
                              f"{np.round(T_table[:3, 3], 4).tolist()} m, frame {spec.tool_frame}); this robot's tool is "
                              f"{np.round(F_T_EE[:3, 3], 4).tolist()} m: give the table's --f-t-ee or rebuild the table")
-        coords: dict[str, float] = {}
-        if spec.discrete_materials:
-            labels = [m.label for m in spec.materials]
-            chosen = labels[0] if label is None else label
-            if chosen not in labels:
-                raise InputError(f"{path} has no material {chosen!r}; labels: {', '.join(labels)}")
-            coords["material"] = float(labels.index(chosen))
-            z_max = float(spec.materials[labels.index(chosen)].max_penetration)
-        else:
-            given = {"stiffness": stiffness, "damping": damping, "max_penetration": max_penetration}
-            for a in spec.material_axes:
-                value = given.get(a.name)
-                if value is None:
-                    raise InputError(f"{path} has a {a.name} axis: give --{a.name.replace('_', '-')}")
-                coords[a.name] = float(value)
-            z_max = float(coords.get("max_penetration", spec.material_fixed.get("max_penetration", 0.0)))
+        chosen = material_query(table, str(path), label, given, label_flag="--label")
+        if chosen.outside:
+            raise InputError(f"{path} fixes what was given otherwise: {'; '.join(chosen.outside)}; give the "
+                             "table's value, or build a table with that axis")
+        coords, z_max = dict(chosen.coords), chosen.max_penetration
+        if not math.isfinite(z_max):
+            raise InputError(f"{path} records no max_penetration for its material; rebuild it")
         if not table.posture_checked:
             raise InputError(f"{path} holds no posture data (built before posture certification); rebuild it so "
                              "that the posture of the robot can be checked against it")
         return cls(table, spec, robot, coords, z_max, T_table)
+
+    @classmethod
+    def for_posture(cls, path: Path, robot: RobotModel) -> RobotTable:
+        """The table opened for its postures only (``robot move``): they are the build's inverse kinematics at
+        each tool position, the same for every material, so the first material (or the axes' lowest values)
+        is asked."""
+        axes = Table.open(path).axes
+        label = next((a.labels[0] for a in axes if a.name == "material"), None)
+        given = {a.name: float(a.min) for a in axes if a.name in MATERIAL_PARAMETERS}
+        return cls.open(path, robot, label, given)
 
     def _point(self, position: np.ndarray) -> list[float]:
         """The query at a tool position (m): the table's one query builder, with this material's coordinates."""
