@@ -20,6 +20,7 @@ from impact.robot.model import RobotModel
 from impact.robot.vectors import unit
 from impact.sim.planned import table_plan_options
 from impact.tables.format import Status
+from impact.tables.material_query import check_planned_material
 from impact.tables.query import table_point
 from impact.tables.reader import Table
 
@@ -85,6 +86,7 @@ class TableSpeedLimit:
 
     def __post_init__(self) -> None:
         table_point(self.table, np.zeros(3), self.material, self.label)  # fail early on a bad label
+        check_planned_material(self.table, self.material, self.label)
 
     def reset(self) -> None:
         """A new approach: the counters at 0, the table answers alone again until it refuses a posture."""

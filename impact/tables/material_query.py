@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from impact.errors import InputError
+from impact.material import Material
 from impact.tables.grid import table_spec
 from impact.tables.query import MATERIAL_PARAMETERS
 from impact.tables.reader import Table
@@ -82,3 +83,35 @@ def _fixed_material(table: Table) -> dict[str, float]:
     spec = table_spec(table)
     return {} if spec is None else {k: float(v) for k, v in spec.material_fixed.items()}
 
+
+
+def check_planned_material(table: Table, material: Material, label: str | None = None) -> None:
+    """InputError unless ``material`` (the material a caller plans with, beside the table) is the one the table
+    answers for: on a table of labels, the entry of ``label`` (default: the material's name) with the same
+    k, d and z_max; on a continuous table, the spec's fixed parameters. Otherwise the table's speeds are for
+    another material than the one planned, compared with and guarded (a z_max fixed at 2 cm answers faster
+    than a 1 cm material may be hit)."""
+    spec = table_spec(table)
+    if spec is None:
+        return
+    ours = {k: float(getattr(material, k)) for k in MATERIAL_PARAMETERS}
+    if spec.discrete_materials:
+        name = label or material.name
+        labels = [m.label for m in spec.materials]
+        if name not in labels:
+            return  # the lookup itself refuses an unknown label, with the labels
+        entry = spec.materials[labels.index(name)]
+        theirs = {k: float(getattr(entry, k)) for k in MATERIAL_PARAMETERS}
+        what = f"its material {name!r}"
+    else:
+        theirs = {k: float(v) for k, v in spec.material_fixed.items()}
+        what = "its fixed material parameters"
+    differ = [f"{k} {ours[k]:g} against the table's {theirs[k]:g} {_UNITS[k]}" for k in theirs
+              if not math.isclose(ours[k], theirs[k], rel_tol=1e-9)]
+    if differ:
+        raise InputError(f"{table.source} was built for another material than {material.name!r} in "
+                         f"{what}: {'; '.join(differ)}; give the material file the table was built from, "
+                         "or rebuild the table")
+
+
+_UNITS = {"stiffness": "N/m", "damping": "N s/m", "max_penetration": "m"}
