@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from impact.errors import InputError
 from impact.material import Material
 from impact.tables.grid import table_spec
+from impact.tables.grid_spec import AXIS_UNITS
 from impact.tables.query import MATERIAL_PARAMETERS
 from impact.tables.reader import Table
 
@@ -106,12 +107,10 @@ def check_planned_material(table: Table, material: Material, label: str | None =
     else:
         theirs = {k: float(v) for k, v in spec.material_fixed.items()}
         what = "its fixed material parameters"
-    differ = [f"{k} {ours[k]:g} against the table's {theirs[k]:g} {_UNITS[k]}" for k in theirs
+    differ = [f"{k} {ours[k]:g} against the table's {theirs[k]:g} {AXIS_UNITS[k]}" for k in theirs
               if not math.isclose(ours[k], theirs[k], rel_tol=1e-9)]
     if differ:
         raise InputError(f"{table.source} was built for another material than {material.name!r} in "
                          f"{what}: {'; '.join(differ)}; give the material file the table was built from, "
                          "or rebuild the table")
 
-
-_UNITS = {"stiffness": "N/m", "damping": "N s/m", "max_penetration": "m"}
