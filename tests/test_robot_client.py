@@ -103,3 +103,21 @@ def test_braking_lp_is_feasible_and_beats_a_known_feasible_point(fr3):
     # the dynamically consistent mapping (translation and orientation held) is a feasible point of the same LP
     assert a >= braking_acceleration(fr3, q, n, fraction=0.9) - 1e-9
     assert a > 3.0  # m/s^2: a real braking capability, not a degenerate zero
+
+
+def test_learning_impacts_must_stop_inside_the_penetration_limit(fr3):
+    """v^2 / (2 a) <= z_max at the braking LP's deceleration: the fastest speed allowed is accepted, 0.1 % more
+    is refused with that speed named; a robot that cannot brake there is refused."""
+    from impact.franka.safety import check_impact_speeds
+
+    n = np.array([0.0, 0.0, -1.0])
+    q = fr3.inverse_kinematics(np.array([0.45, 0.0, 0.3]), n)
+    a = braking_direction(fr3, q, n, fraction=0.95)[0]
+    assert 5.0 < a < 20.0
+    for z_max in (0.004, 0.01, 0.03):
+        v = (2.0 * a * z_max) ** 0.5
+        check_impact_speeds([0.1, v * 0.9999], a, z_max)
+        with pytest.raises(InputError, match=f"up to {v:.3f} m/s"):
+            check_impact_speeds([0.1, v * 1.001], a, z_max)
+    with pytest.raises(InputError, match="cannot decelerate"):
+        check_impact_speeds([0.1], 0.0, 0.03)

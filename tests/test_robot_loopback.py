@@ -306,8 +306,13 @@ def test_abnormal_end_stops_the_robot_and_keeps_the_log(fr3_table, tmp_path):
                 "--f-t-ee", TOOL, "--yes-move")
     assert r.returncode == 0, r.stderr
     log = tmp_path / "aborted"
+    # impacts at 0.35 m/s could not stop within 4 mm (6.5 mm at the FR3's 9.4 m/s^2 there): refused before moving
     r = _impact("robot", "learn", "--host", "127.0.0.1", "--surface", SURFACE, "--f-t-ee", TOOL, "--yes-move",
                 "--max-penetration", "0.004", "-o", str(log))
+    assert r.returncode == 2 and re.search(r"an impact at 0.35 m/s needs (5|6|7)\.\d mm to stop", r.stderr), r.stderr
+    assert not log.exists()
+    r = _impact("robot", "learn", "--host", "127.0.0.1", "--surface", SURFACE, "--f-t-ee", TOOL, "--yes-move",
+                "--max-penetration", "0.004", "--speeds", "0.15", "-o", str(log))
     assert r.returncode == 2 and "penetration" in r.stderr and "robot is stopped" in r.stderr
     cycles = int(re.search(r"holds (\d+) cycles", r.stderr).group(1))
     assert cycles > 1000 and len(_read_tool_z(log)) == cycles

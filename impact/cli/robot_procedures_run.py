@@ -20,7 +20,7 @@ from impact.franka.control import CartesianImpedance, ToolState, braking_directi
 from impact.franka.loop import run
 from impact.franka.procedures import ImpactConfig, ImpactTask, LearnConfig, LearnTask, MoveTask
 from impact.franka.recorder import Recorder
-from impact.franka.safety import SafetyLimits, SafetyMonitor
+from impact.franka.safety import SafetyLimits, SafetyMonitor, check_impact_speeds
 from impact.franka.tables import RobotTable
 from impact.robot.model import RobotModel
 from impact.robot.presets import parse_f_t_ee, resolve_robot
@@ -52,6 +52,9 @@ def run_learn(
     check_configured_tool(link.end_effector().F_T_EE, model_f_t_ee(robot), "--f-t-ee gives")
     if np.any(start.position < lo) or np.any(start.position > hi):
         raise InputError(f"the tool at {np.round(start.position, 4).tolist()} m is outside the workspace box {lo} .. {hi}")
+    at_surface = robot.inverse_kinematics(p_s, n, q_ref=s.q)  # the nearest posture with the tool along n there
+    check_impact_speeds([v * speed_scale for v in v_imp], braking_direction(robot, at_surface, n, fraction=0.95)[0],
+                        max_penetration)
     cfg = LearnConfig(surface=tuple(p_s), normal=tuple(n), above=above, impact_speeds=v_imp, speed_scale=speed_scale)
     if dry_run:
         result_line(f"dry run: robot at q = {np.round(s.q, 4).tolist()} rad, tool at {np.round(start.position, 4).tolist()} m; "

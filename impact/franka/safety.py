@@ -1,6 +1,7 @@
 """Hard software limits of a robot run, checked every cycle before a command is sent."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,25 @@ class SafetyLimits:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0:
                 raise InputError(f"safety limit {name} = {v} must be positive and finite")
+
+
+def check_impact_speeds(speeds: Sequence[float], deceleration: float, max_penetration: float) -> None:
+    """InputError unless every impact speed (m/s) can be stopped inside the penetration limit (m): the distance
+    ``v^2 / (2 a)`` at the robot's largest deceleration ``a`` along n (m/s^2) at most ``max_penetration``.
+    The material's force, which only helps, is left out. Past it the limit cannot hold: the monitor stops the
+    run when the tool crosses it, and the arm still travels its braking distance beyond."""
+    fastest = max(speeds)
+    if deceleration <= 0.0:
+        raise InputError("the robot cannot decelerate along n at the surface (its braking LP has no solution): "
+                         "choose another surface point or normal")
+    distance = fastest ** 2 / (2.0 * deceleration)
+    if distance > max_penetration:
+        allowed = (2.0 * deceleration * max_penetration) ** 0.5
+        raise InputError(
+            f"an impact at {fastest:g} m/s needs {distance * 1e3:.1f} mm to stop at the robot's largest deceleration "
+            f"along n there ({deceleration:.2f} m/s^2), more than the penetration limit {max_penetration * 1e3:g} mm: "
+            f"the limit could not hold. Give impact speeds up to {allowed:.3f} m/s (--speeds, --speed-scale) or a "
+            "larger --max-penetration if the material allows it")
 
 
 class SafetyMonitor:
