@@ -140,3 +140,40 @@ def test_tables_lookup_follows_the_same_rule(fr3_table, tmp_path):
     given = run_cli("tables", "lookup", str(fr3_table), "--position", "0.45,0,0.3", "--material", "foam",
                     "--max-penetration", "0.01", "--json")
     assert given.exit_code == 2 and "discrete material axis" in given.stderr
+
+
+def test_an_approach_faster_than_the_table_brakes_and_ends_the_run(fr3_table, fr3):
+    """The controller aims at 0.95 of the looked-up speed; an arm measured faster than the table's value itself
+    (the tracking failed: a wrong model, a push) brakes with the planned joint accelerations and the run ends
+    once it is stopped along n, with the reason. Up to the table's value it approaches as before."""
+    from impact.franka.control import ToolState, braking_direction
+    from impact.franka.procedures import ImpactConfig, ImpactTask
+
+    rt = RobotTable.open(fr3_table, fr3, "block", {})
+    n, p = np.array([0.0, 0.0, -1.0]), np.array([0.45, 0.0, 0.45])
+    q = rt.posture(p, np.zeros(7))
+    speed, ok, _ = rt.lookup(p, q)
+    assert ok and speed > 0.3
+    braking = braking_direction(fr3, rt.start_configuration(fr3, np.array([0.45, 0.0, 0.3])), n, fraction=0.95)
+
+    def tool(v: float) -> ToolState:
+        return ToolState(p, np.diag([1.0, -1.0, -1.0]), n * v, np.zeros(3))
+
+    def task() -> ImpactTask:
+        return ImpactTask(ImpactConfig(normal=tuple(n), contact=(0.45, 0.0, 0.3), force=10.0), tool(0.0),
+                          rt.lookup, rt.posture, braking)
+
+    near = task()
+    for t in (0.001, 0.002):
+        ref = near.reference(t, tool(0.999 * speed), np.zeros(3), q)
+        assert ref is not None and ref.qdd is None and near.stop_reason is None and near.phase == "approach"
+    fast = task()
+    ref = fast.reference(0.001, tool(1.001 * speed), np.zeros(3), q)
+    assert fast.phase == "abort" and f"above the table's {speed:.3f} m/s" in fast.stop_reason
+    assert ref is not None and np.array_equal(ref.qdd, braking[1])  # full braking above 0.05 m/s
+    ref = fast.reference(0.002, tool(0.02), np.zeros(3), q)
+    assert ref is not None and np.allclose(ref.qdd, braking[1] * 0.4)  # the ramp to rest
+    assert fast.reference(0.003, tool(-1e-4), np.zeros(3), q) is None  # stopped: the run ends
+    unbraked = ImpactTask(ImpactConfig(normal=tuple(n), contact=(0.45, 0.0, 0.3), force=10.0), tool(0.0),
+                          rt.lookup, rt.posture, None)
+    assert unbraked.reference(0.001, tool(1.01 * speed), np.zeros(3), q) is None  # no plan: libfranka's stop

@@ -204,6 +204,12 @@ class ImpactTask:
                 self.stop_reason = f"the table gives no safe speed at {np.round(tool.position, 4).tolist()} m ({status})"
                 return None
             self.looked_up.append(speed)
+            v_n, allowed = float(n @ tool.velocity), speed * cfg.speed_scale
+            if v_n > allowed:  # the arm is faster than the table allows here: brake now, end once stopped
+                self.stop_reason = (f"approach at {v_n:.3f} m/s along n, above the table's {allowed:.3f} m/s at "
+                                    f"{np.round(tool.position, 4).tolist()} m: the speed was not kept; braked")
+                self.phase, self.t_phase = "abort", t
+                return self._braking(tool) if self.braking is not None and self.braking[0] > 0 else None
             if self.posture is not None:
                 self.q_null = self.posture(tool.position, q)
             target = speed * cfg.speed_scale * cfg.speed_factor
@@ -221,12 +227,9 @@ class ImpactTask:
                 self.x_d = tool.position.copy()
                 self.R_d = tool.rotation.copy()  # the orientation was free while braking: hold where it is
                 return self.reference_force(dt, fn, tool)
-            self.x_d = tool.position.copy()
-            # full braking until the speed along n is low, then proportionally less: the command reaches the
-            # plain bias torque at rest, within the torque rate (no kick when the force regulation takes over)
-            ramp = min(1.0, float(n @ tool.velocity) / cfg.brake_ramp_speed)
-            assert self.braking is not None  # the brake phase starts only with a braking plan
-            return Reference(self.x_d.copy(), zero, zero, qdd=self.braking[1] * ramp)
+            return self._braking(tool)
+        if self.phase == "abort":  # too fast on the approach: brake, and end the run once stopped along n
+            return None if float(n @ tool.velocity) <= 0.0 else self._braking(tool)
         if self.phase == "force":
             if t - self.t_phase >= cfg.hold_s:
                 self.phase, self.t_phase = "retreat", t
@@ -240,6 +243,16 @@ class ImpactTask:
                 return None
             return Reference(x, v, a, q_null=self.q_null)
         raise AssertionError(self.phase)
+
+    def _braking(self, tool: ToolState) -> Reference:
+        """Full braking with the planned joint accelerations until the speed along n is low, then
+        proportionally less: the command reaches the plain bias torque at rest, within the torque rate (no
+        kick when the force regulation takes over)."""
+        assert self.braking is not None  # the brake phases start only with a braking plan
+        self.x_d = tool.position.copy()
+        ramp = min(1.0, float(self.n @ tool.velocity) / self.cfg.brake_ramp_speed)
+        zero = np.zeros(3)
+        return Reference(self.x_d.copy(), zero, zero, qdd=self.braking[1] * ramp)
 
     def reference_force(self, dt: float, fn: float, tool: ToolState) -> Reference:
         """Admittance along n: the reference moves at a speed proportional to the force error, and the
