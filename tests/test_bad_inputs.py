@@ -80,6 +80,14 @@ def work(tmp_path_factory) -> Path:
     (w / "userdir" / "thesis.txt").write_text("years of work\n")
     (w / "robot_run").mkdir()  # a rosbag2 log that impact did not write
     (w / "robot_run" / "metadata.yaml").write_text(FOREIGN_ROSBAG2)
+    # recordings cut short (the recorder killed): a ROS 1 bag without its index, an MCAP without its end
+    bag = (SAMPLE_LOGS / "suction_franka_state.bag").read_bytes()
+    (w / "cut.bag").write_bytes(bag[: 2 * len(bag) // 3])
+    shutil.copytree(SAMPLE_LOGS / "foam_rosbag2_mcap", w / "cut_rosbag2")
+    storage = w / "cut_rosbag2" / "foam_rosbag2_mcap.mcap"
+    storage.write_bytes(storage.read_bytes()[: 2 * storage.stat().st_size // 3])
+    plain = (SAMPLE_LOGS / "soft_soft.mcap").read_bytes()
+    (w / "cut.mcap").write_bytes(plain[: 2 * len(plain) // 3])
     (w / "robot_run" / "robot_run_0.mcap").write_bytes(b"\x89MCAP0\r\n")
     (w / "out").mkdir()
     (w / "ro").mkdir()
@@ -109,6 +117,9 @@ CASES: list[tuple[str, list[str], list[str]]] = [
     ("identify-missing-log", ["identify", "{w}/missing.bag", "-o", "{w}/out/m.toml"], ["not found", "missing.bag"]),
     ("identify-empty-csv", ["identify", "{w}/empty.csv", "-o", "{w}/out/m.toml"], ["empty.csv"]),
     ("identify-wrong-type", ["identify", "{w}/notes.txt", "-o", "{w}/out/m.toml"], ["notes.txt"]),
+    ("identify-cut-ros1-bag", ["identify", "{w}/cut.bag", "-o", "{w}/out/m.toml"], ["cut.bag", "rosbag reindex"]),
+    ("identify-cut-mcap", ["identify", "{w}/cut_rosbag2", "-o", "{w}/out/m.toml"], ["cut_rosbag2", "mcap recover"]),
+    ("identify-cut-plain-mcap", ["identify", "{w}/cut.mcap", "-o", "{w}/out/m.toml"], ["cut.mcap", "mcap recover"]),
     ("identify-folder-not-rosbag2", ["identify", "{w}/a_folder", "-o", "{w}/out/m.toml"], ["a_folder"]),
     ("identify-output-is-input", ["identify", "{w}/foam.csv", "-o", "{w}/foam.csv", "--force"],
      ["also an input", "foam.csv"]),

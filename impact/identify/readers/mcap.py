@@ -19,7 +19,8 @@ from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_
 from impact.errors import LogError
 from impact.identify.readers.collectors import assemble, make_collectors
 from impact.identify.readers.messages import TopicRequest, choose_topics, normalize_type
-from impact.identify.readers.rosbags_common import PROGRESS_EVERY, Extracted, NoRobotTopics, Progress
+from impact.identify.readers.rosbags_common import (MCAP_REPAIR, PROGRESS_EVERY, Extracted, NoRobotTopics,
+                                                    Progress)
 
 
 def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
@@ -47,7 +48,8 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
     except (KeyError, AttributeError):
         seekable = False
     except Exception as exc:
-        raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: {exc})") from None
+        raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: "
+                       f"{exc}){MCAP_REPAIR}") from None
     available, counts = {}, {}
     try:
         with path.open("rb") as f:
@@ -55,7 +57,8 @@ def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
                 available[channel.topic] = normalize_type(schema.name if schema else "")
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
     except Exception as exc:
-        raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: {exc})") from None
+        raise LogError(f"{path}: not a readable MCAP file: it is truncated or corrupted ({type(exc).__name__}: "
+                       f"{exc}){MCAP_REPAIR}") from None
     return available, counts, seekable
 
 
@@ -134,7 +137,7 @@ def read_mcap(paths: Sequence[Path], request: TopicRequest, progress: Progress |
         except Exception as exc:
             raise LogError(
                 f"{path}: reading stopped after {done} messages: the file is truncated or corrupted "
-                f"({type(exc).__name__}: {exc})"
+                f"({type(exc).__name__}: {exc}){MCAP_REPAIR}"
             ) from None
     if progress is not None:
         progress(done, expected)

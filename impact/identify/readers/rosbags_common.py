@@ -61,9 +61,26 @@ def open_anyreader(paths: Sequence[Path]) -> AnyReader:
         raise LogError(f"cannot read {', '.join(map(str, paths))}: {exc}") from None
     except Exception as exc:  # rosbags raises several types for damaged files
         raise LogError(
-            f"cannot read {', '.join(map(str, paths))}: the file is truncated, corrupted or not a bag ({_describe(exc)})"
+            f"cannot read {', '.join(map(str, paths))}: the file is truncated, corrupted or not a bag "
+            f"({_describe(exc)}){_repair_hint(exc)}"
         ) from None
     return reader
+
+
+MCAP_REPAIR = ("; if the recording was interrupted, `mcap recover FILE -o FIXED.mcap` (the mcap CLI) writes what "
+               "it holds as a whole file: identify that")
+ROS1_REPAIR = ("; a ROS 1 bag without its index (a recording that was interrupted?): `rosbag reindex FILE` rebuilds "
+               "it; identify FILE again")
+
+
+def _repair_hint(exc: BaseException) -> str:
+    """What repairs a recording that was cut short, from rosbags' message about it ('' when it says nothing)."""
+    text = str(exc)
+    if "File end magic is invalid" in text:  # MCAP without its footer: the recorder was stopped abruptly
+        return MCAP_REPAIR
+    if "Bag index looks damaged" in text or "Header could not be read" in text:  # ROS 1, index missing
+        return ROS1_REPAIR
+    return ""
 
 
 def topic_table(connections: Iterable[Connection]) -> tuple[dict[str, str], dict[str, int]]:
