@@ -6,7 +6,9 @@
 // contact (impact/rls.hpp, eqs. 20-22), and the safe approach speed (impact/safe_speed.hpp: never a
 // clamped material, the minimum over every covered material until the estimate has converged, 0 for a
 // material outside the table, posture-checked with the measured joint angles). Before contact the
-// commanded speed along n follows the looked-up speed, with a bounded rise and a fast fall; after contact
+// commanded speed along n follows the looked-up speed, with a bounded rise and a fast fall, and the arm's
+// measured speed along n (O_T_EE over 10 cycles) is compared with what the table allowed over those cycles:
+// faster than that (3 % + 5 mm/s) ends the approach, the command falling to 0 (`overspeed`); after contact
 // a gentle probing motion (2 mm, 2 Hz) feeds the estimator. Allocation-free and noexcept after
 // construction. `State` is franka::RobotState or any type with its fields O_T_EE, O_F_ext_hat_K and q.
 #pragma once
@@ -36,13 +38,21 @@ struct ApproachConfig {
   double probe_amplitude = 0.002;                   // m: penetration of the probing motion after contact
   double probe_frequency = 2.0;                     // Hz
   bool check_posture = true;                        // posture-checked lookups with State::q
+  // The arm's measured speed along n (from O_T_EE over the last kSpeedWindow cycles) may exceed the mean
+  // speed the table allowed over those cycles by this fraction plus overspeed_floor (m/s, pose noise and
+  // libfranka's tracking lag); past it the approach is ended: the command falls to 0 at max_fall.
+  double overspeed_tolerance = 0.03;
+  double overspeed_floor = 0.005;
 };
+
+inline constexpr std::size_t kSpeedWindow = 10;  // cycles over which the measured speed is averaged
 
 struct CycleOutput {
   double v_cmd;               // commanded speed along n, m/s (positive: into the material)
   impact::SpeedAnswer speed;  // the safe speed looked up this cycle
   double force;               // contact force along n, N (positive: pressing in)
   bool in_contact;
+  bool overspeed;  // the measured approach was faster than the table allowed: the approach is being ended
 };
 
 /// Why a table cannot drive the example, or an empty string: its configuration axes must be x, y, z
@@ -105,15 +115,44 @@ class ApproachController {
       contact_time_ += dt;
       v_cmd_ = v;
     } else {
-      const double target = answer.result.ok() ? config_.speed_scale * static_cast<double>(answer.result.value) : 0.0;
+      const double allowed = answer.result.ok() ? config_.speed_scale * static_cast<double>(answer.result.value) : 0.0;
+      if (measured_faster(along, allowed, dt)) overspeed_ = true;
+      const double target = overspeed_ ? 0.0 : allowed;
       v_cmd_ = std::clamp(target, v_cmd_ - config_.max_fall * dt, v_cmd_ + config_.max_rise * dt);
       v_cmd_ = std::max(0.0, v_cmd_);
       v = v_cmd_;
     }
-    return {v, answer, f, in_contact_};
+    return {v, answer, f, in_contact_, overspeed_};
   }
 
+  bool overspeed() const noexcept { return overspeed_; }
+
   const impact::RecursiveLeastSquares& estimator() const noexcept { return rls_; }
+
+ private:
+  /// Whether the tool moved along n faster, over the last kSpeedWindow cycles, than the table allowed over
+  /// them: the displacement is the sum of each cycle's speed times its dt, each speed at most the cycle's
+  /// allowed speed, so the two means compare without a lag between them. Records this cycle.
+  bool measured_faster(double along, double allowed, double dt) noexcept {
+    const std::size_t i = cycles_ % kSpeedWindow;  // the slot of the cycle kSpeedWindow ago
+    bool faster = false;
+    if (cycles_ >= kSpeedWindow && window_time_ > 0.0) {
+      const double measured = (along - along_[i]) / window_time_;
+      const double mean_allowed = allowed_sum_ / window_time_;
+      faster = measured > mean_allowed * (1.0 + config_.overspeed_tolerance) + config_.overspeed_floor;
+      allowed_sum_ -= allowed_dt_[i];
+      window_time_ -= dt_[i];
+    }
+    along_[i] = along;  // this cycle's pose, and the speed allowed (and dt) from it to the next
+    allowed_dt_[i] = allowed * dt;
+    dt_[i] = dt;
+    allowed_sum_ += allowed_dt_[i];
+    window_time_ += dt;
+    ++cycles_;
+    return faster;
+  }
+
+ public:
   bool in_contact() const noexcept { return in_contact_; }
 
  private:
@@ -126,6 +165,10 @@ class ApproachController {
   bool in_contact_ = false;
   double z0_ = 0.0, prev_pen_ = 0.0, contact_time_ = 0.0, v_cmd_ = 0.0;
   double free_along_ = -1e300;  // along-n position of the last pose below the onset force
+  std::array<double, kSpeedWindow> along_{}, allowed_dt_{}, dt_{};  // the last cycles' poses along n, allowed steps
+  double allowed_sum_ = 0.0, window_time_ = 0.0;
+  std::size_t cycles_ = 0;
+  bool overspeed_ = false;
 };
 
 }  // namespace impact_example

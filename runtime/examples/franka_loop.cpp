@@ -125,7 +125,8 @@ int main(int argc, char** argv) {
       last_status = out.speed.result.status;
       if (out.in_contact && contact_at < 0.0) contact_at = t;
       const bool probed = contact_at >= 0.0 && t - contact_at >= 2.0 / config.probe_frequency;
-      stopping = stopping || t >= opt.max_seconds || probed;
+      // the arm measured faster than the table allowed: the controller's command falls to 0; finish there
+      stopping = stopping || t >= opt.max_seconds || probed || (out.overspeed && out.v_cmd == 0.0);
       double speed = out.v_cmd;
       if (stopping) {  // ramp to rest at the controller's deceleration, then finish
         const double step = config.max_fall * dt;
@@ -138,11 +139,16 @@ int main(int argc, char** argv) {
       if (stopping && speed == 0.0) return franka::MotionFinished(command);
       return command;
     });
+    if (ctrl.overspeed()) {
+      std::fprintf(stderr, "the approach was ended: the arm moved faster along n than the table allowed (check the "
+                           "payload and tool settings, and the table's robot)\n");
+    }
     const impact::MaterialEstimate e = ctrl.estimator().estimate();
     std::printf("done after %.3f s: contact %s, top approach speed %.4f m/s, last lookup %s; k = %.1f N/m, "
                 "d = %.2f N s/m (%s, %zu samples)\n",
                 t, contact_at >= 0.0 ? "yes" : "no", top, impact::to_string(last_status), e.stiffness, e.damping,
                 e.valid ? "valid" : "not yet", ctrl.estimator().count());
+    if (ctrl.overspeed()) return 2;
   } catch (const franka::Exception& e) {
     std::fprintf(stderr, "libfranka: %s\n", e.what());
     return 1;

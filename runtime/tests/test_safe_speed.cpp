@@ -263,9 +263,12 @@ struct StandInRun {
   int cycles_ok = 0, outside = 0, above_policy = 0, moved_while_not_ok = 0, before_convergence_not_min = 0;
   bool contact = false;
   double top_speed = 0.0;
+  int overspeed = 0, first_overspeed = -1;  // cycles flagged, and the first of them
 };
 
-StandInRun run_stand_in(const impact::Table& t, double k_true, double q_offset, int cycles) {
+// push: the stand-in moves at push_gain * v_cmd + push_offset (1, 0: it tracks the command exactly)
+StandInRun run_stand_in(const impact::Table& t, double k_true, double q_offset, int cycles, double push_gain = 1.0,
+                        double push_offset = 0.0) {
   impact_example::StandInRobot robot;
   robot.k_true = k_true;
   robot.q_offset = q_offset;
@@ -292,7 +295,9 @@ StandInRun run_stand_in(const impact::Table& t, double k_true, double q_offset, 
                                                     : t.lookup_min_over_materials(x);
       r.before_convergence_not_min += m.value != out.speed.result.value;
     }
-    robot.command(out.v_cmd, 1e-3);
+    if (out.overspeed && r.first_overspeed < 0) r.first_overspeed = i;
+    r.overspeed += out.overspeed;
+    robot.command(out.in_contact ? out.v_cmd : push_gain * out.v_cmd + (out.v_cmd > 0.0 ? push_offset : 0.0), 1e-3);
   }
   r.contact = ctrl.in_contact();
   return r;
@@ -307,11 +312,47 @@ TEST(Example, OnTheStandInANonCoveredStiffnessEndsAtZeroAndTheApproachNeverExcee
   EXPECT_EQ(stiff.before_convergence_not_min, 0);  // all-material minimum until converged
   EXPECT_GT(stiff.outside, 500);           // then: the material is not covered, speed 0
   EXPECT_GT(stiff.top_speed, 0.05);        // and the approach did move at the safe speed before contact
+  EXPECT_EQ(stiff.overspeed, 0);           // exact tracking never looks faster than the table
   const StandInRun covered = run_stand_in(t, 2600.0, 0.0, 1500);
   EXPECT_TRUE(covered.contact);
   EXPECT_EQ(covered.outside, 0);
   EXPECT_EQ(covered.above_policy, 0);
   EXPECT_EQ(covered.before_convergence_not_min, 0);
+}
+
+TEST(Example, AnArmFasterThanTheTableEndsTheApproach) {
+  const impact::Table t = open_vector("cont4.imptab");
+  const StandInRun exact = run_stand_in(t, 2600.0, 0.0, 300);
+  EXPECT_EQ(exact.overspeed, 0);
+  EXPECT_GT(exact.top_speed, 0.1);
+  // 2 % faster than commanded: inside the tolerance (3 % + 5 mm/s), the approach goes on
+  const StandInRun within = run_stand_in(t, 2600.0, 0.0, 300, 1.02);
+  EXPECT_EQ(within.overspeed, 0);
+  // pushed 10 % faster than commanded (a wrong payload, a drifting model): flagged within the window, then the
+  // command falls to 0 at max_fall and stays there
+  impact_example::StandInRobot robot;
+  robot.p = {{0.45, 0.1, 0.36}};
+  impact_example::ApproachConfig config;
+  config.check_posture = t.has_posture();
+  impact_example::ApproachController<impact_example::StandInState> ctrl(t, config);
+  int first = -1;
+  double v_at_flag = 0.0, last = 1.0;
+  for (int i = 0; i < 400; ++i) {
+    const impact_example::CycleOutput out = ctrl.cycle(robot.read(&t), 1e-3);
+    if (out.overspeed && first < 0) {
+      first = i;
+      v_at_flag = out.v_cmd;
+    }
+    if (first >= 0 && i > first) {
+      EXPECT_LE(out.v_cmd, last);  // falling, never rising again
+    }
+    last = out.v_cmd;
+    robot.command(out.in_contact ? out.v_cmd : 1.10 * out.v_cmd, 1e-3);
+  }
+  EXPECT_GE(first, static_cast<int>(impact_example::kSpeedWindow));
+  EXPECT_GT(v_at_flag, 0.02);           // caught while moving, early in the rise
+  EXPECT_EQ(last, 0.0);                 // and stopped
+  EXPECT_TRUE(ctrl.overspeed());
 }
 
 TEST(Example, APostureOutsideTheTablesToleranceStopsTheApproach) {
