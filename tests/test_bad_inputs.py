@@ -80,14 +80,14 @@ def work(tmp_path_factory) -> Path:
     (w / "userdir" / "thesis.txt").write_text("years of work\n")
     (w / "robot_run").mkdir()  # a rosbag2 log that impact did not write
     (w / "robot_run" / "metadata.yaml").write_text(FOREIGN_ROSBAG2)
-    # recordings cut short (the recorder killed): a ROS 1 bag without its index, an MCAP without its end
+    # recordings cut short (the recorder killed): a ROS 1 bag without its index, and MCAP files cut before
+    # their first whole message (one cut later is read up to the cut: tests/test_cut_recordings.py)
     bag = (SAMPLE_LOGS / "suction_franka_state.bag").read_bytes()
     (w / "cut.bag").write_bytes(bag[: 2 * len(bag) // 3])
     shutil.copytree(SAMPLE_LOGS / "foam_rosbag2_mcap", w / "cut_rosbag2")
     storage = w / "cut_rosbag2" / "foam_rosbag2_mcap.mcap"
-    storage.write_bytes(storage.read_bytes()[: 2 * storage.stat().st_size // 3])
-    plain = (SAMPLE_LOGS / "soft_soft.mcap").read_bytes()
-    (w / "cut.mcap").write_bytes(plain[: 2 * len(plain) // 3])
+    storage.write_bytes(storage.read_bytes()[:300])
+    (w / "cut.mcap").write_bytes((SAMPLE_LOGS / "soft_soft.mcap").read_bytes()[:300])
     (w / "robot_run" / "robot_run_0.mcap").write_bytes(b"\x89MCAP0\r\n")
     (w / "out").mkdir()
     (w / "ro").mkdir()

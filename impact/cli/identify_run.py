@@ -71,6 +71,8 @@ def run_identify(
     log = _read_with_progress(logs, TopicRequest(joint_topic, wrench_topic, pose_topic, state_topic))
     if not json_out:
         say(f"identify {', '.join(map(str, logs))} ({log.format}, {log.messages_read} samples read)")
+        for warning in log.warnings:
+            say(f"warning: {warning}")
     result = identify_log(log, robot.build, opt)
     doc = build_document(log, result, opt, name or Path(logs[0]).name.split(".")[0])
     if not json_out:

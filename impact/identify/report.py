@@ -121,6 +121,7 @@ def build_document(log: LogData, res: IdentifyResult, opt: IdentifyOptions, name
         material = Material(name=name, stiffness=res.stiffness, damping=res.damping, max_penetration=res.max_penetration,
                             stiffness_ci95=tuple(s.stiffness_ci95), damping_ci95=tuple(s.damping_ci95))  # type: ignore[arg-type]  # the intervals are pairs
     fit = fit_table(res, opt)
+    fit["warnings"] = [*log.warnings, *fit["warnings"]]  # the log's own (a recording cut short) first
     if opt.upper_bound and res.upper_bound is not None:
         # the file's interval is the written material's (plan --robust reads it); the fit's is kept beside it
         fit["least_squares_stiffness"] = _f(res.stiffness)

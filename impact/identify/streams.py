@@ -104,6 +104,7 @@ class LogData:
     topics: dict[str, str] = field(default_factory=dict)  # role -> topic used
     notes: list[str] = field(default_factory=list)  # how topics were chosen, fixes applied
     messages_read: int = 0
+    warnings: list[str] = field(default_factory=list)  # what the user must know about the log (a cut recording)
 
     def describe_available(self) -> str:
         """The topics there, for error messages."""

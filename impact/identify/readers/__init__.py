@@ -108,6 +108,7 @@ def read_log(paths: Sequence[Path | str], request: TopicRequest = TopicRequest()
         wrench=wrench if isinstance(wrench, WrenchStream) else None,
         pose=pose if isinstance(pose, PoseStream) else None,
         topics=extracted.chosen, notes=extracted.notes, messages_read=extracted.messages_read,
+        warnings=extracted.warnings,
     )
 
 

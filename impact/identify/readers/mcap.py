@@ -8,10 +8,11 @@ mcap_ros2's decoder when rosbags cannot parse a schema.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
@@ -21,6 +22,65 @@ from impact.identify.readers.collectors import assemble, make_collectors
 from impact.identify.readers.messages import TopicRequest, choose_topics, normalize_type
 from impact.identify.readers.rosbags_common import (MCAP_REPAIR, PROGRESS_EVERY, Extracted, NoRobotTopics,
                                                     Progress)
+
+
+MAGIC = b"\x89MCAP0\r\n"  # an MCAP file starts and ends with it
+
+
+def is_cut(path: Path) -> bool:
+    """Whether the MCAP file at ``path`` lacks its end (footer and closing magic): the recorder was stopped
+    before it closed the file (killed, the power lost). Its whole records before the cut are still data."""
+    with path.open("rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            return False  # not an MCAP file at all: the readers say so
+        f.seek(0, 2)
+        if f.tell() < 2 * len(MAGIC):
+            return True
+        f.seek(-len(MAGIC), 2)
+        return f.read(len(MAGIC)) != MAGIC
+
+
+Record = tuple[Any, Any, Any]  # (schema, channel, message) as the mcap package gives them
+
+
+def read_until_cut(path: Path, topics: Sequence[str] | None = None) -> list[Record]:
+    """The whole messages of a cut MCAP file (of ``topics``, or all), in log-time order as the mcap reader
+    orders a whole file (stable: file order among equal times). Chunks are CRC-checked; the records up to
+    the cut are read, the cut record (a chunk the recorder was still writing) is lost."""
+    records: list[Record] = []
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        try:
+            reader = NonSeekingReader(f, validate_crcs=True)
+            for record in reader.iter_messages(topics=topics, log_time_order=False):
+                records.append(record)
+        except Exception as exc:  # EndOfFile, or a struct error on a record header the cut split
+            if not isinstance(exc, EndOfFile) and f.tell() < size:  # it failed before the end: damaged there
+                raise LogError(f"{path}: not a readable MCAP file: it is cut short and damaged before the cut "
+                               f"({type(exc).__name__}: {exc}){MCAP_REPAIR}") from None
+    if not records:
+        raise LogError(f"{path}: the MCAP file is cut short (the recording was interrupted) before its first whole "
+                       f"message{MCAP_REPAIR}")
+    records.sort(key=lambda r: r[2].log_time)
+    return records
+
+
+def cut_warning(path: Path, records: list[Record]) -> str:
+    """The warning for a file read up to its cut."""
+    t0, t1 = records[0][2].log_time, max(r[2].log_time for r in records)
+    return (f"{path.name} is cut short (the recording was interrupted before the file was closed): read the "
+            f"{len(records)} whole messages up to {(t1 - t0) * 1e-9:.3f} s of its log time; what was being written "
+            "at the cut is lost")
+
+
+def _scan_cut(path: Path) -> tuple[dict[str, str], dict[str, int]]:
+    """Topics and message counts of a cut file, from its whole messages."""
+    available: dict[str, str] = {}
+    counts: dict[str, int] = {}
+    for schema, channel, _message in read_until_cut(path):
+        available[channel.topic] = normalize_type(schema.name if schema else "")
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return available, counts
 
 
 def _scan(path: Path) -> tuple[dict[str, str], dict[str, int], bool]:
@@ -99,8 +159,10 @@ class _Decoders:
 
 
 def read_mcap(paths: Sequence[Path], request: TopicRequest, progress: Progress | None = None) -> Extracted:
-    """Streams of the chosen topics from one or several MCAP files (one experiment)."""
-    scans = [_scan(p) for p in paths]
+    """Streams of the chosen topics from one or several MCAP files (one experiment). A file cut short (no end:
+    :func:`is_cut`) is read up to its cut, with a warning."""
+    cut = [is_cut(p) for p in paths]
+    scans = [(*_scan_cut(p), False) if c else _scan(p) for p, c in zip(paths, cut)]
     available: dict[str, str] = {}
     counts: dict[str, int] = {}
     for a, c, _ in scans:
@@ -118,20 +180,19 @@ def read_mcap(paths: Sequence[Path], request: TopicRequest, progress: Progress |
     expected = sum(counts[t] for t in topics)
     decoders = _Decoders()
     done = 0
-    for path, (_, _, seekable) in zip(paths, scans):
-        if not seekable:
+    warnings: list[str] = []
+    for path, (_, _, seekable), is_cut_file in zip(paths, scans, cut):
+        if not seekable and not is_cut_file:
             notes.append(f"{path.name}: summary incomplete, read with the non-seeking MCAP reader")
         try:
-            with path.open("rb") as f:
-                reader = make_reader(f) if seekable else NonSeekingReader(f)
-                for schema, channel, message in reader.iter_messages(topics=topics):
-                    if channel.topic not in collectors:
-                        continue
-                    msg = decoders.for_schema(schema)(message.data)
-                    collectors[channel.topic].add(msg, message.log_time)
-                    done += 1
-                    if progress is not None and done % PROGRESS_EVERY == 0:
-                        progress(done, expected)
+            for schema, channel, message in _records(path, seekable, is_cut_file, topics, warnings):
+                if channel.topic not in collectors:
+                    continue
+                msg = decoders.for_schema(schema)(message.data)
+                collectors[channel.topic].add(msg, message.log_time)
+                done += 1
+                if progress is not None and done % PROGRESS_EVERY == 0:
+                    progress(done, expected)
         except LogError:
             raise
         except Exception as exc:
@@ -141,4 +202,16 @@ def read_mcap(paths: Sequence[Path], request: TopicRequest, progress: Progress |
             ) from None
     if progress is not None:
         progress(done, expected)
-    return Extracted(available, counts, assemble(chosen, collectors), chosen, notes, done)
+    return Extracted(available, counts, assemble(chosen, collectors), chosen, notes, done, warnings=warnings)
+
+
+def _records(path: Path, seekable: bool, cut: bool, topics: list[str], warnings: list[str]) -> Iterator[Record]:
+    """The messages of ``topics`` in one file: by its summary, by a scan, or up to its cut (warned)."""
+    if cut:
+        records = read_until_cut(path, topics)
+        warnings.append(cut_warning(path, records))
+        yield from records
+        return
+    with path.open("rb") as f:
+        reader = make_reader(f) if seekable else NonSeekingReader(f)
+        yield from reader.iter_messages(topics=topics)

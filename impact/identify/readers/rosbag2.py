@@ -16,6 +16,7 @@ import zstandard
 from ruamel.yaml import YAML
 
 from impact.errors import LogError
+from impact.identify.readers.mcap import is_cut, read_mcap
 from impact.identify.readers.messages import TopicRequest
 from impact.identify.readers.rosbags_common import Extracted, Progress, extract_from_reader, open_anyreader
 
@@ -58,6 +59,11 @@ def _read_storage_files(files: list[Path], request: TopicRequest, progress: Prog
         bad = [str(p) for p in plain if p.suffix not in STORAGE_SUFFIXES]
         if bad:
             raise LogError(f"not a rosbag2 storage file (.db3 or .mcap): {', '.join(bad)}")
+        if not message_compressed and all(p.suffix == ".mcap" for p in plain) and any(is_cut(p) for p in plain):
+            # a recording the recorder did not close (rosbags needs the file's end): its whole messages
+            cut = read_mcap(plain, request, progress)
+            cut.notes.insert(0, f"{what}: read as MCAP files up to the cut (rosbags needs the file's end)")
+            return cut
         unpack = None
         if message_compressed:
             unpack = zstandard.ZstdDecompressor().decompress
@@ -88,6 +94,10 @@ def read_rosbag2(paths: Sequence[Path], request: TopicRequest, progress: Progres
     metas = [_metadata(f) for f in folders]
     for f, m in zip(folders, metas):
         _storage_files(f, m)  # a clear message for missing parts
+    storage = [s for f, m in zip(folders, metas) for s in _storage_files(f, m)]
+    if any(s.suffix == ".mcap" and is_cut(s) for s in storage):
+        compressed = any(str(m.get("compression_mode", "")).lower() == "message" for m in metas)
+        return _read_storage_files(storage, request, progress, compressed, what)
     reader = open_anyreader(folders)
     files = [s for f, m in zip(folders, metas) for s in _storage_files(f, m)]
     single = files[0] if len(files) == 1 and files[0].suffix == ".mcap" and not metas[0].get("compression_mode") else None

@@ -41,6 +41,7 @@ class Extracted:
     messages_read: int = 0
     messages_decoded_in_chunks: int = 0  # of messages_read: through readers.columnar
     scanned: bool = False  # read by readers.mcap_scan rather than rosbags' storage layer
+    warnings: list[str] = field(default_factory=list)  # e.g. a recording cut short, read up to the cut
 
 
 def default_typestore() -> Typestore:
