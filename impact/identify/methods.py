@@ -29,6 +29,10 @@ def map_joints(joints: JointStream, joint_map: dict[str, str], model_names: tupl
     if unknown_map:
         raise LogError(f"--joint-map renames {', '.join(unknown_map)}, which {joints.topic} does not hold; "
                        f"its joints: {', '.join(joints.names)}")
+    twice = sorted({n for n in model_names if names.count(n) > 1})
+    if twice:
+        raise LogError(f"{joints.topic}: more than one joint is named {', '.join(twice)} (after --joint-map): "
+                       f"its joints {', '.join(joints.names)} read as {', '.join(names)}; map each model joint once")
     missing = [n for n in model_names if n not in names]
     if missing:
         raise LogError(
@@ -95,6 +99,8 @@ def choose_method(log: LogData, method: Method | None, joint_map: dict[str, str]
     if joints is not None and model_names is not None:
         mapped = [joint_map.get(n, n) for n in joints.names]
         names_ok = all(n in mapped for n in model_names)
+        if joint_map and not names_ok:
+            map_joints(joints, joint_map, model_names)  # a map given for these joints that fails: its error
     if joints is not None and names_ok and wrench is not None:
         return Method.JOINTS, ["method joints: tool motion from the joint states and the robot model (J qd), "
                                f"force from {wrench.topic}"]

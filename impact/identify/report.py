@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from impact import __version__
+from impact.errors import FitError
 from impact.identify.pipeline import IdentifyOptions, IdentifyResult
 from impact.identify.streams import LogData
 from impact.material import Material, MaterialDocument
@@ -111,6 +112,13 @@ def provenance_table(log: LogData, res: IdentifyResult) -> dict[str, Any]:
 
 def build_document(log: LogData, res: IdentifyResult, opt: IdentifyOptions, name: str) -> MaterialDocument:
     s = res.stats
+    unbounded = [key for key, ci in (("stiffness", s.stiffness_ci95), ("damping", s.damping_ci95))
+                 if not all(math.isfinite(v) for v in ci)]
+    if unbounded:  # no material file holds an interval without ends (plan --robust could not use it)
+        raise FitError(f"the fit leaves the {' and '.join(unbounded)} undetermined (95 % interval "
+                       f"{[round(v, 3) for v in s.stiffness_ci95]} N/m, {[round(v, 3) for v in s.damping_ci95]} "
+                       "N s/m): the data do not constrain the material. Check the joint names and --joint-map, the "
+                       "normal and the force topic; warnings: " + "; ".join(res.warnings[:3]))
     if opt.upper_bound and res.upper_bound is not None:
         ub = res.upper_bound
         # the bound is the material; its interval reaches up from the fit's upper end to the bound
