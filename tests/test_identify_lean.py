@@ -138,12 +138,16 @@ def test_samples_for_the_onset_rounds_are_the_full_ones() -> None:
     # z and zd are the columns of one (K, 2) array: the stack onset_corrections would make of them
     assert part.z.base is part.zd.base and _same(part.z.base, np.stack([full.z, full.zd], axis=1))
     assert len(part.t) == 0 and len(part.local) == 0
-    # the final samples without their times: the rest as collected, the times as t_w[local]
+    # the final samples without their times nor indices: the rest as collected, the indices as Onsets.local(),
+    # the times as t_w[local], the segment index in int32
     lean = onsets._collect(segs, spans, shift, proj, t_w, times=False)
-    for name in ("z", "zd", "f", "group", "local"):
+    for name in ("z", "zd", "f"):
         assert _same(getattr(lean, name), getattr(full, name))
-    assert len(lean.t) == 0 and _same(t_w[lean.local], full.t)
-    assert full.local.dtype == np.int32
+    assert lean.group.dtype == np.int32 and _same(lean.group.astype(full.group.dtype), full.group)
+    on = onsets.Onsets(lean, spans, shift, t_w, np.array([0, w]))
+    assert len(lean.t) == 0 and len(lean.local) == 0 and _same(on.local(), full.local)
+    assert _same(t_w[on.local()], full.t) and full.local.dtype == np.int32
+    assert _same(on.starts_s(), t_w[[a for a, _ in spans]])
 
 
 def test_onset_corrections_on_the_caller_s_stack_are_the_stacked_ones() -> None:
@@ -358,3 +362,215 @@ def test_rough_segments_placed_by_the_windows_lengths_are_the_searched_ones() ->
     assert rows.dtype == np.int32 and _same(rows.astype(np.intp), np.concatenate([np.arange(a, b) for a, b in windows]))
     t = np.cumsum(np.full(5000, 1e-3))
     assert _same(np.concatenate([t[lo:hi] for lo, hi in windows]), t[rows])
+
+
+# --- fifth pass: the force on the time base made by blocks, and the forms that let go of whole arrays ---
+
+def _force_streams(seed: int, gap: bool = True, offset_ns: int = 0):
+    """A kinematic time base and a force stream at about the same rate with jitter, a gap, a later start."""
+    rng = np.random.default_rng(seed)
+    t0 = 1_700_000_000_000_000_000
+    dst = t0 + np.cumsum(rng.integers(900_000, 1_100_000, 30_000)).astype(np.int64)
+    src = t0 + 2_500_000 + np.cumsum(rng.integers(950_000, 1_050_000, 29_000)).astype(np.int64)
+    if gap:
+        src[15_000:] += 60_000_000
+    values = rng.normal(0, 1, (len(src), 3)) * [1.0, 10.0, 0.1]
+    return dst, src, int(dst[0]), offset_ns, values
+
+
+@pytest.mark.parametrize("gap, offset", [(True, 0), (False, 0), (True, 3_000_123), (False, -7_654_321)])
+def test_resampled_force_by_slices_is_the_whole_resample(gap: bool, offset: int) -> None:
+    from impact.identify.align import seconds_since
+    from impact.identify.force_rows import ResampledForce, column, column_steps
+
+    dst, src, t0, off, values = _force_streams(5, gap, offset)
+    t, ts = seconds_since(dst, t0), seconds_since(src, t0, off)
+    whole = resample_plain(ts, values, t, 5e-3)
+    lazy = ResampledForce(dst, src, t0, off, values, 5e-3)
+    valid = np.isfinite(whole).all(axis=1)
+    assert _same(lazy.finite_rows(), valid) and 0 < valid.sum() < len(t)
+    first, count = int(np.argmax(valid)), int(valid.sum())
+    rows = np.flatnonzero(valid)
+    for part in ([lazy.rows(rows)] + ([lazy.run(first, count)] if valid[first:first + count].all() else [])):
+        want = whole[valid]
+        assert len(part) == len(want)
+        for lo, hi in ((0, len(want)), (0, 1), (17, 9000), (len(want) - 5, len(want)), (300, 300)):
+            assert _same(part[lo:hi], want[lo:hi])
+            assert _same(part[lo:hi, 1], want[lo:hi, 1])
+        assert _same(column(part, 2), np.ascontiguousarray(want[:, 2]))
+        for block in (1, 1000, 1 << 16):
+            assert _same(column_steps(part, 0, block), np.diff(want[:, 0]))
+        picked = np.sort(np.random.default_rng(1).choice(len(want), 500, replace=False))
+        assert _same(part.at(picked), want[picked])
+
+
+def test_window_force_by_slices_is_the_indexed_one() -> None:
+    from impact.identify.align import seconds_since
+    from impact.identify.contacts import window_force_of
+    from impact.identify.force_rows import ResampledForce, WindowForce
+
+    dst, src, t0, off, values = _force_streams(6, False)
+    lazy = ResampledForce(dst, src, t0, off, values, 5e-3)
+    valid = lazy.finite_rows()
+    first, count = int(np.argmax(valid)), int(valid.sum())
+    raw_lazy = lazy.run(first, count)
+    raw = resample_plain(seconds_since(src, t0, off), values, seconds_since(dst, t0), 5e-3)[first:first + count]
+    b = np.array([0.3, -1.0, 2.0])
+    windows = [(0, 10), (12, 4000), (4001, 4002), (5000, 9000), (20_000, count)]
+    want = window_force_of(raw, b, windows)
+    for source in (raw, raw_lazy):
+        wf = WindowForce.of(source, b, windows)
+        assert len(wf) == len(want) and _same(wf.whole(), want)
+        for lo, hi in ((0, 5), (5, 4000), (3990, 4100), (0, len(want)), (len(want) - 3, len(want))):
+            assert _same(wf[lo:hi], want[lo:hi]) and _same(wf[lo:hi, 2], np.ascontiguousarray(want[lo:hi, 2]))
+
+
+def test_bias_and_contacts_on_the_resampled_force_are_those_on_the_whole_array() -> None:
+    from impact.identify.align import seconds_since
+    from impact.identify.contact import estimate_bias, noise_std, noise_std_plain, whole_median
+    from impact.identify.force_rows import ResampledForce
+
+    dst, src, t0, off, values = _force_streams(7, False)
+    values = values * 0.05 + [0.5, -0.3, 1.2]
+    values[8000:8400] += [0.0, 0.0, 12.0]  # a contact
+    lazy = ResampledForce(dst, src, t0, off, values, 5e-3)
+    valid = lazy.finite_rows()
+    first, count = int(np.argmax(valid)), int(valid.sum())
+    part = lazy.run(first, count)
+    whole = resample_plain(seconds_since(src, t0, off), values, seconds_since(dst, t0), 5e-3)[first:first + count]
+    assert _same(noise_std(part), noise_std_plain(whole)) and _same(noise_std(whole), noise_std_plain(whole))
+    assert _same(whole_median(part), np.median(whole, axis=0))
+    a, b = estimate_bias(part, 2.0), estimate_bias(whole, 2.0)
+    assert _same(a.force, b.force) and _same(a.noise_std, b.noise_std) and a.samples == b.samples
+    noisy = whole.copy()
+    noisy[: len(noisy) // 10] += np.random.default_rng(2).normal(0, 5.0, (len(noisy) // 10, 3))  # start not quiet
+    assert _same(whole_median(lazy.rows(np.arange(first, first + count))), np.median(whole, axis=0))
+
+
+def test_seconds_steps_and_window_times_are_the_whole_arrays() -> None:
+    from impact.identify.align import AlignedStreams, seconds_since, seconds_steps
+
+    rng = np.random.default_rng(9)
+    t_ns = 1_700_000_000_000_000_000 + np.cumsum(rng.integers(900_000, 1_100_000, 70_001)).astype(np.int64)
+    t0 = int(t_ns[0])
+    for off in (0, 2_000_000, -5):
+        for block in (1, 999, 1 << 16):
+            assert _same(seconds_steps(t_ns, t0, off, block), np.diff(seconds_since_plain(t_ns, t0, off)))
+    t = seconds_since(t_ns, t0)
+    windows = [(0, 10), (100, 5000), (5001, 5002), (60_000, 69_000)]
+    for first in (0, 1000):
+        tv = t[first:first + 69_001]
+        held = AlignedStreams(None, None, t, 1e-3, "", [], np.empty(0, dtype=np.intp), np.zeros((0, 3)), tv,  # type: ignore[arg-type]
+                              first, t_ns, t0)
+        gone = AlignedStreams(None, None, np.empty(0), 1e-3, "", [], np.empty(0, dtype=np.intp), np.zeros((0, 3)),  # type: ignore[arg-type]
+                              np.empty(0), first, t_ns, t0)
+        want = np.concatenate([tv[lo:hi] for lo, hi in windows])
+        assert _same(held.window_times(windows), want) and _same(gone.window_times(windows), want)
+
+
+def test_group_sums_and_sorted_demeaning_are_bincount_s() -> None:
+    from impact.identify.blocked import group_sums, sorted_groups
+
+    rng = np.random.default_rng(10)
+    for k, g_n in ((50, 3), (70_000, 600), (200_000, 1), (30_000, 5000)):
+        g = np.sort(rng.integers(0, g_n, k)).astype(np.int32)
+        w = rng.normal(size=(k, 2)) * 10.0 ** rng.integers(-3, 3, (k, 2))
+        assert sorted_groups(g) and not sorted_groups(g[::-1].copy() if k > 1 and g[0] != g[-1] else np.array([1, 0]))
+        for block in (1, 7, 1000, 1 << 16):
+            counts, s0, s1 = group_sums(g, g_n, None, block) + group_sums(g, g_n, [w[:, 0], w[:, 1]], block)
+            assert _same(counts, np.bincount(g, minlength=g_n))
+            assert _same(s0, np.bincount(g, weights=w[:, 0], minlength=g_n))
+            assert _same(s1, np.bincount(g, weights=w[:, 1], minlength=g_n))
+        for got, want in zip(demean_by_group(w.copy(), g, g_n, in_place=True), demean_by_group_plain(w, g, g_n)):
+            assert _same(got, want)
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 8, 9, 129, 1000, 65_537, 314_159])
+def test_pairwise_sums_and_std_by_blocks_are_numpy_s(n: int) -> None:
+    from impact.identify.blocked import pairwise_sum, std
+
+    x = np.random.default_rng(n).normal(size=n) * 10.0 ** np.random.default_rng(n + 1).integers(-6, 6, n)
+    for leaf in (128, 1000, 1 << 16):
+        assert pairwise_sum(lambda a, b: x[a:b], 0, n, leaf) == float(np.add.reduce(x))
+        assert std(x, leaf) == float(np.std(x))
+
+
+def test_fit_statistics_pieces_are_the_plain_expressions() -> None:
+    from impact.identify.fit import _minus_product, correlation, depth_trend
+
+    rng = np.random.default_rng(11)
+    k = 40_000
+    z, zd = rng.uniform(0, 3e-3, k), rng.normal(0, 0.01, k)
+    g = np.sort(rng.integers(0, 40, k)).astype(np.int32)
+    shift = rng.normal(0, 1e-4, 40)
+    f = 900.0 * z + 20.0 * zd + rng.normal(0, 0.1, k)
+    X, theta = np.stack([z, zd], axis=1), np.array([901.0, 19.5])
+    assert _same(_minus_product(f.copy(), X, theta), f - X @ theta)
+    assert correlation(z, zd) == float(np.corrcoef(z, zd)[0, 1])
+    depth = z - shift[g]
+
+    def trend_plain(zz: np.ndarray) -> tuple[float, ...]:  # the stacked expressions the trend was written as
+        Xd = demean_by_group_plain(np.stack([zz, zz * zz, zd], axis=1), g, 40)[0]
+        fd = demean_by_group_plain(f, g, 40)[0]
+        th = np.linalg.lstsq(Xd, fd, rcond=None)[0]
+        r = fd - Xd @ th
+        cov = (r @ r / max(len(f) - 3 - 40, 1)) * np.linalg.pinv(Xd.T @ Xd)
+        se2 = float(np.sqrt(max(cov[1, 1], 0.0)))
+        zs, zdp = 0.25 * float(zz.max()), 0.9 * float(zz.max())
+        return zs, zdp, float(th[0] + 2 * th[1] * zs), float(th[0] + 2 * th[1] * zdp), float(th[1] / se2)
+
+    for got in (depth_trend(depth, zd, f, g, 40), depth_trend(z, zd, f, g, 40, shift=shift)):
+        assert got is not None
+        assert (got.z_shallow, got.z_deep, got.k_shallow, got.k_deep, got.t_statistic) == trend_plain(depth)
+
+
+def test_dataset_depths_and_breaks_and_in_place_smoothing_are_the_whole_forms() -> None:
+    from impact.identify.result import Dataset
+    from impact.identify.smoothing import smooth_pieces, smooth_pieces_in_place
+    from impact.identify.timebase import gap_breaks, gap_breaks_plain
+
+    rng = np.random.default_rng(12)
+    k = 20_000
+    z, g, shift = rng.normal(size=k), np.sort(rng.integers(0, 9, k)), rng.normal(size=9)
+    assert _same(Dataset(z, z, z, z, g, None, shift).depths(), z - shift[g])
+    t = np.cumsum(rng.uniform(0.9e-3, 1.1e-3, 200_001))
+    t[[5, 70_000, 150_000]] += 0.05
+    t = np.cumsum(np.diff(np.concatenate([[0.0], t])).clip(min=1e-6))
+    for x in (t, t[:1], t[:2], t[:3]):
+        for block in (1, 999, 1 << 16):
+            assert _same(gap_breaks(x, block), gap_breaks_plain(x))
+    x = rng.normal(size=300_000)
+    splits = np.sort(rng.choice(np.arange(1, 300_000), 900, replace=False))
+    splits = np.concatenate([splits, [splits[0] + 3]])  # a piece shorter than the filter
+    splits = np.unique(splits)
+    for chunk in (1, 500, 1 << 16):
+        y = x.copy()
+        smooth_pieces_in_place(y, splits, chunk)
+        assert _same(y, smooth_pieces(x, splits))
+
+
+def test_scan_pieces_by_chunks_are_the_whole_ones() -> None:
+    from impact.identify.latency import _GroupBlocks, _run_sums_of_squares, kept_samples
+    from impact.identify.projection import along
+
+    rng = np.random.default_rng(13)
+    k = 150_000
+    group = np.sort(rng.integers(0, 300, k)).astype(np.int32)
+    f = rng.normal(size=k)
+    starts = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
+    for chunk in (1, 100, 1 << 16):
+        assert _same(_run_sums_of_squares(f, starts, chunk), np.add.reduceat(f * f, starts))
+    plain = _GroupBlocks.of(group, f, 300)
+    own = f.copy()
+    lean = _GroupBlocks.of(group, own, 300, overwrite=True)
+    assert plain is not None and lean is not None and lean.fd is own
+    assert _same(lean.fd, plain.fd) and _same(lean.c, plain.c)
+    t = np.sort(rng.uniform(0, 100, k))
+    block = np.minimum((t // 10).astype(np.int32), 9)
+    s0, s1 = np.arange(10) * 10.0, np.arange(10) * 10.0 + 9.99
+    keep = kept_samples(t, block, s0, s1, 0.02, rows=1000)
+    want = (t - 0.02 >= s0[block]) & (t + 0.02 <= s1[block])
+    assert keep is not None and _same(keep, want)
+    assert kept_samples(t, block, s0 - 1, s1 + 1, 0.02) is None  # all inside: none dropped
+    force, n = rng.normal(size=(70_001, 3)), np.array([0.0, 0.6, -0.8])
+    assert _same(along(force, n), force @ n)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.errors import LogError
+from impact.identify.force_rows import ForceRows, ResampledForce
 from impact.identify.kinematics import force_from_torques
 from impact.identify.kinds import Clock, Method, OffsetSource, TimeChoice
 from impact.identify.methods import check_units, choose_method, map_joints
@@ -107,9 +108,11 @@ class AlignedStreams:
     note: str  # which stream sets the time base
     timings: list[StreamTiming]
     valid_rows: np.ndarray  # rows of the time base with a finite force (empty when ``valid_from`` says them)
-    force: np.ndarray  # (N, 3) N, the force at them (sensor frame)
+    force: ForceRows  # (N, 3) N, the force at them (sensor frame; a ResampledForce is made when read)
     t_valid: np.ndarray  # s, their times
     valid_from: int | None = None  # the valid rows are one run from this row (then valid_rows is not kept)
+    base_ns: np.ndarray | None = None  # the stamps the time base is made of (t = seconds_since(base_ns, t0)), if so
+    t0: int = 0  # ns, the time base's zero
 
     def rows_of(self, valid: np.ndarray) -> np.ndarray:
         """The rows of the time base of the valid samples ``valid`` (= ``valid_rows[valid]``)."""
@@ -117,8 +120,25 @@ class AlignedStreams:
             return valid  # the same values as valid + 0, without a copy
         return valid + self.valid_from if self.valid_from is not None else self.valid_rows[valid]
 
+    def window_times(self, windows: list[tuple[int, int]]) -> np.ndarray:
+        """``concatenate([t_valid[lo:hi] for lo, hi in windows])``; once ``t_valid`` has let go, made again from
+        the stamps (``seconds_since(base_ns, t0)`` at the windows' rows: each time its own, the same bits)."""
+        if len(self.t_valid) or self.base_ns is None or not windows:
+            return np.concatenate([self.t_valid[lo:hi] for lo, hi in windows]) if windows else np.empty(0)
+        out = np.empty(sum(hi - lo for lo, hi in windows))
+        at = 0
+        for lo, hi in windows:
+            if self.valid_from is not None:
+                ns = self.base_ns[lo + self.valid_from:hi + self.valid_from]
+            else:
+                ns = self.base_ns[self.valid_rows[lo:hi]]
+            out[at:at + hi - lo] = (ns - self.t0) * 1e-9
+            at += hi - lo
+        return out
 
-_TimeBase = tuple[Stream, "tuple[Stream, np.ndarray] | None", np.ndarray, np.ndarray, str, float]
+
+# kinematics, native kinematics, time base, force, note, median step, rows with a finite force
+_TimeBase = tuple[Stream, "tuple[Stream, np.ndarray] | None", np.ndarray, "ForceRows", str, float, np.ndarray]
 
 
 def _torque_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int) -> _TimeBase:
@@ -127,24 +147,38 @@ def _torque_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int) -> _TimeBase:
     assert prep.robot is not None
     t = (t_ns - t0) * 1e-9
     force = force_from_torques(prep.robot, kin.position, kin.external_torque)  # type: ignore[attr-defined]  # a JointStream
-    return kin, None, t, force, f"time base: {kin.topic} ({prep.clock} clock)", float(np.median(np.diff(t)))
+    return (kin, None, t, force, f"time base: {kin.topic} ({prep.clock} clock)", float(np.median(np.diff(t))),
+            np.isfinite(force).all(axis=1))
+
+
+def seconds_steps(t_ns: np.ndarray, t0: int, offset_ns: int = 0, block: int = 1 << 16) -> np.ndarray:
+    """``np.diff(seconds_since(t_ns, t0, offset_ns))``, one block of times at a time (each time and each step
+    its own: the same bits, without the times as a whole array)."""
+    out = np.empty(max(len(t_ns) - 1, 0))
+    for i in range(0, len(t_ns) - 1, block):
+        out[i:i + block] = np.diff((t_ns[i:i + block + 1] - t0 - offset_ns) * 1e-9)
+    return out
 
 
 def _wrench_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int, offset_ns: int) -> _TimeBase:
-    """A wrench stream: the slower of the two streams is the time base, the other interpolated onto it."""
+    """A wrench stream: the slower of the two streams is the time base, the other interpolated onto it
+    (a force interpolated onto the kinematics' times is a :class:`ResampledForce`, made block by block)."""
     kin, clock, separate = prep.kin, prep.clock, prep.separate
     w: WrenchStream = prep.force_stream  # type: ignore[assignment]  # not the torque method
     tk = seconds_since(t_ns, t0)  # = (t_ns - t0) * 1e-9
-    tf = seconds_since(times_of(w, clock), t0, offset_ns)  # = (stamps - t0 - offset_ns) * 1e-9
+    f_ns = times_of(w, clock)
     # the steps' medians computed in the steps' own array (a median is an order statistic: the same value)
-    med_f = float(np.median(np.diff(tf), overwrite_input=True)) if len(tf) > 1 else 0.0
+    med_f = float(np.median(seconds_steps(f_ns, t0, offset_ns), overwrite_input=True)) if len(f_ns) > 1 else 0.0
     med_k = float(np.median(np.diff(tk), overwrite_input=True))
     native: tuple[Stream, np.ndarray] | None = None
+    force: ForceRows
     if separate and med_f > 1.2 * med_k:
         # The force is the slower stream: interpolate the smooth kinematics onto its stamps
         # (interpolating a force that jumps at impacts would smear the jumps).
+        tf = seconds_since(f_ns, t0, offset_ns)  # = (stamps - t0 - offset_ns) * 1e-9
         inside = (tf >= tk[0]) & (tf <= tk[-1])
         t = tf[inside]
+        del tf
         native = (kin, tk)  # the scan of the delay interpolates the kinematics at their own rate
         kin = resample_stream(kin, tk, t, GAP_FACTOR * med_k, t0)
         force = w.force[inside]
@@ -152,16 +186,24 @@ def _wrench_base(prep: PreparedStreams, t_ns: np.ndarray, t0: int, offset_ns: in
         step_s = med_f
     else:
         t = tk
-        force = resample(tf, w.force, t, max_step=GAP_FACTOR * med_f) if separate else w.force
+        # = resample(tf, w.force, t, max_step=GAP_FACTOR * med_f), made when read
+        force = ResampledForce(t_ns, f_ns, t0, offset_ns, w.force, GAP_FACTOR * med_f) if separate else w.force
         note = f"time base: {kin.topic} at {1 / med_k:.0f} Hz" + (
             f"; {w.topic} interpolated onto it" if separate else "") + f" ({clock} clock)"
         step_s = med_k
-    if len(t) < 2 or not np.isfinite(force).all(axis=1).any():
+    valid = finite_rows(force)
+    if len(t) < 2 or not valid.any():
+        tf0, tf1 = (float(x) for x in seconds_since(f_ns[[0, -1]], t0, offset_ns))
         raise LogError(
-            f"the force stream {w.topic} ({tf[0]:.3f} .. {tf[-1]:.3f} s) and the kinematic stream {kin.topic} "
+            f"the force stream {w.topic} ({tf0:.3f} .. {tf1:.3f} s) and the kinematic stream {kin.topic} "
             f"({tk[0]:.3f} .. {tk[-1]:.3f} s, {clock} clock) do not overlap in time; try --time log"
         )
-    return kin, native, t, force, note, step_s
+    return kin, native, t, force, note, step_s, valid
+
+
+def finite_rows(force: ForceRows) -> np.ndarray:
+    """``np.isfinite(force).all(axis=1)`` (of a :class:`ResampledForce`, one block at a time)."""
+    return force.finite_rows() if isinstance(force, ResampledForce) else np.asarray(np.isfinite(force).all(axis=1))
 
 
 def seconds_since(t_ns: np.ndarray, t0: int, offset_ns: int = 0, block: int = 1 << 16) -> np.ndarray:
@@ -186,23 +228,25 @@ def align_streams(prep: PreparedStreams, offset_ns: int) -> AlignedStreams:
     t_ns = times_of(prep.kin, prep.clock)
     t0 = int(t_ns[0])
     if prep.method is Method.TORQUES:
-        kin, native, t, force, note, step_s = _torque_base(prep, t_ns, t0)
+        kin, native, t, force, note, step_s, valid = _torque_base(prep, t_ns, t0)
     else:
-        kin, native, t, force, note, step_s = _wrench_base(prep, t_ns, t0, offset_ns)
-    valid = np.isfinite(force).all(axis=1)
+        kin, native, t, force, note, step_s, valid = _wrench_base(prep, t_ns, t0, offset_ns)
     if valid.sum() < 2:
         raise LogError(f"the force and kinematic streams do not overlap in time ({prep.clock} clock)")
     first, count = int(np.argmax(valid)), int(np.count_nonzero(valid))
+    base = None if native is not None else t_ns  # t = seconds_since(t_ns, t0) unless the force's times are the base
     if count == len(t):
         # no copies when every sample has a force, nor the rows' indices (they are 0 .. N - 1)
-        return AlignedStreams(kin, native, t, step_s, note, timings, np.empty(0, dtype=np.intp), force, t, 0)
+        return AlignedStreams(kin, native, t, step_s, note, timings, np.empty(0, dtype=np.intp), force, t, 0, base, t0)
     if bool(np.asarray(valid)[first:first + count].all()):
         # one run of valid samples (the force missing only at the ends): views of it, not copies
         run = slice(first, first + count)
-        return AlignedStreams(kin, native, t, step_s, note, timings, np.empty(0, dtype=np.intp), force[run], t[run],
-                              first)
+        at_run = force.run(first, count) if isinstance(force, ResampledForce) else force[run]
+        return AlignedStreams(kin, native, t, step_s, note, timings, np.empty(0, dtype=np.intp), at_run, t[run], first,
+                              base, t0)
     idx_valid = np.flatnonzero(valid)
-    return AlignedStreams(kin, native, t, step_s, note, timings, idx_valid, force[idx_valid], t[idx_valid])
+    at_valid = force.rows(idx_valid) if isinstance(force, ResampledForce) else force[idx_valid]
+    return AlignedStreams(kin, native, t, step_s, note, timings, idx_valid, at_valid, t[idx_valid], None, base, t0)
 
 
 def resample_stream(stream: Stream, t_src: np.ndarray, t_dst: np.ndarray, max_step: float, t0: int) -> Stream:

@@ -13,6 +13,7 @@ import numpy as np
 
 from impact.errors import FitError
 from impact.identify.blocked import BLOCK_ROWS, masked_mean, masked_std, row_norms
+from impact.identify.force_rows import ForceRows, column, column_steps
 
 DEFAULT_THRESHOLD = 2.0  # N, as in the paper
 
@@ -55,18 +56,23 @@ def _dilate_plain(mask: np.ndarray, width: int) -> np.ndarray:
     return np.asarray(counts[np.minimum(idx + width + 1, len(mask))] - counts[np.maximum(idx - width, 0)] > 0)
 
 
-def noise_std(signal: np.ndarray) -> np.ndarray:
+def noise_std(signal: ForceRows) -> np.ndarray:
     """Robust per-column noise level from first differences (median absolute deviation)."""
-    if signal.ndim == 1:
-        # one array worked in place: a median is an order statistic (the same value whatever the order
-        # it leaves), |diff - m| is elementwise (the same bits as :func:`noise_std_plain`)
-        diff = np.diff(signal)
-        m = np.median(diff, overwrite_input=True)
-        np.abs(np.subtract(diff, m, out=diff), out=diff)
-        mad = np.median(diff, overwrite_input=True)
-        return np.asarray(1.4826 * mad / np.sqrt(2.0))
-    # column by column: the temporaries are one column long (the same medians as along axis 0)
-    return np.array([noise_std(signal[:, j]) for j in range(signal.shape[1])])
+    if isinstance(signal, np.ndarray) and signal.ndim == 1:
+        return _noise_of_steps(np.diff(signal))
+    # column by column, each column's steps made by blocks: the temporaries are one column long (the same
+    # medians as along axis 0; a ResampledForce's columns are made as they are read)
+    return np.array([_noise_of_steps(column_steps(signal, j)) for j in range(signal.shape[1])])
+
+
+def _noise_of_steps(diff: np.ndarray) -> np.ndarray:
+    """:func:`noise_std` of a signal from its steps ``diff`` (worked in place: a median is an order statistic,
+    the same value whatever the order it leaves; |diff - m| is elementwise: the same bits as
+    :func:`noise_std_plain`)."""
+    m = np.median(diff, overwrite_input=True)
+    np.abs(np.subtract(diff, m, out=diff), out=diff)
+    mad = np.median(diff, overwrite_input=True)
+    return np.asarray(1.4826 * mad / np.sqrt(2.0))
 
 
 def noise_std_plain(signal: np.ndarray) -> np.ndarray:
@@ -146,14 +152,14 @@ def _above(smoothed: list[np.ndarray], level: float) -> np.ndarray:
     return np.asarray(np.sqrt(sq, out=sq) > level)
 
 
-def offset_norms(x: np.ndarray, offset: np.ndarray) -> Callable[[int, int], np.ndarray]:
+def offset_norms(x: ForceRows, offset: np.ndarray) -> Callable[[int, int], np.ndarray]:
     """The signal ``row_norms(x, offset)`` as :func:`smoothed_above` reads it, block by block."""
     def signal(lo: int, hi: int) -> np.ndarray:
         return row_norms(x[lo:hi], offset)
     return signal
 
 
-def offset_column(x: np.ndarray, offset: np.ndarray, column: int) -> Callable[[int, int], np.ndarray]:
+def offset_column(x: ForceRows, offset: np.ndarray, column: int) -> Callable[[int, int], np.ndarray]:
     """The signal ``x[:, column] - offset[column]`` as :func:`smoothed_above` reads it, block by block."""
     def signal(lo: int, hi: int) -> np.ndarray:
         return np.asarray(x[lo:hi, column] - offset[column])
@@ -175,11 +181,12 @@ def smooth_plain(x: np.ndarray, width: int) -> np.ndarray:
     return np.asarray(num / den)
 
 
-def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias:
+def estimate_bias(force: ForceRows, threshold: float, margin: int = 20) -> Bias:
     """Mean force over samples away from any contact (iterated: contact -> free set -> bias).
 
     The first estimate is the median of the first 5 % of the log (robots start
-    in free motion), or of the whole log when that start is not quiet.
+    in free motion), or of the whole log when that start is not quiet. ``force`` is read by slices
+    of rows (a :class:`~impact.identify.force_rows.ResampledForce` is made as it is read).
     """
     n = len(force)
     sigma = float(np.linalg.norm(noise_std(force)))
@@ -187,7 +194,7 @@ def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias
     head = force[: max(20, n // 20)]
     b = np.median(head, axis=0)
     if np.median(np.linalg.norm(head - b, axis=1)) > quiet:
-        b = np.median(force, axis=0)
+        b = whole_median(force)  # = np.median(force, axis=0)
     free = np.ones(n, dtype=bool)
     for _ in range(4):
         # = smooth(row_norms(force, b), 5) > quiet, block by block
@@ -206,6 +213,14 @@ def estimate_bias(force: np.ndarray, threshold: float, margin: int = 20) -> Bias
             "or give the bias with --force-bias"
         )
     return Bias(b, masked_std(force, free), int(free.sum()))
+
+
+def whole_median(force: ForceRows) -> np.ndarray:
+    """``np.median(force, axis=0)``; of a ResampledForce column by column (each column's median is its own:
+    the same values, one column made at a time)."""
+    if isinstance(force, np.ndarray):
+        return np.asarray(np.median(force, axis=0))
+    return np.array([np.median(column(force, j), overwrite_input=True) for j in range(force.shape[1])])
 
 
 def run_edges(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

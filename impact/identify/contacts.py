@@ -10,6 +10,7 @@ from impact.errors import FitError
 from impact.identify.align import AlignedStreams
 from impact.identify.blocked import masked_std, row_norms
 from impact.identify.contact import Bias, estimate_bias, offset_column, segments, smoothed_above
+from impact.identify.force_rows import ForceRows, WindowForce
 from impact.identify.options import IdentifyOptions
 from impact.identify.timebase import GAP_FACTOR
 
@@ -24,7 +25,8 @@ class Contacts:
     """The rough contacts of one fit, on the samples with a finite force (``AlignedStreams.t_valid``)."""
 
     bias: Bias
-    window_force: np.ndarray  # (len(window_rows), 3) N, the force there with the bias removed (sensor frame)
+    window_force: WindowForce  # (len(window_rows), 3) N, the force there with the bias removed (sensor frame),
+    # made as its slices are read
     merge: int  # samples: contact runs closer than this are one segment
     rough: list[tuple[int, int]]  # rough contact segments
     windows: list[tuple[int, int]]  # the segments grown by WINDOW_MARGIN_S, merged
@@ -93,7 +95,7 @@ def _grow(rough: list[tuple[int, int]], margin: int, n: int) -> list[tuple[int, 
     return [(a, b) for a, b in out]
 
 
-def _bias(force: np.ndarray, opt: IdentifyOptions) -> Bias:
+def _bias(force: ForceRows, opt: IdentifyOptions) -> Bias:
     """The given bias (with the noise of the free motion), or one estimated from free motion."""
     if opt.force_bias is None:
         return estimate_bias(force, opt.threshold)
@@ -104,12 +106,12 @@ def _bias(force: np.ndarray, opt: IdentifyOptions) -> Bias:
     return bias
 
 
-def _no_contact(raw: np.ndarray, bias: np.ndarray, threshold: float) -> FitError:
+def _no_contact(raw: ForceRows, bias: np.ndarray, threshold: float) -> FitError:
     mag = row_norms(raw, bias)
     return FitError(
         f"no contact found: the force (bias removed) never exceeds the threshold {threshold:g} N; "
         f"the largest force seen is {float(np.nanmax(mag)) if mag.size else 0.0:.3g} N "
-        f"(raw |F| up to {float(np.nanmax(np.linalg.norm(raw, axis=1))) if raw.size else 0.0:.3g} N). "
+        f"(raw |F| up to {float(np.nanmax(row_norms(raw))) if len(raw) else 0.0:.3g} N). "
         "Check the force topic, or lower --threshold"
     )
 
@@ -131,12 +133,13 @@ def detect_contacts(aligned: AlignedStreams, opt: IdentifyOptions) -> Contacts:
     margin = max(2, int(round(WINDOW_MARGIN_S / dt_med)))
     windows = _grow(rough, margin, len(tv))
     noise_n = float(np.sqrt(np.mean(bias.noise_std**2))) if bias.noise_std.size else 0.0
-    # only the windows' force is kept (= (raw - b)[rows]): the whole stream's is as large as the log's force
-    return Contacts(bias, window_force_of(raw, b, windows), merge, rough, windows, local_ranges(rough, windows),
+    # only the windows' force is read later (= (raw - b)[rows], made as it is read): the whole stream's is as
+    # large as the log's force
+    return Contacts(bias, WindowForce.of(raw, b, windows), merge, rough, windows, local_ranges(rough, windows),
                     noise_n)
 
 
-def window_force_of(raw: np.ndarray, b: np.ndarray, windows: list[tuple[int, int]]) -> np.ndarray:
+def window_force_of(raw: ForceRows, b: np.ndarray, windows: list[tuple[int, int]]) -> np.ndarray:
     """``(raw - b)[rows]`` over the windows' rows, window by window into one array (elementwise: the same
     bits; no (W,) index array cast to intp for the gather)."""
     out = np.empty((sum(hi - lo for lo, hi in windows), raw.shape[1]))

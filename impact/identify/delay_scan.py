@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from impact.errors import FitError
+from impact.identify.blocked import std as blocked_std
 from impact.identify.align import PreparedStreams
 from impact.identify.fit import widen
 from impact.identify.kinds import OffsetSource, TimeChoice
@@ -28,12 +29,18 @@ def delay_search_wanted(prep: PreparedStreams, opt: IdentifyOptions) -> bool:
 def settle_delay(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResult, topics: dict[str, str],
                  search: bool) -> IdentifyResult:
     """The fit with the force's delay handled: searched (when ``search``), skipped, or off."""
-    if search and res.scan is not None and float(np.std(res.scan.vn_w)) < MIN_SCAN_SPEED_SPREAD:
+    spread = blocked_std(res.scan.vn_w) if search and res.scan is not None else 0.0  # = np.std, by blocks
+    if search and res.scan is not None and spread < MIN_SCAN_SPEED_SPREAD:
         res.report.note(
-            f"latency search skipped: the tool's speed along n barely varies (spread {np.std(res.scan.vn_w) * 1e3:.2f} "
+            f"latency search skipped: the tool's speed along n barely varies (spread {spread * 1e3:.2f} "
             f"mm/s, under {MIN_SCAN_SPEED_SPREAD * 1e3:g} mm/s), so a delay cannot be told from the data; none removed "
             "(give --clock-offset if the force stream is known to lag)")
-        return fit_once(prep, opt, res.reading, prep.offset_ns, topics, final=True) if res.damping < 0 else res
+        if res.damping < 0:
+            return fit_once(prep, opt, res.reading, prep.offset_ns, topics, final=True)
+        # kept as it is; its samples were not kept (a fit followed by a scan returns none): the same fit made
+        # final (with d >= 0 a final fit is the same fit) gives them
+        res.data = fit_once(prep, opt, res.reading, prep.offset_ns, topics, final=True).data
+        return res
     if search:
         return _with_latency(prep, opt, res, topics)
     if prep.separate and opt.clock_offset is None and opt.time is TimeChoice.AUTO:
@@ -49,18 +56,18 @@ def _follow(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResult, to
     off = prep.offset_ns + int(round(start * 1e9))
     total, cand = start, est
     for _ in range(REFINEMENTS):
-        scan = fit_once(prep, opt, res.reading, off, topics, final=False).scan
+        scan = fit_once(prep, opt, res.reading, off, topics, final=False, keep_data=False).scan
         assert scan is not None
         # only the scan data kept while it is scanned and the next fit runs (the fit's result, with its
         # contact samples, is as large as the log's contacts)
-        rest = estimate_latency(scan, opt.max_latency, local=LATENCY_LOCAL_S)
+        rest = estimate_latency(scan, opt.max_latency, local=LATENCY_LOCAL_S, consume=True)
         del scan
         total += rest.latency_s
         off += int(round(rest.latency_s * 1e9))
         cand = replace_latency(rest, total)
         if abs(rest.latency_s) < 0.05 * max(cand.se_s, 1e-5):
             break
-    rmse = fit_once(prep, opt, res.reading, off, topics, final=False).stats.rmse if compare else 0.0
+    rmse = fit_once(prep, opt, res.reading, off, topics, final=False, keep_data=False).stats.rmse if compare else 0.0
     return rmse, off, cand
 
 
@@ -88,7 +95,7 @@ def _with_latency(prep: PreparedStreams, opt: IdentifyOptions, res: IdentifyResu
     assert res.scan is not None
     res.data = Dataset(*(np.empty(0) for _ in range(5)))  # the first fit's samples are not returned (the refit's
     # are): their memory back before the scan
-    first = estimate_latency(res.scan, opt.max_latency)
+    first = estimate_latency(res.scan, opt.max_latency, consume=True)
     res.scan = None  # nor is its scan data used again (each refit has its own)
     # A delay and a damping change look alike to first order (f(t) ~ k z + (d - k tau) zd); only the
     # accelerations tell them apart. A delay the data do not support clearly (|tau| < SIGNIFICANT_SE

@@ -82,8 +82,10 @@ def add_final_findings(res: IdentifyResult, opt: IdentifyOptions) -> None:
     """Depth trend, upper bound and loading/unloading fits of ``res``, and the warnings they call for."""
     data = res.data
     res.report.frame_warnings_first()
-    res.depth = depth_trend(data.z if data.depth is None else data.depth, data.zd, data.f, data.group,
-                            res.stats.segments)
+    if data.depth is None and data.shift is not None:  # the penetrations made in the trend's own regressors
+        res.depth = depth_trend(data.z, data.zd, data.f, data.group, res.stats.segments, shift=data.shift)
+    else:
+        res.depth = depth_trend(data.depths(), data.zd, data.f, data.group, res.stats.segments)
     res.upper_bound = upper_bound(data.z, data.zd, data.f, res.stiffness, res.damping, res.noise_n)
     res.phases = phase_fits(data.z, data.zd, data.f, opt.regularization)
     for warning in (_hysteresis(res), _segment_signs(res), _noise_against_threshold(res, opt), _depth(res),

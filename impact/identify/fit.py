@@ -21,6 +21,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.special import stdtrit
 
+from impact.identify.blocked import group_sums, sorted_groups
+
 DEFAULT_REGULARIZATION = 1e-9  # lambda, in the units of S S^T (m^2, m^2/s, m^2/s^2): negligible bias
 
 
@@ -140,9 +142,13 @@ def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int, in_pl
     """Values minus their group means, and the group means (``values`` may be 2-D, rows = samples;
     ``in_place``: ``values``, a C-ordered float array the caller owns, is overwritten and returned;
     the means gathered ``block`` rows at a time)."""
-    counts = np.bincount(groups, minlength=n_groups).astype(float)
     v2 = values.reshape(len(values), -1)
-    means: np.ndarray = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
+    if sorted_groups(groups):  # (as the fit's samples come) by ranges of whole groups: the same sums
+        counts = group_sums(groups, n_groups)[0].astype(float)
+        means: np.ndarray = np.stack(group_sums(groups, n_groups, [v2[:, j] for j in range(v2.shape[1])]), axis=1)
+    else:
+        counts = np.bincount(groups, minlength=n_groups).astype(float)
+        means = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)
     means /= np.maximum(counts, 1.0)[:, None]
     # column by column, one block of gathered means at a time (elementwise: the same bits as
     # demean_by_group_plain's v2 - means[groups]); the means are all taken before any value changes
@@ -164,18 +170,20 @@ def demean_by_group_plain(values: np.ndarray, groups: np.ndarray, n_groups: int)
 
 
 def onset_corrections(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray,
-                      n_groups: int, stacked: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      n_groups: int, stacked: np.ndarray | None = None, own_f: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """``[k, d]`` with one intercept per segment, and each segment's intercept ``c_j`` (N).
 
     ``f = k z + d zd + c_j``: the force at ``z = 0`` of segment ``j``; shifting that
     segment's ``z`` by ``c_j / k`` moves its reference onto the true contact onset.
     ``stacked``: a C-ordered (K, 2) float array whose columns are ``z`` and ``zd`` (the caller's,
     overwritten): used as the stack, not copied (the same values as ``np.stack([z, zd], axis=1)``).
+    ``own_f``: ``f`` (a C-ordered float array the caller does not read again) is demeaned in place.
     """
     X = stacked if stacked is not None else np.stack([z, zd], axis=1)
     Xd, Xm = demean_by_group(X, groups, n_groups, in_place=True)  # X is not read again
     del X
-    fd, fm = demean_by_group(f, groups, n_groups)
+    fd, fm = demean_by_group(f, groups, n_groups, in_place=own_f)
     theta = np.linalg.lstsq(Xd, fd, rcond=None)[0]
     c = fm.ravel() - Xm @ theta
     return theta, c
@@ -185,10 +193,14 @@ def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarr
                    n_groups: int, onset_estimated: bool = True) -> FitStatistics:
     """Quality and 95 % intervals of ``theta = [k, d]`` fitted to ``f = k z + d zd``."""
     K = len(f)
+    # the squared deviations in their own array (= ((f - f.mean()) ** 2).sum(): a square is x * x), before the
+    # regressors; the residual written into the fitted force (= f - X @ theta, elementwise)
+    dev = f - f.mean()
+    tss = float(np.multiply(dev, dev, out=dev).sum())
+    del dev
     X = np.stack([z, zd], axis=1)
-    resid = f - X @ theta
+    resid = _minus_product(np.array(f, dtype=float), X, theta)  # = f - X @ theta
     rss = float(resid @ resid)
-    tss = float(((f - f.mean()) ** 2).sum())
     n_params = 2 + (n_groups if onset_estimated else 0)
     dof = max(K - n_params, 1)
     sigma2 = rss / dof
@@ -214,7 +226,7 @@ def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarr
     ev_raw = np.linalg.eigvalsh(raw)
     cond = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
     cond_raw = float(ev_raw[-1] / ev_raw[0]) if ev_raw[0] > 0 else float("inf")
-    corr = float(np.corrcoef(z, zd)[0, 1]) if K > 2 and np.std(z) > 0 and np.std(zd) > 0 else float("nan")
+    corr = correlation(z, zd) if K > 2 and np.std(z) > 0 and np.std(zd) > 0 else float("nan")
     k, d = float(theta[0]), float(theta[1])
     out = FitStatistics(
         samples=K, segments=n_groups, rmse=float(np.sqrt(rss / K)), r2=1.0 - rss / tss if tss > 0 else float("nan"),
@@ -225,6 +237,31 @@ def fit_statistics(z: np.ndarray, zd: np.ndarray, f: np.ndarray, theta: np.ndarr
     )
     out.warnings.extend(identifiability_warnings(out, k, d, zd))
     return out
+
+
+def _minus_product(y: np.ndarray, X: np.ndarray, theta: np.ndarray, block: int = 1 << 14) -> np.ndarray:
+    """``y - X @ theta`` written into ``y`` (the caller's own), one block of rows at a time."""
+    for i in range(0, len(y), block):
+        np.subtract(y[i:i + block], X[i:i + block] @ theta, out=y[i:i + block])
+    return y
+
+
+def correlation(z: np.ndarray, zd: np.ndarray) -> float:
+    """``np.corrcoef(z, zd)[0, 1]`` by numpy's own steps (np.cov's: row means, deviations, their products,
+    scaled; then corrcoef's division by the deviations, clipped) on one (2, K) array: np.cov works on a stack of
+    copies of both made beside their own copies."""
+    X = np.empty((2, len(z)))
+    X[0], X[1] = z, zd
+    avg = X.mean(axis=1)
+    X -= avg[:, None]
+    c = np.dot(X, X.T.conj())
+    del X
+    c *= np.true_divide(1, len(z) - 1)
+    stddev = np.sqrt(np.diag(c).real)
+    c /= stddev[:, None]
+    c /= stddev[None, :]
+    np.clip(c.real, -1, 1, out=c.real)
+    return float(c[0, 1])
 
 
 def identifiability_warnings(s: FitStatistics, k: float, d: float, zd: np.ndarray) -> list[str]:
@@ -301,19 +338,34 @@ class DepthTrend:
     significant: bool  # |t| > 3
 
 
-def depth_trend(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray, n_groups: int) -> DepthTrend | None:
-    """Tangent stiffness at a quarter and at nine tenths of the deepest penetration, from a quadratic fit."""
-    if len(z) < 20 or not np.isfinite(z).all() or z.max() <= 0:
+def depth_trend(z: np.ndarray, zd: np.ndarray, f: np.ndarray, groups: np.ndarray, n_groups: int,
+                shift: np.ndarray | None = None) -> DepthTrend | None:
+    """Tangent stiffness at a quarter and at nine tenths of the deepest penetration, from a quadratic fit.
+    ``shift``: the penetrations are ``z - shift[groups]``, made in the regressors' first column (the same
+    values as given as ``z``); the regressors are written column by column, the residual into the demeaned
+    force (each element its own: the same bits as the stacked expressions, tests/test_identify_lean.py)."""
+    X = np.empty((len(z), 3))
+    depth = X[:, 0]
+    if shift is None:
+        depth[:] = z
+    else:
+        for i in range(0, len(z), 1 << 16):  # = z - shift[groups], one block of gathered shifts at a time
+            np.subtract(z[i:i + (1 << 16)], shift[groups[i:i + (1 << 16)]], out=depth[i:i + (1 << 16)])
+    if len(z) < 20 or not np.isfinite(depth).all() or depth.max() <= 0:
         return None
-    Xd = demean_by_group(np.stack([z, z * z, zd], axis=1), groups, n_groups, in_place=True)[0]
+    zmax = float(depth.max())
+    np.multiply(depth, depth, out=X[:, 1])
+    X[:, 2] = zd  # = np.stack([z, z * z, zd], axis=1)
+    del depth
+    Xd = demean_by_group(X, groups, n_groups, in_place=True)[0]
     fd = demean_by_group(f, groups, n_groups)[0]
     theta, *_ = np.linalg.lstsq(Xd, fd, rcond=None)
-    r = fd - Xd @ theta
+    r = _minus_product(fd, Xd, theta)  # = fd - Xd @ theta, into fd
     dof = max(len(f) - 3 - n_groups, 1)
     cov = (r @ r / dof) * np.linalg.pinv(Xd.T @ Xd)
     se2 = float(np.sqrt(max(cov[1, 1], 0.0)))
     t2 = float(theta[1] / se2) if se2 > 0 else 0.0
-    zs, zdp = 0.25 * float(z.max()), 0.9 * float(z.max())
+    zs, zdp = 0.25 * zmax, 0.9 * zmax
     return DepthTrend(zs, zdp, float(theta[0] + 2 * theta[1] * zs), float(theta[0] + 2 * theta[1] * zdp), t2,
                       abs(t2) > 3.0)
 

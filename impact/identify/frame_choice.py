@@ -60,7 +60,7 @@ def fit_frames(prep: PreparedStreams, opt: IdentifyOptions, readings: list[Readi
                final: bool) -> IdentifyResult:
     """The fit in the one reading, or in the most consistent of several."""
     if len(readings) == 1:
-        res = fit_once(prep, opt, readings[0], prep.offset_ns, topics, final)
+        res = fit_once(prep, opt, readings[0], prep.offset_ns, topics, final, keep_data=final)
         res.report.note(readings[0].note)
         return res
     return _choose_reading(prep, opt, readings, topics, final)
@@ -82,7 +82,7 @@ def _choose_reading(prep: PreparedStreams, opt: IdentifyOptions, readings: list[
     tried: Tried = []
     for r in readings:
         try:
-            tried.append((r, fit_once(prep, opt, r, prep.offset_ns, topics, final), ""))
+            tried.append((r, fit_once(prep, opt, r, prep.offset_ns, topics, final, keep_data=final), ""))
         except FitError as exc:
             tried.append((r, None, str(exc)))
     ok = [(r, res) for r, res, _ in tried if res is not None]

@@ -92,23 +92,33 @@ def _segment_sums(zd_: np.ndarray, vd_: np.ndarray, f: np.ndarray, group: np.nda
     return A, b, c
 
 
+def kept_samples(t: np.ndarray, block: np.ndarray, block_start_s: np.ndarray, block_end_s: np.ndarray,
+                 max_latency: float, rows: int = 1 << 16) -> np.ndarray | None:
+    """The fit samples the scan keeps: at least ``max_latency`` inside their block (``(t - max_latency >=
+    start[block]) & (t + max_latency <= end[block])``, one block of rows at a time: the same mask), or None
+    for all of them (all inside, or fewer than ten: np.interp clamps at the ends)."""
+    keep = np.empty(len(t), dtype=bool)
+    for i in range(0, len(t), rows):
+        ti, b = t[i:i + rows], block[i:i + rows]
+        keep[i:i + rows] = (ti - max_latency >= block_start_s[b]) & (ti + max_latency <= block_end_s[b])
+    return None if keep.sum() < 10 or keep.all() else keep
+
+
 class _Scan:
     """Residual of the onset-corrected fit as a function of the delay ``tau``."""
 
-    def __init__(self, data: ScanData, max_latency: float) -> None:
-        keep = ((data.t - max_latency >= data.block_start_s[data.block])
-                & (data.t + max_latency <= data.block_end_s[data.block]))
-        if keep.sum() < 10:
-            keep = np.ones(len(data.t), dtype=bool)  # too little margin: np.interp clamps at the ends
+    def __init__(self, data: ScanData, max_latency: float, consume: bool = False) -> None:
+        keep = kept_samples(data.t, data.block, data.block_start_s, data.block_end_s, max_latency)
         self.d = data
-        if keep.all():  # the fit's own arrays (read only), not copies of every one of their samples
+        if keep is None:  # the fit's own arrays (read only), not copies of every one of their samples
             self.t, self.f, self.group = data.t, data.f, data.group
         else:
             self.t, self.f, self.group = data.t[keep], data.f[keep], data.group[keep]
         self.n_groups = data.n_groups
         self.present = np.bincount(self.group, minlength=self.n_groups) > 0  # segments with a sample
-        self._blocks = _GroupBlocks.of(self.group, self.f, self.n_groups)
-        if self._blocks is not None and not keep.all():
+        # the force demeaned in place when it is a kept copy, or the data's own that the caller gives up
+        self._blocks = _GroupBlocks.of(self.group, self.f, self.n_groups, overwrite=consume or keep is not None)
+        if self._blocks is not None and keep is not None:
             # the runs' sums read only the blocks' own arrays and the times: the kept copies' memory back
             self.f, self.group = np.empty(0), np.empty(0, dtype=self.group.dtype)
 
@@ -148,7 +158,9 @@ class _GroupBlocks:
     c: np.ndarray  # (G,) sum of fd^2 per segment
 
     @staticmethod
-    def of(group: np.ndarray, f: np.ndarray, n_groups: int) -> _GroupBlocks | None:
+    def of(group: np.ndarray, f: np.ndarray, n_groups: int, overwrite: bool = False) -> _GroupBlocks | None:
+        """``overwrite``: ``f`` (the caller's own, not read again) holds ``fd``, demeaned in place by chunks
+        of whole runs (elementwise: the same bits, no (K,) beside it)."""
         if len(group) == 0:
             return None
         starts = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
@@ -156,10 +168,17 @@ class _GroupBlocks:
         if len(np.unique(ids)) != len(ids):
             return None  # a segment in several runs: the plain version
         counts = np.diff(np.concatenate([starts, [len(group)]]))
-        fd = np.repeat(np.add.reduceat(f, starts) / counts, counts)
-        np.subtract(f, fd, out=fd)  # = f - the repeated means, written into them (elementwise: the same bits)
+        means = np.add.reduceat(f, starts) / counts
+        if overwrite:
+            for r0, r1 in _run_chunks(starts, len(f)):
+                s0, s1 = int(starts[r0]), int(starts[r1]) if r1 < len(starts) else len(f)
+                np.subtract(f[s0:s1], np.repeat(means[r0:r1], counts[r0:r1]), out=f[s0:s1])
+            fd = f
+        else:
+            fd = np.repeat(means, counts)
+            np.subtract(f, fd, out=fd)  # = f - the repeated means, written into them (elementwise: the same bits)
         c = np.zeros(n_groups)
-        c[ids] = np.add.reduceat(fd * fd, starts)
+        c[ids] = _run_sums_of_squares(fd, starts)  # = np.add.reduceat(fd * fd, starts)
         return _GroupBlocks(starts, counts, ids, n_groups, fd, c)
 
     def sums(self, z: np.ndarray, v: np.ndarray, overwrite: bool = False
@@ -174,7 +193,7 @@ class _GroupBlocks:
         per_run = [np.add.reduceat(a * b, starts) for a, b in ((x0, x0), (x0, x1), (x1, x1), (x0, fd), (x1, fd))]
         return self._assemble(per_run)
 
-    def sums_by_chunks(self, shifted: Callable[[int, int], tuple[np.ndarray, np.ndarray]], chunk: int = 1 << 16
+    def sums_by_chunks(self, shifted: Callable[[int, int], tuple[np.ndarray, np.ndarray]], chunk: int = 1 << 14
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``sums(*shifted(0, K))``, over chunks of whole runs of about ``chunk`` samples (``shifted(a, b)``:
         z and v of the samples ``a .. b``, the caller's own arrays): each run's sums are its own
@@ -203,6 +222,23 @@ class _GroupBlocks:
         return A, b, self.c
 
 
+def _run_chunks(starts: np.ndarray, total: int, chunk: int = 1 << 16) -> list[tuple[int, int]]:
+    """Ranges of runs ``r0 .. r1`` (run ``i`` starts at ``starts[i]``) of about ``chunk`` samples each."""
+    edges = np.unique(np.concatenate([[0], np.searchsorted(starts, np.arange(chunk, total, chunk)), [len(starts)]]))
+    return list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+
+
+def _run_sums_of_squares(x: np.ndarray, starts: np.ndarray, chunk: int = 1 << 16) -> np.ndarray:
+    """``np.add.reduceat(x * x, starts)`` over chunks of whole runs (each run's sum its own reduction over the
+    same products: the same bits, the squares one chunk long)."""
+    parts = []
+    for r0, r1 in _run_chunks(starts, len(x), chunk):
+        s0, s1 = int(starts[r0]), int(starts[r1]) if r1 < len(starts) else len(x)
+        part = x[s0:s1]
+        parts.append(np.add.reduceat(part * part, starts[r0:r1] - s0))
+    return np.concatenate(parts) if parts else np.empty(0)
+
+
 def _refine(fun: Callable[[float], float], grid: np.ndarray, values: np.ndarray) -> tuple[float, int]:
     """Sub-sample minimum of ``fun`` around the best grid point (golden section / Brent, bounded)."""
     i = int(np.argmin(values))
@@ -216,10 +252,11 @@ def _refine(fun: Callable[[float], float], grid: np.ndarray, values: np.ndarray)
 
 
 def estimate_latency(data: ScanData, max_latency: float = DEFAULT_MAX_LATENCY_S,
-                     local: float | None = None) -> LatencyEstimate:
+                     local: float | None = None, consume: bool = False) -> LatencyEstimate:
     """The delay in ``[-max_latency, max_latency]`` that minimises the fit residual (FitError at the edge);
-    with ``local``, the best within ``+-local`` of zero only (a refinement after a delay was removed)."""
-    scan = _Scan(data, max_latency)
+    with ``local``, the best within ``+-local`` of zero only (a refinement after a delay was removed).
+    ``consume``: ``data.f`` is not read again by the caller (the scan demeans it in place)."""
+    scan = _Scan(data, max_latency, consume)
     step = min(max(data.step_s / 2.0, 1e-4), 1e-3, max_latency / 4.0)
     span = max_latency if local is None else min(local, max_latency)
     n_grid = int(np.ceil(span / step))

@@ -2,7 +2,7 @@
 against the recursive eqs. 20-22, with statistics and per-segment fits (docs/identify.md, "Fit")."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -28,7 +28,8 @@ class MaterialFit:
     max_penetration_given: bool
     observed_max_penetration: float  # m
     samples: ContactSamples  # those fitted (within --depth-range)
-    depth: np.ndarray  # m, their penetration from the force onset (no fitted correction)
+    depth: np.ndarray | None  # m, their penetration from the force onset (no fitted correction); None: it is
+    # z - shift[group] (Dataset.depths), taken when read
 
 
 def _restrict_depth(samples: ContactSamples, depth: np.ndarray, opt: IdentifyOptions,
@@ -85,12 +86,13 @@ def _segment_fits(s: ContactSamples, onsets: Onsets, reg: float, lean: bool = Tr
         order = np.argsort(s.group, kind="stable")  # each segment's samples one slice (a max needs no order)
         z, f, g = s.z[order], s.f[order], s.group[order]
     edges = np.searchsorted(g, np.arange(onsets.n_segments + 1))
+    starts = onsets.starts_s()  # = t_w[a] of each span
     segs = []
     for j, ((a, _), (m, kj, dj)) in enumerate(zip(onsets.spans, per)):
         lo, hi = int(edges[j]), int(edges[j + 1])
         if lo == hi:
             continue
-        segs.append(SegmentFit(j, float(onsets.t_w[a]), m, kj, dj, float(z[lo:hi].max()), float(f[lo:hi].max()),
+        segs.append(SegmentFit(j, float(starts[j]), m, kj, dj, float(z[lo:hi].max()), float(f[lo:hi].max()),
                                float(onsets.shift[j])))
     return segs
 
@@ -101,6 +103,8 @@ def fit_material(onsets: Onsets, opt: IdentifyOptions, final: bool, report: Diag
     depth: np.ndarray | None = None
     d_whole = None
     if opt.depth_range is not None:
+        if not len(s.local):  # the samples' index among the window samples, restricted with them
+            s = replace(s, local=onsets.local())
         s, depth, d_whole = _restrict_depth(s, _depth(s, onsets), opt, report)
     G = onsets.n_segments
     theta = batch_fit(s.z, s.zd, s.f, opt.regularization)  # eq. 18
@@ -128,9 +132,9 @@ def fit_material(onsets: Onsets, opt: IdentifyOptions, final: bool, report: Diag
         zmax, given = observed, False
         report.warn(f"max_penetration set to the largest observed penetration {observed * 1e3:.2f} mm; "
                     "give the allowed deformation with --max-penetration")
-    # without --depth-range the penetrations are taken now, not held through the fit's temporaries
+    # without --depth-range the penetrations are z - shift[group], taken when read (Dataset.depths)
     return MaterialFit(float(theta[0]), float(theta[1]), stats, rls_last, rls_diff, segs, zmax, given, observed,
-                       s, _depth(s, onsets) if depth is None else depth)
+                       s, depth)
 
 
 def _depth(s: ContactSamples, onsets: Onsets) -> np.ndarray:

@@ -31,7 +31,7 @@ class ContactSamples:
 
     def take(self, keep: np.ndarray) -> ContactSamples:
         return ContactSamples(self.z[keep], self.zd[keep], self.f[keep], self.t[keep] if len(self.t) else self.t,
-                              self.group[keep], self.local[keep])
+                              self.group[keep], self.local[keep] if len(self.local) else self.local)
 
 
 @dataclass(frozen=True)
@@ -47,12 +47,23 @@ class Onsets:
     samples: ContactSamples
     spans: list[tuple[int, int]]  # final sample range of each segment
     shift: np.ndarray  # m, each segment's fitted onset correction
-    t_w: np.ndarray  # s, times of the window samples
+    t_w: np.ndarray  # s, times of the window samples (empty once let go: start_s holds what is read of them)
     bounds: np.ndarray  # starts of the contiguous blocks of window samples, and their end
+    start_s: np.ndarray | None = None  # s, each span's first time (= t_w[[a for a, _ in spans]])
 
     @property
     def n_segments(self) -> int:
         return len(self.spans)
+
+    def starts_s(self) -> np.ndarray:
+        """Each span's first time (s)."""
+        return self.start_s if self.start_s is not None else self.t_w[[a for a, _ in self.spans]]
+
+    def local(self) -> np.ndarray:
+        """The samples' index among the window samples, when the samples leave it empty (``times=False``):
+        each span's range in order, in :func:`index_type` (= :func:`_collect`'s ``local``)."""
+        idx = index_type(int(self.bounds[-1]))
+        return np.concatenate([np.arange(a, b, dtype=idx) for a, b in self.spans]) if self.spans else np.empty(0, idx)
 
 
 def _fine_segments(f: np.ndarray, zn: np.ndarray, local_breaks: np.ndarray, bounds: np.ndarray, merge: int,
@@ -100,8 +111,9 @@ def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarra
     """The samples of ``spans``, each segment's written into its place (no per-segment parts kept
     beside the whole: the same values as :func:`collect_plain`'s concatenation; ``local`` in
     :func:`index_type`). ``fitted_only``: only what the onset corrections read (z and zd as the columns
-    of one (K, 2) array, f, group in :func:`index_type`; t and local left empty). ``times=False``: t left
-    empty (it is ``t_w[local]``, taken once the fit no longer holds its temporaries)."""
+    of one (K, 2) array, f, group in :func:`index_type`; t and local left empty). ``times=False``: t and local
+    left empty (``t_w[local]`` and :meth:`Onsets.local`, taken once the fit no longer holds its temporaries),
+    group in :func:`index_type`."""
     zn, vn, f = proj.zn, proj.vn, proj.f
     total = sum(b - a for a, b in spans)
     if fitted_only:
@@ -112,8 +124,8 @@ def _collect(segs: list[Segment], spans: list[tuple[int, int]], shift: np.ndarra
     ff = np.empty(total)
     idx = index_type(len(t_w))
     t = np.empty(total if times and not fitted_only else 0)
-    local = np.empty(0 if fitted_only else total, dtype=idx)
-    group = np.empty(total, dtype=index_type(len(spans)) if fitted_only else np.int_)
+    local = np.empty(total if times and not fitted_only else 0, dtype=idx)
+    group = np.empty(total, dtype=np.int_ if times and not fitted_only else index_type(len(spans)))
     at = 0
     for j, (a, b) in enumerate(spans):
         out = slice(at, at + b - a)
@@ -179,7 +191,7 @@ def refine_onsets(t_w: np.ndarray, contacts: Contacts, proj: Projection, opt: Id
                   times: bool = True) -> Onsets:
     """Fine segments and their onsets; the onset corrections of the fit, the samples chosen again
     (``t_w``: the window samples' times, s; ``times=False``: the samples' times left empty, for the
-    caller to take as ``t_w[local]``)."""
+    caller to take as ``t_w[local]``, and their index among the window samples, :meth:`Onsets.local`)."""
     level = max(3.0 * contacts.noise_n, 0.05 * opt.threshold)
     local_breaks = window_breaks(contacts.windows)
     local_breaks = np.union1d(local_breaks, contact_breaks(t_w)) if len(t_w) > 2 else local_breaks
@@ -194,7 +206,7 @@ def refine_onsets(t_w: np.ndarray, contacts: Contacts, proj: Projection, opt: Id
     for rnd in range(ONSET_ROUNDS):
         s = _collect(segs, spans, shift, proj, t_w, fitted_only=True)
         # z and zd are the columns of one (K, 2) array: the stack onset_corrections makes of them, as it is
-        theta0, c = onset_corrections(s.z, s.zd, s.f, s.group, len(segs), stacked=s.z.base)
+        theta0, c = onset_corrections(s.z, s.zd, s.f, s.group, len(segs), stacked=s.z.base, own_f=True)
         del s  # not read again: its memory back before the next round's samples are made
         if not theta0[0] > 0:
             raise _non_positive_stiffness(theta0[0])

@@ -12,11 +12,13 @@ from impact.identify.align import AlignedStreams, PreparedStreams
 from impact.identify.blocked import masked_mean, row_norms
 from impact.identify.contact import detect_sign, estimate_normal, normal_from_mean_force
 from impact.identify.contacts import Contacts
+from impact.identify.force_rows import Rows
 from impact.identify.frames import Reading
 from impact.identify.kinds import ForceSign, FrameKind, NormalFrom
 from impact.identify.messages import Diagnostics
 from impact.identify.methods import JointKinematics, Kinematics, kinematics_for
 from impact.identify.options import IdentifyOptions
+from impact.identify.streams import Stream
 
 
 @dataclass(frozen=True)
@@ -33,7 +35,7 @@ class Projection:
     f: np.ndarray  # (W,) N, normal force on the material
 
 
-def _normal(force: np.ndarray, mean: np.ndarray, displacements: Callable[[], np.ndarray], rough: list[tuple[int, int]],
+def _normal(force: Rows, mean: np.ndarray, displacements: Callable[[], np.ndarray], rough: list[tuple[int, int]],
             opt: IdentifyOptions, report: Diagnostics) -> tuple[np.ndarray, str, float]:
     """The contact normal, where it comes from, and its angle to the motion (deg); ``force`` on the window
     samples, ``rough`` the contact runs among them, ``mean`` the contact force's mean, ``displacements``
@@ -91,6 +93,15 @@ def _displacements_at(kinematics: JointKinematics, rows: np.ndarray, spans: list
     return out
 
 
+def along(force: Rows, n: np.ndarray, block: int = 1 << 14) -> np.ndarray:
+    """``force @ n`` one block of rows at a time (each row's product its own: the same values as the whole
+    array's, tests/test_identify_lean.py), the force's blocks made as they are read."""
+    out = np.empty(len(force))
+    for i in range(0, len(force), block):
+        out[i:i + block] = force[i:min(i + block, len(force))] @ n
+    return out
+
+
 def _lean(kinematics: Kinematics, reading: Reading) -> JointKinematics | None:
     """The joint kinematics when the window motion can go by blocks, straight onto n: logged velocities,
     the wrench not turned by a model frame (else None: the whole (W, 3) motion is made first)."""
@@ -98,6 +109,11 @@ def _lean(kinematics: Kinematics, reading: Reading) -> JointKinematics | None:
             and (reading is None or reading.kind is not FrameKind.MODEL_FRAME)):
         return kinematics
     return None
+
+
+def lean_joints(prep: PreparedStreams, kin: Stream, reading: Reading) -> JointKinematics | None:
+    """The joint kinematics :func:`project_on_normal` computes the window motion with by blocks, or None."""
+    return _lean(kinematics_for(prep.method, prep.robot, kin), reading)
 
 
 def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, t_w: np.ndarray,
@@ -111,11 +127,12 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
     kinematics = kinematics_for(prep.method, prep.robot, aligned.kin)
     rough_local = contacts.rough_local
     joints = _lean(kinematics, reading) if lean else None
-    force = contacts.window_force
+    force: Rows = contacts.window_force  # made as it is read (lean), else whole
     if joints is not None:
         def disp() -> np.ndarray:
             return _displacements_at(joints, rows, rough_local)
     else:
+        force = contacts.window_force.whole()
         motion = kinematics.motion(rows, t_w, contacts.windows, report.notes, reading)
         pos, vel, rot = motion.position, motion.velocity, motion.rotation
         del motion  # its (W, 3) arrays go once they are projected on n
@@ -134,15 +151,17 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
     # only the components along n are read from here on: (W,) instead of (W, 3)
     if joints is not None:
         zn, vn = joints.along(rows, n)
+        fn_raw = along(force, n)  # = force @ n, by blocks
     else:
         zn = pos @ n
         del pos
         vn = vel @ n
         del vel
-    fn_raw = force @ n
+        fn_raw = np.asarray(force) @ n
     sign, sign_source = _sign(fn_raw[in_contact], opt, report)
     if np.linalg.norm(direction) > 0:
         angle = np.degrees(np.arccos(np.clip(abs(direction @ n) / np.linalg.norm(direction), -1, 1)))
         if angle > 20:
             report.warn(f"the mean contact force is {angle:.0f} deg away from the normal: friction or a wrong normal")
-    return Projection(zn, vn, n, normal_source, normal_angle, sign, sign_source, sign * fn_raw)
+    # = sign * fn_raw, written into it (not read again; a product by +-1 is exact either way)
+    return Projection(zn, vn, n, normal_source, normal_angle, sign, sign_source, np.multiply(fn_raw, sign, out=fn_raw))

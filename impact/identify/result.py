@@ -24,6 +24,18 @@ class Dataset:
     f: np.ndarray  # N
     group: np.ndarray  # segment index of each sample
     depth: np.ndarray | None = None  # m, penetration from the force onset (before the fitted onset correction)
+    shift: np.ndarray | None = None  # m, each segment's fitted onset correction: depth = z - shift[group] when
+    # depth is None
+
+    def depths(self) -> np.ndarray:
+        """The penetrations from the force onset: ``depth``, or ``z - shift[group]`` made now (the difference
+        written into the gathered shifts: the same values as material_fit's), or ``z`` without either."""
+        if self.depth is not None:
+            return self.depth
+        if self.shift is None:
+            return self.z
+        out: np.ndarray = self.shift[self.group]
+        return np.asarray(np.subtract(self.z, out, out=out))
 
 
 @dataclass

@@ -167,8 +167,19 @@ def _outside(t_src: np.ndarray, t_dst: np.ndarray, max_step: float, block: int =
     return bad
 
 
-def gap_breaks(t: np.ndarray) -> np.ndarray:
-    """Indices ``i`` such that the step from ``t[i-1]`` to ``t[i]`` is a gap."""
+def gap_breaks(t: np.ndarray, block: int = 1 << 16) -> np.ndarray:
+    """Indices ``i`` such that the step from ``t[i-1]`` to ``t[i]`` is a gap. The median taken in the steps'
+    own array (an order statistic: the same value), the gaps from the steps made again by blocks (each step
+    its own): the same indices as :func:`gap_breaks_plain`, with one array of steps instead of two."""
+    if len(t) < 2:
+        return np.empty(0, dtype=np.intp)
+    med = float(np.median(np.diff(t), overwrite_input=True))
+    parts = [np.flatnonzero(np.diff(t[i:i + block + 1]) > GAP_FACTOR * med) + (i + 1) for i in range(0, len(t) - 1, block)]
+    return np.concatenate(parts)
+
+
+def gap_breaks_plain(t: np.ndarray) -> np.ndarray:
+    """:func:`gap_breaks` by whole-array expressions (the reference, for the tests)."""
     dt = np.diff(t)
     med = float(np.median(dt)) if len(dt) else 0.0
     return np.flatnonzero(dt > GAP_FACTOR * med) + 1
