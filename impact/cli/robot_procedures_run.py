@@ -6,6 +6,7 @@ The options and help are declared in :mod:`impact.cli.robot_procedures`, whose c
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ from impact.atomic import check_outputs
 from impact.cli.common import files_only, parse_vector, print_json
 from impact.cli.streams import result_line
 from impact.errors import InputError
-from impact.franka.connection import RobotLink, StateSample
+from impact.franka.connection import EndEffector, RobotLink, StateSample
 from impact.franka.control import CartesianImpedance, ToolState, braking_direction
 from impact.franka.loop import run
 from impact.franka.procedures import ImpactConfig, ImpactTask, LearnConfig, LearnTask, MoveTask
@@ -47,9 +48,10 @@ def run_learn(
     limits = SafetyLimits(lo, hi, max_speed=max(max(v_imp) * speed_scale * 1.3, 0.15) + 0.1, max_force=max_force,
                           max_penetration=max_penetration, max_duration=max_duration)
     robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee))
-    link, s, controller, start = _connect(host, robot)
+    c = _connect(host, robot)
+    link, s, controller, start = c.link, c.state, c.controller, c.tool
     # the penetration limit is checked at the model's tool point: it must be the robot's tool
-    check_configured_tool(link.end_effector().F_T_EE, model_f_t_ee(robot), "--f-t-ee gives")
+    check_configured_tool(c.end_effector.F_T_EE, model_f_t_ee(robot), "--f-t-ee gives")
     if np.any(start.position < lo) or np.any(start.position > hi):
         raise InputError(f"the tool at {np.round(start.position, 4).tolist()} m is outside the workspace box {lo} .. {hi}")
     at_surface = robot.inverse_kinematics(p_s, n, q_ref=s.q)  # the nearest posture with the tool along n there
@@ -87,8 +89,8 @@ def run_impact(
         robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee), payload_mass=rt.spec.payload_mass)
     p_c = parse_vector(contact, 3, "--contact")
     n = rt.normal
-    link, s, controller, start = _connect(host, robot)
-    configured = link.end_effector()
+    c = _connect(host, robot)
+    link, s, controller, start, configured = c.link, c.state, c.controller, c.tool, c.end_effector
     carried = configured.total
     rt.check_tool(configured.F_T_EE)
     rt.check_load(carried)
@@ -138,7 +140,8 @@ def run_move(
     _confirm(dry_run, yes_move)
     robot = resolve_robot("fr3", f_t_ee=parse_f_t_ee(f_t_ee))
     goal = robot.check_configuration(_goal(robot, table, position, q))
-    link, s, controller, start = _connect(host, robot)
+    c = _connect(host, robot)
+    link, s, controller, start = c.link, c.state, c.controller, c.tool
     end = robot.tool_position(goal)
     if dry_run:
         result_line(f"dry run: from q = {np.round(s.q, 4).tolist()} to {np.round(goal, 4).tolist()} rad (tool "
@@ -182,15 +185,27 @@ def _check_log_output(dry_run: bool, yes_move: bool, output: Path | None, force:
     check_outputs(files_only({"-o": output}), force, inputs=inputs, folders=["-o"])
 
 
-def _connect(host: str, robot: RobotModel) -> tuple[RobotLink, StateSample, CartesianImpedance, ToolState]:
-    """The link, the measured state (checked: inside the joint limits, at rest), the controller, the tool's state."""
+@dataclass(frozen=True)
+class _Connected:
+    """A robot connected and read once before moving: checked inside its joint limits and at rest."""
+
+    link: RobotLink
+    state: StateSample
+    controller: CartesianImpedance
+    tool: ToolState
+    end_effector: EndEffector  # what the robot is configured to carry, from the same state
+
+
+def _connect(host: str, robot: RobotModel) -> _Connected:
+    """The link, the measured state (checked: inside the joint limits, at rest), the controller, the tool's state
+    and the configured end effector, from one read."""
     link = RobotLink(host)
-    s = link.read()
+    s, ee = link.read_with_end_effector()
     robot.check_configuration(s.q)
     if np.any(np.abs(s.dq) > 0.02):
         raise InputError(f"the robot is moving (|dq| up to {np.abs(s.dq).max():.3f} rad/s); start from rest")
     controller = CartesianImpedance(robot)
-    return link, s, controller, controller.tool_state(s.q, s.dq)
+    return _Connected(link, s, controller, controller.tool_state(s.q, s.dq), ee)
 
 
 def _goal(robot: RobotModel, table: Path | None, position: str | None, q: str | None) -> np.ndarray:

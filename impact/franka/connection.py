@@ -133,9 +133,10 @@ class RobotLink:
         """One state outside a motion (nothing moves)."""
         return sample(self._read_once())
 
-    def end_effector(self) -> EndEffector:
-        """What the robot is configured to carry beyond its flange (nothing moves)."""
-        return end_effector(self._read_once())
+    def read_with_end_effector(self) -> tuple[StateSample, EndEffector]:
+        """:meth:`read` and :meth:`end_effector` from one state (one read of the robot, nothing moves)."""
+        state = self._read_once()
+        return sample(state), end_effector(state)
 
     def set_collision_thresholds(self, torque: float, force: float) -> None:
         """The robot's own reflex thresholds (N m per joint, N / N m Cartesian), lower = upper."""
