@@ -13,6 +13,7 @@ from pathlib import Path
 
 from impact.errors import LogError
 from impact.identify.readers.messages import TopicRequest
+from impact.identify.readers.parts import check_parts
 from impact.identify.readers.rosbags_common import Extracted, NoRobotTopics, Progress
 from impact.identify.streams import JointStream, LogData, PoseStream, SourceFile, WrenchStream
 
@@ -97,6 +98,7 @@ def read_log(paths: Sequence[Path | str], request: TopicRequest = TopicRequest()
         kinds = ", ".join(f"{p.name}: {f}" for p, f in zip(files, formats))
         raise LogError(f"the logs of one data set must share a format; got {kinds}")
     fmt = formats[0]
+    check_parts(files, fmt)
     with ThreadPoolExecutor(max_workers=1) as pool:
         digests = pool.map(_sha256, files)  # hashing releases the GIL: it overlaps the reading
         extracted = _read(fmt, files, request, progress)
