@@ -15,7 +15,7 @@ import numpy as np
 from impact.atomic import check_outputs
 from impact.cli.common import files_only, parse_vector, print_json
 from impact.cli.streams import result_line
-from impact.errors import InputError
+from impact.errors import InputError, UnreachableError
 from impact.franka.connection import EndEffector, RobotLink, StateSample
 from impact.franka.control import CartesianImpedance, ToolState, braking_direction
 from impact.franka.loop import run
@@ -54,7 +54,10 @@ def run_learn(
     check_configured_tool(c.end_effector.F_T_EE, model_f_t_ee(robot), "--f-t-ee gives")
     if np.any(start.position < lo) or np.any(start.position > hi):
         raise InputError(f"the tool at {np.round(start.position, 4).tolist()} m is outside the workspace box {lo} .. {hi}")
-    at_surface = robot.inverse_kinematics(p_s, n, q_ref=s.q)  # the nearest posture with the tool along n there
+    try:  # the nearest posture with the tool along n at the surface; else the arm's own (it holds its orientation)
+        at_surface = robot.inverse_kinematics(p_s, n, q_ref=s.q)
+    except UnreachableError:
+        at_surface = s.q
     check_impact_speeds([v * speed_scale for v in v_imp], braking_direction(robot, at_surface, n, fraction=0.95)[0],
                         max_penetration)
     cfg = LearnConfig(surface=tuple(p_s), normal=tuple(n), above=above, impact_speeds=v_imp, speed_scale=speed_scale)
