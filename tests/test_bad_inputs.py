@@ -351,3 +351,19 @@ def test_numpy_floating_point_warnings_do_not_reach_the_user():
     assert r.returncode in (0, 2), r.stderr
     assert "RuntimeWarning" not in r.stderr and "encountered in" not in r.stderr and ".py:" not in r.stderr
     assert "Traceback" not in r.stderr and "internal error" not in r.stderr
+
+
+def test_an_input_from_a_terminal_is_refused_not_awaited(work):
+    """`--material -` typed at a terminal waited for input without a word; now it says to pipe it in."""
+    import os
+
+    impact = Path(sys.executable).with_name("impact")
+    leader, follower = os.openpty()
+    try:
+        proc = subprocess.run([str(impact), "plan", "--material", "-", "--q", "0,-0.785,0,-2.356,0,1.571,0.785"],
+                              stdin=follower, capture_output=True, text=True, timeout=60)
+    finally:
+        os.close(leader)
+        os.close(follower)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert "--material is to be read from standard input (-), but that is a terminal: pipe it in" in proc.stderr

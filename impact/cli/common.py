@@ -85,8 +85,12 @@ def reports_to_stderr(active: bool) -> Iterator[None]:
         yield
 
 
-def read_stdin_to(suffix: str, folder: Path) -> Path:
-    """Standard input saved as ``folder/stdin<suffix>`` (for an input given as ``-``)."""
+def read_stdin_to(suffix: str, folder: Path, what: str = "the input") -> Path:
+    """Standard input saved as ``folder/stdin<suffix>`` (for an input given as ``-``). From a terminal it
+    would wait for typing, unannounced: InputError instead, saying to pipe the input in."""
+    if sys.stdin is None or sys.stdin.isatty():
+        raise InputError(f"{what} is to be read from standard input (-), but that is a terminal: pipe it in, e.g. "
+                         "`impact identify LOG -o - | impact plan ... --material -`, or give a file")
     path = folder / f"stdin{suffix}"
     path.write_bytes(sys.stdin.buffer.read())
     return path

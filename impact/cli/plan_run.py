@@ -85,7 +85,7 @@ def _material(material: Path | None, stiffness: float | None, damping: float | N
             raise InputError("give either --material FILE or --stiffness/--damping/--max-penetration, not both")
         if is_std(material):  # `impact identify LOG -o - | impact plan --material - ...`
             with tempfile.TemporaryDirectory(prefix="impact-stdin-") as folder:
-                return read_material(read_stdin_to(".toml", Path(folder)))
+                return read_material(read_stdin_to(".toml", Path(folder), "--material"))
         return read_material(material)
     if stiffness is None or damping is None or max_penetration is None:
         raise InputError("give a material: --material FILE, or all of --stiffness K (N/m), --damping D (N s/m) "
