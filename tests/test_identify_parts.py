@@ -63,3 +63,23 @@ def test_one_input_given_twice_is_refused():
     mcap = SAMPLE_LOGS / "soft_soft.mcap"
     r = run_cli("identify", str(mcap), str(mcap.parent / ".." / mcap.parent.name / mcap.name))
     assert r.exit_code == 2 and "is given twice (as" in r.stderr
+
+
+def test_tables_follow_the_same_rule(tmp_path):
+    """CSV parts: the foam table cut at the middle of its log time gives the whole table's material; a table
+    given with a copy of itself overlaps and is refused."""
+    import pandas as pd
+
+    whole = SAMPLE_LOGS / "foam.csv"
+    exact = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}  # as the reader
+    df = pd.read_csv(whole, low_memory=False, **exact)
+    middle = (df["log_time_ns"].min() + df["log_time_ns"].max()) // 2
+    df[df["log_time_ns"] < middle].to_csv(tmp_path / "a.csv", index=False)
+    df[df["log_time_ns"] >= middle].to_csv(tmp_path / "b.csv", index=False)
+    one = run_cli("identify", str(whole), "--name", "foam", "--json")
+    two = run_cli("identify", str(tmp_path / "a.csv"), str(tmp_path / "b.csv"), "--name", "foam", "--json")
+    assert one.exit_code == two.exit_code == 0, two.stderr
+    assert json.loads(two.stdout)["material"] == json.loads(one.stdout)["material"]
+    shutil.copy(whole, tmp_path / "copy.csv")
+    r = run_cli("identify", str(whole), str(tmp_path / "copy.csv"))
+    assert r.exit_code == 2 and "overlap in time" in r.stderr

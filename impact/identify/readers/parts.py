@@ -24,7 +24,12 @@ def check_parts(files: list[Path], fmt: str) -> None:
             also = "" if str(seen[key]) == str(p) else f" (as {seen[key]} too)"
             raise LogError(f"{p} is given twice{also}: give each part of a recording once")
         seen[key] = p
-    spans = sorted(((span, p) for p in files if (span := time_range(p, fmt)) is not None), key=lambda s: s[0])
+    check_spans([(span, p) for p in files if (span := time_range(p, fmt)) is not None])
+
+
+def check_spans(spans: list[tuple[tuple[int, int], Path]]) -> None:
+    """LogError if two inputs' log-time spans ((first, last) ns, input) overlap."""
+    spans = sorted(spans, key=lambda s: s[0])
     for (a, pa), (b, pb) in zip(spans, spans[1:]):
         if b[0] < a[1]:
             raise LogError(

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from impact.errors import LogError
+from impact.identify.readers.parts import check_spans
 from impact.identify.readers.messages import TopicRequest
 from impact.identify.readers.rosbags_common import Extracted
 from impact.identify.streams import JointStream, PoseStream, Stream, WrenchStream
@@ -40,6 +41,18 @@ def _load(path: Path, fmt: str) -> pd.DataFrame:
         raise LogError(f"{path} not found") from None
     except Exception as exc:
         raise LogError(f"{path}: not a readable {fmt.upper()} table: truncated or corrupted ({type(exc).__name__}: {exc})") from None
+
+
+def _log_span(df: pd.DataFrame) -> tuple[int, int] | None:
+    """First and last log time (ns) of a table's rows; None without a finite time column."""
+    if "log_time_ns" in df.columns:
+        t = df["log_time_ns"].to_numpy(dtype=float)
+    elif "time_s" in df.columns:
+        t = df["time_s"].to_numpy(dtype=float) * 1e9
+    else:
+        return None
+    t = t[np.isfinite(t)]
+    return (int(t.min()), int(t.max())) if len(t) else None
 
 
 def _joint_columns(columns: list[str], prefix: str, unit: str) -> list[str]:
@@ -66,6 +79,8 @@ def _times(df: pd.DataFrame, rows: np.ndarray, what: str) -> tuple[np.ndarray, n
 def read_table(paths: Sequence[Path], fmt: str, request: TopicRequest) -> Extracted:
     """Joint, wrench and pose streams of one or several tables (concatenated)."""
     frames = [_load(p, fmt) for p in paths]
+    if len(frames) > 1:  # the parts of one recording: no two overlapping in time (readers.parts)
+        check_spans([(span, p) for p, f in zip(paths, frames) if (span := _log_span(f)) is not None])
     df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
     what = paths[0].name if len(paths) == 1 else f"{len(paths)} tables"
     if len(df) == 0:
