@@ -37,13 +37,17 @@ def largest_finite_abs(a: np.ndarray) -> float:
     return top
 
 
-def _masked_sum(x: Rows, mask: np.ndarray, centre: np.ndarray | None) -> np.ndarray:
-    """``((x[mask] - centre) ** 2).sum(axis=0)`` (``x[mask].sum(axis=0)`` without a centre), by blocks."""
+def _masked_sum(x: Rows, mask: np.ndarray, centre: np.ndarray | None,
+                norms: list[np.ndarray] | None = None) -> np.ndarray:
+    """``((x[mask] - centre) ** 2).sum(axis=0)`` (``x[mask].sum(axis=0)`` without a centre), by blocks
+    (``norms``: each block's selected rows' norms appended, = ``row_norms(x[mask])`` in pieces)."""
     acc: np.ndarray | None = None
     for i in range(0, len(x), BLOCK_ROWS):
         block = x[i:i + BLOCK_ROWS][mask[i:i + BLOCK_ROWS]]
         if not len(block):
             continue
+        if norms is not None:
+            norms.append(row_norms(block))
         if centre is not None:
             block = block - centre
             np.multiply(block, block, out=block)
@@ -54,15 +58,18 @@ def _masked_sum(x: Rows, mask: np.ndarray, centre: np.ndarray | None) -> np.ndar
     return acc if acc is not None else np.zeros(x.shape[1:])
 
 
-def masked_mean(x: Rows, mask: np.ndarray) -> np.ndarray:
-    """``x[mask].mean(axis=0)`` (at least one row selected)."""
-    return np.asarray(_masked_sum(x, mask, None) / np.count_nonzero(mask))
+def masked_mean(x: Rows, mask: np.ndarray, norms: list[np.ndarray] | None = None) -> np.ndarray:
+    """``x[mask].mean(axis=0)`` (at least one row selected); ``norms``: the selected rows' norms appended
+    in pieces on the way (the same pass over ``x``)."""
+    return np.asarray(_masked_sum(x, mask, None, norms) / np.count_nonzero(mask))
 
 
-def masked_std(x: Rows, mask: np.ndarray) -> np.ndarray:
-    """``x[mask].std(axis=0)``: numpy's steps (mean, squared deviations summed, divided, root), by blocks."""
+def masked_std(x: Rows, mask: np.ndarray, mean: np.ndarray | None = None) -> np.ndarray:
+    """``x[mask].std(axis=0)``: numpy's steps (mean, squared deviations summed, divided, root), by blocks
+    (``mean``: :func:`masked_mean` of the same rows, already taken: the same value, one pass fewer)."""
     count = np.count_nonzero(mask)
-    mean = _masked_sum(x, mask, None) / count
+    if mean is None:
+        mean = _masked_sum(x, mask, None) / count
     return np.asarray(np.sqrt(_masked_sum(x, mask, mean) / count))
 
 

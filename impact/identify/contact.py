@@ -196,13 +196,14 @@ def estimate_bias(force: ForceRows, threshold: float, margin: int = 20) -> Bias:
     if np.median(np.linalg.norm(head - b, axis=1)) > quiet:
         b = whole_median(force)  # = np.median(force, axis=0)
     free = np.ones(n, dtype=bool)
+    free_mean: np.ndarray | None = None  # the mean of the rows `free` holds (the last masked_mean taken)
     for _ in range(4):
         # = smooth(row_norms(force, b), 5) > quiet, block by block
         contact = smoothed_above([offset_norms(force, b)], n, 5, quiet)
         free = ~_dilate(contact, margin)
         if free.sum() < 10:
             break
-        b_new = masked_mean(force, free)  # = force[free].mean(axis=0), by blocks
+        b_new = free_mean = masked_mean(force, free)  # = force[free].mean(axis=0), by blocks
         if np.allclose(b_new, b, atol=1e-9):
             break
         b = b_new
@@ -212,7 +213,8 @@ def estimate_bias(force: ForceRows, threshold: float, margin: int = 20) -> Bias:
             f"(|F| varies by more than {quiet:.3g} N everywhere); record some free motion, "
             "or give the bias with --force-bias"
         )
-    return Bias(b, masked_std(force, free), int(free.sum()))
+    # = force[free].std(axis=0), by blocks, its mean the one taken of the same rows last (one pass fewer)
+    return Bias(b, masked_std(force, free, free_mean), int(free.sum()))
 
 
 def whole_median(force: ForceRows) -> np.ndarray:

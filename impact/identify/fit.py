@@ -138,14 +138,14 @@ def _newey_west(X: np.ndarray, u: np.ndarray, lags: int, overwrite: bool = False
 
 
 def demean_by_group(values: np.ndarray, groups: np.ndarray, n_groups: int, in_place: bool = False,
-                    block: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
+                    block: int = 1 << 14) -> tuple[np.ndarray, np.ndarray]:
     """Values minus their group means, and the group means (``values`` may be 2-D, rows = samples;
     ``in_place``: ``values``, a C-ordered float array the caller owns, is overwritten and returned;
     the means gathered ``block`` rows at a time)."""
     v2 = values.reshape(len(values), -1)
     if sorted_groups(groups):  # (as the fit's samples come) by ranges of whole groups: the same sums
-        counts = group_sums(groups, n_groups)[0].astype(float)
-        means: np.ndarray = np.stack(group_sums(groups, n_groups, [v2[:, j] for j in range(v2.shape[1])]), axis=1)
+        counts = group_sums(groups, n_groups, None, block)[0].astype(float)
+        means: np.ndarray = np.stack(group_sums(groups, n_groups, [v2[:, j] for j in range(v2.shape[1])], block), axis=1)
     else:
         counts = np.bincount(groups, minlength=n_groups).astype(float)
         means = np.stack([np.bincount(groups, weights=v2[:, j], minlength=n_groups) for j in range(v2.shape[1])], axis=1)

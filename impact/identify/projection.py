@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from impact.identify.align import AlignedStreams, PreparedStreams
-from impact.identify.blocked import masked_mean, row_norms
+from impact.identify.blocked import masked_mean
 from impact.identify.contact import detect_sign, estimate_normal, normal_from_mean_force
 from impact.identify.contacts import Contacts
 from impact.identify.force_rows import Rows
@@ -18,7 +18,6 @@ from impact.identify.kinds import ForceSign, FrameKind, NormalFrom
 from impact.identify.messages import Diagnostics
 from impact.identify.methods import JointKinematics, Kinematics, kinematics_for
 from impact.identify.options import IdentifyOptions
-from impact.identify.streams import Stream
 
 
 @dataclass(frozen=True)
@@ -35,17 +34,15 @@ class Projection:
     f: np.ndarray  # (W,) N, normal force on the material
 
 
-def _normal(force: Rows, mean: np.ndarray, displacements: Callable[[], np.ndarray], rough: list[tuple[int, int]],
+def _normal(magnitude: np.ndarray, mean: np.ndarray, displacements: Callable[[], np.ndarray],
             opt: IdentifyOptions, report: Diagnostics) -> tuple[np.ndarray, str, float]:
-    """The contact normal, where it comes from, and its angle to the motion (deg); ``force`` on the window
-    samples, ``rough`` the contact runs among them, ``mean`` the contact force's mean, ``displacements``
-    the tool's from each run's start (:func:`_displacements`; called only when the normal is estimated)."""
+    """The contact normal, where it comes from, and its angle to the motion (deg); ``magnitude`` the contact
+    runs' force norms, ``mean`` the contact force's mean, ``displacements`` the tool's from each run's start
+    (:func:`_displacements`; called only when the normal is estimated)."""
     if opt.normal is not None:
         n = np.asarray(opt.normal, float)
         return n / np.linalg.norm(n), "given (--normal)", float("nan")
     disp = displacements()
-    # = row_norms(force[in_contact]), run by run (each row's norm its own): no (R, 3) copy of the force
-    magnitude = np.concatenate([row_norms(force[a:b]) for a, b in rough])
     n_motion, share = estimate_normal(disp, magnitude)
     if opt.normal_from is NormalFrom.MOTION:
         return n_motion, f"estimated from the motion during contact ({100 * share:.1f} % of it along n)", float("nan")
@@ -111,11 +108,6 @@ def _lean(kinematics: Kinematics, reading: Reading) -> JointKinematics | None:
     return None
 
 
-def lean_joints(prep: PreparedStreams, kin: Stream, reading: Reading) -> JointKinematics | None:
-    """The joint kinematics :func:`project_on_normal` computes the window motion with by blocks, or None."""
-    return _lean(kinematics_for(prep.method, prep.robot, kin), reading)
-
-
 def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, t_w: np.ndarray,
                       reading: Reading, opt: IdentifyOptions, report: Diagnostics, lean: bool = True) -> Projection:
     """Kinematics on the windows (``t_w``: their samples' times, s), the wrench read in ``reading``, normal
@@ -145,8 +137,14 @@ def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: 
     in_contact = np.zeros(len(force), dtype=bool)  # the rough runs: sorted, apart (force[mask] = force[indices])
     for a, b in rough_local:
         in_contact[a:b] = True
-    direction = masked_mean(force, in_contact)  # = force[in_contact].mean(axis=0), by blocks
-    n, normal_source, normal_angle = _normal(force, direction, disp, rough_local, opt, report)
+    # = force[in_contact].mean(axis=0), by blocks, and on the way (when the normal is estimated) the rows'
+    # norms = concatenate([row_norms(force[a:b]) for a, b in rough_local]) (each row's norm its own)
+    norms: list[np.ndarray] | None = [] if opt.normal is None else None
+    direction = masked_mean(force, in_contact, norms)
+    magnitude = np.concatenate(norms) if norms else np.empty(0)
+    del norms
+    n, normal_source, normal_angle = _normal(magnitude, direction, disp, opt, report)
+    del magnitude
     del disp
     # only the components along n are read from here on: (W,) instead of (W, 3)
     if joints is not None:
