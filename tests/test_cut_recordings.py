@@ -20,7 +20,8 @@ from rosbags.highlevel import AnyReader
 
 from conftest import SAMPLE_LOGS, run_cli
 from impact.errors import LogError
-from impact.identify.readers.mcap import is_cut, read_until_cut
+from impact.identify.readers.mcap import read_until_cut
+from impact.identify.readers.mcap_scan import is_cut
 
 SOURCE = SAMPLE_LOGS / "foam_rosbag2_mcap" / "foam_rosbag2_mcap.mcap"
 

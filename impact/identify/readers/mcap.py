@@ -19,25 +19,10 @@ from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_
 
 from impact.errors import LogError
 from impact.identify.readers.collectors import assemble, make_collectors
+from impact.identify.readers.mcap_scan import is_cut
 from impact.identify.readers.messages import TopicRequest, choose_topics, normalize_type
 from impact.identify.readers.rosbags_common import (MCAP_REPAIR, PROGRESS_EVERY, Extracted, NoRobotTopics,
                                                     Progress)
-
-
-MAGIC = b"\x89MCAP0\r\n"  # an MCAP file starts and ends with it
-
-
-def is_cut(path: Path) -> bool:
-    """Whether the MCAP file at ``path`` lacks its end (footer and closing magic): the recorder was stopped
-    before it closed the file (killed, the power lost). Its whole records before the cut are still data."""
-    with path.open("rb") as f:
-        if f.read(len(MAGIC)) != MAGIC:
-            return False  # not an MCAP file at all: the readers say so
-        f.seek(0, 2)
-        if f.tell() < 2 * len(MAGIC):
-            return True
-        f.seek(-len(MAGIC), 2)
-        return f.read(len(MAGIC)) != MAGIC
 
 
 Record = tuple[Any, Any, Any]  # (schema, channel, message) as the mcap package gives them

@@ -57,6 +57,20 @@ class MessageBatch:
             yield t, view[a:b]
 
 
+def is_cut(path: Path) -> bool:
+    """Whether the MCAP file at ``path`` lacks its end (footer and closing magic): the recorder was stopped
+    before it closed the file (killed, the power lost). Its whole records before the cut are still data
+    (:func:`impact.identify.readers.mcap.read_until_cut`)."""
+    with path.open("rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            return False  # not an MCAP file at all: the readers say so
+        f.seek(0, 2)
+        if f.tell() < 2 * len(MAGIC):
+            return True
+        f.seek(-len(MAGIC), 2)
+        return f.read(len(MAGIC)) != MAGIC
+
+
 def _string(buf: bytes | memoryview, pos: int, end: int) -> tuple[str, int]:
     (n,) = _U32.unpack_from(buf, pos)
     pos += 4

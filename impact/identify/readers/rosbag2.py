@@ -16,7 +16,7 @@ import zstandard
 from ruamel.yaml import YAML
 
 from impact.errors import LogError
-from impact.identify.readers.mcap import is_cut, read_mcap
+from impact.identify.readers.mcap_scan import is_cut
 from impact.identify.readers.messages import TopicRequest
 from impact.identify.readers.rosbags_common import Extracted, Progress, extract_from_reader, open_anyreader
 
@@ -61,6 +61,8 @@ def _read_storage_files(files: list[Path], request: TopicRequest, progress: Prog
             raise LogError(f"not a rosbag2 storage file (.db3 or .mcap): {', '.join(bad)}")
         if not message_compressed and all(p.suffix == ".mcap" for p in plain) and any(is_cut(p) for p in plain):
             # a recording the recorder did not close (rosbags needs the file's end): its whole messages
+            from impact.identify.readers.mcap import read_mcap  # the mcap package: only for such a file
+
             cut = read_mcap(plain, request, progress)
             cut.notes.insert(0, f"{what}: read as MCAP files up to the cut (rosbags needs the file's end)")
             return cut
