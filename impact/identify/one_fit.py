@@ -15,7 +15,7 @@ from impact.identify.messages import Diagnostics
 from impact.identify.methods import kinematics_for, window_pieces
 from impact.identify.onsets import Onsets, index_type, refine_onsets
 from impact.identify.options import IdentifyOptions
-from impact.identify.projection import Projection, lean_joints, project_on_normal
+from impact.identify.projection import Projection, project_on_normal
 from impact.identify.result import Dataset, IdentifyResult
 from impact.identify.smoothing import smooth_pieces, smooth_pieces_in_place
 from impact.identify.timebase import StreamTiming
@@ -143,10 +143,7 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     if not _times_kept(aligned):
         aligned = replace(aligned, valid_rows=np.empty(0, dtype=np.intp))
     onsets = refine_onsets(t_w, contacts, proj, opt, times=False)
-    # a final fit builds no scan data; with joint kinematics by blocks the scan's motion along n is computed
-    # again after the fit (the same values as the projection's: 0.2 s of CPU), not held through it
-    again = lean_joints(prep, aligned.kin, reading) if not final and aligned.native is None else None
-    along_n = along_normal(aligned, proj) if not final and again is None else None
+    along_n = along_normal(aligned, proj) if not final else None  # a final fit builds no scan data
     largest_force = float(np.max(proj.f))
     # kept as along_n when the scan reads them (smoothed now, before the fit's temporaries); the normal force is
     # not read again either
@@ -170,9 +167,6 @@ def fit_once(prep: PreparedStreams, opt: IdentifyOptions, reading: Reading, offs
     s = fitted.samples
     data = (Dataset(s.t, s.z, s.zd, s.f, s.group, fitted.depth, onsets.shift if fitted.depth is None else None)
             if keep_data else Dataset(*(np.empty(0) for _ in range(5))))
-    if again is not None:  # (by small blocks of rows: the same values, fewer temporaries beside the samples)
-        along_n = again.along(aligned.rows_of(contacts.window_rows()), proj.normal, block=1 << 12)
-        smooth_along_normal(along_n, contacts, t_w)
     scan = None  # a delay scan follows only a fit that is not final: a final fit's result holds no scan data
     if not final:
         samples = [s.t, s.f, s.group]  # then the scan data's only hold on them, unless the result keeps them

@@ -18,7 +18,6 @@ from impact.identify.kinds import ForceSign, FrameKind, NormalFrom
 from impact.identify.messages import Diagnostics
 from impact.identify.methods import JointKinematics, Kinematics, kinematics_for
 from impact.identify.options import IdentifyOptions
-from impact.identify.streams import Stream
 
 
 @dataclass(frozen=True)
@@ -107,11 +106,6 @@ def _lean(kinematics: Kinematics, reading: Reading) -> JointKinematics | None:
             and (reading is None or reading.kind is not FrameKind.MODEL_FRAME)):
         return kinematics
     return None
-
-
-def lean_joints(prep: PreparedStreams, kin: Stream, reading: Reading) -> JointKinematics | None:
-    """The joint kinematics :func:`project_on_normal` computes the window motion with by blocks, or None."""
-    return _lean(kinematics_for(prep.method, prep.robot, kin), reading)
 
 
 def project_on_normal(prep: PreparedStreams, aligned: AlignedStreams, contacts: Contacts, t_w: np.ndarray,
