@@ -11,6 +11,7 @@ the same way. ``tests/test_identify_lean.py`` checks both against the whole arra
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from bisect import bisect_right
 from dataclasses import dataclass
 
@@ -32,11 +33,12 @@ def _bounds(key: Index, n: int) -> tuple[int, int, int | None]:
     return lo, max(hi, lo), col
 
 
-class _ThreeColumns:
+class _ThreeColumns(ABC):
     """What numpy-minded readers ask of an (N, 3) force read by slices: its shape and number of axes."""
 
+    @abstractmethod
     def __len__(self) -> int:
-        raise NotImplementedError
+        """The rows."""
 
     @property
     def shape(self) -> tuple[int, int]:
