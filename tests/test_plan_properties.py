@@ -105,7 +105,7 @@ def test_bindings_name_the_limit(robot, planner):
     q = READY_POSE
     tiny = planner.solve(q, Material("thin", 1000.0, 20.0, 0.002))
     assert tiny.binding is Binding.PENETRATION
-    deep = planner.solve(q, Material("deep soft", 5.0, 0.0, 2.0))
+    deep = planner.solve(q, Material("deep soft", 5.0, 0.0, 0.5))  # at the bound: z_max binds nothing
     assert deep.binding is Binding.VELOCITY
     assert np.isclose(deep.v_max, deep.velocity_bounds[1], rtol=1e-7)
     assert "velocity" in deep.binding_detail and "panda_joint" in deep.binding_detail
